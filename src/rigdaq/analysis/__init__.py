@@ -1,0 +1,1 @@
+"""Post-processing: EPLS models and fitting, loaded length, beams, hangers, metrics, NN."""

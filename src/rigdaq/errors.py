@@ -1,0 +1,44 @@
+"""The one exception hierarchy of rigdaq, rooted at RigdaqError."""
+
+
+class RigdaqError(Exception):
+    """Base of every error rigdaq raises on purpose; the CLI prints its message and exits 2."""
+
+
+class ConfigError(RigdaqError, ValueError):
+    """A configuration file is missing, malformed or inconsistent.
+
+    The message names the file, the key path, the value found and what was expected.
+    """
+
+    def __init__(self, file: object, key: str, value: object, expected: str) -> None:
+        self.file = str(file)
+        self.key = key
+        self.value = value
+        self.expected = expected
+        where = f"{self.file}: {key}" if key else self.file
+        super().__init__(f"{where}: got {value!r}, expected {expected}")
+
+
+class GeometryError(RigdaqError, ValueError):
+    """A six-component load-cell geometry is singular or badly conditioned."""
+
+
+class CalibrationError(RigdaqError, ValueError):
+    """A calibration cannot be fitted or is implausible."""
+
+
+class SignalError(RigdaqError, ValueError):
+    """A signal is undefined or violates the rig's limits."""
+
+
+class LimitError(RigdaqError):
+    """A live limit was breached and the run was stopped."""
+
+
+class BusError(RigdaqError):
+    """The CAN bus cannot be opened, went bus-off or lost frames beyond recovery."""
+
+
+class RecordingError(RigdaqError):
+    """A recording cannot be written, read or recovered."""
