@@ -1,0 +1,60 @@
+"""``rigdaq check RIG``: validate a rig file with its calibrations and print a summary."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from rigdaq.config import Rig, load_rig
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("check", help="validate a rig file and its calibrations; print a summary")
+    p.add_argument("rig", help="rig file, e.g. rigs/multileaf-spring-only.yaml")
+    p.add_argument("--calibration", metavar="DIR", help="calibration directory to use instead")
+    p.set_defaults(func=run)
+
+
+def summary(rig: Rig) -> str:
+    """The text ``rigdaq check`` prints."""
+    lines = [
+        f"rig {rig.name}: {rig.spring} spring, {rig.setup} ({rig.path.name}, {rig.sha256[:19]})",
+        f"hangers {rig.hangers.position}: front {rig.hangers.front * 1e3:.0f} mm, "
+        f"rear {rig.hangers.rear * 1e3:.0f} mm, loaded length {rig.hangers.loaded_length * 1e3:.0f} mm",
+        f"amplifier: GF {rig.amplifier.gauge_factor:g}, nu {rig.amplifier.poisson:g}, "
+        f"bridge {rig.amplifier.bridge}",
+    ]
+    for lc in rig.loadcells:
+        g = lc.geometry
+        lines.append(
+            f"{lc.name} 6clc: det(A) {g.determinant:.4e} m^3, cond(A) {g.condition_number:.1f}"
+        )
+        lines.append("  pos  cell        E [GPa]     A [mm^2]     E*A [MN]  area")
+        for pos, cell in zip(("X1", "X2", "Y", "Z1", "Z2", "Z3"), lc.cells, strict=True):
+            c = rig.calibrations[cell]
+            e = c.youngs_modulus or 0.0
+            lines.append(
+                f"  {pos:<4} {cell:<6} {e / 1e9:12.2f} {c.area * 1e6:12.3f} "
+                f"{e * c.area / 1e6:12.4f}  {'nominal' if c.area_nominal else 'measured'}"
+            )
+    lim = rig.limits
+    lines += [
+        f"limits: cell force {lim.cell_force / 1e3:.2f} kN, spring force "
+        f"[{lim.spring_force[0] / 1e3:g}, {lim.spring_force[1] / 1e3:g}] kN, stroke "
+        f"[{lim.stroke[0] * 1e3:g}, {lim.stroke[1] * 1e3:g}] mm, velocity {lim.velocity:g} m/s, "
+        f"acceleration {lim.acceleration:g} m/s^2, tracking error {lim.tracking_error * 1e3:g} mm",
+    ]
+    for b in rig.can.buses:
+        lines.append(
+            f"bus {b.name}: {b.interface} {b.channel}, {b.bitrate / 1e3:g} kbit/s"
+            f"{' FD' if b.fd else ''}, DBC {b.dbc.name}"
+        )
+    lines.append(f"sample rate {rig.can.sample_rate:g} Hz, setpoints {rig.can.setpoint.rate:g} Hz")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    rig = load_rig(args.rig, args.calibration)
+    print(summary(rig))
+    print("ok")
+    return 0

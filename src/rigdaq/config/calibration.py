@@ -1,0 +1,151 @@
+"""Calibration records of uni-axial cells: ``calibration/<CELL>.yaml`` read into frozen dataclasses."""
+
+from __future__ import annotations
+
+import datetime as dt
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rigdaq.config._reader import Node, file_hash, load_yaml
+from rigdaq.errors import ConfigError
+
+SCHEMA = "calibration/1"
+CELL_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
+
+
+@dataclass(frozen=True)
+class HistoryEntry:
+    """A previous calibration of the cell, kept when a new one replaces it."""
+
+    date: str
+    youngs_modulus: float | None
+    area: float
+    method: str
+    source: str
+
+
+@dataclass(frozen=True)
+class CellCalibration:
+    """One uni-axial cell's calibration (Kat 2012, App. A.1, Tables A.1 and A.3).
+
+    ``youngs_modulus`` [Pa] is None where the cell was never calibrated (L11 in the thesis);
+    ``area_nominal`` marks an area that was not measured (L1: nominal 10 x 10 mm section — only
+    E A matters, and E was fitted with some area). ``stiffness`` is E A [N].
+    """
+
+    cell: str
+    youngs_modulus: float | None
+    area: float
+    dimensions: tuple[float, float] | None
+    area_nominal: bool
+    source: str
+    date: str
+    method: str
+    history: tuple[HistoryEntry, ...]
+    path: Path
+    sha256: str
+
+    @property
+    def stiffness(self) -> float | None:
+        """E A [N], or None without a modulus."""
+        return None if self.youngs_modulus is None else self.youngs_modulus * self.area
+
+    @property
+    def usable(self) -> bool:
+        """True when the cell has a modulus and a positive area."""
+        return self.youngs_modulus is not None and self.area > 0
+
+
+def _date(node: Node, name: str) -> str:
+    v = node.raw(name)
+    if isinstance(v, dt.date):
+        return v.isoformat()
+    if isinstance(v, str):
+        try:
+            return dt.date.fromisoformat(v).isoformat()
+        except ValueError:
+            pass
+    raise node.error(name, "a date YYYY-MM-DD")
+
+
+def _modulus(node: Node, name: str) -> float | None:
+    if node.data.get(name) is None:
+        if name not in node.data:
+            raise node.error(name, "a Young's modulus in Pa (or null if never calibrated)")
+        return None
+    return node.quantity(name, "pressure", positive=True)
+
+
+def _history(node: Node) -> tuple[HistoryEntry, ...]:
+    raw = node.data.get("history") or []
+    if not isinstance(raw, list):
+        raise node.error("history", "a list of earlier calibrations")
+    out = []
+    for i, item in enumerate(raw):
+        h = Node(node.file, item, f"history[{i}]")
+        h.only("date", "youngs_modulus", "area", "method", "source")
+        out.append(
+            HistoryEntry(
+                date=_date(h, "date"),
+                youngs_modulus=_modulus(h, "youngs_modulus"),
+                area=h.quantity("area", "area", positive=True),
+                method=h.str("method"),
+                source=h.str("source"),
+            )
+        )
+    return tuple(out)
+
+
+def parse_calibration(path: Path, data: Any) -> CellCalibration:
+    """Validate the YAML content of a calibration file."""
+    n = Node(path, data)
+    n.only(
+        "rigdaq", "cell", "youngs_modulus", "area", "dimensions", "area_nominal", "source",
+        "date", "method", "note", "history",
+    )
+    if n.raw("rigdaq") != SCHEMA:
+        raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
+    cell = n.str("cell")
+    if not CELL_NAME.match(cell):
+        raise n.error("cell", "a cell name such as L4")
+    if path.stem != cell:
+        raise n.error("cell", f"the file's own name {path.stem!r}")
+    dims = None
+    if n.has("dimensions"):
+        raw = n.raw("dimensions")
+        if not isinstance(raw, list) or len(raw) != 2:
+            raise n.error("dimensions", "a list [Dim1, Dim2] of two lengths")
+        dims = (
+            n.quantity("dimensions", "length", value=raw[0], key="dimensions[0]", positive=True),
+            n.quantity("dimensions", "length", value=raw[1], key="dimensions[1]", positive=True),
+        )
+    method = n.str("method")
+    return CellCalibration(
+        cell=cell,
+        youngs_modulus=_modulus(n, "youngs_modulus"),
+        area=n.quantity("area", "area", positive=True),
+        dimensions=dims,
+        area_nominal=n.bool("area_nominal", False),
+        source=n.str("source"),
+        date=_date(n, "date"),
+        method=method,
+        history=_history(n),
+        path=path,
+        sha256=file_hash(path),
+    )
+
+
+def load_calibration(path: str | Path) -> CellCalibration:
+    """Read and validate ``calibration/<CELL>.yaml``."""
+    p = Path(path)
+    return parse_calibration(p, load_yaml(p))
+
+
+def load_calibration_dir(directory: str | Path, cells: list[str]) -> dict[str, CellCalibration]:
+    """Read the calibrations of ``cells`` from ``directory`` (``<CELL>.yaml`` each)."""
+    d = Path(directory)
+    if not d.is_dir():
+        raise ConfigError(d, "", "missing directory", "a calibration directory")
+    return {c: load_calibration(d / f"{c}.yaml") for c in cells}

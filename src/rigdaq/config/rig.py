@@ -1,0 +1,285 @@
+"""Rig files (``rigs/*.yaml``): spring, hangers, both 6clcs, amplifiers, limits, CAN section."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rigdaq.config._reader import Node, file_hash, load_yaml
+from rigdaq.config.calibration import CellCalibration, load_calibration
+from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
+from rigdaq.errors import ConfigError, GeometryError
+from rigdaq.loadcell.bridge import BRIDGE_TYPES
+from rigdaq.loadcell.sixaxis import CELL_ORDER, SixAxisGeometry
+
+SCHEMA = "rig/1"
+SPRINGS = ("multi-leaf", "parabolic")
+SETUPS = ("spring-only", "in-service")
+# Kat (2012) Table 2.1: hanger centre distance from the axle centre [m] (front a, rear b).
+HANGER_POSITIONS: dict[str, tuple[float, float]] = {
+    "Min": (0.430, 0.398),
+    "Pos1": (0.450, 0.418),
+    "Pos2": (0.470, 0.438),
+    "Pos3": (0.490, 0.458),
+    "Normal": (0.510, 0.478),
+    "Pos4": (0.530, 0.498),
+    "Pos5": (0.530, 0.518),
+}
+_GEOMETRY_KEYS = ("dX1y", "dX2y", "dX12z", "dYx", "dYz", "dZ1x", "dZ23x", "dZ2y", "dZ3y")
+
+
+@dataclass(frozen=True)
+class Hangers:
+    """Hanger centres from the axle [m]; loaded length L = front + rear (digest Decision)."""
+
+    position: str
+    front: float
+    rear: float
+
+    @property
+    def loaded_length(self) -> float:
+        return self.front + self.rear
+
+
+@dataclass(frozen=True)
+class Amplifier:
+    """Bridge amplifier settings shared by every cell: gauge factor, Poisson ratio, bridge type."""
+
+    gauge_factor: float
+    poisson: float
+    bridge: str
+
+
+@dataclass(frozen=True)
+class SixAxisCell:
+    """One 6clc: its name (front/rear), geometry and the uni-axial cell at each position."""
+
+    name: str
+    geometry: SixAxisGeometry
+    cells: tuple[str, ...]  # in CELL_ORDER
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Software limits (on top of, never instead of, the rig's hardware interlock)."""
+
+    cell_force: float
+    spring_force: tuple[float, float]
+    stroke: tuple[float, float]
+    velocity: float
+    acceleration: float
+    tracking_error: float
+
+
+@dataclass(frozen=True)
+class Rig:
+    """A validated rig file with the calibrations of every assigned cell."""
+
+    name: str
+    description: str
+    spring: str
+    setup: str
+    hangers: Hangers
+    amplifier: Amplifier
+    loadcells: tuple[SixAxisCell, ...]
+    calibrations: dict[str, CellCalibration]
+    limits: Limits
+    can: CanConfig
+    simulation: Path | None
+    calibration_dir: Path
+    path: Path
+    sha256: str
+
+    @property
+    def cells(self) -> tuple[str, ...]:
+        """Every assigned cell, front then rear, each in CELL_ORDER."""
+        return tuple(c for lc in self.loadcells for c in lc.cells)
+
+    def loadcell(self, name: str) -> SixAxisCell:
+        for lc in self.loadcells:
+            if lc.name == name:
+                return lc
+        raise KeyError(name)
+
+
+def _geometry(n: Node) -> SixAxisGeometry:
+    try:
+        if "symmetric" in n.data:
+            n.only("symmetric")
+            s = n.node("symmetric")
+            s.only("d1", "d2", "d3")
+            return SixAxisGeometry.symmetric(
+                *(s.quantity(k, "length", positive=True) for k in ("d1", "d2", "d3"))
+            )
+        n.only(*_GEOMETRY_KEYS)
+        return SixAxisGeometry(**{k: n.quantity(k, "length") for k in _GEOMETRY_KEYS})
+    except GeometryError as exc:
+        raise ConfigError(n.file, n.path, dict(n.data), f"a usable geometry ({exc})") from None
+
+
+def _hangers(n: Node) -> Hangers:
+    n.only("position", "front", "rear")
+    pos = n.str("position", default="custom")
+    if pos != "custom" and pos not in HANGER_POSITIONS:
+        raise n.error("position", f"one of {', '.join(HANGER_POSITIONS)} or custom")
+    if pos == "custom" or n.has("front") or n.has("rear"):
+        front = n.quantity("front", "length", positive=True)
+        rear = n.quantity("rear", "length", positive=True)
+        if pos != "custom" and (front, rear) != HANGER_POSITIONS[pos]:
+            raise n.error("front", f"the Table 2.1 values {HANGER_POSITIONS[pos]} for {pos}")
+        return Hangers(pos, front, rear)
+    return Hangers(pos, *HANGER_POSITIONS[pos])
+
+
+def _limits(n: Node) -> Limits:
+    n.only("cell_force", "spring_force", "stroke", "velocity", "acceleration", "tracking_error")
+    return Limits(
+        cell_force=n.quantity("cell_force", "force", positive=True),
+        spring_force=n.pair("spring_force", "force"),
+        stroke=n.pair("stroke", "length"),
+        velocity=n.quantity("velocity", "velocity", positive=True),
+        acceleration=n.quantity("acceleration", "acceleration", positive=True),
+        tracking_error=n.quantity("tracking_error", "length", positive=True),
+    )
+
+
+def _can(n: Node, base: Path) -> CanConfig:
+    n.only("sample_rate", "buses", "channels", "setpoint")
+    buses_node = n.node("buses")
+    buses = []
+    for name in buses_node.data:
+        b = buses_node.node(str(name))
+        b.only("interface", "channel", "bitrate", "fd", "dbc")
+        dbc = (base / b.str("dbc")).resolve()
+        if not dbc.is_file():
+            raise b.error("dbc", f"an existing DBC file (looked for {dbc})")
+        bitrate = b.quantity("bitrate", "bitrate", positive=True)
+        buses.append(
+            BusConfig(
+                name=str(name),
+                interface=b.str("interface"),
+                channel=str(b.raw("channel")),
+                bitrate=int(bitrate),
+                fd=b.bool("fd", False),
+                dbc=dbc,
+            )
+        )
+    if not buses:
+        raise n.error("buses", "at least one bus")
+    names = [b.name for b in buses]
+    ch_node = n.node("channels")
+    channels = []
+    for cname in ch_node.data:
+        c = ch_node.node(str(cname))
+        c.only("bus", "message", "signal")
+        channels.append(
+            ChannelSource(
+                name=str(cname),
+                bus=c.str("bus", choices=tuple(names)),
+                message=c.str("message"),
+                signal=c.str("signal"),
+            )
+        )
+    sp = n.node("setpoint")
+    sp.only("bus", "message", "rate")
+    return CanConfig(
+        buses=tuple(buses),
+        channels=tuple(channels),
+        setpoint=SetpointConfig(
+            bus=sp.str("bus", choices=tuple(names)),
+            message=sp.str("message"),
+            rate=sp.quantity("rate", "frequency", positive=True),
+        ),
+        sample_rate=n.quantity("sample_rate", "frequency", positive=True),
+    )
+
+
+def _check_dbc_references(path: Path, can_cfg: CanConfig) -> None:
+    """Every channel and the setpoint must name a message and signal present in its bus's DBC."""
+    import cantools  # deferred: only rig loading needs it
+
+    dbs = {b.name: cantools.database.load_file(str(b.dbc)) for b in can_cfg.buses}
+    refs = [(f"can.channels.{c.name}", c.bus, c.message, c.signal) for c in can_cfg.channels]
+    refs.append(("can.setpoint", can_cfg.setpoint.bus, can_cfg.setpoint.message, None))
+    for key, bus, message, signal in refs:
+        try:
+            msg = dbs[bus].get_message_by_name(message)
+        except KeyError:
+            raise ConfigError(path, f"{key}.message", message, f"a message of {bus}'s DBC") from None
+        if signal is not None and signal not in [s.name for s in msg.signals]:
+            raise ConfigError(path, f"{key}.signal", signal, f"a signal of message {message}")
+
+
+def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig:
+    """Validate a rig file's YAML content and load the calibrations of the cells it assigns."""
+    n = Node(path, data)
+    n.only(
+        "rigdaq", "name", "description", "spring", "setup", "hangers", "amplifier",
+        "loadcells", "limits", "can", "simulation", "calibration_dir",
+    )
+    if n.raw("rigdaq") != SCHEMA:
+        raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
+    base = path.parent
+    amp = n.node("amplifier")
+    amp.only("gauge_factor", "poisson", "bridge")
+    amplifier = Amplifier(
+        gauge_factor=amp.quantity("gauge_factor", "dimensionless", positive=True),
+        poisson=amp.quantity("poisson", "dimensionless"),
+        bridge=amp.str("bridge", default="full-poisson", choices=BRIDGE_TYPES),
+    )
+    if not 0.0 <= amplifier.poisson < 0.5:
+        raise amp.error("poisson", "a Poisson ratio in [0, 0.5)")
+    cal_dir = calibration_dir or (base / n.str("calibration_dir", default="../calibration"))
+    lcs = n.node("loadcells")
+    lcs.only("front", "rear")
+    loadcells, seen, calibrations = [], {}, {}
+    for lname in ("front", "rear"):
+        lc = lcs.node(lname)
+        lc.only("geometry", "cells")
+        cells_node = lc.node("cells")
+        cells_node.only(*CELL_ORDER)
+        cells = tuple(cells_node.str(pos) for pos in CELL_ORDER)
+        for pos, cell in zip(CELL_ORDER, cells, strict=True):
+            key = f"loadcells.{lname}.cells.{pos}"
+            if cell in seen:
+                raise ConfigError(path, key, cell, f"a cell not already assigned (used at {seen[cell]})")
+            seen[cell] = key
+            cal = load_calibration(cal_dir / f"{cell}.yaml")
+            if not cal.usable:
+                raise ConfigError(
+                    path, key, cell,
+                    f"a cell with a calibrated Young's modulus and area ({cal.path} has "
+                    f"youngs_modulus={cal.youngs_modulus}, area={cal.area})",
+                )
+            calibrations[cell] = cal
+        loadcells.append(SixAxisCell(lname, _geometry(lc.node("geometry")), cells))
+    can_cfg = _can(n.node("can"), base)
+    _check_dbc_references(path, can_cfg)
+    sim = None
+    if n.has("simulation"):
+        sim = (base / n.str("simulation")).resolve()
+        if not sim.is_file():
+            raise n.error("simulation", f"an existing simulation file (looked for {sim})")
+    return Rig(
+        name=n.str("name"),
+        description=n.str("description", default=""),
+        spring=n.str("spring", choices=SPRINGS),
+        setup=n.str("setup", choices=SETUPS),
+        hangers=_hangers(n.node("hangers")),
+        amplifier=amplifier,
+        loadcells=tuple(loadcells),
+        calibrations=calibrations,
+        limits=_limits(n.node("limits")),
+        can=can_cfg,
+        simulation=sim,
+        calibration_dir=cal_dir.resolve(),
+        path=path.resolve(),
+        sha256=file_hash(path),
+    )
+
+
+def load_rig(path: str | Path, calibration_dir: str | Path | None = None) -> Rig:
+    """Read and validate a rig file; ``calibration_dir`` overrides the file's own."""
+    p = Path(path)
+    return parse_rig(p, load_yaml(p), Path(calibration_dir) if calibration_dir else None)
