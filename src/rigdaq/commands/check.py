@@ -20,7 +20,8 @@ def summary(rig: Rig) -> str:
     lines = [
         f"rig {rig.name}: {rig.spring} spring, {rig.setup} ({rig.path.name}, {rig.sha256[:19]})",
         f"hangers {rig.hangers.position}: front {rig.hangers.front * 1e3:.0f} mm, "
-        f"rear {rig.hangers.rear * 1e3:.0f} mm, loaded length {rig.hangers.loaded_length * 1e3:.0f} mm",
+        f"rear {rig.hangers.rear * 1e3:.0f} mm, "
+        f"loaded length {rig.hangers.loaded_length * 1e3:.0f} mm",
         f"amplifier: GF {rig.amplifier.gauge_factor:g}, nu {rig.amplifier.poisson:g}, "
         f"bridge {rig.amplifier.bridge}",
     ]

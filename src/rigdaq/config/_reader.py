@@ -1,4 +1,4 @@
-"""Strict YAML reading: safe loading, key paths, unknown-key refusal and SI quantities with units."""
+"""Strict YAML reading: safe loading, key paths, unknown-key refusal, SI quantities with units."""
 
 from __future__ import annotations
 
@@ -82,7 +82,10 @@ class Node:
         for k in self.data:
             if k not in allowed:
                 raise ConfigError(
-                    self.file, self.key(str(k)), self.data[k], f"one of the keys {', '.join(allowed)}"
+                    self.file,
+                    self.key(str(k)),
+                    self.data[k],
+                    f"one of the keys {', '.join(allowed)}",
                 )
 
     def has(self, name: str) -> bool:
@@ -96,7 +99,7 @@ class Node:
     def node(self, name: str) -> Node:
         return Node(self.file, self.raw(name), self.key(name))
 
-    def str(self, name: str, default: str | None = None, choices: tuple[str, ...] = ()) -> str:
+    def text(self, name: str, default: str | None = None, choices: tuple[str, ...] = ()) -> str:
         if default is not None and name not in self.data:
             return default
         v = self.raw(name)
@@ -106,7 +109,7 @@ class Node:
             raise self.error(name, f"one of {', '.join(choices)}")
         return v
 
-    def bool(self, name: str, default: bool | None = None) -> bool:
+    def flag(self, name: str, default: bool | None = None) -> bool:
         if default is not None and name not in self.data:
             return default
         v = self.raw(name)
@@ -114,7 +117,7 @@ class Node:
             raise self.error(name, "true or false")
         return v
 
-    def int(self, name: str, default: int | None = None) -> int:
+    def integer(self, name: str, default: int | None = None) -> int:
         if default is not None and name not in self.data:
             return default
         v = self.raw(name)

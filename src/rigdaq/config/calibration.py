@@ -1,4 +1,4 @@
-"""Calibration records of uni-axial cells: ``calibration/<CELL>.yaml`` read into frozen dataclasses."""
+"""Calibration records of uni-axial cells: ``calibration/<CELL>.yaml`` as frozen dataclasses."""
 
 from __future__ import annotations
 
@@ -91,8 +91,8 @@ def _history(node: Node) -> tuple[HistoryEntry, ...]:
                 date=_date(h, "date"),
                 youngs_modulus=_modulus(h, "youngs_modulus"),
                 area=h.quantity("area", "area", positive=True),
-                method=h.str("method"),
-                source=h.str("source"),
+                method=h.text("method"),
+                source=h.text("source"),
             )
         )
     return tuple(out)
@@ -102,12 +102,21 @@ def parse_calibration(path: Path, data: Any) -> CellCalibration:
     """Validate the YAML content of a calibration file."""
     n = Node(path, data)
     n.only(
-        "rigdaq", "cell", "youngs_modulus", "area", "dimensions", "area_nominal", "source",
-        "date", "method", "note", "history",
+        "rigdaq",
+        "cell",
+        "youngs_modulus",
+        "area",
+        "dimensions",
+        "area_nominal",
+        "source",
+        "date",
+        "method",
+        "note",
+        "history",
     )
     if n.raw("rigdaq") != SCHEMA:
         raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
-    cell = n.str("cell")
+    cell = n.text("cell")
     if not CELL_NAME.match(cell):
         raise n.error("cell", "a cell name such as L4")
     if path.stem != cell:
@@ -121,14 +130,14 @@ def parse_calibration(path: Path, data: Any) -> CellCalibration:
             n.quantity("dimensions", "length", value=raw[0], key="dimensions[0]", positive=True),
             n.quantity("dimensions", "length", value=raw[1], key="dimensions[1]", positive=True),
         )
-    method = n.str("method")
+    method = n.text("method")
     return CellCalibration(
         cell=cell,
         youngs_modulus=_modulus(n, "youngs_modulus"),
         area=n.quantity("area", "area", positive=True),
         dimensions=dims,
-        area_nominal=n.bool("area_nominal", False),
-        source=n.str("source"),
+        area_nominal=n.flag("area_nominal", False),
+        source=n.text("source"),
         date=_date(n, "date"),
         method=method,
         history=_history(n),

@@ -120,7 +120,7 @@ def _geometry(n: Node) -> SixAxisGeometry:
 
 def _hangers(n: Node) -> Hangers:
     n.only("position", "front", "rear")
-    pos = n.str("position", default="custom")
+    pos = n.text("position", default="custom")
     if pos != "custom" and pos not in HANGER_POSITIONS:
         raise n.error("position", f"one of {', '.join(HANGER_POSITIONS)} or custom")
     if pos == "custom" or n.has("front") or n.has("rear"):
@@ -151,17 +151,17 @@ def _can(n: Node, base: Path) -> CanConfig:
     for name in buses_node.data:
         b = buses_node.node(str(name))
         b.only("interface", "channel", "bitrate", "fd", "dbc")
-        dbc = (base / b.str("dbc")).resolve()
+        dbc = (base / b.text("dbc")).resolve()
         if not dbc.is_file():
             raise b.error("dbc", f"an existing DBC file (looked for {dbc})")
         bitrate = b.quantity("bitrate", "bitrate", positive=True)
         buses.append(
             BusConfig(
                 name=str(name),
-                interface=b.str("interface"),
+                interface=b.text("interface"),
                 channel=str(b.raw("channel")),
                 bitrate=int(bitrate),
-                fd=b.bool("fd", False),
+                fd=b.flag("fd", False),
                 dbc=dbc,
             )
         )
@@ -176,9 +176,9 @@ def _can(n: Node, base: Path) -> CanConfig:
         channels.append(
             ChannelSource(
                 name=str(cname),
-                bus=c.str("bus", choices=tuple(names)),
-                message=c.str("message"),
-                signal=c.str("signal"),
+                bus=c.text("bus", choices=tuple(names)),
+                message=c.text("message"),
+                signal=c.text("signal"),
             )
         )
     sp = n.node("setpoint")
@@ -187,8 +187,8 @@ def _can(n: Node, base: Path) -> CanConfig:
         buses=tuple(buses),
         channels=tuple(channels),
         setpoint=SetpointConfig(
-            bus=sp.str("bus", choices=tuple(names)),
-            message=sp.str("message"),
+            bus=sp.text("bus", choices=tuple(names)),
+            message=sp.text("message"),
             rate=sp.quantity("rate", "frequency", positive=True),
         ),
         sample_rate=n.quantity("sample_rate", "frequency", positive=True),
@@ -199,14 +199,18 @@ def _check_dbc_references(path: Path, can_cfg: CanConfig) -> None:
     """Every channel and the setpoint must name a message and signal present in its bus's DBC."""
     import cantools  # deferred: only rig loading needs it
 
-    dbs = {b.name: cantools.database.load_file(str(b.dbc)) for b in can_cfg.buses}
-    refs = [(f"can.channels.{c.name}", c.bus, c.message, c.signal) for c in can_cfg.channels]
+    dbs: dict[str, Any] = {b.name: cantools.database.load_file(str(b.dbc)) for b in can_cfg.buses}
+    refs: list[tuple[str, str, str, str | None]] = [
+        (f"can.channels.{c.name}", c.bus, c.message, c.signal) for c in can_cfg.channels
+    ]
     refs.append(("can.setpoint", can_cfg.setpoint.bus, can_cfg.setpoint.message, None))
     for key, bus, message, signal in refs:
         try:
             msg = dbs[bus].get_message_by_name(message)
         except KeyError:
-            raise ConfigError(path, f"{key}.message", message, f"a message of {bus}'s DBC") from None
+            raise ConfigError(
+                path, f"{key}.message", message, f"a message of {bus}'s DBC"
+            ) from None
         if signal is not None and signal not in [s.name for s in msg.signals]:
             raise ConfigError(path, f"{key}.signal", signal, f"a signal of message {message}")
 
@@ -215,8 +219,18 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
     """Validate a rig file's YAML content and load the calibrations of the cells it assigns."""
     n = Node(path, data)
     n.only(
-        "rigdaq", "name", "description", "spring", "setup", "hangers", "amplifier",
-        "loadcells", "limits", "can", "simulation", "calibration_dir",
+        "rigdaq",
+        "name",
+        "description",
+        "spring",
+        "setup",
+        "hangers",
+        "amplifier",
+        "loadcells",
+        "limits",
+        "can",
+        "simulation",
+        "calibration_dir",
     )
     if n.raw("rigdaq") != SCHEMA:
         raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
@@ -226,29 +240,35 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
     amplifier = Amplifier(
         gauge_factor=amp.quantity("gauge_factor", "dimensionless", positive=True),
         poisson=amp.quantity("poisson", "dimensionless"),
-        bridge=amp.str("bridge", default="full-poisson", choices=BRIDGE_TYPES),
+        bridge=amp.text("bridge", default="full-poisson", choices=BRIDGE_TYPES),
     )
     if not 0.0 <= amplifier.poisson < 0.5:
         raise amp.error("poisson", "a Poisson ratio in [0, 0.5)")
-    cal_dir = calibration_dir or (base / n.str("calibration_dir", default="../calibration"))
+    cal_dir = calibration_dir or (base / n.text("calibration_dir", default="../calibration"))
     lcs = n.node("loadcells")
     lcs.only("front", "rear")
-    loadcells, seen, calibrations = [], {}, {}
+    loadcells: list[SixAxisCell] = []
+    seen: dict[str, str] = {}
+    calibrations: dict[str, CellCalibration] = {}
     for lname in ("front", "rear"):
         lc = lcs.node(lname)
         lc.only("geometry", "cells")
         cells_node = lc.node("cells")
         cells_node.only(*CELL_ORDER)
-        cells = tuple(cells_node.str(pos) for pos in CELL_ORDER)
+        cells = tuple(cells_node.text(pos) for pos in CELL_ORDER)
         for pos, cell in zip(CELL_ORDER, cells, strict=True):
             key = f"loadcells.{lname}.cells.{pos}"
             if cell in seen:
-                raise ConfigError(path, key, cell, f"a cell not already assigned (used at {seen[cell]})")
+                raise ConfigError(
+                    path, key, cell, f"a cell not already assigned (used at {seen[cell]})"
+                )
             seen[cell] = key
             cal = load_calibration(cal_dir / f"{cell}.yaml")
             if not cal.usable:
                 raise ConfigError(
-                    path, key, cell,
+                    path,
+                    key,
+                    cell,
                     f"a cell with a calibrated Young's modulus and area ({cal.path} has "
                     f"youngs_modulus={cal.youngs_modulus}, area={cal.area})",
                 )
@@ -258,14 +278,14 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
     _check_dbc_references(path, can_cfg)
     sim = None
     if n.has("simulation"):
-        sim = (base / n.str("simulation")).resolve()
+        sim = (base / n.text("simulation")).resolve()
         if not sim.is_file():
             raise n.error("simulation", f"an existing simulation file (looked for {sim})")
     return Rig(
-        name=n.str("name"),
-        description=n.str("description", default=""),
-        spring=n.str("spring", choices=SPRINGS),
-        setup=n.str("setup", choices=SETUPS),
+        name=n.text("name"),
+        description=n.text("description", default=""),
+        spring=n.text("spring", choices=SPRINGS),
+        setup=n.text("setup", choices=SETUPS),
         hangers=_hangers(n.node("hangers")),
         amplifier=amplifier,
         loadcells=tuple(loadcells),

@@ -55,7 +55,9 @@ class SixAxisGeometry:
     def __post_init__(self) -> None:
         values = [getattr(self, n) for n in _DISTANCES]
         if not all(np.isfinite(v) for v in values):
-            raise GeometryError(f"6clc distances must be finite, got {dict(zip(_DISTANCES, values, strict=True))}")
+            raise GeometryError(
+                f"6clc distances must be finite, got {dict(zip(_DISTANCES, values, strict=True))}"
+            )
         a = np.array(
             [
                 [1.0, 1.0, 0.0, 0.0, 0.0, 0.0],
@@ -80,9 +82,7 @@ class SixAxisGeometry:
     def symmetric(cls, d1: float, d2: float, d3: float) -> SixAxisGeometry:
         """The symmetric build of Kat (2012): dX1y = dX2y = dZ2y = dZ3y = d1,
         dYx = dX12z = dYz = d2, dZ1x = dZ23x = d3 (thesis: 0.045, 0.035, 0.0825 m)."""
-        return cls(
-            dX1y=d1, dX2y=d1, dX12z=d2, dYx=d2, dYz=d2, dZ1x=d3, dZ23x=d3, dZ2y=d1, dZ3y=d1
-        )
+        return cls(dX1y=d1, dX2y=d1, dX12z=d2, dYx=d2, dYz=d2, dZ1x=d3, dZ23x=d3, dZ2y=d1, dZ3y=d1)
 
     @property
     def determinant(self) -> float:
@@ -96,19 +96,21 @@ class SixAxisGeometry:
             return float(np.linalg.cond(self.matrix))
 
     def equivalent_loads(self, cell_forces: ArrayLike) -> NDArray[np.float64]:
-        """Eq A.5: loads (Fx, Fy, Fz, Mx, My, Mz) at the cv from cell forces (X1, X2, Y, Z1, Z2, Z3).
+        """Eq A.5: loads (Fx, Fy, Fz, Mx, My, Mz) at the cv from cells (X1, X2, Y, Z1, Z2, Z3).
 
         Broadcasts over leading axes: shape (..., 6) -> (..., 6). Equals ``A @ x``.
         """
         x = np.asarray(cell_forces, dtype=float)
         if x.shape[-1:] != (6,):
             raise ValueError(f"cell_forces must have a last axis of 6, got shape {x.shape}")
-        return x @ self.matrix.T
+        out: NDArray[np.float64] = x @ self.matrix.T
+        return out
 
     def cell_forces(self, force: ArrayLike, point: ArrayLike) -> NDArray[np.float64]:
         """Eq A.6: cell forces x solving A x = b for an applied force FA at (dx, dy, dz)."""
         b = self.applied_loads(force, point)
-        return np.linalg.solve(self.matrix, b[..., None])[..., 0]
+        x: NDArray[np.float64] = np.linalg.solve(self.matrix, b[..., None])[..., 0]
+        return x
 
     @staticmethod
     def applied_loads(force: ArrayLike, point: ArrayLike) -> NDArray[np.float64]:

@@ -1,4 +1,4 @@
-"""Uni-axial strain-gauge cell: force from strain (Eq A.1), Young's-modulus fits, zero-return check."""
+"""Uni-axial strain-gauge cell: force (Eq A.1), Young's-modulus fits, zero-return check."""
 
 from __future__ import annotations
 

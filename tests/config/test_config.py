@@ -1,0 +1,195 @@
+"""Rig and calibration files: shipped ones load; every refusal names file, key and expectation."""
+
+import shutil
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rigdaq.config import HANGER_POSITIONS, load_calibration, load_rig
+from rigdaq.errors import ConfigError
+
+ROOT = Path(__file__).resolve().parents[2]
+RIGS = sorted((ROOT / "rigs").glob("*.yaml"))
+THESIS_E = {
+    "L1": 207.09,
+    "L2": 192,
+    "L3": 200.41,
+    "L4": 211.54,
+    "L5": 211.34,
+    "L6": 208.4,
+    "L7": 210,
+    "L8": 211.5,
+    "L9": 211,
+    "L10": 210.4,
+    "L12": 211,
+    "L13": 211.35,
+}
+
+
+@pytest.fixture
+def lab(tmp_path):
+    """A copy of rigs/ and calibration/ to break."""
+    shutil.copytree(ROOT / "rigs", tmp_path / "rigs")
+    shutil.copytree(ROOT / "calibration", tmp_path / "calibration")
+    return tmp_path
+
+
+def edit(path: Path, change) -> Path:
+    data = yaml.safe_load(path.read_text())
+    change(data)
+    path.write_text(yaml.safe_dump(data, sort_keys=False))
+    return path
+
+
+def refused(path, *fragments):
+    with pytest.raises(ConfigError) as err:
+        load_rig(path)
+    msg = str(err.value)
+    for f in fragments:
+        assert f in msg, msg
+    return err.value
+
+
+@pytest.mark.parametrize("rig", RIGS, ids=lambda p: p.stem)
+def test_shipped_rigs_load(rig):
+    r = load_rig(rig)
+    assert r.cells == ("L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "L10", "L12", "L13")
+    assert (r.hangers.front, r.hangers.rear) == HANGER_POSITIONS["Normal"] == (0.510, 0.478)
+    assert r.limits.cell_force == pytest.approx(5000 * 9.80665)
+    assert r.loadcells[0].geometry.matrix[3, 2] == pytest.approx(0.035)
+
+
+def test_shipped_calibrations_carry_thesis_values():
+    for i in range(1, 14):
+        c = load_calibration(ROOT / "calibration" / f"L{i}.yaml")
+        if c.cell == "L11":
+            assert c.youngs_modulus is None and not c.usable
+        else:
+            assert c.youngs_modulus == pytest.approx(THESIS_E[c.cell] * 1e9)
+    l1 = load_calibration(ROOT / "calibration" / "L1.yaml")
+    assert l1.area_nominal and l1.area == pytest.approx(1e-4)
+    l2 = load_calibration(ROOT / "calibration" / "L2.yaml")
+    assert l2.area == pytest.approx(0.00010754) and l2.dimensions == pytest.approx(
+        (0.01037, 0.01037)
+    )
+
+
+def test_missing_file(lab):
+    refused(lab / "rigs" / "nope.yaml", "nope.yaml", "an existing file")
+
+
+def test_missing_calibration_file(lab):
+    (lab / "calibration" / "L4.yaml").unlink()
+    refused(lab / "rigs" / "multileaf-spring-only.yaml", "L4.yaml", "existing file")
+
+
+def test_cell_without_modulus_refused(lab):
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d["loadcells"]["rear"]["cells"].update(Z2="L11"),
+    )
+    refused(
+        rig,
+        "multileaf-spring-only.yaml",
+        "loadcells.rear.cells.Z2",
+        "L11",
+        "calibrated Young's modulus",
+    )
+
+
+def test_cell_assigned_twice_refused(lab):
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d["loadcells"]["rear"]["cells"].update(X1="L3"),
+    )
+    refused(rig, "loadcells.rear.cells.X1", "'L3'", "loadcells.front.cells.Y")
+
+
+def test_unknown_key_refused(lab):
+    rig = edit(lab / "rigs" / "multileaf-spring-only.yaml", lambda d: d["limits"].update(speed=1))
+    refused(rig, "limits.speed", "one of the keys")
+
+
+def test_wrong_unit_refused(lab):
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d["limits"].update(cell_force="5000 mm"),
+    )
+    refused(rig, "limits.cell_force", "'5000 mm'", "force in N", "kN")
+
+
+def test_wrong_type_refused(lab):
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d["amplifier"].update(gauge_factor=[2.1]),
+    )
+    refused(rig, "amplifier.gauge_factor", "[2.1]")
+    rig = edit(rig, lambda d: d["amplifier"].update(gauge_factor=2.1, bridge="eighth"))
+    refused(rig, "amplifier.bridge", "full-poisson")
+
+
+def test_wrong_calibration_unit_refused(lab):
+    edit(lab / "calibration" / "L5.yaml", lambda d: d.update(youngs_modulus="211 N"))
+    refused(
+        lab / "rigs" / "multileaf-spring-only.yaml", "L5.yaml", "youngs_modulus", "'211 N'", "GPa"
+    )
+
+
+def test_calibration_named_for_other_cell_refused(lab):
+    edit(lab / "calibration" / "L5.yaml", lambda d: d.update(cell="L6"))
+    refused(lab / "rigs" / "multileaf-spring-only.yaml", "L5.yaml", "cell", "'L5'")
+
+
+def test_singular_geometry_refused(lab):
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d["loadcells"]["front"].update(
+            geometry={"symmetric": {"d1": 1e-9, "d2": 0.035, "d3": 0.0825}}
+        ),
+    )
+    refused(rig, "loadcells.front.geometry", "singular or badly conditioned")
+
+
+def test_inverted_pair_refused(lab):
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d["limits"].update(stroke=["10 mm", "-80 mm"]),
+    )
+    refused(rig, "limits.stroke", "low < high")
+
+
+def test_unknown_dbc_signal_refused(lab):
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d["can"]["channels"]["L1"].update(signal="ch_z"),
+    )
+    refused(rig, "can.channels.L1.signal", "ch_z", "BRIDGE_F1")
+
+
+def test_missing_dbc_refused(lab):
+    (lab / "rigs" / "rigdaq.dbc").unlink()
+    refused(lab / "rigs" / "multileaf-spring-only.yaml", "can.buses.rig.dbc", "DBC")
+
+
+def test_hanger_position_by_name(lab):
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d.update(hangers={"position": "Pos3"}),
+    )
+    r = load_rig(rig)
+    assert r.hangers.loaded_length == pytest.approx(0.948)  # digest Decision: 908 is a typo
+    edit(rig, lambda d: d.update(hangers={"position": "Pos9"}))
+    refused(rig, "hangers.position", "Normal")
+
+
+def test_malformed_yaml_refused(lab):
+    p = lab / "rigs" / "bad.yaml"
+    p.write_text("rigdaq: rig/1\nname: [unclosed\n")
+    refused(p, "bad.yaml", "valid YAML")
+
+
+def test_calibration_override_dir(lab):
+    edit(lab / "calibration" / "L2.yaml", lambda d: d.update(youngs_modulus="200 GPa"))
+    r = load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml", calibration_dir=lab / "calibration")
+    assert r.calibrations["L2"].youngs_modulus == 200e9

@@ -1,0 +1,42 @@
+"""The CLI frame and ``rigdaq check``: summaries, one-line errors with exit 2."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rigdaq import __version__
+from rigdaq.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_version(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["--version"])
+    assert e.value.code == 0
+    assert capsys.readouterr().out.strip() == f"rigdaq {__version__}"
+
+
+@pytest.mark.parametrize("rig", sorted((ROOT / "rigs").glob("*.yaml")), ids=lambda p: p.stem)
+def test_check_prints_summary(rig, capsys):
+    assert main(["check", str(rig)]) == 0
+    out = capsys.readouterr().out
+    assert "front 6clc: det(A) 1.3365e-03 m^3, cond(A) 27.3" in out
+    assert "  Z3   L13          211.35       94.870      20.0508  measured" in out
+    assert "  X1   L1           207.09      100.000      20.7090  nominal" in out
+    assert out.strip().endswith("ok")
+
+
+def test_user_error_is_one_line_exit_2(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "rigdaq.cli", "check", str(tmp_path / "missing.yaml")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 2
+    assert "Traceback" not in proc.stderr
+    assert proc.stderr.count("\n") == 1
+    assert "missing.yaml" in proc.stderr
