@@ -109,7 +109,7 @@ class SixAxisGeometry:
     def cell_forces(self, force: ArrayLike, point: ArrayLike) -> NDArray[np.float64]:
         """Eq A.6: cell forces x solving A x = b for an applied force FA at (dx, dy, dz)."""
         b = self.applied_loads(force, point)
-        x: NDArray[np.float64] = np.linalg.solve(self.matrix, b[..., None])[..., 0]
+        x: NDArray[np.float64] = np.linalg.solve(self.matrix, b[..., None])[..., 0].astype(float)
         return x
 
     @staticmethod
