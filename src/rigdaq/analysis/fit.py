@@ -1,0 +1,266 @@
+"""Fit an EPLS model to a force-displacement record: thesis estimates, then least squares.
+
+Kat (2012) Ch 3 section 2 (Fig 3.20) reads k, kL, kUL and the yield fraction off the branches
+of a record; :func:`fit_epls` does that automatically for the initial estimates and then refines
+every parameter by least squares on the whole force history.
+"""
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import least_squares
+
+from rigdaq.analysis import metrics as mt
+from rigdaq.analysis.epls import MODELS, ElasticLinear, ElasticNonlinear, SmoothEPLS
+from rigdaq.analysis.loops import Branch, Record, split_record
+from rigdaq.errors import CalibrationError, SignalError
+
+__all__ = ["FitResult", "fit_epls", "initial_estimates"]
+
+ModelName = Literal["elastic-linear", "elastic-nonlinear", "smooth"]
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FitResult:
+    """Fitted EPLS parameters with one-sigma uncertainties and fit diagnostics.
+
+    Attributes
+    ----------
+    model : str
+        "elastic-linear", "elastic-nonlinear" or "smooth".
+    params, uncertainty, initial : dict
+        Fitted values, their standard deviations (from the least-squares Jacobian) and the
+        thesis-procedure starting values, keyed k, kL, kUL (and fy) in N/m.
+    rms, max_error : float
+        Root-mean-square and largest absolute force error of the fit [N].
+    metrics : dict
+        Sprague & Geers, Russell and m%RE (m%REm and m%REs at 10 %) of the fitted force against
+        the measured one, in percent (:mod:`rigdaq.analysis.metrics`).
+    """
+
+    model: str
+    params: dict[str, float]
+    uncertainty: dict[str, float]
+    initial: dict[str, float]
+    rms: float
+    max_error: float
+    n_samples: int
+    metrics: dict[str, float] = field(default_factory=dict)
+
+    def build(self) -> ElasticLinear | ElasticNonlinear | SmoothEPLS:
+        """The fitted model, ready for ``.force(x)``."""
+        return MODELS[self.model](**self.params)
+
+
+def _noise_sigma(force: FloatArray) -> float:
+    """Noise standard deviation from the MAD of second differences (robust to the signal)."""
+    d2 = np.diff(force, n=2)
+    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
+
+
+def _long_branches(x: FloatArray, record: Record) -> list[Branch]:
+    """Branches spanning at least half the outer loop (the thesis reads its lines off those)."""
+    span = record.outer.span if record.outer else float(np.ptp(x))
+    return [b for b in record.branches if abs(x[b.stop] - x[b.start]) >= 0.5 * span]
+
+
+def _layered_slope(x: FloatArray, force: FloatArray, picked: list[NDArray[np.intp]]) -> float:
+    """Least-squares slope of a line through the origin over the picked samples."""
+    if not picked:
+        raise CalibrationError("no layered branch long enough to fit a layered stiffness")
+    idx = np.concatenate(picked)
+    return float(np.dot(force[idx], x[idx]) / np.dot(x[idx], x[idx]))
+
+
+def _layered_samples(x: FloatArray, b: Branch, loading: bool) -> NDArray[np.intp]:
+    """Second half of a branch, on the loading (away from 0) or unloading side."""
+    idx = np.arange(b.start, b.stop + 1)
+    s = np.abs(x[idx] - x[b.start])
+    away = x[idx] * b.direction > 0
+    keep = (s > 0.5 * s[-1]) & (away == loading) & (np.abs(x[idx]) > 0.1 * np.abs(x).max())
+    return idx[keep]
+
+
+def _solid_slope(
+    x: FloatArray, force: FloatArray, branches: list[Branch], kL: float, kUL: float
+) -> float:
+    """k: median secant slope from each turning point over its first part (Fig 3.20)."""
+    fmax = float(np.abs(force).max())
+    slopes = []
+    for b in branches:
+        f_tp, x_tp = force[b.start], x[b.start]
+        if abs(f_tp) < 0.3 * fmax:
+            continue
+        width = max((kL - kUL) * abs(x_tp), 0.05 * abs(f_tp))
+        idx = np.arange(b.start + 1, b.stop + 1)
+        df = np.abs(force[idx] - f_tp)
+        first_out = np.flatnonzero(df > 0.35 * width)
+        end = first_out[0] if first_out.size else idx.size
+        win = idx[:end][df[:end] > 0.05 * width]
+        if win.size:
+            slopes.append(np.median((force[win] - f_tp) / (x[win] - x_tp)))
+    if not slopes:
+        raise CalibrationError("no turning point with a measurable solid-beam slope")
+    return float(np.median(slopes))
+
+
+def _yield_fraction(
+    x: FloatArray, force: FloatArray, branches: list[Branch], k: float, sigma: float
+) -> float:
+    """fy by Eq 3.4: where an unloading branch leaves the solid line, over its TP force."""
+    fmax = float(np.abs(force).max())
+    fractions = []
+    for b in branches:
+        f_tp, x_tp = force[b.start], x[b.start]
+        if abs(f_tp) < 0.3 * fmax or x_tp * b.direction >= 0:
+            continue
+        idx = np.arange(b.start, b.stop + 1)
+        dev = np.abs(force[idx] - (f_tp + k * (x[idx] - x_tp)))
+        off = np.flatnonzero(dev > max(4.0 * sigma, 0.01 * abs(f_tp)))
+        if off.size:
+            fractions.append(force[idx[off[0]]] / f_tp)
+    return float(np.clip(np.median(fractions), 0.5, 0.99)) if fractions else 0.87
+
+
+def initial_estimates(
+    x: FloatArray, force: FloatArray, record: Record, model: ModelName
+) -> dict[str, float]:
+    """Starting values by the thesis procedure (Kat (2012) Fig 3.20, Eq 3.4).
+
+    kL and kUL are lines through the origin fitted to the layered halves of the long loading and
+    unloading branches; k is the slope from each turning point to where the curve leaves the
+    solid line; fy is the force where an unloading branch deviates from that line over its
+    turning-point force (Eq 3.4).
+    """
+    long = _long_branches(x, record)
+    kL = _layered_slope(x, force, [_layered_samples(x, b, True) for b in long])
+    kUL = _layered_slope(x, force, [_layered_samples(x, b, False) for b in long])
+    kL, kUL = max(kL, kUL), min(kL, kUL)
+    k = max(_solid_slope(x, force, long, kL, kUL), 1.2 * kL)
+    params = {"k": k, "kL": kL, "kUL": kUL}
+    if model == "elastic-nonlinear":
+        params["fy"] = _yield_fraction(x, force, long, k, _noise_sigma(force))
+    return params
+
+
+def _to_theta(p: dict[str, float], scale: float) -> FloatArray:
+    """Ordered parameters -> free variables (kUL, kL - kUL, k - kL [, fy]), all >= 0."""
+    th = [p["kUL"] / scale, (p["kL"] - p["kUL"]) / scale, (p["k"] - p["kL"]) / scale]
+    if "fy" in p:
+        th.append(p["fy"])
+    return np.asarray(th)
+
+
+def _jacobian_map(n: int, scale: float) -> FloatArray:
+    """d(k, kL, kUL[, fy]) / d(theta): the linear map back from the free variables."""
+    a = np.zeros((n, n))
+    a[0, :3] = scale  # k = kUL + (kL - kUL) + (k - kL)
+    a[1, :2] = scale
+    a[2, 0] = scale
+    if n == 4:
+        a[3, 3] = 1.0
+    return a
+
+
+def _from_theta(th: FloatArray, scale: float) -> dict[str, float]:
+    vals = _jacobian_map(th.size, scale) @ th
+    keys = ["k", "kL", "kUL", "fy"][: th.size]
+    return dict(zip(keys, (float(v) for v in vals), strict=True))
+
+
+def _metrics(measured: FloatArray, predicted: FloatArray, noise_floor: float) -> dict[str, float]:
+    """Every metric of :mod:`rigdaq.analysis.metrics` (Kat (2012) Ch 5), in percent."""
+    sg = mt.sprague_geers(measured, predicted)
+    ru = mt.russell(measured, predicted)
+    re = mt.modified_re(measured, predicted, level=10.0, noise_floor=noise_floor)
+    p_level = np.nan if re.p_level is None else re.p_level
+    values = {
+        "sg_magnitude": sg.magnitude,
+        "sg_phase": sg.phase,
+        "sg_comprehensive": sg.comprehensive,
+        "russell_magnitude": ru.magnitude,
+        "russell_phase": ru.phase,
+        "russell_comprehensive": ru.comprehensive,
+        "mre_mean": re.mean,
+        "mre_p_mean": re.p_mean,
+        "mre_level": 10.0,
+        "mre_p_level": p_level,
+    }
+    return {key: float(np.asarray(v)) for key, v in values.items()}
+
+
+def fit_epls(
+    x: ArrayLike,
+    force: ArrayLike,
+    model: ModelName = "elastic-nonlinear",
+    *,
+    threshold: float | None = None,
+    noise_floor: float = 25.0,
+) -> FitResult:
+    """Fit an EPLS model to a measured force-displacement record.
+
+    Parameters
+    ----------
+    x, force : array_like
+        Displacement [m] and spring force [N] histories of equal length, compression negative.
+    model : {"elastic-nonlinear", "elastic-linear", "smooth"}
+        Formulation (see :mod:`rigdaq.analysis.epls`); "smooth" fits k, kL, kUL at the default
+        sharpness.
+    threshold : float, optional
+        Turning-point hysteresis on x [m] (default 2 % of the range, see
+        :func:`rigdaq.analysis.loops.split_record`).
+    noise_floor : float, default 25.0
+        Measured |F| below this is set to 0 for m%RE (the thesis used 25 N, Ch 5).
+
+    Returns
+    -------
+    FitResult
+
+    Notes
+    -----
+    The least squares (scipy ``least_squares``, trust-region reflective) minimise
+    sum (F_model - F)^2 over the whole history in the variables kUL, kL - kUL, k - kL (all
+    >= 0, so k > kL >= kUL holds) and fy in (0, 1]. Standard deviations come from
+    s^2 (J^T J)^-1 with s^2 the residual variance; residuals of a hysteresis fit are
+    correlated, so read them as a lower bound.
+    """
+    xa = np.asarray(x, dtype=np.float64)
+    fa = np.asarray(force, dtype=np.float64)
+    if model not in MODELS:
+        raise SignalError(f"unknown EPLS model {model!r}; valid: {', '.join(MODELS)}")
+    if xa.shape != fa.shape or xa.ndim != 1:
+        raise SignalError(f"x and force must be equal 1-D histories, got {xa.shape}, {fa.shape}")
+    if not (np.isfinite(xa).all() and np.isfinite(fa).all()):
+        raise SignalError("x or force contains NaN or Inf")
+    record = split_record(xa, threshold)
+    p0 = initial_estimates(xa, fa, record, model)
+    cls = MODELS[model]
+    scale = p0["kL"]
+
+    def residual(th: FloatArray) -> FloatArray:
+        return cls(**_from_theta(th, scale)).force(xa) - fa
+
+    th0 = _to_theta(p0, scale)
+    lower = np.array([1e-3, 0.0, 1e-3, 0.05][: th0.size])
+    upper = np.array([np.inf, np.inf, np.inf, 1.0][: th0.size])
+    sol = least_squares(residual, np.clip(th0, lower, upper), bounds=(lower, upper), method="trf")
+    params = _from_theta(sol.x, scale)
+    r = sol.fun
+    dof = max(r.size - th0.size, 1)
+    cov_th = np.linalg.pinv(sol.jac.T @ sol.jac) * float(r @ r) / dof
+    a = _jacobian_map(th0.size, scale)
+    sd = np.sqrt(np.clip(np.diag(a @ cov_th @ a.T), 0.0, None))
+    predicted = fa + r
+    return FitResult(
+        model=model,
+        params=params,
+        uncertainty=dict(zip(params, (float(v) for v in sd), strict=True)),
+        initial=p0,
+        rms=float(np.sqrt(np.mean(r**2))),
+        max_error=float(np.max(np.abs(r))),
+        n_samples=int(r.size),
+        metrics=_metrics(fa, predicted, noise_floor),
+    )
