@@ -134,7 +134,13 @@ def _nonlinear_run(
 
 @njit(cache=True, inline="always")
 def _transition(xi: float, n: float) -> float:
-    """Menegotto-Pinto shape xi / (1 + xi^n)^(1/n) (n = 2 and 4 by square roots: fast)."""
+    """Menegotto-Pinto shape xi / (1 + xi^n)^(1/n) (n = 2 and 4 by square roots: fast).
+
+    Beyond |xi| = 1e12 the shape equals sign(xi) to double precision; returning that avoids
+    inf / inf when a branch's span is denormal-small.
+    """
+    if abs(xi) > 1e12:
+        return math.copysign(1.0, xi)
     if n == 4.0:
         x2 = xi * xi
         return xi / math.sqrt(math.sqrt(1.0 + x2 * x2))
