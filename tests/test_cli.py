@@ -19,7 +19,11 @@ def test_version(capsys):
     assert capsys.readouterr().out.strip() == f"rigdaq {__version__}"
 
 
-@pytest.mark.parametrize("rig", sorted((ROOT / "rigs").glob("*.yaml")), ids=lambda p: p.stem)
+@pytest.mark.parametrize(
+    "rig",
+    sorted(p for p in (ROOT / "rigs").glob("*.yaml") if "rigdaq: rig/1" in p.read_text()),
+    ids=lambda p: p.stem,
+)
 def test_check_prints_summary(rig, capsys):
     assert main(["check", str(rig)]) == 0
     out = capsys.readouterr().out

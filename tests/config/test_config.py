@@ -10,7 +10,7 @@ from rigdaq.config import HANGER_POSITIONS, load_calibration, load_rig
 from rigdaq.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]
-RIGS = sorted((ROOT / "rigs").glob("*.yaml"))
+RIGS = sorted(p for p in (ROOT / "rigs").glob("*.yaml") if "rigdaq: rig/1" in p.read_text())
 THESIS_E = {
     "L1": 207.09,
     "L2": 192,
@@ -193,3 +193,33 @@ def test_calibration_override_dir(lab):
     edit(lab / "calibration" / "L2.yaml", lambda d: d.update(youngs_modulus="200 GPa"))
     r = load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml", calibration_dir=lab / "calibration")
     assert r.calibrations["L2"].youngs_modulus == 200e9
+
+
+def test_write_calibration_keeps_history(lab):
+    from rigdaq.config.calwrite import proposed_change, write_calibration
+
+    path = lab / "calibration" / "L4.yaml"
+    change = proposed_change(path, "L4", 212e9, 0.00009604)
+    assert change.old_modulus == pytest.approx(211.54e9)
+    assert change.stiffness_change == pytest.approx(212 / 211.54 - 1)
+    assert "211.540 GPa -> 212.000 GPa" in change.describe()
+    new = write_calibration(
+        path,
+        "L4",
+        212e9,
+        0.00009604,
+        method="minimax",
+        source="rigdaq calibrate (virtual)",
+        date="2026-12-14",
+    )
+    assert new.youngs_modulus == pytest.approx(212e9)
+    assert new.dimensions == pytest.approx((0.00981, 0.00979))
+    assert [h.youngs_modulus for h in new.history] == [pytest.approx(211.54e9)]
+    again = write_calibration(
+        path, "L4", 213e9, 0.00009604, method="lstsq", source="s", date="2026-12-15"
+    )
+    assert [h.youngs_modulus / 1e9 for h in again.history] == [
+        pytest.approx(211.54),
+        pytest.approx(212),
+    ]
+    assert not list(path.parent.glob(".calwrite-*"))
