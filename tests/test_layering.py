@@ -7,8 +7,20 @@ import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "rigdaq"
 PURE = ("loadcell", "analysis", "signals")
-FORBIDDEN = ("rigdaq.bus", "rigdaq.record", "rigdaq.sequence", "rigdaq.cli", "rigdaq.commands",
-             "rigdaq.config", "rigdaq.sim", "rigdaq.report", "can", "cantools", "h5py", "mcap")
+FORBIDDEN = (
+    "rigdaq.bus",
+    "rigdaq.record",
+    "rigdaq.sequence",
+    "rigdaq.cli",
+    "rigdaq.commands",
+    "rigdaq.config",
+    "rigdaq.sim",
+    "rigdaq.report",
+    "can",
+    "cantools",
+    "h5py",
+    "mcap",
+)
 
 
 def imports(path: Path) -> set[str]:
