@@ -1,0 +1,180 @@
+"""The default signal library (version 1), the same definitions as ``rigs/signals.yaml``.
+
+Displacements in m (compression negative), forces in N, times in s, frequencies in Hz, phases
+in degrees. Kat (2012) lost the exact offsets and amplitudes of signals 1 and 2 (digest
+section 3, Decision); these values are rigdaq's, chosen for the multi-leaf spring (about -50 kN
+near -32 mm, a working stroke of about 0 to -60 mm) and explained in ``docs/signals.md``.
+A test keeps this constant equal to the YAML file.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["DEFAULT_LIBRARY"]
+
+
+def _blocks(*rows: tuple[float, float, int]) -> list[dict[str, Any]]:
+    return [{"offset": o, "amplitude": a, "cycles": n} for o, a, n in rows]
+
+
+DEFAULT_LIBRARY: dict[str, Any] = {
+    "version": 1,
+    "sample_rate": 200.0,
+    "signals": {
+        "1": {
+            "kind": "blocks",
+            "quantity": "displacement",
+            "description": "0.25 Hz blocks nesting in an outer loop -57..+3 mm (in-service)",
+            "frequency": 0.25,
+            "taper": 4.0,
+            "transition": 4.0,
+            "blocks": _blocks(
+                (-0.027, 0.030, 3),
+                (-0.027, 0.020, 3),
+                (-0.027, 0.010, 3),
+                (-0.027, 0.005, 3),
+                (-0.015, 0.010, 3),
+                (-0.040, 0.010, 3),
+                (-0.027, 0.030, 2),
+            ),
+        },
+        "1m": {
+            "kind": "blocks",
+            "quantity": "displacement",
+            "description": "modified signal 1, never extends: outer loop -57..-1 mm (spring only)",
+            "frequency": 0.25,
+            "taper": 4.0,
+            "transition": 4.0,
+            "blocks": _blocks(
+                (-0.029, 0.028, 3),
+                (-0.029, 0.020, 3),
+                (-0.029, 0.010, 3),
+                (-0.029, 0.005, 3),
+                (-0.015, 0.010, 3),
+                (-0.040, 0.010, 3),
+                (-0.029, 0.028, 2),
+            ),
+        },
+        "2": {
+            "kind": "blocks",
+            "quantity": "displacement",
+            "description": "0.25 Hz static-load steps, 8 mm amplitude, in an outer loop -57..-3 mm",
+            "frequency": 0.25,
+            "taper": 4.0,
+            "transition": 4.0,
+            "blocks": _blocks(
+                (-0.030, 0.027, 3),
+                (-0.012, 0.008, 3),
+                (-0.022, 0.008, 3),
+                (-0.032, 0.008, 3),
+                (-0.042, 0.008, 3),
+                (-0.030, 0.015, 3),
+                (-0.030, 0.027, 2),
+            ),
+        },
+        "3": {
+            "kind": "random",
+            "quantity": "displacement",
+            "description": "band-limited random 0.6 Hz, compression only, rms 19.2 mm",
+            "bandwidth": 0.6,
+            "rms": 0.0192,
+            "sign": "compression",
+            "duration": 600.0,
+            "taper": 10.0,
+            "seed": 0,
+        },
+        "4": {
+            "kind": "random",
+            "quantity": "displacement",
+            "description": "band-limited random 0.6 Hz, compression and extension, rms 16.9 mm",
+            "bandwidth": 0.6,
+            "rms": 0.0169,
+            "sign": "both",
+            "offset_std": -1.0,
+            "duration": 600.0,
+            "taper": 10.0,
+            "seed": 0,
+        },
+        "5": {
+            "kind": "random",
+            "quantity": "displacement",
+            "description": "band-limited random 0.6 Hz, extension only, rms 23 mm",
+            "bandwidth": 0.6,
+            "rms": 0.023,
+            "sign": "extension",
+            "duration": 600.0,
+            "taper": 10.0,
+            "seed": 0,
+        },
+        "sine-0.05": {
+            "kind": "sine",
+            "quantity": "displacement",
+            "description": "constant-amplitude sine 0.05 Hz, -27 +- 20 mm",
+            "frequency": 0.05,
+            "offset": -0.027,
+            "amplitude": 0.020,
+            "cycles": 3,
+            "taper": 20.0,
+        },
+        "sine-0.5": {
+            "kind": "sine",
+            "quantity": "displacement",
+            "description": "constant-amplitude sine 0.5 Hz, -27 +- 20 mm",
+            "frequency": 0.5,
+            "offset": -0.027,
+            "amplitude": 0.020,
+            "cycles": 10,
+            "taper": 4.0,
+        },
+        "sweep": {
+            "kind": "sweep",
+            "quantity": "displacement",
+            "description": "logarithmic sine sweep 0.05 -> 4 Hz, -27 +- 5 mm",
+            "f0": 0.05,
+            "f1": 4.0,
+            "duration": 300.0,
+            "method": "logarithmic",
+            "offset": -0.027,
+            "amplitude": 0.005,
+            "taper": 20.0,
+        },
+        "shakedown": {
+            "kind": "sine",
+            "quantity": "force",
+            "description": "cell shakedown: 22,300 N about -22,300 N at 0.5 Hz, 70 cycles",
+            "frequency": 0.5,
+            "offset": -22300.0,
+            "amplitude": 22300.0,
+            "cycles": 70,
+            "phase": 90.0,
+            "taper": 0.0,
+        },
+        "calibration": {
+            "kind": "history",
+            "quantity": "force",
+            "description": "cell calibration: -39,639 N to +19,819.6 N, reversals and dwells",
+            "rate": 4000.0,
+            "levels": [
+                [0.0, 5.0],
+                [-9909.75, 5.0],
+                [-19819.5, 5.0],
+                [-29729.25, 5.0],
+                [-39639.0, 10.0],
+                [-29729.25, 5.0],
+                [-19819.5, 5.0],
+                [-9909.75, 5.0],
+                [0.0, 10.0],
+                [9909.8, 5.0],
+                [19819.6, 10.0],
+                [9909.8, 5.0],
+                [0.0, 10.0],
+                [-19819.5, 5.0],
+                [-39639.0, 5.0],
+                [-9909.75, 5.0],
+                [-29729.25, 5.0],
+                [0.0, 10.0],
+            ],
+        },
+    },
+}
