@@ -73,3 +73,30 @@ def test_bad_limits_refused():
         Limit("x", "x", 1, -1, Action.STOP)
     with pytest.raises(ValueError, match="margin"):
         Limit("x", "x", -1, 1, Action.STOP, margin=1.5)
+
+
+def test_absolute_limit_clears_near_zero():
+    mon = LimitMonitor((Limit("cell", "L1", 0, 100, Action.STOP, margin=5, absolute=True),))
+    assert mon.update([0, 1], {"L1": [-101, 0.0]}) is Action.NONE
+    assert len(mon.breaches) == 1
+
+
+def test_rig_limits_graded():
+    from rigdaq.sequence.limits import rig_limits
+
+    lims = rig_limits(("L1",), 49e3, (-70e3, 2e3), (-0.08, 0.002), 0.005)
+    mon = LimitMonitor(lims)
+    base = {
+        "L1": [0.0],
+        "spring_force": [0.0],
+        "displacement": [0.0],
+        "tracking_error": [0.0],
+        "interlock": [0.0],
+        "tripped": [0.0],
+        "loss_rate": [0.0],
+    }
+    assert mon.update([0], base) is Action.NONE
+    assert mon.update([1], {**base, "L1": [-45e3]}) is Action.INDICATE
+    assert mon.update([2], {**base, "tracking_error": [0.006]}) is Action.HOLD
+    assert mon.update([3], {**base, "interlock": [1.0]}) is Action.STOP
+    assert "interlock (stop)" in mon.reason()

@@ -28,7 +28,8 @@ class Action(enum.IntEnum):
 class Limit:
     """Band [low, high] on ``channel`` with ``action`` and hysteresis ``margin`` (same unit).
 
-    ``absolute`` compares |value| (e.g. per-cell force against 5000 kg in either sign).
+    ``absolute`` compares |value| with ``high`` only (e.g. per-cell force against 5000 kg in
+    either sign); ``low`` is then 0.
     """
 
     name: str
@@ -86,8 +87,11 @@ class LimitMonitor:
         return self.action
 
     def _scan(self, lim: Limit, t: np.ndarray, v: np.ndarray) -> None:
-        outside = (v < lim.low) | (v > lim.high)
-        inside = (v >= lim.low + lim.margin) & (v <= lim.high - lim.margin)
+        if lim.absolute:  # |v| against high only: a value near zero is well inside
+            outside, inside = v > lim.high, v <= lim.high - lim.margin
+        else:
+            outside = (v < lim.low) | (v > lim.high)
+            inside = (v >= lim.low + lim.margin) & (v <= lim.high - lim.margin)
         state = self.active.get(lim.name, False)
         i = 0
         while i < v.size:
@@ -115,3 +119,52 @@ class LimitMonitor:
             (lim for lim in self.limits if self.active.get(lim.name)), key=lambda x: -x.action
         )
         return "; ".join(f"{lim.name} ({lim.action.name.lower()})" for lim in act) or "none"
+
+
+WARN_FRACTION = 0.9
+"""Each force, stroke and tracking limit first indicates at this fraction of its band."""
+HYSTERESIS = 0.02
+"""Hysteresis margin as a fraction of each band's width (no chatter on a noisy edge)."""
+
+
+def _graded(
+    name: str, channel: str, lo: float, hi: float, action: Action, absolute: bool = False
+) -> tuple[Limit, Limit]:
+    margin = HYSTERESIS * (hi - lo)
+    centre = 0.5 * (lo + hi) if not absolute else 0.0
+    wlo, whi = centre + WARN_FRACTION * (lo - centre), centre + WARN_FRACTION * (hi - centre)
+    return (
+        Limit(
+            f"{name} warning", channel, wlo, whi, Action.INDICATE, margin * WARN_FRACTION, absolute
+        ),
+        Limit(name, channel, lo, hi, action, margin, absolute),
+    )
+
+
+def rig_limits(
+    cells: tuple[str, ...],
+    cell_force: float,
+    spring_force: tuple[float, float],
+    stroke: tuple[float, float],
+    tracking_error: float,
+    max_loss_rate: float = 0.01,
+) -> tuple[Limit, ...]:
+    """The live limits of a characterisation run, graded as servo controllers grade them.
+
+    Per-cell force (|F| <= ``cell_force``), spring force and displacement (stroke): indicate at
+    90 % of the band, stop at the band. Tracking error |setpoint - displacement|: indicate at
+    90 %, hold at the limit (the servo is not following; freeze and let it catch up). Actuator
+    interlock open or tripped: stop. Link loss rate above ``max_loss_rate``: stop.
+    """
+    out: list[Limit] = []
+    for c in cells:
+        out += _graded(f"cell {c}", c, 0.0, cell_force, Action.STOP, absolute=True)
+    out += _graded("spring force", "spring_force", *spring_force, Action.STOP)
+    out += _graded("stroke", "displacement", *stroke, Action.STOP)
+    out += _graded(
+        "tracking error", "tracking_error", 0.0, tracking_error, Action.HOLD, absolute=True
+    )
+    out.append(Limit("interlock", "interlock", -0.5, 0.5, Action.STOP))
+    out.append(Limit("actuator tripped", "tripped", -0.5, 0.5, Action.STOP))
+    out.append(Limit("link loss", "loss_rate", -1.0, max_loss_rate, Action.STOP))
+    return tuple(out)
