@@ -131,7 +131,8 @@ def _graded(
     name: str, channel: str, lo: float, hi: float, action: Action, absolute: bool = False
 ) -> tuple[Limit, Limit]:
     margin = HYSTERESIS * (hi - lo)
-    centre = 0.5 * (lo + hi) if not absolute else 0.0
+    # warn at 90 % of each bound measured from rest (0) when rest is inside the band
+    centre = 0.0 if absolute or lo < 0.0 < hi else 0.5 * (lo + hi)
     wlo, whi = centre + WARN_FRACTION * (lo - centre), centre + WARN_FRACTION * (hi - centre)
     return (
         Limit(
