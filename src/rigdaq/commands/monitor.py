@@ -1,0 +1,317 @@
+"""``rigdaq monitor RIG``: live view of a rig's channels, loads, frame rates and link health.
+
+The acquisition runs as always (receive threads into bounded rings); this command polls it,
+converts every sample and keeps running statistics, and hands a small snapshot to a display
+thread at most ``--refresh`` times a second. A slow terminal only makes the display thread
+miss snapshots (counted as dropped updates): it never holds up the poll, so it never costs a
+sample. With ``--virtual`` the rig file's simulation truth runs as a real-time virtual rig on a
+private virtual bus; ``--drive sine`` streams a slow sine to the actuator through the setpoint
+stream (``--amplitude``, ``--period``; the sine starts and ends at rest).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from typing import Any, TextIO
+
+import numpy as np
+
+from rigdaq.bus.acquire import Acquisition
+from rigdaq.bus.busload import frame_bits
+from rigdaq.bus.codec import BlockEncoder
+from rigdaq.bus.open import open_bus
+from rigdaq.bus.pipeline import ConvertedBlock
+from rigdaq.bus.setpoint import MODE_HOLD, SetpointStream
+from rigdaq.config.can import CanConfig
+from rigdaq.config.rig import Rig, load_rig
+from rigdaq.errors import ConfigError, RigdaqError
+
+TARE_S = 0.5
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("monitor", help="live view of channels, loads, frame rates, link health")
+    p.add_argument("rig", help="rig file, e.g. rigs/multileaf-spring-only.yaml")
+    p.add_argument("--virtual", action="store_true", help="run the rig's virtual twin")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="stop after S s")
+    p.add_argument("--drive", choices=("none", "sine"), default="none", help="actuator drive")
+    p.add_argument("--amplitude", type=float, default=16.0, metavar="MM", help="sine [mm]")
+    p.add_argument("--period", type=float, default=10.0, metavar="S", help="sine period [s]")
+    p.add_argument("--refresh", type=float, default=4.0, metavar="HZ", help="display rate")
+    p.set_defaults(func=run)
+
+
+def sine(amplitude: float, period: float, rate: float, cycles: float) -> Iterator[float]:
+    """x = -A (1 - cos(2 pi t / T)) [m]: from rest to -2A and back, ``cycles`` times."""
+    n = round(cycles * period * rate)
+    for k in range(n + 1):
+        yield -amplitude * (1.0 - math.cos(2.0 * math.pi * k / (period * rate)))
+
+
+@dataclass
+class Stats:
+    """Running statistics of everything polled (the summary) and the latest values."""
+
+    samples: int = 0
+    started: float = field(default_factory=time.monotonic)
+    latest: ConvertedBlock | None = None
+    force_min: float = math.inf
+    force_max: float = -math.inf
+    disp_min: float = math.inf
+    disp_max: float = -math.inf
+    tripped: int = 0
+
+    def add(self, c: ConvertedBlock, tripped: np.ndarray | None) -> None:
+        if len(c) == 0:
+            return
+        self.samples += len(c)
+        self.latest = c
+        with np.errstate(all="ignore"):
+            self.force_min = min(self.force_min, float(np.nanmin(c.spring_force)))
+            self.force_max = max(self.force_max, float(np.nanmax(c.spring_force)))
+            self.disp_min = min(self.disp_min, float(np.nanmin(c.displacement)))
+            self.disp_max = max(self.disp_max, float(np.nanmax(c.displacement)))
+        if tripped is not None:
+            self.tripped += int(np.nansum(tripped))
+
+
+class Display:
+    """Draws snapshots in its own thread; a snapshot it had no time for is dropped, counted."""
+
+    def __init__(self, out: TextIO, clear: bool) -> None:
+        self.out, self.clear = out, clear
+        self.shown = self.dropped = 0
+        self._slot: str | None = None
+        self._cv = threading.Condition()
+        self._stop = False
+        self._thread = threading.Thread(target=self._run, name="rigdaq-monitor", daemon=True)
+        self._thread.start()
+
+    def offer(self, text: str) -> None:
+        with self._cv:
+            if self._slot is not None:
+                self.dropped += 1
+            self._slot = text
+            self._cv.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self._cv:
+                while self._slot is None and not self._stop:
+                    self._cv.wait()
+                if self._slot is None:
+                    return
+                text, self._slot = self._slot, None
+            self.out.write(("\x1b[H\x1b[2J" if self.clear else "") + text + "\n")
+            self.out.flush()
+            self.shown += 1
+
+    def close(self) -> None:
+        with self._cv:
+            self._stop = True
+            self._cv.notify()
+        self._thread.join(timeout=2.0)
+
+
+def _loads_lines(c: ConvertedBlock) -> list[str]:
+    lines = ["6clc     Fx [N]    Fy [N]    Fz [N]  Mx [N.m]  My [N.m]  Mz [N.m]"]
+    for name, loads in c.loads.items():
+        v = loads[-1]
+        lines.append(f"{name:6}" + "".join(f"{x:10.1f}" for x in v))
+    return lines
+
+
+def _cells_line(c: ConvertedBlock) -> list[str]:
+    f = c.force[-1]
+    pairs = [f"{n}={v:8.1f}" for n, v in zip(c.cells, f, strict=True)]
+    return ["cells [N]: " + "  ".join(pairs[:6]), "           " + "  ".join(pairs[6:])]
+
+
+def _rates(acq: Acquisition, prev: dict[str, int], dt: float) -> tuple[str, float]:
+    now = dict(acq.health.messages)
+    rates = {m: (n - prev.get(m, 0)) / dt for m, n in now.items()}
+    prev.clear()
+    prev.update(now)
+    bits = sum(rates.values()) * frame_bits(8)
+    text = "  ".join(f"{m} {r:5.0f}/s" for m, r in sorted(rates.items()))
+    return text, bits
+
+
+def _health_line(acq: Acquisition) -> str:
+    h = acq.health
+    buses = list(h.buses.values())
+    errors = sum(b.error_frames for b in buses)
+    bus_off = sum(b.bus_off_events for b in buses)
+    ring = sum(b.buffer_full for b in buses)
+    return (
+        f"link: missing {sum(h.missing_frames.values())}  samples lost {h.samples_lost}  "
+        f"incomplete {h.samples_incomplete}  wrong dlc {sum(h.wrong_dlc.values())}  "
+        f"unknown ids {sum(h.unknown_ids.values())}  error frames {errors}  bus-off {bus_off}  "
+        f"ring full {ring}  flags {sum(h.flags.values())}"
+    )
+
+
+def render(rig: Rig, acq: Acquisition, stats: Stats, rates: str, load: float) -> str:
+    """The live view's text."""
+    elapsed = time.monotonic() - stats.started
+    lines = [f"rigdaq monitor: {rig.name}  t = {elapsed:6.1f} s  samples {stats.samples}"]
+    c = stats.latest
+    if c is not None and len(c):
+        lines.append(
+            f"actuator: displacement {c.displacement[-1] * 1e3:8.2f} mm   "
+            f"spring force {c.spring_force[-1] / 1e3:8.3f} kN"
+        )
+        lines += _cells_line(c) + _loads_lines(c)
+    lines.append(f"frames: {rates}")
+    lines.append(f"bus load {load * 100:5.1f} %")
+    lines.append(_health_line(acq))
+    return "\n".join(lines)
+
+
+def summary(rig: Rig, acq: Acquisition, stats: Stats, display: Display) -> str:
+    """The text printed when the monitor ends."""
+    h = acq.health
+    elapsed = time.monotonic() - stats.started
+    return "\n".join(
+        [
+            f"summary: {rig.name}, {elapsed:.1f} s, {stats.samples} samples "
+            f"({stats.samples / max(elapsed, 1e-9):.0f}/s), frames lost {h.frames_lost}, "
+            f"samples lost {h.samples_lost}",
+            f"displacement {stats.disp_min * 1e3:.2f} .. {stats.disp_max * 1e3:.2f} mm, "
+            f"spring force {stats.force_min / 1e3:.2f} .. {stats.force_max / 1e3:.2f} kN",
+            f"actuator tripped in {stats.tripped} samples; display updates shown "
+            f"{display.shown}, dropped {display.dropped} (a slow terminal drops only these)",
+        ]
+    )
+
+
+class _Session:
+    """Buses, virtual rig, acquisition and setpoint stream of one monitor run."""
+
+    def __init__(self, rig: Rig, args: argparse.Namespace) -> None:
+        from rigdaq.sim.loopback import converter_for, on_channel
+
+        self.rig, self.args = rig, args
+        cfg: CanConfig = rig.can
+        if args.virtual:
+            cfg = on_channel(cfg, "virtual", f"rigdaq-monitor-{os.getpid()}")
+        self.cfg = cfg
+        self.converter = converter_for(rig)
+        self.virtual: Any = None
+        self.stream: SetpointStream | None = None
+        self.acq = Acquisition(cfg)
+
+    def start(self) -> None:
+        if self.args.virtual:
+            from rigdaq.sim.rig import VirtualRig
+
+            if self.rig.simulation is None:
+                raise ConfigError(self.rig.path, "simulation", None, "a simulation file")
+            bus_cfg = self.cfg.bus(self.cfg.setpoint.bus)
+            from rigdaq.sim.truth import load_truth
+
+            self.virtual = VirtualRig(
+                load_truth(self.rig.simulation),
+                open_bus(bus_cfg, preserve_timestamps=True),
+                dbc=bus_cfg.dbc,
+                sample_rate=self.cfg.sample_rate,
+                own_bus=True,
+            )
+            self.virtual.start()
+        self.acq.start()
+
+    def drive(self) -> None:
+        a = self.args
+        sp = self.cfg.setpoint
+        bus_cfg = self.cfg.bus(sp.bus)
+        cycles = max(1.0, math.floor(((a.duration or 20.0) - 2 * TARE_S) / a.period))
+        src = sine(a.amplitude * 1e-3, a.period, sp.rate, cycles)
+        self.stream = SetpointStream(
+            open_bus(bus_cfg),
+            BlockEncoder(bus_cfg.dbc),
+            src,
+            rate=sp.rate,
+            message=sp.message,
+            own_bus=True,
+        ).start()
+
+    def hold_when_done(self) -> None:
+        """Once the sine is exhausted its counter freezes: switch to hold before the actuator's
+        counter watchdog (100 ms) trips it."""
+        if self.stream is not None and self.stream.exhausted and self.stream.mode != MODE_HOLD:
+            self.stream.mode = MODE_HOLD
+
+    def stop(self) -> None:
+        if self.virtual is not None:
+            self.virtual.close()
+        if self.stream is not None:
+            self.stream.stop()
+        self.acq.stop()
+
+
+def _try_tare(session: _Session, parts: list[dict[str, np.ndarray]], started: float) -> bool:
+    """Tare on the samples at rest once ``TARE_S`` has passed, then start the drive."""
+    n = sum(len(p[session.rig.cells[0]]) for p in parts)
+    if time.monotonic() - started < TARE_S or n == 0:
+        return False
+    session.converter.tare({k: np.concatenate([p[k] for p in parts]) for k in parts[0]})
+    if session.args.drive == "sine":
+        session.drive()
+    return True
+
+
+def run(args: argparse.Namespace) -> int:
+    rig = load_rig(args.rig)
+    session = _Session(rig, args)
+    out = sys.stdout
+    display = Display(out, clear=out.isatty())
+    stats = Stats()
+    tared = False
+    prev: dict[str, int] = {}
+    last_draw = time.monotonic()
+    tare_parts: list[dict[str, np.ndarray]] = []
+    try:
+        session.start()
+        while args.duration is None or time.monotonic() - stats.started < args.duration:
+            time.sleep(0.02)
+            s = session.acq.poll().samples
+            if not tared:
+                tare_parts.append(dict(s.values))
+                tared = _try_tare(session, tare_parts, stats.started)
+                continue
+            session.hold_when_done()
+            stats.add(session.converter.convert(s), s.values.get("ACTUATOR_FB.tripped"))
+            now = time.monotonic()
+            if now - last_draw >= 1.0 / args.refresh:
+                rates, bits = _rates(session.acq, prev, now - last_draw)
+                bitrate = session.cfg.bus(session.cfg.setpoint.bus).bitrate
+                last_draw = now
+                display.offer(render(rig, session.acq, stats, rates, bits / bitrate))
+    finally:
+        session.stop()
+        display.close()
+    print(summary(rig, session.acq, stats, display))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m rigdaq.commands.monitor ...``: this command on its own (used by scripts/demo)."""
+    parser = argparse.ArgumentParser(prog="rigdaq")
+    register(parser.add_subparsers(dest="command"))
+    args = parser.parse_args(["monitor", *(sys.argv[1:] if argv is None else argv)])
+    try:
+        return int(args.func(args))
+    except RigdaqError as exc:
+        print(f"rigdaq monitor: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

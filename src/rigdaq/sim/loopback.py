@@ -1,0 +1,258 @@
+"""Stepped closed loop for tests and scripts: lockstep setpoints, a stepped rig, an acquisition.
+
+In stepped mode nothing runs on a clock, so the pieces that are threads in real time are driven
+here in lockstep, deterministically: :class:`LockstepSetpoints` sends one SETPOINT frame (new
+counter, new heartbeat) every ``every`` samples and steps the rig in between;
+:func:`collect` waits until an acquisition has received every frame the rig sent and polls it.
+:class:`SimLoop` puts the three together for a rig file. Works on any python-can interface
+(``virtual`` in-process, ``socketcan`` on vcan0).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterable
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any, cast
+
+import can
+import numpy as np
+
+from rigdaq.bus.acquire import Acquisition
+from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.codec import BlockEncoder
+from rigdaq.bus.open import open_bus
+from rigdaq.bus.pipeline import Converter, SixAxisSpec
+from rigdaq.config.can import BusConfig, CanConfig
+from rigdaq.errors import BusError, ConfigError
+from rigdaq.loadcell.bridge import BridgeType
+from rigdaq.sim.actuator import HOLD, RUN
+from rigdaq.sim.faults import Fault
+from rigdaq.sim.rig import TruthBlock, VirtualRig
+from rigdaq.sim.truth import SimTruth, load_truth
+
+if TYPE_CHECKING:
+    from rigdaq.config.rig import Rig
+
+
+class LockstepSetpoints:
+    """SETPOINT frames sent in lockstep with a stepped rig.
+
+    Parameters
+    ----------
+    bus : can.BusABC
+        The bus to send on (not the rig's own bus instance: a bus does not hear itself).
+    encoder : BlockEncoder
+        Encoder of the rig's DBC.
+    rig : VirtualRig
+        The rig to step.
+    every : int
+        Samples per setpoint; keep ``every / sample_rate`` well under the 50 ms heartbeat
+        timeout (default 10 samples = 20 ms at 500 Hz).
+    """
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        encoder: BlockEncoder,
+        rig: VirtualRig,
+        every: int = 10,
+        message: str = "SETPOINT",
+    ) -> None:
+        if every < 1:
+            raise ValueError(f"every must be >= 1 sample, got {every}")
+        self.bus, self.encoder, self.rig, self.every = bus, encoder, rig, every
+        self.message = message
+        self.frame_id = encoder.decoder.message(message).frame_id
+        self.counter = 0
+        self.heartbeat = 0
+        self.sent = 0
+
+    def send(self, value: float, mode: int = RUN, *, advance: bool = True) -> None:
+        """Send one frame: ``advance`` the counter (a new setpoint) or repeat it (stale)."""
+        if advance:
+            self.counter = (self.counter + 1) % 65536
+        self.heartbeat = (self.heartbeat + 1) % 256
+        data = self.encoder.encode(
+            self.message,
+            {
+                "disp_cmd": np.array([value]),
+                "counter": self.counter,
+                "heartbeat": self.heartbeat,
+                "mode": mode,
+            },
+            saturate=True,
+        )
+        self.bus.send(
+            can.Message(arbitration_id=self.frame_id, is_extended_id=False, data=data[0].tobytes())
+        )
+        self.sent += 1
+
+    def drive(self, values: Iterable[float], mode: int = RUN) -> list[TruthBlock]:
+        """Send each value and step the rig ``every`` samples after it; the truth blocks."""
+        out = []
+        for v in values:
+            self.send(float(v), mode)
+            out.append(self.rig.step(self.every))
+        return out
+
+    def hold(self, samples: int) -> list[TruthBlock]:
+        """Keep the heartbeat alive in hold mode for about ``samples`` samples."""
+        n = max(1, samples // self.every)
+        return self.drive([0.0] * n, mode=HOLD)
+
+
+def wait_received(acq: Acquisition, bus: str, frames: int, timeout: float = 30.0) -> int:
+    """Wait until ``bus`` of ``acq`` has received at least ``frames`` frames in all."""
+    h = acq.health.bus(bus)
+    deadline = time.monotonic() + timeout
+    while h.frames < frames:
+        if time.monotonic() > deadline:
+            raise BusError(f"acquisition got {h.frames} of {frames} frames within {timeout} s")
+        if h.stopped:
+            raise BusError(f"acquisition stopped: {h.stopped}")
+        time.sleep(0.002)
+    return h.frames
+
+
+def collect(
+    acq: Acquisition,
+    bus: str,
+    expected_frames: int,
+    *,
+    flush: bool = True,
+    timeout: float = 30.0,
+    settle: float = 0.02,
+) -> SampleBlock:
+    """Wait for ``expected_frames`` on ``bus`` (plus a quiet ``settle`` [s]) and poll all.
+
+    The poll is flushed by default, so incomplete trailing samples are emitted too.
+    """
+    n = wait_received(acq, bus, expected_frames, timeout)
+    while True:
+        time.sleep(settle)
+        now = acq.health.bus(bus).frames
+        if now == n:
+            break
+        n = now
+    return acq.poll(flush=flush).samples
+
+
+def converter_for(rig: Rig) -> Converter:
+    """The acquisition-side conversion of a rig file: its calibrations, amplifier and 6clcs."""
+    cells = rig.cells
+    cals = [rig.calibrations[c] for c in cells]
+    return Converter(
+        cells,
+        rig.amplifier.gauge_factor,
+        rig.amplifier.poisson,
+        [c.youngs_modulus or 0.0 for c in cals],  # refused by Converter if missing
+        [c.area for c in cals],
+        [SixAxisSpec(lc.name, lc.geometry, lc.cells) for lc in rig.loadcells],  # type: ignore[arg-type]
+        bridge=cast("BridgeType", rig.amplifier.bridge),
+    )
+
+
+def on_channel(config: CanConfig, interface: str, channel: str) -> CanConfig:
+    """The CAN section with every bus moved to ``interface`` / ``channel``."""
+    buses = tuple(replace(b, interface=interface, channel=channel) for b in config.buses)
+    return replace(config, buses=buses)
+
+
+class SimLoop:
+    """A stepped virtual rig, lockstep setpoints and a live acquisition of a rig file.
+
+    Parameters
+    ----------
+    rig : Rig
+        The rig file (``rigdaq.config.load_rig``); its ``simulation`` truth is simulated
+        unless ``truth`` is given.
+    interface, channel : str, optional
+        Move the rig's bus (e.g. ``"socketcan", "vcan0"``, or a private virtual channel).
+    truth : SimTruth, optional
+        A different simulation truth (e.g. a cell with another modulus).
+    faults : iterable of Fault
+        Fault schedule of the rig.
+    every : int
+        Samples per lockstep setpoint.
+    """
+
+    def __init__(
+        self,
+        rig: Rig,
+        *,
+        interface: str | None = None,
+        channel: str | None = None,
+        truth: SimTruth | None = None,
+        faults: Iterable[Fault] = (),
+        every: int = 10,
+        **acquisition: Any,
+    ) -> None:
+        cfg = rig.can
+        if interface is not None or channel is not None:
+            first = cfg.bus(cfg.setpoint.bus)
+            cfg = on_channel(cfg, interface or first.interface, channel or first.channel)
+        self.config = cfg
+        bus_cfg = cfg.bus(cfg.setpoint.bus)
+        self.bus_name = bus_cfg.name
+        if truth is None:
+            if rig.simulation is None:
+                raise ConfigError(rig.path, "simulation", None, "a simulation file")
+            truth = load_truth(rig.simulation)
+        self._buses: list[can.BusABC] = []
+        try:
+            rig_bus = self._open(bus_cfg, preserve_timestamps=True)
+            sp_bus = self._open(bus_cfg)
+            self.rig = VirtualRig(
+                truth, rig_bus, dbc=bus_cfg.dbc, sample_rate=cfg.sample_rate, faults=faults
+            )
+            self.acquisition = Acquisition(cfg, **acquisition).start()
+        except BaseException:
+            self.close()
+            raise
+        self.setpoints = LockstepSetpoints(sp_bus, BlockEncoder(bus_cfg.dbc), self.rig, every)
+        self.converter = converter_for(rig)
+        self.truth: list[TruthBlock] = []
+
+    def _open(self, bus_cfg: BusConfig, **kwargs: Any) -> can.BusABC:
+        bus = open_bus(bus_cfg, **kwargs)
+        self._buses.append(bus)
+        return bus
+
+    def step(self, n: int) -> TruthBlock:
+        """Step the rig ``n`` samples without setpoints."""
+        block = self.rig.step(n)
+        self.truth.append(block)
+        return block
+
+    def drive(self, values: Iterable[float]) -> None:
+        """Lockstep setpoints (run mode), ``every`` samples each."""
+        self.truth += self.setpoints.drive(values)
+
+    def hold(self, samples: int) -> None:
+        """Hold mode with a live heartbeat for about ``samples`` samples."""
+        self.truth += self.setpoints.hold(samples)
+
+    def collect(self, timeout: float = 30.0) -> SampleBlock:
+        """All samples the acquisition has for what was sent so far (flushed)."""
+        expected = self.rig.frames_sent + self.setpoints.sent
+        return collect(self.acquisition, self.bus_name, expected, timeout=timeout)
+
+    def all_truth(self) -> TruthBlock:
+        """The truth of every sample stepped so far."""
+        return TruthBlock.concatenate(self.truth)
+
+    def close(self) -> None:
+        """Stop the acquisition and shut the loop's buses down (idempotent)."""
+        acq = getattr(self, "acquisition", None)
+        if acq is not None:
+            acq.stop()
+        buses, self._buses = self._buses, []
+        for b in buses:
+            b.shutdown()
+
+    def __enter__(self) -> SimLoop:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

@@ -1,0 +1,363 @@
+"""The virtual rig: actuator, spring, hangers, both 6clcs and their amplifiers, on a python-can bus.
+
+:class:`VirtualRig` sits on any python-can bus like the hardware of frames.md: it reads SETPOINT
+frames and sends, every tick of the shared sample clock, one ACTUATOR_FB frame and the three
+BRIDGE frames of each 6clc amplifier, all with the same 12-bit counter. Per sample:
+
+1. SETPOINT frames received since the last sample go to the servo (:mod:`rigdaq.sim.actuator`);
+2. the servo moves (lag, rate limit, watchdogs) to the displacement x;
+3. the spring (:mod:`rigdaq.sim.plant`, EPLS) gives the spring force Fs(x);
+4. the hangers (:mod:`rigdaq.sim.hangers`, Eq 4.1-4.6) split Fs onto the two 6clcs;
+5. each 6clc (:mod:`rigdaq.sim.sixclc`, Eq A.6) gives six cell forces, strains from the cells'
+   true moduli and areas, and bridge ratios with offsets and noise;
+6. the frames are encoded from the DBC, pass the fault injector (:mod:`rigdaq.sim.faults`) and
+   are sent.
+
+Two modes. **Stepped** (:meth:`VirtualRig.step`): advance n sample periods as fast as possible,
+deterministic, with frame timestamps on the simulated clock (kept by a virtual bus opened with
+``preserve_timestamps=True``); the tests use it. **Real time** (:meth:`VirtualRig.start`): a
+thread runs the sample clock at the sample rate; the demo and the monitor use it. Each step
+returns (and real time keeps the latest of) :class:`TruthBlock`, the simulation's own values.
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, fields
+from pathlib import Path
+from types import TracebackType
+from typing import TYPE_CHECKING, Any
+
+import can
+import numpy as np
+from numpy.typing import NDArray
+
+from rigdaq.bus.codec import BlockDecoder
+from rigdaq.errors import BusError, ConfigError
+from rigdaq.sim.actuator import ActuatorNode, Servo
+from rigdaq.sim.amplifier import BridgeAmplifier
+from rigdaq.sim.faults import Fault, FaultInjector, FaultLog
+from rigdaq.sim.hangers import hanger_loads
+from rigdaq.sim.plant import LeafSpringPlant
+from rigdaq.sim.sixclc import SixClcReading, SixClcSim
+from rigdaq.sim.truth import SimTruth, load_truth
+
+if TYPE_CHECKING:
+    from rigdaq.config.rig import Rig
+
+FRONT_MESSAGES = ("BRIDGE_F1", "BRIDGE_F2", "BRIDGE_F3")
+REAR_MESSAGES = ("BRIDGE_R1", "BRIDGE_R2", "BRIDGE_R3")
+DEFAULT_DBC = Path(__file__).resolve().parents[3] / "rigs" / "rigdaq.dbc"
+_SEND_RETRIES = 200
+
+
+@dataclass(frozen=True)
+class TruthBlock:
+    """The simulation's own values for a block of n samples (what an ideal acquisition sees).
+
+    ``sample`` the sample numbers, ``time`` [s] on the simulated clock, ``displacement`` [m] and
+    ``spring_force`` [N] true, ``measured_displacement`` / ``measured_force`` as sent in
+    ACTUATOR_FB (transducer noise included), ``tripped`` the servo's trip bit, ``front`` /
+    ``rear`` the hanger forces (n, 3) applied to each 6clc and ``front_cells`` / ``rear_cells``
+    their readings (cell forces, six-component loads, ratios).
+    """
+
+    sample: NDArray[np.int64]
+    time: NDArray[np.float64]
+    displacement: NDArray[np.float64]
+    spring_force: NDArray[np.float64]
+    measured_displacement: NDArray[np.float64]
+    measured_force: NDArray[np.float64]
+    tripped: NDArray[np.bool_]
+    front: NDArray[np.float64]
+    rear: NDArray[np.float64]
+    front_cells: SixClcReading
+    rear_cells: SixClcReading
+
+    def __len__(self) -> int:
+        return int(self.sample.shape[0])
+
+    @classmethod
+    def concatenate(cls, blocks: Sequence[TruthBlock]) -> TruthBlock:
+        """Join blocks in order (at least one)."""
+        if not blocks:
+            raise ValueError("concatenate needs at least one truth block")
+        values: dict[str, Any] = {}
+        for f in fields(cls):
+            parts = [getattr(b, f.name) for b in blocks]
+            if isinstance(parts[0], SixClcReading):
+                values[f.name] = SixClcReading.concatenate(parts)
+            else:
+                values[f.name] = np.concatenate(parts)
+        return cls(**values)
+
+
+class VirtualRig:
+    """The simulated rig on a python-can bus (see the module docstring).
+
+    Parameters
+    ----------
+    truth : SimTruth or path
+        The simulation truth (:func:`rigdaq.sim.truth.load_truth`).
+    bus : can.BusABC
+        The bus the rig's devices sit on; for stepped mode on ``virtual`` open it with
+        ``preserve_timestamps=True`` so frames carry the simulated time. The rig does not shut a
+        bus it was given down (:meth:`close` does if ``own_bus``).
+    dbc : str or Path
+        The DBC of the frames (default ``rigs/rigdaq.dbc``).
+    sample_rate : float
+        The shared sample clock [Hz] (rig file ``can.sample_rate``).
+    faults : iterable of Fault
+        Fault schedule (more with :meth:`inject`).
+    start_time : float, optional
+        Simulated time [s, epoch] of sample 0 (default: now).
+    keep : int
+        Truth blocks kept in :attr:`history` (real-time mode's record).
+    own_bus : bool
+        Shut the bus down in :meth:`close`.
+    block_period : float
+        Real-time mode computes and sends the samples of this period [s] together (default
+        10 ms: five samples at 500 Hz), since encoding costs per block more than per sample.
+        Setpoints are still taken sample by sample; the watchdogs' 50 ms is far longer.
+    """
+
+    def __init__(
+        self,
+        truth: SimTruth | str | Path,
+        bus: can.BusABC,
+        *,
+        dbc: str | Path = DEFAULT_DBC,
+        sample_rate: float = 500.0,
+        faults: Iterable[Fault] = (),
+        start_time: float | None = None,
+        keep: int = 2048,
+        own_bus: bool = False,
+        block_period: float = 0.01,
+    ) -> None:
+        if not sample_rate > 0:
+            raise ValueError(f"sample_rate must be > 0 Hz, got {sample_rate}")
+        self.truth = truth if isinstance(truth, SimTruth) else load_truth(truth)
+        self.bus = bus
+        self.sample_rate = float(sample_rate)
+        self.sample = 0
+        self.start_time = time.time() if start_time is None else float(start_time)
+        self._own_bus = own_bus
+        self.block_period = float(block_period)
+        self._rng = np.random.default_rng(self.truth.seed)
+        decoder = BlockDecoder(dbc)
+        self.actuator = ActuatorNode(decoder)
+        self.servo = Servo(self.truth.actuator, self.sample_rate)
+        self.plant = LeafSpringPlant(self.truth.spring)
+        self.front = SixClcSim(self.truth.front, self.truth.bridge, self._rng)
+        self.rear = SixClcSim(self.truth.rear, self.truth.bridge, self._rng)
+        self.front_amp = BridgeAmplifier(decoder, FRONT_MESSAGES)
+        self.rear_amp = BridgeAmplifier(decoder, REAR_MESSAGES)
+        names = {m.frame_id: m.name for m in decoder.layouts.values()}
+        self.faults = FaultInjector(faults, names=names, seed=self.truth.seed + 1)
+        self.history: collections.deque[TruthBlock] = collections.deque(maxlen=keep)
+        self.frames_sent = 0
+        self.late_blocks = 0
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._stop = threading.Event()
+        self.error: BaseException | None = None
+        self._pending: can.Message | None = None
+
+    @classmethod
+    def from_rig(
+        cls, rig: Rig, bus: can.BusABC | None = None, *, faults: Iterable[Fault] = ()
+    ) -> VirtualRig:
+        """The virtual twin of a rig file: its ``simulation:`` truth on the setpoint's bus.
+
+        Without ``bus`` the rig file's bus is opened (``preserve_timestamps=True``; the rig
+        then owns and closes it).
+        """
+        if rig.simulation is None:
+            raise ConfigError(rig.path, "simulation", None, "a simulation file for --virtual")
+        cfg = rig.can.bus(rig.can.setpoint.bus)
+        own = bus is None
+        if bus is None:
+            from rigdaq.bus.open import open_bus
+
+            bus = open_bus(cfg, preserve_timestamps=True)
+        return cls(
+            load_truth(rig.simulation),
+            bus,
+            dbc=cfg.dbc,
+            sample_rate=rig.can.sample_rate,
+            faults=faults,
+            own_bus=own,
+        )
+
+    @property
+    def fault_log(self) -> FaultLog:
+        """What the fault injector has done so far."""
+        return self.faults.log
+
+    def inject(self, fault: Fault) -> None:
+        """Schedule a fault (its sample numbers count from the rig's sample 0)."""
+        with self._lock:
+            self.faults.add(fault)
+
+    def step(self, n: int = 1) -> TruthBlock:
+        """Advance ``n`` sample periods as fast as possible (stepped mode); their truth."""
+        if self._thread is not None:
+            raise RuntimeError("the virtual rig runs in real time; stop() it before step()")
+        return self._advance(n, simulated_time=True)
+
+    def _advance(self, n: int, simulated_time: bool) -> TruthBlock:
+        if n < 1:
+            raise ValueError(f"step needs n >= 1 samples, got {n}")
+        with self._lock:
+            k = self.sample + np.arange(n, dtype=np.int64)
+            t = self.start_time + k / self.sample_rate
+            x, bits = self._move(t, by_time=not simulated_time)
+            block = self._simulate(k, t, x, bits)
+            self._send(block, bits, t if simulated_time else None)
+            self.sample += n
+            self.history.append(block)
+            return block
+
+    def _move(
+        self, t: NDArray[np.float64], by_time: bool
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        x = np.empty(t.size)
+        bits = np.empty((t.size, 3), dtype=np.int64)
+        for i, ti in enumerate(t):
+            self._receive(float(ti), by_time)
+            x[i] = self.servo.step(float(ti))
+            bits[i] = self.servo.bits
+        return x, bits
+
+    def _receive(self, t: float, by_time: bool) -> None:
+        """Give the servo the SETPOINT frames of sample time ``t``.
+
+        In real time a block may be computed late (a busy CPU); frames are then handed to the
+        sample they arrived in, by their receive timestamp, so a late block does not look like
+        a heartbeat gap. Stepped mode takes every frame waiting.
+        """
+        while True:
+            msg, self._pending = self._pending or self.bus.recv(0.0), None
+            if msg is None:
+                return
+            if by_time and msg.timestamp > t:
+                self._pending = msg
+                return
+            if self.actuator.is_setpoint(msg):
+                self.servo.receive(self.actuator.decode(msg), t)
+
+    def _simulate(
+        self,
+        k: NDArray[np.int64],
+        t: NDArray[np.float64],
+        x: NDArray[np.float64],
+        bits: NDArray[np.int64],
+    ) -> TruthBlock:
+        force = self.plant.advance(x)
+        hangers = hanger_loads(force, x, self.truth.suspension)
+        a = self.truth.actuator
+        return TruthBlock(
+            sample=k,
+            time=t,
+            displacement=x,
+            spring_force=force,
+            measured_displacement=x + self._rng.normal(0.0, a.displacement_noise, x.shape),
+            measured_force=force + self._rng.normal(0.0, a.force_noise, x.shape),
+            tripped=bits[:, 2].astype(bool),
+            front=hangers.front,
+            rear=hangers.rear,
+            front_cells=self.front.read(hangers.front),
+            rear_cells=self.rear.read(hangers.rear),
+        )
+
+    def _send(self, b: TruthBlock, bits: NDArray[np.int64], t: NDArray[np.float64] | None) -> None:
+        fb = self.actuator.frames(b.sample, b.measured_displacement, b.measured_force, bits, t)
+        front = self.front_amp.frames(
+            b.sample, b.front_cells.ratios, b.front_cells.overload, timestamps=t
+        )
+        rear = self.rear_amp.frames(
+            b.sample, b.rear_cells.ratios, b.rear_cells.overload, timestamps=t
+        )
+        for i in range(len(b)):
+            stamp = time.time() if t is None else float(t[i])
+            frames = self.faults.apply(int(b.sample[i]), [fb[i], *front[i], *rear[i]], stamp)
+            for msg in frames:
+                if t is None:
+                    msg.timestamp = stamp
+                self._send_one(msg)
+
+    def _send_one(self, msg: can.Message) -> None:
+        for _ in range(_SEND_RETRIES):
+            try:
+                self.bus.send(msg, timeout=0.1)
+            except can.CanOperationError:
+                # a full transmit queue (SocketCAN ENOBUFS): a real node would wait its turn
+                time.sleep(0.001)
+                continue
+            self.frames_sent += 1
+            return
+        raise BusError(f"virtual rig: cannot send 0x{msg.arbitration_id:X}: transmit queue full")
+
+    def start(self) -> None:
+        """Run the sample clock in a thread at the sample rate (real-time mode)."""
+        if self._thread is not None:
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(target=self._run, name="rigdaq-virtual-rig", daemon=True)
+        self._thread.start()
+
+    def stop(self) -> None:
+        """Stop the real-time thread (safe to call twice); re-raises an error it died of."""
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            self._stop.set()
+            thread.join()
+        if self.error is not None:
+            err, self.error = self.error, None
+            raise BusError(f"virtual rig stopped: {err}") from err
+
+    @property
+    def running(self) -> bool:
+        """True while the real-time thread runs."""
+        return self._thread is not None and self._thread.is_alive()
+
+    def _run(self) -> None:
+        dt = 1.0 / self.sample_rate
+        block = max(1, round(self.block_period * self.sample_rate))
+        t0 = time.monotonic() - self.sample * dt
+        self.start_time = time.time() - self.sample * dt
+        try:
+            while not self._stop.is_set():
+                due = int((time.monotonic() - t0) / dt) + 1 - self.sample
+                if due >= block:
+                    if due > 2 * block:
+                        self.late_blocks += 1
+                    self._advance(min(due, 50 * block), simulated_time=False)
+                wait = t0 + (self.sample + block - 1) * dt - time.monotonic()
+                if wait > 0:
+                    self._stop.wait(wait)
+        except (can.CanError, BusError, OSError) as exc:
+            self.error = exc
+
+    def close(self) -> None:
+        """Stop real time and, if the rig owns its bus, shut it down (idempotent)."""
+        try:
+            self.stop()
+        finally:
+            if self._own_bus:
+                self._own_bus = False
+                self.bus.shutdown()
+
+    def __enter__(self) -> VirtualRig:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()

@@ -1,0 +1,51 @@
+"""``rigdaq monitor --virtual``: live view and summary, no loss, dropped display updates only."""
+
+from __future__ import annotations
+
+import io
+import time
+
+from rigdaq.commands.monitor import Display, main
+
+
+def test_monitor_virtual_sine_summary(capsys):
+    rc = main(
+        [
+            "rigs/multileaf-spring-only.yaml",
+            "--virtual",
+            "--drive",
+            "sine",
+            "--duration",
+            "3",
+            "--period",
+            "2",
+            "--amplitude",
+            "5",
+            "--refresh",
+            "2",
+        ]
+    )
+    out = capsys.readouterr().out
+    assert rc == 0
+    assert "summary: multileaf-spring-only" in out and "frames lost 0" in out
+    assert "6clc     Fx [N]" in out and "bus load" in out and "link: missing 0" in out
+    # no assertion on trips: on a starved CPU the setpoint thread may really miss 50 ms, and
+    # then the virtual actuator trips exactly as the real one must
+    assert "actuator tripped in" in out
+
+
+class SlowTerminal(io.StringIO):
+    def write(self, s: str) -> int:
+        time.sleep(0.05)
+        return super().write(s)
+
+
+def test_a_slow_terminal_drops_updates_not_work():
+    d = Display(SlowTerminal(), clear=False)
+    t0 = time.perf_counter()
+    for i in range(200):
+        d.offer(f"update {i}")
+    offered = time.perf_counter() - t0
+    d.close()
+    assert offered < 0.5  # offering never waits for the terminal
+    assert d.shown + d.dropped <= 200 and d.dropped > 100
