@@ -57,6 +57,14 @@ def load_yaml(path: Path) -> Any:
         raise ConfigError(path, "", str(exc).splitlines()[0], "valid YAML") from None
 
 
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
 def file_hash(path: Path) -> str:
     """sha256 of a file's bytes, as ``sha256:<hex>`` (recorded with every run)."""
     return "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()
@@ -148,6 +156,8 @@ class Node:
             raise ConfigError(self.file, k, value, expected)
         if isinstance(value, int | float):
             number = float(value)
+        elif isinstance(value, str) and _is_float(value):
+            number = float(value)  # YAML 1.1 reads 207e9 (no dot, no sign) as a string
         elif isinstance(value, str):
             parts = value.split()
             if len(parts) != 2 or parts[1] not in UNITS or UNITS[parts[1]][0] != dimension:

@@ -118,6 +118,18 @@ def _geometry(n: Node) -> SixAxisGeometry:
         raise ConfigError(n.file, n.path, dict(n.data), f"a usable geometry ({exc})") from None
 
 
+def _amplifier(amp: Node) -> Amplifier:
+    amp.only("gauge_factor", "poisson", "bridge")
+    amplifier = Amplifier(
+        gauge_factor=amp.quantity("gauge_factor", "dimensionless", positive=True),
+        poisson=amp.quantity("poisson", "dimensionless"),
+        bridge=amp.text("bridge", default="full-poisson", choices=BRIDGE_TYPES),
+    )
+    if not 0.0 <= amplifier.poisson < 0.5:
+        raise amp.error("poisson", "a Poisson ratio in [0, 0.5)")
+    return amplifier
+
+
 def _hangers(n: Node) -> Hangers:
     n.only("position", "front", "rear")
     pos = n.text("position", default="custom")
@@ -235,15 +247,7 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
     if n.raw("rigdaq") != SCHEMA:
         raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
     base = path.parent
-    amp = n.node("amplifier")
-    amp.only("gauge_factor", "poisson", "bridge")
-    amplifier = Amplifier(
-        gauge_factor=amp.quantity("gauge_factor", "dimensionless", positive=True),
-        poisson=amp.quantity("poisson", "dimensionless"),
-        bridge=amp.text("bridge", default="full-poisson", choices=BRIDGE_TYPES),
-    )
-    if not 0.0 <= amplifier.poisson < 0.5:
-        raise amp.error("poisson", "a Poisson ratio in [0, 0.5)")
+    amplifier = _amplifier(n.node("amplifier"))
     cal_dir = calibration_dir or (base / n.text("calibration_dir", default="../calibration"))
     lcs = n.node("loadcells")
     lcs.only("front", "rear")

@@ -1,0 +1,302 @@
+"""Live acquisition: one receive thread per bus into a bounded ring, bus-off recovery, polling.
+
+Design around python-can's traps (docs/bus.md):
+
+- No ``can.Notifier``: one exception in any listener kills its thread for all listeners. Each
+  bus gets its own thread calling ``bus.recv`` in a loop that catches python-can's errors,
+  records them in the link-health record and either reopens the bus or stops with a reason.
+- The receive thread never waits for the consumer: frames go into a bounded :class:`FrameRing`;
+  when it is full the new frame is dropped and counted (``BusHealth.buffer_full``), never
+  hidden. (The ``virtual`` interface's own queue never drops, so this is the only place such a
+  loss can appear in tests.)
+- ``bus.state`` says ACTIVE on SocketCAN whatever happens, so bus-off is taken from error
+  frames (class bit CAN_ERR_BUSOFF); the bus is then shut down and opened again (up to
+  ``max_reopen`` tries); if that fails the thread stops and ``BusHealth.stopped`` says why.
+- On SocketCAN the receive buffer is raised and kernel drops are read (see :mod:`.open`).
+"""
+
+from __future__ import annotations
+
+import collections
+import threading
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Any
+
+import can
+
+from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.codec import FrameBlock
+from rigdaq.bus.health import BusHealth, LinkHealth
+from rigdaq.bus.open import DEFAULT_RCVBUF, kernel_drops, open_bus, tune_socket
+from rigdaq.bus.samples import SampleDecoder
+from rigdaq.config.can import BusConfig, CanConfig
+from rigdaq.errors import BusError
+
+__all__ = ["AcquiredBlock", "Acquisition", "FrameRing"]
+
+Opener = Callable[[BusConfig], can.BusABC]
+_DROP_POLL_S = 0.5
+
+
+class FrameRing:
+    """Bounded single-producer, single-consumer buffer of frames.
+
+    ``put`` never blocks: with ``capacity`` frames waiting, the new frame is refused (False) and
+    counted in ``lost``. ``high_water`` is the most frames ever waiting.
+    """
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self.capacity = capacity
+        self.lost = 0
+        self.high_water = 0
+        self._q: collections.deque[can.Message] = collections.deque()
+
+    def __len__(self) -> int:
+        return len(self._q)
+
+    def put(self, msg: can.Message) -> bool:
+        """Append a frame; False (and counted) if the ring is full."""
+        n = len(self._q)
+        if n >= self.capacity:
+            self.lost += 1
+            return False
+        self._q.append(msg)
+        if n + 1 > self.high_water:
+            self.high_water = n + 1
+        return True
+
+    def drain(self, max_frames: int | None = None) -> list[can.Message]:
+        """Take up to ``max_frames`` frames (all waiting by default), oldest first."""
+        n = len(self._q) if max_frames is None else min(max_frames, len(self._q))
+        pop = self._q.popleft
+        return [pop() for _ in range(n)]
+
+
+class _Receiver:
+    """The receive loop of one bus, in its own thread."""
+
+    def __init__(
+        self,
+        cfg: BusConfig,
+        opener: Opener,
+        health: LinkHealth,
+        ring: FrameRing,
+        *,
+        recv_timeout: float,
+        max_reopen: int,
+        reopen_delay: float,
+        rcvbuf: int,
+    ) -> None:
+        self.cfg, self.opener, self.health, self.ring = cfg, opener, health, ring
+        self.h: BusHealth = health.bus(cfg.name)
+        self.recv_timeout, self.max_reopen, self.reopen_delay = (
+            recv_timeout,
+            max_reopen,
+            reopen_delay,
+        )
+        self.rcvbuf = rcvbuf
+        self.stop_event = threading.Event()
+        self.bus: can.BusABC | None = None
+        self._drops_base = 0
+        self._drops_before = 0
+        self._next_drop_poll = 0.0
+        self.thread = threading.Thread(target=self._run, name=f"rigdaq-rx-{cfg.name}", daemon=True)
+
+    def open(self) -> None:
+        """Open the bus (errors surface in the caller's thread) and tune its socket."""
+        self.bus = self.opener(self.cfg)
+        info = tune_socket(self.bus, self.rcvbuf)
+        self.h.rcvbuf_bytes = info.rcvbuf_bytes
+        drops = kernel_drops(self.bus)
+        if drops is None:
+            self.h.kernel_drops_note = "interface exposes no socket drop count"
+        else:
+            self._drops_before, self._drops_base = self.h.kernel_drops or 0, drops
+            self.h.kernel_drops = self._drops_before
+            self.h.kernel_drops_note = info.note
+
+    def _poll_drops(self) -> None:
+        now = time.monotonic()
+        if self.bus is None or now < self._next_drop_poll:
+            return
+        self._next_drop_poll = now + _DROP_POLL_S
+        drops = kernel_drops(self.bus)
+        if drops is not None:
+            self.h.kernel_drops = self._drops_before + drops - self._drops_base
+
+    def _run(self) -> None:
+        while not self.stop_event.is_set() and self.bus is not None:
+            try:
+                msg = self.bus.recv(self.recv_timeout)
+            except (can.CanError, OSError, ValueError) as exc:
+                self.h.receive_errors += 1
+                self.h.last_error = f"{type(exc).__name__}: {exc}"
+                self._reopen(f"receive error ({self.h.last_error})")
+                continue
+            self._poll_drops()
+            if msg is not None:
+                self._handle(msg)
+        self._close()
+
+    def _handle(self, msg: can.Message) -> None:
+        self.h.frames += 1
+        if not self.ring.put(msg):
+            self.h.buffer_full += 1
+        if msg.is_error_frame and self.health.count_error_frame(
+            self.cfg.name, msg.arbitration_id, msg.data
+        ):
+            self._reopen("bus-off")
+
+    def _reopen(self, why: str) -> None:
+        self._poll_drops()
+        self._close()
+        err: Exception | None = None
+        for _ in range(self.max_reopen):
+            if self.stop_event.wait(self.reopen_delay):
+                return
+            try:
+                self.open()
+            except BusError as exc:
+                err = exc
+                continue
+            self.h.reopen_count += 1
+            return
+        self.h.stopped = f"{why} on bus {self.cfg.name!r}; reopen failed {self.max_reopen}x: {err}"
+
+    def _close(self) -> None:
+        bus, self.bus = self.bus, None
+        if bus is not None:
+            bus.shutdown()
+
+
+@dataclass(frozen=True)
+class AcquiredBlock:
+    """What one poll returns: the raw frames of each bus (for the recorder) and the samples."""
+
+    frames: Mapping[str, FrameBlock]
+    samples: SampleBlock
+
+
+class Acquisition:
+    """Acquire every bus of a CAN section: receive threads, bounded rings, decoding on poll.
+
+    Parameters
+    ----------
+    config : CanConfig
+        The rig's CAN section.
+    ring_capacity : int
+        Frames each bus's ring holds before counting loss (65,536 = 8 s at 8,000 frames/s).
+    horizon : int
+        Samples to wait for a missing frame before emitting a sample incomplete.
+    opener : callable
+        ``BusConfig -> can.BusABC``; :func:`~rigdaq.bus.open.open_bus` by default.
+    max_reopen, reopen_delay : int, float
+        Reopen tries after bus-off or a receive error, and the wait [s] before each.
+    recv_timeout : float
+        [s] the receive loop's ``recv`` timeout (how fast it sees ``stop``).
+    rcvbuf : int
+        SocketCAN receive buffer to ask for [bytes].
+
+    Notes
+    -----
+    The consumer calls :meth:`poll` from its own thread, as often as it likes; a consumer that
+    does not keep up shows as ``buffer_full`` loss in :attr:`health`, never as a blocked
+    receive thread. ``start``/``stop`` (or ``with``) manage threads and buses; ``stop`` is safe
+    to call twice.
+    """
+
+    def __init__(
+        self,
+        config: CanConfig,
+        *,
+        ring_capacity: int = 65536,
+        horizon: int = 64,
+        opener: Opener = open_bus,
+        max_reopen: int = 3,
+        reopen_delay: float = 0.1,
+        recv_timeout: float = 0.05,
+        rcvbuf: int = DEFAULT_RCVBUF,
+    ) -> None:
+        self.config = config
+        self.health = LinkHealth(tuple(b.name for b in config.buses))
+        self.decoder = SampleDecoder(config, horizon=horizon, health=self.health)
+        self.rings = {b.name: FrameRing(ring_capacity) for b in config.buses}
+        opts: dict[str, Any] = {
+            "recv_timeout": recv_timeout,
+            "max_reopen": max_reopen,
+            "reopen_delay": reopen_delay,
+            "rcvbuf": rcvbuf,
+        }
+        self._rx = {
+            b.name: _Receiver(b, opener, self.health, self.rings[b.name], **opts)
+            for b in config.buses
+        }
+        self._width = {b.name: 64 if b.fd else 8 for b in config.buses}
+        self._started = False
+
+    @property
+    def columns(self) -> tuple[str, ...]:
+        """Column names of the samples :meth:`poll` returns."""
+        return self.decoder.columns
+
+    def start(self) -> Acquisition:
+        """Open every bus and start its receive thread (BusError if one cannot be opened)."""
+        if self._started:
+            return self
+        try:
+            for rx in self._rx.values():
+                rx.open()
+        except BusError:
+            for rx in self._rx.values():
+                rx._close()
+            raise
+        for rx in self._rx.values():
+            rx.thread.start()
+        self._started = True
+        return self
+
+    @property
+    def threads(self) -> dict[str, threading.Thread]:
+        """The receive thread of each bus (for monitoring, e.g. per-thread CPU time)."""
+        return {n: rx.thread for n, rx in self._rx.items()}
+
+    @property
+    def running(self) -> bool:
+        """True while every receive thread is alive."""
+        return self._started and all(rx.thread.is_alive() for rx in self._rx.values())
+
+    def poll(self, max_frames: int | None = None, *, flush: bool = False) -> AcquiredBlock:
+        """Take the frames waiting on every bus, decode and align them.
+
+        ``flush`` emits every pending sample, complete or not (use at the end).
+        """
+        frames = {
+            n: FrameBlock.from_messages(r.drain(max_frames), self._width[n])
+            for n, r in self.rings.items()
+        }
+        return AcquiredBlock(frames, self.decoder.process(frames, flush=flush))
+
+    def stop(self) -> None:
+        """Stop the receive threads and shut the buses down (idempotent)."""
+        for rx in self._rx.values():
+            rx.stop_event.set()
+        for rx in self._rx.values():
+            if rx.thread.is_alive():
+                rx.thread.join()
+            rx._close()
+
+    def __enter__(self) -> Acquisition:
+        return self.start()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop()

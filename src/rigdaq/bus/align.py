@@ -1,0 +1,375 @@
+"""Alignment of device frames into samples by their wrapping sample counter, never by arrival.
+
+Every device frame of one tick of the shared sample clock carries the same (12-bit) counter.
+:class:`Aligner` unwraps each message's counter into a monotonic sample number, groups frames
+of the same sample, and emits samples in order once complete, or once older than a horizon.
+
+Rule for incomplete samples (documented in docs/bus.md): a sample of which some but not all
+frames arrived within the horizon is emitted NaN-filled in the missing columns with
+``complete = False``; a sample of which no frame arrived is not emitted (its sample number is
+simply absent). Both are counted in the link-health record, per message, so loss is never
+hidden and the time base (sample number / sample rate) stays exact.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rigdaq.bus.health import LinkHealth
+
+__all__ = ["Aligner", "Member", "SampleBlock", "unwrap_counter"]
+
+
+def _nearest(delta: NDArray[np.int64], hint: NDArray[np.int64], modulus: int) -> NDArray[np.int64]:
+    """The value congruent to ``delta`` modulo ``modulus`` nearest to ``hint``."""
+    half = modulus // 2
+    return hint + ((delta - hint + half) % modulus) - half
+
+
+def _as_slice(rows: NDArray[np.intp]) -> slice | NDArray[np.intp]:
+    """``rows`` as a slice when they are distinct and consecutive (copy instead of scatter)."""
+    if rows.size and rows[-1] - rows[0] == rows.size - 1 and bool(np.all(rows[1:] > rows[:-1])):
+        return slice(int(rows[0]), int(rows[-1]) + 1)
+    return rows
+
+
+def _group(seq: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.intp]]:
+    """Sorted distinct values and the inverse index, like ``np.unique``; O(n) when dense."""
+    if seq.size == 0:
+        return seq, np.empty(0, np.intp)
+    lo = int(seq.min())
+    span = int(seq.max()) - lo + 1
+    if span > 4 * seq.size + 64:
+        uniq, inv = np.unique(seq, return_inverse=True)
+        return uniq, inv.reshape(-1)
+    off = seq - lo
+    mask = np.zeros(span, bool)
+    mask[off] = True
+    return lo + np.flatnonzero(mask), (np.cumsum(mask) - 1)[off]
+
+
+def unwrap_counter(
+    counter: ArrayLike,
+    bits: int,
+    start: int | None = None,
+    *,
+    timestamp: ArrayLike | None = None,
+    start_time: float | None = None,
+    sample_rate: float | None = None,
+) -> NDArray[np.int64]:
+    """Unwrap a wrapping ``bits``-bit counter into monotonic sample numbers.
+
+    Parameters
+    ----------
+    counter : array_like
+        Raw counter values, in arrival order.
+    bits : int
+        Counter width (12 for the rigdaq frames).
+    start : int, optional
+        Sample number of the previous frame (or of the group); the first value is unwrapped
+        relative to it. Without it the first value is its own sample number.
+    timestamp, start_time, sample_rate : optional
+        Arrival times [s], the arrival time of ``start`` and the sample rate [Hz]. Given, each
+        step is taken as the one congruent to the counter step nearest to the elapsed time,
+        so gaps longer than half the counter period unwrap correctly.
+
+    Notes
+    -----
+    With modulus M = 2^bits, step_i = h_i + ((c_i - c_(i-1) - h_i + M/2) mod M) - M/2, where
+    h_i is the step the arrival times suggest (0 without them). Reordered frames give negative
+    steps and are placed where they belong; the result is exact while arrival jitter stays
+    under M/2 samples (4.1 s for 12 bits at 500 Hz).
+
+    Examples
+    --------
+    >>> unwrap_counter([4094, 4095, 0, 2, 1], 12).tolist()
+    [4094, 4095, 4096, 4098, 4097]
+    """
+    c = np.asarray(counter, dtype=np.int64)
+    if c.size == 0:
+        return c
+    m = 1 << bits
+    t = None if timestamp is None or not sample_rate else np.asarray(timestamp, dtype=np.float64)
+    first = _first_sample(int(c[0]), m, start, t, start_time, sample_rate)
+    if c.size > 1:
+        d = c[1:] - c[:-1]
+        if bool(np.all((d == 1) | (d == 1 - m))):  # the normal case: consecutive samples
+            return first + np.arange(c.size, dtype=np.int64)
+    hint = np.zeros(c.size - 1, np.int64)
+    if t is not None and sample_rate:
+        hint = np.rint((t[1:] - t[:-1]) * sample_rate).astype(np.int64)
+    steps = _nearest(c[1:] - c[:-1], hint, m)
+    out = np.empty_like(c)
+    out[0] = first
+    np.cumsum(steps, out=out[1:])
+    out[1:] += first
+    return out
+
+
+def _first_sample(
+    c0: int,
+    m: int,
+    start: int | None,
+    t: NDArray[np.float64] | None,
+    start_time: float | None,
+    sample_rate: float | None,
+) -> int:
+    if start is None:
+        return c0
+    hint = 0
+    if t is not None and start_time is not None and sample_rate:
+        hint = round((float(t[0]) - start_time) * sample_rate)
+    half = m // 2
+    return start + hint + ((c0 - start - hint + half) % m) - half
+
+
+@dataclass(frozen=True)
+class Member:
+    """One message taking part in alignment: its key and the output column of each signal.
+
+    ``columns`` maps a decoded signal name to the name of its output column.
+    """
+
+    key: str
+    columns: Mapping[str, str]
+
+
+@dataclass(frozen=True)
+class SampleBlock:
+    """Aligned samples in sample-number order.
+
+    ``sample`` is the unwrapped sample number (time = sample / sample_rate, up to the origin),
+    ``counter`` the raw wrapped counter, ``arrival`` the arrival time of the sample's latest
+    frame [s], ``complete`` whether every member's frame arrived; ``values`` maps column name to
+    a float64 array, NaN where its frame is missing.
+    """
+
+    sample: NDArray[np.int64]
+    counter: NDArray[np.int64]
+    arrival: NDArray[np.float64]
+    complete: NDArray[np.bool_]
+    values: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return int(self.sample.shape[0])
+
+    def __getitem__(self, column: str) -> NDArray[np.float64]:
+        return self.values[column]
+
+    @classmethod
+    def concatenate(cls, blocks: Sequence[SampleBlock], columns: Sequence[str]) -> SampleBlock:
+        """Join blocks in order."""
+        if not blocks:
+            e = np.empty(0)
+            return cls(
+                e.astype(np.int64), e.astype(np.int64), e, e.astype(bool), {c: e for c in columns}
+            )
+        return cls(
+            np.concatenate([b.sample for b in blocks]),
+            np.concatenate([b.counter for b in blocks]),
+            np.concatenate([b.arrival for b in blocks]),
+            np.concatenate([b.complete for b in blocks]),
+            {c: np.concatenate([b.values[c] for b in blocks]) for c in columns},
+        )
+
+
+_Part = tuple[int, NDArray[np.int64], NDArray[np.float64], Mapping[str, ArrayLike]]
+
+
+@dataclass
+class _Anchor:
+    sample: int
+    time: float
+
+
+class Aligner:
+    """Groups frames of one sample by counter across messages (and buses) of one sample clock.
+
+    Parameters
+    ----------
+    members : sequence of Member
+        The messages that make up one sample.
+    counter_bits : int
+        Width of the wrapping counter.
+    horizon : int
+        Samples to wait for a missing frame: a sample is emitted incomplete once the newest
+        sample seen is ``horizon`` ahead of it. Complete samples are emitted at once.
+    sample_rate : float, optional
+        [Hz]; with arrival times it lets gaps longer than half the counter period unwrap.
+    health : LinkHealth, optional
+        Where losses are counted (a new record if not given).
+    """
+
+    def __init__(
+        self,
+        members: Sequence[Member],
+        *,
+        counter_bits: int = 12,
+        horizon: int = 64,
+        sample_rate: float | None = None,
+        health: LinkHealth | None = None,
+    ) -> None:
+        if not members:
+            raise ValueError("Aligner needs at least one member message")
+        if not 0 < horizon < (1 << counter_bits) // 2:
+            raise ValueError(f"horizon must be in (0, {(1 << counter_bits) // 2}), got {horizon}")
+        self.members = tuple(members)
+        self.bits = counter_bits
+        self.horizon = horizon
+        self.sample_rate = sample_rate
+        self.health = health if health is not None else LinkHealth()
+        self.columns: tuple[str, ...] = tuple(c for m in self.members for c in m.columns.values())
+        self._index = {m.key: i for i, m in enumerate(self.members)}
+        self._cols = [
+            np.array([self.columns.index(c) for c in m.columns.values()]) for m in self.members
+        ]
+        self._last: list[_Anchor | None] = [None] * len(self.members)
+        self._ref: _Anchor | None = None
+        self._emitted: int | None = None
+        self._pend_sample = np.empty(0, np.int64)
+        # column-major: one contiguous row per column / member, for cheap 1-D scatters
+        self._pend_vals = np.empty((len(self.columns), 0))
+        self._pend_present = np.empty((len(self.members), 0), bool)
+        self._pend_arrival = np.empty(0)
+
+    def _unwrap(self, k: int, counter: NDArray, t: NDArray) -> NDArray[np.int64]:
+        anchor = self._last[k] or self._ref
+        start = None if anchor is None else anchor.sample
+        t0 = None if anchor is None else anchor.time
+        seq = unwrap_counter(
+            counter, self.bits, start, timestamp=t, start_time=t0, sample_rate=self.sample_rate
+        )
+        if seq.size:
+            self._last[k] = _Anchor(int(seq[-1]), float(t[-1]))
+            if self._ref is None or seq.max() > self._ref.sample:
+                i = int(np.argmax(seq))
+                self._ref = _Anchor(int(seq[i]), float(t[i]))
+        return seq
+
+    def push(
+        self,
+        frames: Mapping[str, tuple[ArrayLike, ArrayLike, Mapping[str, ArrayLike]]],
+        *,
+        flush: bool = False,
+    ) -> SampleBlock:
+        """Add decoded frames and return the samples now final.
+
+        Parameters
+        ----------
+        frames : mapping
+            Member key -> (counter, arrival time, {signal: values}), arrays in arrival order.
+        flush : bool
+            Emit every pending sample, complete or not (end of acquisition).
+        """
+        parts: list[_Part] = []
+        for key, (counter, t, signals) in frames.items():
+            k = self._index[key]
+            c = np.asarray(counter, dtype=np.int64)
+            tt = np.asarray(t, dtype=np.float64)
+            if tt.shape != c.shape:
+                tt = np.broadcast_to(tt, c.shape)
+            seq = self._unwrap(k, c, tt)
+            parts.append((k, seq, tt, signals))
+        return self._merge(parts, flush)
+
+    def _drop_late(self, k: int, seq: NDArray[np.int64]) -> NDArray[np.bool_]:
+        if self._emitted is None:
+            return np.ones(seq.shape, bool)
+        keep = seq > self._emitted
+        self.health.count("late_frames", self.members[k].key, int((~keep).sum()))
+        return keep
+
+    def _merge(self, parts: list[_Part], flush: bool) -> SampleBlock:
+        keeps = [self._drop_late(k, seq) for k, seq, _, _ in parts]
+        new_seq = [seq[keep] for (_, seq, _, _), keep in zip(parts, keeps, strict=True)]
+        m = self._pend_sample.size
+        uniq, inv = _group(np.concatenate([self._pend_sample, *new_seq]))
+        vals = np.full((len(self.columns), uniq.size), np.nan)
+        present = np.zeros((len(self.members), uniq.size), bool)
+        arrival = np.full(uniq.size, -np.inf)
+        if m:
+            vals[:, inv[:m]] = self._pend_vals
+            present[:, inv[:m]] = self._pend_present
+            arrival[inv[:m]] = self._pend_arrival
+        pos = m
+        for (k, _, t, signals), keep, seq in zip(parts, keeps, new_seq, strict=True):
+            rows = inv[pos : pos + seq.size]
+            pos += seq.size
+            self._fill(k, rows, np.asarray(t)[keep], signals, keep, vals, present, arrival)
+        return self._emit(uniq, vals, present, arrival, flush)
+
+    def _fill(
+        self,
+        k: int,
+        rows: NDArray[np.intp],
+        t: NDArray[np.float64],
+        signals: Mapping[str, ArrayLike],
+        keep: NDArray[np.bool_],
+        vals: NDArray[np.float64],
+        present: NDArray[np.bool_],
+        arrival: NDArray[np.float64],
+    ) -> None:
+        key = self.members[k].key
+        mine = present[k]
+        before = int(np.count_nonzero(mine))
+        mine[rows] = True
+        dup = rows.size - (int(np.count_nonzero(mine)) - before)
+        self.health.count("duplicate_frames", key, dup)
+        every = bool(keep.all())
+        where = _as_slice(rows) if dup == 0 else rows
+        for sig, col in zip(self.members[k].columns, self._cols[k], strict=True):
+            v = np.asarray(signals[sig])
+            vals[col, where] = v if every else v[keep]
+        arrival[where] = np.maximum(arrival[where], t)
+
+    def _emit(
+        self,
+        uniq: NDArray[np.int64],
+        vals: NDArray[np.float64],
+        present: NDArray[np.bool_],
+        arrival: NDArray[np.float64],
+        flush: bool,
+    ) -> SampleBlock:
+        complete: NDArray[np.bool_] = np.all(present, axis=0)
+        if flush or self._ref is None:
+            n = uniq.size
+        else:
+            old = self._ref.sample - self.horizon
+            prev = np.empty_like(uniq)
+            prev[1:] = uniq[:-1]
+            prev[:1] = uniq[:1] - 1 if self._emitted is None else self._emitted
+            young_gap = (uniq - prev > 1) & (prev + 1 > old)
+            final = (complete | (uniq <= old)) & ~young_gap
+            n = int(np.argmin(final)) if not final.all() else uniq.size
+        self._pend_sample, self._pend_vals = uniq[n:], vals[:, n:]
+        self._pend_present, self._pend_arrival = present[:, n:], arrival[n:]
+        out_seq = uniq[:n]
+        self._account(out_seq, present[:, :n], complete[:n])
+        return SampleBlock(
+            sample=out_seq,
+            counter=out_seq % (1 << self.bits),
+            arrival=arrival[:n],
+            complete=complete[:n],
+            values={c: vals[i, :n] for i, c in enumerate(self.columns)},
+        )
+
+    def _account(self, seq: NDArray[np.int64], present: NDArray, complete: NDArray) -> None:
+        if seq.size == 0:
+            return
+        h = self.health
+        prev = seq[0] - 1 if self._emitted is None else self._emitted
+        lost = int(seq[-1] - prev - seq.size)
+        self._emitted = int(seq[-1])
+        h.samples_complete += int(complete.sum())
+        h.samples_incomplete += int((~complete).sum())
+        h.samples_lost += lost
+        for k, mem in enumerate(self.members):
+            h.count("missing_frames", mem.key, seq.size - int(np.count_nonzero(present[k])) + lost)
+
+    def flush(self) -> SampleBlock:
+        """Emit every pending sample (end of acquisition)."""
+        return self._merge([], flush=True)

@@ -1,0 +1,154 @@
+"""Opening every bus of a rig's CAN section through python-can, and SocketCAN socket tuning.
+
+rigdaq adds no bus abstraction of its own: a bus is whatever ``can.Bus`` returns for the rig
+file's interface and channel. Buses are opened with ``ignore_config=True`` so that a stray
+``~/can.conf`` or ``CAN_*`` environment variable on a rig PC cannot change a test.
+
+On SocketCAN (detected by the socket's address family, not by the interface name) the receive
+buffer is raised above the ~320-frame default and the socket's drop count is read with
+``SO_MEMINFO`` (python-can enables neither). ``SO_RXQ_OVFL`` is not used: python-can's
+``capture_message`` sizes its ancillary buffer for the timestamp alone, so the kernel's drop
+count message would be truncated away (MSG_CTRUNC) without any error.
+"""
+
+from __future__ import annotations
+
+import socket
+import struct
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
+from types import TracebackType
+from typing import Any
+
+import can
+
+from rigdaq.config.can import BusConfig, CanConfig
+from rigdaq.errors import BusError
+
+__all__ = ["BusSet", "SocketInfo", "kernel_drops", "open_bus", "open_buses", "tune_socket"]
+
+_AF_CAN = 29
+_SO_RCVBUFFORCE = 33
+_SO_MEMINFO = 55
+_SK_MEMINFO_DROPS = 8
+#: Receive buffer asked for on SocketCAN [bytes]; the kernel doubles it and caps SO_RCVBUF at
+#: net.core.rmem_max unless the process may use SO_RCVBUFFORCE (CAP_NET_ADMIN).
+DEFAULT_RCVBUF = 8 * 1024 * 1024
+
+
+def open_bus(cfg: BusConfig, **kwargs: Any) -> can.BusABC:
+    """Open one bus as the rig file describes it (any python-can interface).
+
+    Extra keyword arguments go to ``can.Bus`` (e.g. ``receive_own_messages``).
+
+    Raises
+    ------
+    BusError
+        python-can cannot open it (unknown interface, missing driver, no such channel).
+    """
+    args: dict[str, Any] = {"bitrate": cfg.bitrate, "fd": cfg.fd, **kwargs}
+    try:
+        return can.Bus(channel=cfg.channel, interface=cfg.interface, ignore_config=True, **args)
+    except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
+        raise BusError(
+            f"cannot open bus {cfg.name!r} ({cfg.interface}:{cfg.channel}): {exc}"
+        ) from exc
+
+
+def _can_socket(bus: can.BusABC) -> socket.socket | None:
+    sock = getattr(bus, "socket", None)
+    if isinstance(sock, socket.socket) and sock.family == _AF_CAN:
+        return sock
+    return None
+
+
+@dataclass(frozen=True)
+class SocketInfo:
+    """What socket tuning achieved: effective receive buffer [bytes] (None: not SocketCAN)."""
+
+    rcvbuf_bytes: int | None
+    note: str
+
+
+def tune_socket(bus: can.BusABC, rcvbuf: int = DEFAULT_RCVBUF) -> SocketInfo:
+    """Raise a SocketCAN bus's receive buffer; a no-op with a note on other interfaces."""
+    sock = _can_socket(bus)
+    if sock is None:
+        return SocketInfo(None, "not a SocketCAN socket: buffer set by the interface")
+    for opt in (_SO_RCVBUFFORCE, socket.SO_RCVBUF):
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, opt, rcvbuf)
+            break
+        except OSError:
+            continue
+    got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+    note = "" if got >= rcvbuf else f"capped at {got} B (raise net.core.rmem_max)"
+    return SocketInfo(got, note)
+
+
+def kernel_drops(bus: can.BusABC) -> int | None:
+    """Frames the kernel dropped on this bus's socket since it opened (None: not available).
+
+    Notes
+    -----
+    Reads ``SO_MEMINFO`` (Linux >= 4.6), whose ninth word is the socket's ``sk_drops``: frames
+    refused because the receive queue was full.
+    """
+    sock = _can_socket(bus)
+    if sock is None:
+        return None
+    try:
+        raw = sock.getsockopt(socket.SOL_SOCKET, _SO_MEMINFO, 4 * (_SK_MEMINFO_DROPS + 1))
+    except OSError:
+        return None
+    if len(raw) < 4 * (_SK_MEMINFO_DROPS + 1):
+        return None
+    return int(struct.unpack_from("I", raw, 4 * _SK_MEMINFO_DROPS)[0])
+
+
+class BusSet(Mapping[str, can.BusABC]):
+    """Every bus of a CAN section, opened; a mapping name -> bus and a context manager.
+
+    ``close()`` shuts every bus down and is safe to call twice.
+    """
+
+    def __init__(self, config: CanConfig, **kwargs: Any) -> None:
+        self.config = config
+        self._buses: dict[str, can.BusABC] = {}
+        try:
+            for b in config.buses:
+                self._buses[b.name] = open_bus(b, **kwargs)
+        except BusError:
+            self.close()
+            raise
+
+    def __getitem__(self, name: str) -> can.BusABC:
+        return self._buses[name]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._buses)
+
+    def __len__(self) -> int:
+        return len(self._buses)
+
+    def close(self) -> None:
+        """Shut every bus down (idempotent)."""
+        buses, self._buses = self._buses, {}
+        for bus in buses.values():
+            bus.shutdown()
+
+    def __enter__(self) -> BusSet:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+
+def open_buses(config: CanConfig, **kwargs: Any) -> BusSet:
+    """Open every bus of ``config`` (see :class:`BusSet`)."""
+    return BusSet(config, **kwargs)

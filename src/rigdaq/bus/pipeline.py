@@ -1,0 +1,207 @@
+"""Block conversion of aligned samples: bridge ratio -> strain -> cell force -> 6clc loads.
+
+The chain of Kat (2012), App. A: each cell's strain from its bridge ratio (full Poisson bridge,
+eps = 2 r / (GF (1 + nu))), its force (Eq A.1, F = eps E A), and each six-component load cell's
+equivalent loads at its centre of volume (Eq A.5, A x); the actuator's displacement and spring
+force pass through. A tare step zeroes the cells under the rig's own mass, as the thesis did;
+the un-zeroed ratios and forces are always kept beside the tared values.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rigdaq.bus.align import SampleBlock
+from rigdaq.errors import CalibrationError, ConfigError
+from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
+from rigdaq.loadcell.sixaxis import SixAxisGeometry
+from rigdaq.loadcell.uniaxial import cell_force
+
+__all__ = ["ConvertedBlock", "Converter", "SixAxisSpec"]
+
+Samples = SampleBlock | Mapping[str, ArrayLike]
+
+
+@dataclass(frozen=True)
+class SixAxisSpec:
+    """One six-component load cell: its name, geometry (or 6x6 matrix A of Eq A.6) and the
+    names of its six cells in the order X1, X2, Y, Z1, Z2, Z3."""
+
+    name: str
+    geometry: SixAxisGeometry | NDArray[np.float64]
+    cells: tuple[str, str, str, str, str, str]
+
+    @property
+    def matrix(self) -> NDArray[np.float64]:
+        """A of Eq A.6."""
+        if isinstance(self.geometry, SixAxisGeometry):
+            return self.geometry.matrix
+        a = np.asarray(self.geometry, dtype=float)
+        if a.shape != (6, 6):
+            raise ConfigError("rig", f"{self.name}.matrix", a.shape, "a 6x6 matrix")
+        return a
+
+
+@dataclass(frozen=True)
+class ConvertedBlock:
+    """Converted samples; rows match the input samples.
+
+    ``ratio``, ``strain``, ``force_raw`` (un-zeroed) and ``force`` (tared) are (n, cells) in
+    the order of ``cells``; ``loads`` / ``loads_raw`` map each 6clc to (n, 6) Fx, Fy, Fz, Mx,
+    My, Mz [N, N.m] from the tared / un-zeroed cell forces; ``displacement`` [m] and
+    ``spring_force`` [N] come from the actuator (NaN where not configured).
+    """
+
+    cells: tuple[str, ...]
+    sample: NDArray[np.int64] | None
+    ratio: NDArray[np.float64]
+    strain: NDArray[np.float64]
+    force_raw: NDArray[np.float64]
+    force: NDArray[np.float64]
+    loads: dict[str, NDArray[np.float64]]
+    loads_raw: dict[str, NDArray[np.float64]]
+    displacement: NDArray[np.float64]
+    spring_force: NDArray[np.float64]
+
+    def __len__(self) -> int:
+        return int(self.ratio.shape[0])
+
+    def cell(self, name: str) -> NDArray[np.float64]:
+        """Tared force [N] of cell ``name``."""
+        return self.force[:, self.cells.index(name)]
+
+
+def _per_cell(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
+    a = np.broadcast_to(np.asarray(value, dtype=float), (n,))
+    if not np.all(np.isfinite(a)) or (name != "poisson" and np.any(a <= 0)):
+        raise CalibrationError(
+            f"{name} must be finite{'' if name == 'poisson' else ' and > 0'}, got {a}"
+        )
+    return a.copy()
+
+
+class Converter:
+    """Convert aligned samples into cell forces and six-component loads, block by block.
+
+    Parameters
+    ----------
+    cells : sequence of str
+        Channel names of the cells (bridge ratio [V/V] columns of the samples).
+    gauge_factor, poisson, youngs_modulus, area : array_like
+        Per cell (or one value for all): GF, nu, E [Pa], A [m^2] (App. A.1, Tables A.1, A.3).
+    six_axis : sequence of SixAxisSpec
+        The 6clcs; their cells must be among ``cells``.
+    displacement, spring_force : str or None
+        Channel names of the actuator's displacement [m] and force [N].
+    bridge : str
+        Bridge type (:func:`rigdaq.loadcell.bridge.strain_from_ratio`), default full Poisson.
+
+    Notes
+    -----
+    eps = 2 r / (GF (1 + nu)) (App. A.1); F = eps E A (Eq A.1); loads = A x (Eq A.5) with x
+    the six tared cell forces X1, X2, Y, Z1, Z2, Z3. Tare: F_tared = F - F_0 where F_0 is the
+    mean un-zeroed force over the tare samples (the rig at rest under its own mass).
+    """
+
+    def __init__(
+        self,
+        cells: Sequence[str],
+        gauge_factor: ArrayLike,
+        poisson: ArrayLike,
+        youngs_modulus: ArrayLike,
+        area: ArrayLike,
+        six_axis: Sequence[SixAxisSpec] = (),
+        *,
+        displacement: str | None = "displacement",
+        spring_force: str | None = "actuator_force",
+        bridge: BridgeType = "full-poisson",
+    ) -> None:
+        self.cells = tuple(cells)
+        n = len(self.cells)
+        self.gauge_factor = _per_cell("gauge_factor", gauge_factor, n)
+        self.poisson = _per_cell("poisson", poisson, n)
+        self.youngs_modulus = _per_cell("youngs_modulus", youngs_modulus, n)
+        self.area = _per_cell("area", area, n)
+        self.bridge: BridgeType = bridge
+        self.six_axis = tuple(six_axis)
+        self._six_index = {s.name: self._cell_index(s) for s in self.six_axis}
+        self._matrices = {s.name: s.matrix for s in self.six_axis}
+        self.displacement, self.spring_force = displacement, spring_force
+        self.tare_offsets = np.zeros(n)
+        self._stiffness = self.youngs_modulus * self.area
+        self._uniform = bool(
+            np.all(self.gauge_factor == self.gauge_factor[0])
+            and np.all(self.poisson == self.poisson[0])
+        )
+
+    def _cell_index(self, spec: SixAxisSpec) -> NDArray[np.intp]:
+        missing = [c for c in spec.cells if c not in self.cells]
+        if len(spec.cells) != 6 or missing:
+            raise ConfigError("rig", f"{spec.name}.cells", spec.cells, f"six of {self.cells}")
+        return np.array([self.cells.index(c) for c in spec.cells])
+
+    def _ratios(self, samples: Samples) -> NDArray[np.float64]:
+        cols = samples.values if isinstance(samples, SampleBlock) else samples
+        return np.column_stack([np.asarray(cols[c], dtype=float) for c in self.cells])
+
+    def forces(self, samples: Samples) -> tuple[NDArray, NDArray, NDArray]:
+        """Ratios, strains and un-zeroed cell forces, each (n, cells)."""
+        r = self._ratios(samples)
+        if self._uniform:
+            strain = strain_from_ratio(r, self.gauge_factor[0], self.poisson[0], bridge=self.bridge)
+        else:
+            strain = np.empty_like(r)
+            for i in range(len(self.cells)):
+                strain[:, i] = strain_from_ratio(
+                    r[:, i], self.gauge_factor[i], self.poisson[i], bridge=self.bridge
+                )
+        # Eq A.1 per cell, F = eps E A: cell_force() with every cell's E and A at once
+        force = cell_force(strain, 1.0, 1.0) * self._stiffness
+        return r, strain, force
+
+    def tare(self, samples: Samples) -> NDArray[np.float64]:
+        """Zero the cells: offsets = mean un-zeroed force per cell over ``samples`` [N].
+
+        Incomplete (NaN) samples are ignored. Raises CalibrationError if a cell has none.
+        """
+        _, _, f = self.forces(samples)
+        ok = np.isfinite(f)
+        if not ok.any(axis=0).all():
+            bad = [c for c, k in zip(self.cells, ok.any(axis=0), strict=True) if not k]
+            raise CalibrationError(f"tare: no valid samples for cells {bad}")
+        self.tare_offsets = np.nanmean(f, axis=0)
+        return self.tare_offsets.copy()
+
+    def clear_tare(self) -> None:
+        """Forget the tare (offsets back to zero)."""
+        self.tare_offsets = np.zeros(len(self.cells))
+
+    def _loads(self, f: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+        return {n: f[:, i] @ self._matrices[n].T for n, i in self._six_index.items()}
+
+    def _column(self, samples: Samples, name: str | None, n: int) -> NDArray[np.float64]:
+        cols = samples.values if isinstance(samples, SampleBlock) else samples
+        if name is None:
+            return np.full(n, np.nan)
+        return np.asarray(cols[name], dtype=float)
+
+    def convert(self, samples: Samples) -> ConvertedBlock:
+        """Convert one block of samples (a SampleBlock or a mapping column -> array)."""
+        r, strain, raw = self.forces(samples)
+        tared = raw - self.tare_offsets
+        return ConvertedBlock(
+            cells=self.cells,
+            sample=samples.sample if isinstance(samples, SampleBlock) else None,
+            ratio=r,
+            strain=strain,
+            force_raw=raw,
+            force=tared,
+            loads=self._loads(tared),
+            loads_raw=self._loads(raw),
+            displacement=self._column(samples, self.displacement, r.shape[0]),
+            spring_force=self._column(samples, self.spring_force, r.shape[0]),
+        )

@@ -1,0 +1,272 @@
+"""The actuator setpoint stream: fixed-rate SETPOINT frames with counter and heartbeat.
+
+Why not python-can's ``send_periodic``: on SocketCAN it hands the frame to the kernel's
+broadcast manager, which keeps repeating the *last* frame if the Python control loop hangs, so
+the actuator would hold a stale command with a live-looking bus; elsewhere its thread dies
+silently on a send error and catches up on a late schedule with back-to-back bursts. Here one
+thread owns the schedule and the frame content:
+
+- ``counter`` (16 bit) advances with every *new* setpoint taken from the producer; when the
+  producer is exhausted or stalls, frames keep coming with the last value and the counter
+  frozen, which the actuator treats as a lost setpoint source and trips on.
+- ``heartbeat`` (8 bit) increments with every frame sent; it stops when the stream stops or
+  rigdaq dies, and the actuator trips 50 ms later (frames.md).
+- The schedule is absolute (t_k = t_0 + k T); a period missed entirely is skipped and counted
+  (``skipped_periods``), never made up with a burst.
+- A send error is counted with its text (``send_errors``, ``last_error``); after
+  ``max_consecutive_errors`` in a row the stream stops and :meth:`SetpointStream.check` raises.
+"""
+
+from __future__ import annotations
+
+import math
+import queue
+import threading
+import time
+from collections.abc import Iterable
+from types import TracebackType
+from typing import Any, cast
+
+import can
+import numpy as np
+
+from rigdaq.bus.codec import BlockEncoder
+from rigdaq.bus.open import open_bus
+from rigdaq.config.can import CanConfig
+from rigdaq.errors import BusError, RigdaqError
+
+__all__ = ["MODE_HOLD", "MODE_RUN", "MODE_STOP", "SetpointStream"]
+
+MODE_HOLD, MODE_RUN, MODE_STOP = 0, 1, 2
+_COUNTER_MOD = 1 << 16
+_HEARTBEAT_MOD = 1 << 8
+_END = object()
+
+
+class SetpointStream:
+    """Stream displacement setpoints [m] from an iterable at a fixed rate.
+
+    Parameters
+    ----------
+    bus : can.BusABC
+        Where SETPOINT frames are sent (the stream does not shut it down unless ``own_bus``).
+    encoder : BlockEncoder
+        Encoder of the DBC holding ``message``.
+    source : iterable of float
+        Displacement commands [m]; a generator is fine. It is read by a producer thread a few
+        values ahead (``lookahead``), so a slow or blocking producer never delays a frame.
+    rate : float
+        Frames per second (default 500 Hz).
+    message : str
+        DBC message (signals ``disp_cmd``, ``counter``, ``heartbeat``, ``mode``).
+    mode : int
+        Initial mode: 0 hold, 1 run, 2 stop/ramp-down (settable while running).
+    initial : float
+        Displacement sent until the producer yields its first value [m].
+
+    Attributes
+    ----------
+    counter, heartbeat, frames_sent, new_setpoints, stale_frames, skipped_periods : int
+        Live counts (``stale_frames``: frames repeating the last value, counter frozen).
+    send_errors, last_error, error : int, str, BusError
+        Send failures; ``error`` is set when the stream stopped because of them.
+    exhausted : bool
+        The source has ended (or failed: ``producer_error`` says how; the counter freezes).
+    record_times : bool
+        Append each send time (``time.perf_counter``) to ``send_times`` (benchmarks only).
+    """
+
+    def __init__(
+        self,
+        bus: can.BusABC,
+        encoder: BlockEncoder,
+        source: Iterable[float],
+        *,
+        rate: float = 500.0,
+        message: str = "SETPOINT",
+        mode: int = MODE_RUN,
+        initial: float = 0.0,
+        lookahead: int = 4,
+        max_consecutive_errors: int = 50,
+        own_bus: bool = False,
+    ) -> None:
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rate must be a positive number of Hz, got {rate}")
+        self.bus, self.encoder, self.message = bus, encoder, message
+        self.frame_id = encoder.decoder.message(message).frame_id
+        self.period = 1.0 / rate
+        self.mode = mode
+        self.value = float(initial)
+        self.counter = 0
+        self.heartbeat = 0
+        self.frames_sent = 0
+        self.new_setpoints = 0
+        self.stale_frames = 0
+        self.skipped_periods = 0
+        self.send_errors = 0
+        self.last_error: str | None = None
+        self.exhausted = False
+        self.producer_error: str | None = None
+        self.error: BusError | None = None
+        self.send_times: list[float] = []
+        self.record_times = False
+        self.max_consecutive_errors = max_consecutive_errors
+        self._consecutive = 0
+        self._own_bus = own_bus
+        self._source = iter(source)
+        self._queue: queue.Queue[object] = queue.Queue(maxsize=max(1, lookahead))
+        self._stop = threading.Event()
+        self._sender = threading.Thread(target=self._run, name="rigdaq-setpoint", daemon=True)
+        self._producer = threading.Thread(
+            target=self._produce, name="rigdaq-setpoint-src", daemon=True
+        )
+
+    @classmethod
+    def from_config(
+        cls, config: CanConfig, source: Iterable[float], **kwargs: Any
+    ) -> SetpointStream:
+        """A stream on its own bus, opened from the rig's ``setpoint`` section.
+
+        Keyword arguments override the section (``rate``, ``message``) or go to the constructor.
+        """
+        sp = config.setpoint
+        bus_cfg = config.bus(sp.bus)
+        encoder = BlockEncoder(bus_cfg.dbc)
+        opts: dict[str, Any] = {"rate": sp.rate, "message": sp.message, **kwargs, "own_bus": True}
+        bus = open_bus(bus_cfg)
+        try:
+            return cls(bus, encoder, source, **opts)
+        except (ValueError, KeyError):
+            bus.shutdown()
+            raise
+
+    def start(self) -> SetpointStream:
+        """Start the producer and sender threads."""
+        self._producer.start()
+        self._sender.start()
+        return self
+
+    @property
+    def running(self) -> bool:
+        """True while frames are being sent."""
+        return self._sender.is_alive()
+
+    def _produce(self) -> None:
+        while not self._stop.is_set():
+            item = self._next_item()
+            while not self._stop.is_set():
+                try:
+                    self._queue.put(item, timeout=0.05)
+                    break
+                except queue.Full:
+                    continue
+            if item is _END:
+                return
+
+    def _next_item(self) -> object:
+        """The source's next value as a float, or _END (exhausted, failed or non-finite)."""
+        try:
+            item = next(self._source, _END)
+            if item is _END:
+                return _END
+            value = float(cast(float, item))
+        except (RigdaqError, ValueError, TypeError, ArithmeticError, LookupError) as exc:
+            self.producer_error = f"{type(exc).__name__}: {exc}"
+            return _END
+        if not math.isfinite(value):
+            self.producer_error = f"non-finite setpoint {value!r}"
+            return _END
+        return value
+
+    def _next_value(self) -> bool:
+        try:
+            item = self._queue.get_nowait()
+        except queue.Empty:
+            return False
+        if item is _END:
+            self.exhausted = True
+            return False
+        self.value = float(cast(float, item))
+        self.counter = (self.counter + 1) % _COUNTER_MOD
+        self.new_setpoints += 1
+        return True
+
+    def _frame(self) -> can.Message:
+        data = self.encoder.encode(
+            self.message,
+            {
+                "disp_cmd": np.array([self.value]),
+                "counter": self.counter,
+                "heartbeat": self.heartbeat,
+                "mode": self.mode,
+            },
+            saturate=True,
+        )
+        return can.Message(
+            arbitration_id=self.frame_id, is_extended_id=False, data=data[0].tobytes()
+        )
+
+    def _send_one(self) -> None:
+        if self.exhausted or not self._next_value():
+            self.stale_frames += 1
+        self.heartbeat = (self.heartbeat + 1) % _HEARTBEAT_MOD
+        try:
+            self.bus.send(self._frame())
+        except (can.CanError, OSError) as exc:
+            self.send_errors += 1
+            self._consecutive += 1
+            self.last_error = f"{type(exc).__name__}: {exc}"
+            return
+        self._consecutive = 0
+        self.frames_sent += 1
+        if self.record_times:
+            self.send_times.append(time.perf_counter())
+
+    def _run(self) -> None:
+        t0 = time.perf_counter()
+        k = 0
+        while not self._stop.is_set():
+            self._send_one()
+            if self._consecutive >= self.max_consecutive_errors:
+                self.error = BusError(
+                    f"setpoint stream stopped after {self._consecutive} send errors: "
+                    f"{self.last_error}"
+                )
+                return
+            k += 1
+            late = time.perf_counter() - (t0 + k * self.period)
+            if late > self.period:
+                skip = int(late // self.period)
+                self.skipped_periods += skip
+                k += skip
+            delay = t0 + k * self.period - time.perf_counter()
+            if delay > 0 and self._stop.wait(delay):
+                return
+
+    def check(self) -> None:
+        """Raise the BusError that stopped the stream, if any."""
+        if self.error is not None:
+            raise self.error
+
+    def stop(self) -> None:
+        """Stop sending (the heartbeat stops with it); idempotent. Shuts an owned bus down."""
+        self._stop.set()
+        if self._sender.is_alive():
+            self._sender.join()
+        if self._producer.is_alive():
+            # A producer blocked inside its generator cannot be interrupted; it is a daemon
+            # thread and exits on its next value.
+            self._producer.join(timeout=0.2)
+        if self._own_bus:
+            self.bus.shutdown()
+
+    def __enter__(self) -> SetpointStream:
+        return self.start()
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.stop()

@@ -1,0 +1,110 @@
+"""Calibration rig files (``rigs/calibration*.yaml``): one uni-axial cell in series with a
+reference load cell in a force-controlled actuator (Kat 2012, App. A.1)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from rigdaq.config._reader import Node, file_hash, load_yaml
+from rigdaq.config.can import CanConfig
+from rigdaq.config.rig import Amplifier, _amplifier, _can, _check_dbc_references
+from rigdaq.errors import ConfigError
+
+SCHEMA = "calrig/1"
+CHANNELS = ("cell", "reference")
+
+
+@dataclass(frozen=True)
+class Procedure:
+    """Settings of ``rigdaq calibrate`` (defaults follow Kat 2012, App. A.1)."""
+
+    zero_return_tolerance: float  # [N] largest |cell - reference| after unloading
+    unloaded_below: float  # [N] |reference| below which the chain counts as unloaded
+    check_cycles: int  # load/unload cycles of the first zero-return check
+    max_shakedown_cycles: int  # give up (refuse the cell) after this many
+    shakedown_batch: int  # cycles between zero-return checks during shakedown
+    modulus_range: tuple[float, float]  # [Pa] plausible E for steel
+
+
+@dataclass(frozen=True)
+class CalibrationRig:
+    """A validated calibration rig file."""
+
+    name: str
+    description: str
+    amplifier: Amplifier
+    reference_name: str
+    reference_full_scale: float
+    force_limits: tuple[float, float]
+    procedure: Procedure
+    can: CanConfig
+    simulation: Path | None
+    calibration_dir: Path
+    path: Path
+    sha256: str
+
+
+def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
+    """Validate a calibration rig file's YAML content."""
+    n = Node(path, data)
+    n.only(
+        "rigdaq", "name", "description", "amplifier", "reference", "limits", "procedure",
+        "can", "simulation", "calibration_dir",
+    )
+    if n.raw("rigdaq") != SCHEMA:
+        raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
+    base = path.parent
+    ref = n.node("reference")
+    ref.only("name", "full_scale")
+    lim = n.node("limits")
+    lim.only("force")
+    p = n.node("procedure")
+    p.only(
+        "zero_return_tolerance", "unloaded_below", "check_cycles", "max_shakedown_cycles",
+        "shakedown_batch", "modulus_range",
+    )
+    procedure = Procedure(
+        zero_return_tolerance=p.quantity("zero_return_tolerance", "force", positive=True),
+        unloaded_below=p.quantity("unloaded_below", "force", positive=True),
+        check_cycles=p.integer("check_cycles"),
+        max_shakedown_cycles=p.integer("max_shakedown_cycles"),
+        shakedown_batch=p.integer("shakedown_batch"),
+        modulus_range=p.pair("modulus_range", "pressure"),
+    )
+    for key in ("check_cycles", "max_shakedown_cycles", "shakedown_batch"):
+        if getattr(procedure, key) < 1:
+            raise p.error(key, "an integer >= 1")
+    can_cfg = _can(n.node("can"), base)
+    names = {c.name for c in can_cfg.channels}
+    for ch in CHANNELS:
+        if ch not in names:
+            raise ConfigError(path, f"can.channels.{ch}", "missing", "the channel of the "
+                              + ("cell under calibration" if ch == "cell" else "reference cell"))
+    _check_dbc_references(path, can_cfg)
+    sim = None
+    if n.has("simulation"):
+        sim = (base / n.text("simulation")).resolve()
+        if not sim.is_file():
+            raise n.error("simulation", f"an existing simulation file (looked for {sim})")
+    return CalibrationRig(
+        name=n.text("name"),
+        description=n.text("description", default=""),
+        amplifier=_amplifier(n.node("amplifier")),
+        reference_name=ref.text("name"),
+        reference_full_scale=ref.quantity("full_scale", "force", positive=True),
+        force_limits=lim.pair("force", "force"),
+        procedure=procedure,
+        can=can_cfg,
+        simulation=sim,
+        calibration_dir=(base / n.text("calibration_dir", default="../calibration")).resolve(),
+        path=path.resolve(),
+        sha256=file_hash(path),
+    )
+
+
+def load_calibration_rig(path: str | Path) -> CalibrationRig:
+    """Read and validate a calibration rig file."""
+    p = Path(path)
+    return parse_calibration_rig(p, load_yaml(p))

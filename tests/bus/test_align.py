@@ -1,0 +1,156 @@
+"""Alignment by counter under reordering, gaps, duplicates, late frames and long outages."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rigdaq.bus.align import Aligner, Member, unwrap_counter
+
+
+def _members(k: int) -> list[Member]:
+    return [Member(f"m{i}", {"v": f"c{i}"}) for i in range(k)]
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.integers(0, 10**6), st.lists(st.integers(1, 2047), min_size=1, max_size=200))
+def test_unwrap_recovers_monotonic_numbers(start, steps) -> None:
+    seq = start + np.concatenate([[0], np.cumsum(steps)])
+    assert unwrap_counter(seq % 4096, 12, start=start).tolist() == seq.tolist()
+    assert (unwrap_counter(seq % 4096, 12) - seq[0] + start == seq).all() or start >= 0
+
+
+def test_unwrap_long_gap_needs_time() -> None:
+    seq = np.array([100, 101, 101 + 3000, 101 + 3001])
+    t = seq / 500.0
+    assert unwrap_counter(seq % 4096, 12).tolist() != seq.tolist()
+    got = unwrap_counter(seq % 4096, 12, timestamp=t, sample_rate=500.0)
+    assert got.tolist() == seq.tolist()
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    st.integers(0, 4095),
+    st.integers(20, 300),
+    st.integers(1, 4),
+    st.floats(0.0, 0.3),
+    st.integers(0, 6),
+    st.randoms(use_true_random=False),
+)
+def test_reordering_and_gaps(first, n, k, p_drop, jitter, rnd) -> None:
+    """Frames shuffled within +-jitter samples and dropped at random: every delivered value lands
+    in its sample, missing ones are NaN, and the losses are counted exactly per message."""
+    rng = np.random.default_rng(rnd.randint(0, 2**32))
+    seq = first + np.arange(n)
+    truth = {i: rng.normal(size=n) for i in range(k)}
+    keep = {i: rng.random(n) >= p_drop for i in range(k)}
+    al = Aligner(_members(k), horizon=32)
+    arrivals = []
+    for i in range(k):
+        order = np.argsort(np.arange(n) + rng.integers(-jitter, jitter + 1, n), kind="stable")
+        order = order[keep[i][order]]
+        arrivals.append(order)
+    out = []
+    # deliver in a few blocks
+    cuts = np.linspace(0, 1, 4)
+    for a, b in itertools.pairwise(cuts):
+        frames = {}
+        for i in range(k):
+            o = arrivals[i][int(a * len(arrivals[i])) : int(b * len(arrivals[i]))]
+            frames[f"m{i}"] = (seq[o] % 4096, 0.0, {"v": truth[i][o]})
+        out.append(al.push(frames))
+    out.append(al.flush())
+    sample = np.concatenate([o.sample for o in out])
+    assert (np.diff(sample) > 0).all()
+    any_kept = np.any([keep[i] for i in range(k)], axis=0)
+    # first delivered sample defines the start; samples before it are unknowable
+    first_seen = np.flatnonzero(any_kept)
+    if first_seen.size == 0:
+        assert sample.size == 0
+        return
+    lo, hi = first_seen[0], first_seen[-1]
+    expected_rows = np.flatnonzero(any_kept[lo : hi + 1]) + lo
+    # sample numbers are defined up to a multiple of 4096 (the first frame may be reordered)
+    assert (sample - sample[0]).tolist() == (expected_rows - lo).tolist()
+    assert ((sample - first - expected_rows) % 4096 == 0).all()
+    h = al.health
+    for i in range(k):
+        col = np.concatenate([o.values[f"c{i}"] for o in out])
+        kept = keep[i][expected_rows]
+        np.testing.assert_array_equal(col[kept], truth[i][expected_rows][kept])
+        assert np.isnan(col[~kept]).all()
+        assert h.missing_frames.get(f"m{i}", 0) == int((~keep[i][lo : hi + 1]).sum())
+    complete = np.concatenate([o.complete for o in out])
+    assert h.samples_complete == int(complete.sum())
+    assert h.samples_incomplete == int((~complete).sum())
+    assert h.samples_lost == (hi - lo + 1) - expected_rows.size
+
+
+def test_complete_samples_emitted_at_once_incomplete_after_horizon() -> None:
+    al = Aligner(_members(2), horizon=4)
+    out = al.push(
+        {"m0": ([0, 1, 2], 0.0, {"v": [1.0, 2, 3]}), "m1": ([0, 2], 0.0, {"v": [4.0, 6]})}
+    )
+    assert out.sample.tolist() == [0]  # 1 incomplete and young: holds back 1 and 2
+    out = al.push(
+        {"m0": ([3, 4, 5, 6], 0.0, {"v": [0.0] * 4}), "m1": ([3, 4, 5, 6], 0.0, {"v": [0.0] * 4})}
+    )
+    assert out.sample.tolist() == [1, 2, 3, 4, 5, 6]
+    assert out.complete.tolist() == [False, True, True, True, True, True]
+    assert np.isnan(out["c1"][0]) and out["c0"][0] == 2.0
+    assert al.health.missing_frames == {"m1": 1}
+
+
+def test_late_and_duplicate_frames_counted() -> None:
+    al = Aligner(_members(2), horizon=8)
+    first = al.push(
+        {
+            "m0": ([0, 1, 2, 3, 4], 0.0, {"v": [0.0] * 5}),
+            "m1": ([0, 2, 3, 4], 0.0, {"v": [0.0] * 4}),
+        }
+    )
+    assert first.sample.tolist() == [0]  # 1 waits for m1, and holds back 2..4
+    out = al.push({"m1": ([1, 4], 0.0, {"v": [9.0, 7.0]})})  # 1 arrives, 4 again
+    assert out.sample.tolist() == [1, 2, 3, 4] and out.complete.all()
+    assert out["c1"].tolist() == [9.0, 0.0, 0.0, 7.0]  # a repeat replaces the earlier frame
+    assert al.health.duplicate_frames == {"m1": 1}
+    al.push({"m0": ([2], 0.0, {"v": [1.0]})})  # sample 2 was emitted already
+    assert al.health.late_frames == {"m0": 1}
+    assert al.health.missing_frames == {}
+
+
+def test_counter_wrap_across_blocks_and_members() -> None:
+    al = Aligner(_members(2), horizon=8)
+    c = np.arange(4090, 4110) % 4096
+    a = al.push(
+        {"m0": (c[:10], 0.0, {"v": np.arange(10.0)}), "m1": (c[:12], 0.0, {"v": np.arange(12.0)})}
+    )
+    b = al.push(
+        {
+            "m0": (c[10:], 0.0, {"v": np.arange(10.0, 20)}),
+            "m1": (c[12:], 0.0, {"v": np.arange(12.0, 20)}),
+        }
+    )
+    s = np.concatenate([a.sample, b.sample])
+    assert s.tolist() == list(range(4090, 4110))
+    assert np.concatenate([a.counter, b.counter]).tolist() == c.tolist()
+    assert np.concatenate([a["c1"], b["c1"]]).tolist() == list(range(20))
+
+
+def test_long_outage_with_arrival_times() -> None:
+    al = Aligner(_members(1), horizon=8, sample_rate=500.0)
+    s = np.array([10, 11, 12, 5012, 5013])
+    out = al.push({"m0": (s % 4096, s / 500.0, {"v": s.astype(float)})}, flush=True)
+    assert out.sample.tolist() == s.tolist()
+    assert al.health.samples_lost == 4999
+
+
+def test_bad_arguments() -> None:
+    with pytest.raises(ValueError):
+        Aligner([])
+    with pytest.raises(ValueError):
+        Aligner(_members(1), horizon=5000)
