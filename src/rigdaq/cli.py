@@ -15,7 +15,7 @@ from collections.abc import Sequence
 from rigdaq import __version__
 from rigdaq.errors import RigdaqError
 
-COMMANDS = ("check", "monitor", "signals", "stiffness")
+COMMANDS = ("check", "info", "ls", "monitor", "process", "recover", "signals", "stiffness")
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,0 +1,21 @@
+"""``rigdaq recover RUN``: a valid MCAP and HDF5 from a run that did not finish (kill -9)."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from rigdaq.record.recover import recover_run
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("recover", help="recover an unfinished run (valid MCAP + HDF5)")
+    p.add_argument("run", help="run directory holding run.mcap.partial")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    report, h5 = recover_run(args.run)
+    print(report.summary())
+    print(f"wrote {report.target}" + (f" and {h5}" if h5 else ""))
+    return 0 if report.contiguous and not report.corrupt else 3

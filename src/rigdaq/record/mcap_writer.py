@@ -1,0 +1,491 @@
+"""The frame recorder: a bounded queue and a writer thread in front of an MCAP file.
+
+:class:`FrameRecorder` never blocks its callers (the receive path and the setpoint stream):
+``put_*`` appends to a queue bounded in frames and returns at once; a full queue refuses the
+block and counts the frames as lost (``stats().frames_lost``, an event in the file, and the
+``recorder`` metadata record at the end). The writer thread closes a chunk whenever it holds
+``chunk_size`` uncompressed bytes or has been open ``flush_interval`` seconds, writes it and
+fsyncs the file, so a kill -9 or a power loss costs at most the frames of the last
+``flush_interval`` (plus what waited in the queue). A write error (a full disk) stops the
+writer; ``check()`` then raises :class:`~rigdaq.errors.RecordingError` in the caller, and
+everything written before stays readable.
+
+Channels (all JSON, with a JSON schema, so Foxglove opens them):
+
+- ``/can/<bus>/rx`` and ``/can/<bus>/tx``: every received and sent frame, one channel per bus
+  and direction (schema ``rigdaq.CanFrame``); the MCAP ``sequence`` counts the frames of each
+  channel 0, 1, 2, ... with no gap, which recovery checks.
+- ``/decoded/<name>``: decoded samples decimated to ``display_rate`` (schema
+  ``rigdaq.Samples``).
+- ``/rigdaq/events``: run events (step start/end, tare, abort, recorder loss; schema
+  ``rigdaq.Event``); each is also written as a ``rigdaq.event`` metadata record.
+"""
+
+from __future__ import annotations
+
+import collections
+import errno
+import json
+import math
+import os
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+import can
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from rigdaq.bus.codec import FrameBlock
+from rigdaq.errors import RecordingError
+from rigdaq.record.canjson import FRAME_SCHEMA, encode_frames
+from rigdaq.record.frames import Frames
+from rigdaq.record.mcap_file import McapFile
+
+__all__ = [
+    "EVENTS_TOPIC",
+    "EVENT_SCHEMA",
+    "SAMPLES_SCHEMA",
+    "FrameRecorder",
+    "RecorderStats",
+    "frame_topic",
+]
+
+EVENTS_TOPIC = "/rigdaq/events"
+EVENT_SCHEMA: dict[str, Any] = {
+    "title": "rigdaq.Event",
+    "type": "object",
+    "properties": {
+        "t_ns": {"type": "integer", "description": "event time [ns since Unix epoch]"},
+        "kind": {"type": "string", "description": "step_start, step_end, tare, abort, ..."},
+        "message": {"type": "string"},
+        "data": {"type": "object", "description": "kind-specific fields"},
+    },
+    "required": ["t_ns", "kind", "message", "data"],
+}
+SAMPLES_SCHEMA: dict[str, Any] = {
+    "title": "rigdaq.Samples",
+    "type": "object",
+    "description": "Decoded channels at the display rate, SI units; null where missing.",
+    "properties": {"t_ns": {"type": "integer"}},
+    "additionalProperties": {"type": ["number", "null"]},
+}
+DIRECTIONS = ("rx", "tx")
+FrameInput = Frames | FrameBlock | Sequence[can.Message]
+
+
+def frame_topic(bus: str, direction: str) -> str:
+    """The channel topic of the frames of ``bus`` in ``direction`` (rx or tx)."""
+    return f"/can/{bus}/{direction}"
+
+
+def now_ns() -> int:
+    """Wall-clock time [ns since Unix epoch]."""
+    return time.time_ns()
+
+
+@dataclass
+class RecorderStats:
+    """Counts of a recorder; ``frames_written``/``frames_lost`` per channel topic."""
+
+    frames_written: dict[str, int] = field(default_factory=dict)
+    frames_lost: dict[str, int] = field(default_factory=dict)
+    decoded_written: int = 0
+    events_written: int = 0
+    chunks: int = 0
+    bytes_written: int = 0
+    queue_high_water: int = 0
+    error: str | None = None
+
+    @property
+    def total_lost(self) -> int:
+        """Frames refused by a full queue or not written after an error."""
+        return sum(self.frames_lost.values())
+
+    def as_dict(self) -> dict[str, Any]:
+        """JSON-able copy."""
+        return {
+            "frames_written": dict(self.frames_written),
+            "frames_lost": dict(self.frames_lost),
+            "decoded_written": self.decoded_written,
+            "events_written": self.events_written,
+            "chunks": self.chunks,
+            "bytes_written": self.bytes_written,
+            "queue_high_water": self.queue_high_water,
+            "error": self.error,
+        }
+
+
+def _as_frames(frames: FrameInput) -> Frames:
+    if isinstance(frames, Frames):
+        return frames
+    if isinstance(frames, FrameBlock):
+        return Frames.from_block(frames)
+    return Frames.from_messages(list(frames))
+
+
+def _json_value(v: float) -> float | None:
+    return None if not math.isfinite(v) else v
+
+
+def _open_exclusive(path: Path) -> Any:
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    return os.fdopen(fd, "wb", buffering=0)
+
+
+class FrameRecorder:
+    """Record CAN frames, decoded samples and events to an MCAP file from any thread.
+
+    Parameters
+    ----------
+    path : path
+        File to create; it must not exist (created with O_EXCL, never overwritten).
+    buses : sequence of str
+        Bus names; each gets an ``rx`` and a ``tx`` frame channel.
+    metadata : mapping, optional
+        Metadata records (name -> {key: text}) written at the start (rig, calibrations, ...).
+    chunk_size : int
+        Uncompressed bytes per chunk at most.
+    flush_interval : float
+        [s] a chunk is closed, written and fsynced at least this often.
+    queue_frames : int
+        Frames the queue holds before refusing (loss is counted, never hidden).
+    compression : str
+        ``zstd`` (default), ``lz4`` or ``none``.
+    fsync : bool
+        fsync at every chunk (power-loss bound); off only for benchmarks of the page cache.
+    display_rate : float
+        [Hz] rate of the ``/decoded/*`` channels.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        buses: Sequence[str] = ("rig",),
+        metadata: Mapping[str, Mapping[str, str]] | None = None,
+        chunk_size: int = 1 << 20,
+        flush_interval: float = 0.5,
+        queue_frames: int = 1 << 20,
+        compression: str = "zstd",
+        fsync: bool = True,
+        display_rate: float = 50.0,
+    ) -> None:
+        if flush_interval <= 0 or display_rate <= 0 or queue_frames < 1:
+            raise ValueError("flush_interval, display_rate and queue_frames must be positive")
+        self.path = Path(path)
+        self.buses = tuple(buses)
+        self.flush_interval = flush_interval
+        self.queue_frames = queue_frames
+        self.display_rate = display_rate
+        try:
+            self._stream = _open_exclusive(self.path)
+        except FileExistsError:
+            raise RecordingError(f"{self.path} exists: recordings are never overwritten") from None
+        except OSError as exc:
+            raise RecordingError(f"cannot create {self.path}: {exc.strerror}") from exc
+        self._file = McapFile(
+            self._stream, chunk_size=chunk_size, compression=compression, fsync=fsync
+        )
+        self._stats = RecorderStats()
+        self._queue: collections.deque[tuple[Any, ...]] = collections.deque()
+        self._queued = 0
+        self._cond = threading.Condition()
+        self._stop = False
+        self._error: RecordingError | None = None
+        self._channels: dict[str, int] = {}
+        self._next_tick: dict[str, int] = {}
+        self._reported_lost: dict[str, int] = {}
+        self._chunk_opened: float | None = None
+        self._pos = 0
+        self._closed = False
+        self._thread = threading.Thread(target=self._run, name="rigdaq-recorder", daemon=True)
+        try:
+            self._begin(metadata or {})
+        except OSError as exc:
+            self._stream.close()
+            raise self._fail(exc) from exc
+        self._thread.start()
+
+    # --- set-up (caller thread, before the writer starts)
+    def _begin(self, metadata: Mapping[str, Mapping[str, str]]) -> None:
+        f = self._file
+        f.start()
+        self._frame_schema = f.register_schema("rigdaq.CanFrame", FRAME_SCHEMA)
+        self._samples_schema = f.register_schema("rigdaq.Samples", SAMPLES_SCHEMA)
+        event_schema = f.register_schema("rigdaq.Event", EVENT_SCHEMA)
+        for bus in self.buses:
+            for d in DIRECTIONS:
+                topic = frame_topic(bus, d)
+                self._channels[topic] = f.register_channel(
+                    topic, self._frame_schema, {"bus": bus, "direction": d}
+                )
+        self._channels[EVENTS_TOPIC] = f.register_channel(EVENTS_TOPIC, event_schema)
+        for name, data in metadata.items():
+            f.add_metadata(name, data)
+        f.sync()
+
+    # --- producer side (any thread, never blocks)
+    def _offer(self, item: tuple[Any, ...], frames: int, topic: str | None) -> bool:
+        with self._cond:
+            if self._error is not None or self._stop or self._queued + frames > self.queue_frames:
+                if topic is not None:
+                    lost = self._stats.frames_lost
+                    lost[topic] = lost.get(topic, 0) + frames
+                return False
+            self._queue.append(item)
+            self._queued += frames
+            self._stats.queue_high_water = max(self._stats.queue_high_water, self._queued)
+            self._cond.notify()
+            return True
+
+    def put_frames(self, bus: str, frames: FrameInput, direction: str = "rx") -> bool:
+        """Queue frames of ``bus`` (received: ``rx``, sent: ``tx``); False if refused (lost).
+
+        ``frames`` is a :class:`Frames`, a bus-layer ``FrameBlock`` or python-can messages.
+        """
+        topic = frame_topic(bus, direction)
+        if topic not in self._channels:
+            raise RecordingError(f"no channel {topic}: buses are {self.buses}, directions rx/tx")
+        fr = _as_frames(frames)
+        if len(fr) == 0:
+            return True
+        return self._offer(("frames", topic, fr), len(fr), topic)
+
+    def put_sent(self, bus: str, messages: FrameInput) -> bool:
+        """Queue frames sent on ``bus`` (the setpoint stream)."""
+        return self.put_frames(bus, messages, "tx")
+
+    def put_samples(
+        self, t_ns: ArrayLike, values: Mapping[str, ArrayLike], name: str = "samples"
+    ) -> bool:
+        """Queue decoded samples for ``/decoded/<name>``, decimated there to the display rate.
+
+        ``t_ns`` [ns since epoch] and every column have one value per sample.
+        """
+        t = np.asarray(t_ns, np.int64)
+        cols = {k: np.asarray(v, np.float64) for k, v in values.items()}
+        return self._offer(("samples", f"/decoded/{name}", t, cols), 0, None)
+
+    def put_event(self, kind: str, message: str = "", t_ns: int | None = None, **data: Any) -> bool:
+        """Queue a run event (JSON-able ``data``); also written as a metadata record.
+
+        Events ``process`` reads: ``step_start`` (index, name, type), ``step_end`` (index,
+        status, reason), ``tare`` (sample_start, sample_stop, applies_from: the sample numbers
+        of the tare window [start, stop) and of the first sample tared with it), ``abort``
+        (reason).
+        """
+        t = now_ns() if t_ns is None else int(t_ns)
+        json.dumps(data)
+        return self._offer(("event", t, kind, message, data), 0, None)
+
+    def put_metadata(self, name: str, data: Mapping[str, str]) -> bool:
+        """Queue a metadata record (written at once, outside chunks)."""
+        return self._offer(("metadata", name, dict(data)), 0, None)
+
+    def check(self) -> None:
+        """Raise the writer's :class:`RecordingError` if it has stopped on an error."""
+        if self._error is not None:
+            raise self._error
+
+    @property
+    def failed(self) -> bool:
+        """True once the writer stopped on an error."""
+        return self._error is not None
+
+    def stats(self) -> RecorderStats:
+        """A copy of the counts."""
+        with self._cond:
+            s = self._stats
+            return RecorderStats(
+                dict(s.frames_written),
+                dict(s.frames_lost),
+                s.decoded_written,
+                s.events_written,
+                self._file.stats.chunk_count,
+                self._file.offset,
+                s.queue_high_water,
+                s.error,
+            )
+
+    # --- writer thread
+    def _run(self) -> None:
+        while True:
+            with self._cond:
+                if not self._queue and not self._stop:
+                    self._cond.wait(self._wait_time())
+                items = list(self._queue)
+                self._queue.clear()
+                stop = self._stop
+            self._pos = 0
+            if self._error is None:
+                try:
+                    self._write_items(items)
+                    self._maybe_flush(stop)
+                except (OSError, RecordingError) as exc:
+                    self._fail(exc)
+            else:
+                self._pos = 0
+            with self._cond:
+                for k, item in enumerate(items):
+                    if item[0] == "frames":
+                        self._queued -= len(item[2])
+                        if self._error is not None and k >= self._pos:
+                            lost = self._stats.frames_lost
+                            lost[item[1]] = lost.get(item[1], 0) + len(item[2])
+            if stop:
+                return
+
+    def _wait_time(self) -> float:
+        if self._chunk_opened is None:
+            return self.flush_interval
+        return max(0.0, self._chunk_opened + self.flush_interval - time.monotonic())
+
+    def _write_items(self, items: list[tuple[Any, ...]]) -> None:
+        for k, item in enumerate(items):
+            self._pos = k
+            kind = item[0]
+            if kind == "frames":
+                self._write_frames(item[1], item[2])
+            elif kind == "samples":
+                self._write_samples(item[1], item[2], item[3])
+            elif kind == "event":
+                self._write_event(*item[1:])
+            else:
+                self._file.add_metadata(item[1], item[2])
+        self._pos = len(items)
+        self._report_loss()
+        if self._file.chunk_pending and self._chunk_opened is None:
+            self._chunk_opened = time.monotonic()
+        elif not self._file.chunk_pending:
+            self._chunk_opened = None
+
+    def _maybe_flush(self, stop: bool) -> None:
+        due = self._chunk_opened is not None and (
+            time.monotonic() - self._chunk_opened >= self.flush_interval
+        )
+        if due or stop:
+            self._file.flush()
+            self._chunk_opened = None
+
+    def _write_frames(self, topic: str, frames: Frames) -> None:
+        self._file.add_messages(self._channels[topic], frames.t_ns, encode_frames(frames))
+        w = self._stats.frames_written
+        w[topic] = w.get(topic, 0) + len(frames)
+
+    def _samples_channel(self, topic: str) -> int:
+        if topic not in self._channels:
+            self._channels[topic] = self._file.register_channel(topic, self._samples_schema)
+        return self._channels[topic]
+
+    def _write_samples(
+        self, topic: str, t: NDArray[np.int64], cols: Mapping[str, NDArray[np.float64]]
+    ) -> None:
+        if t.size == 0:
+            return
+        cid = self._samples_channel(topic)
+        tick = (t.astype(np.float64) * (self.display_rate / 1e9)).astype(np.int64)
+        nxt = self._next_tick.get(topic, int(tick[0]))
+        first = np.flatnonzero((tick >= nxt) & np.r_[True, tick[1:] != tick[:-1]])
+        for i in first.tolist():
+            msg: dict[str, int | float | None] = {"t_ns": int(t[i])}
+            msg.update({k: _json_value(float(v[i])) for k, v in cols.items()})
+            self._file.add_message(cid, int(t[i]), json.dumps(msg).encode())
+            self._stats.decoded_written += 1
+        if first.size:
+            self._next_tick[topic] = int(tick[first[-1]]) + 1
+
+    def _write_event(self, t: int, kind: str, message: str, data: Mapping[str, Any]) -> None:
+        body = {"t_ns": t, "kind": kind, "message": message, "data": dict(data)}
+        text = json.dumps(body)
+        self._file.add_message(self._channels[EVENTS_TOPIC], t, text.encode())
+        self._file.add_metadata("rigdaq.event", {"kind": kind, "json": text})
+        self._stats.events_written += 1
+
+    def _report_loss(self) -> None:
+        with self._cond:
+            lost = dict(self._stats.frames_lost)
+        for topic, n in lost.items():
+            if n > self._reported_lost.get(topic, 0):
+                new = n - self._reported_lost.get(topic, 0)
+                self._reported_lost[topic] = n
+                self._write_event(
+                    now_ns(),
+                    "recorder_loss",
+                    f"{new} frames refused (queue full)",
+                    {"topic": topic, "frames": new, "total": n},
+                )
+
+    def _fail(self, exc: BaseException) -> RecordingError:
+        if isinstance(exc, RecordingError):
+            err = exc
+        elif isinstance(exc, OSError) and exc.errno == errno.ENOSPC:
+            err = RecordingError(
+                f"disk full writing {self.path}: recording stopped; everything written before "
+                "is intact (run `rigdaq recover` on the run)"
+            )
+        else:
+            err = RecordingError(f"cannot write {self.path}: {exc}")
+        with self._cond:
+            self._error = err
+            self._stats.error = str(err)
+        return err
+
+    # --- end
+    def close(self, metadata: Mapping[str, Mapping[str, str]] | None = None) -> RecorderStats:
+        """Drain the queue, write final metadata and the summary; close the file.
+
+        Raises
+        ------
+        RecordingError
+            The writer had stopped on an error (the file is closed, unfinished, readable by
+            recovery).
+        """
+        if self._closed:
+            self.check()
+            return self.stats()
+        with self._cond:
+            self._stop = True
+            self._cond.notify()
+        self._thread.join()
+        self._closed = True
+        try:
+            if self._error is None:
+                rec = {"stats": json.dumps(self.stats().as_dict())}
+                for name, data in {**(metadata or {}), "rigdaq.recorder": rec}.items():
+                    self._file.add_metadata(name, data)
+                self._file.finish()
+        except OSError as exc:
+            self._fail(exc)
+        finally:
+            self._stream.close()
+        self.check()
+        return self.stats()
+
+    def abandon(self) -> None:
+        """Stop the writer and close the file without finishing it (as a crash would leave it
+        after the last flush); for tests and for giving up after an error."""
+        with self._cond:
+            self._stop = True
+            self._cond.notify()
+        self._thread.join()
+        self._closed = True
+        self._stream.close()
+
+    def __enter__(self) -> FrameRecorder:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        if exc_type is None:
+            self.close()
+        elif not self._closed:
+            self.abandon()

@@ -1,0 +1,296 @@
+"""Samples to the HDF5 run file, live and from the MCAP: one conversion path for both.
+
+:class:`Conversion` is what the live run and :func:`process_run` share: aligned samples in,
+cell forces and 6clc loads out (``rigdaq.bus.pipeline.Converter``), rows appended to a
+:class:`~rigdaq.record.hdf5.RunFile`, tares taken over a window of sample numbers and applied
+from a given sample on. Because re-processing replays the recorded frames through the same
+decoder, aligner and conversion, the same calibration reproduces the live file's data exactly;
+another calibration changes only what depends on it (strain stays, forces, loads and the
+6clc spring force change; ratios, displacement and actuator force stay).
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import tempfile
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.pipeline import ConvertedBlock, Converter, SixAxisSpec
+from rigdaq.bus.samples import SampleDecoder
+from rigdaq.config import Rig
+from rigdaq.errors import RecordingError
+from rigdaq.record.frames import Frames
+from rigdaq.record.hdf5 import RunFile
+from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
+from rigdaq.record.metadata import rebuild_rig, sha256_text
+from rigdaq.record.run import HDF5_NAME, PARTIAL, finish_file, open_run
+
+__all__ = ["Conversion", "ProcessResult", "converter_for", "process_run"]
+
+
+def converter_for(rig: Rig) -> Converter:
+    """The pipeline converter of a rig: its cells, amplifier, calibrations and 6clcs."""
+    cells = rig.cells
+    cal = [rig.calibrations[c] for c in cells]
+    missing = [c.cell for c in cal if c.youngs_modulus is None]
+    if missing:
+        raise RecordingError(f"cells without a Young's modulus: {missing}")
+    channels = {c.name for c in rig.can.channels}
+    return Converter(
+        cells,
+        rig.amplifier.gauge_factor,
+        rig.amplifier.poisson,
+        [float(c.youngs_modulus or 0.0) for c in cal],
+        [c.area for c in cal],
+        [SixAxisSpec(lc.name, lc.geometry, lc.cells) for lc in rig.loadcells],  # type: ignore[arg-type]
+        displacement="displacement" if "displacement" in channels else None,
+        spring_force="actuator_force" if "actuator_force" in channels else None,
+        bridge=rig.amplifier.bridge,  # type: ignore[arg-type]
+    )
+
+
+def _select(blocks: Sequence[SampleBlock], columns: Sequence[str], lo: int, hi: int) -> SampleBlock:
+    whole = SampleBlock.concatenate(list(blocks), columns)
+    keep = (whole.sample >= lo) & (whole.sample < hi)
+    return SampleBlock(
+        whole.sample[keep],
+        whole.counter[keep],
+        whole.arrival[keep],
+        whole.complete[keep],
+        {c: v[keep] for c, v in whole.values.items()},
+    )
+
+
+def _rows(samples: SampleBlock, keep: np.ndarray) -> SampleBlock:
+    return SampleBlock(
+        samples.sample[keep],
+        samples.counter[keep],
+        samples.arrival[keep],
+        samples.complete[keep],
+        {c: v[keep] for c, v in samples.values.items()},
+    )
+
+
+class Conversion:
+    """Convert aligned samples block by block into a run file, with tares by sample number.
+
+    Parameters
+    ----------
+    converter : Converter
+        The rig's converter (:func:`converter_for`).
+    columns : sequence of str
+        The sample columns (``SampleDecoder.columns``).
+    run_file : RunFile, optional
+        Where rows go (none: convert only).
+    tares : sequence of mapping, optional
+        Tares to replay (re-processing): {sample_start, sample_stop, applies_from}.
+    keep_samples : int
+        Recent samples kept for a tare window (60 s at 500 Hz by default).
+
+    Notes
+    -----
+    Live: push every SampleBlock; after the tare window's samples were pushed, call
+    :meth:`tare` with its sample numbers and record the returned dict as a ``tare`` event
+    (``FrameRecorder.put_event("tare", **fields)``). Offsets are the mean un-zeroed cell force
+    over the window (``Converter.tare``) and apply to every sample pushed afterwards.
+    """
+
+    def __init__(
+        self,
+        converter: Converter,
+        columns: Sequence[str],
+        run_file: RunFile | None = None,
+        *,
+        tares: Sequence[Mapping[str, Any]] = (),
+        keep_samples: int = 30000,
+    ) -> None:
+        self.converter = converter
+        self.columns = tuple(columns)
+        self.run_file = run_file
+        self.keep_samples = keep_samples
+        self.pending = sorted(tares, key=lambda t: int(t["applies_from"]))
+        self.tares: list[dict[str, Any]] = []
+        self._recent: list[SampleBlock] = []
+        self._recent_n = 0
+        self.last_sample: int | None = None
+
+    def _remember(self, samples: SampleBlock) -> None:
+        self._recent.append(samples)
+        self._recent_n += len(samples)
+        while self._recent and self._recent_n - len(self._recent[0]) >= self.keep_samples:
+            self._recent_n -= len(self._recent.pop(0))
+
+    def _convert(self, samples: SampleBlock) -> ConvertedBlock:
+        conv = self.converter.convert(samples)
+        if self.run_file is not None:
+            self.run_file.append(samples, conv)
+        self._remember(samples)
+        if len(samples):
+            self.last_sample = int(samples.sample[-1])
+        return conv
+
+    def push(self, samples: SampleBlock) -> list[ConvertedBlock]:
+        """Convert (and write) a block; replayed tares are applied at their sample."""
+        out = []
+        rest = samples
+        while self.pending and len(rest):
+            at = int(self.pending[0]["applies_from"])
+            before = rest.sample < at
+            if before.all():
+                break
+            if before.any():
+                out.append(self._convert(_rows(rest, before)))
+            t = self.pending.pop(0)
+            self.tare(int(t["sample_start"]), int(t["sample_stop"]), applies_from=at)
+            rest = _rows(rest, ~before)
+        if len(rest):
+            out.append(self._convert(rest))
+        return out
+
+    def tare(
+        self, sample_start: int, sample_stop: int, *, applies_from: int | None = None
+    ) -> dict[str, Any]:
+        """Tare over samples [start, stop) already pushed; returns the ``tare`` event fields.
+
+        Raises
+        ------
+        RecordingError
+            The window is no longer (or not yet) in the kept samples.
+        """
+        window = _select(self._recent, self.columns, sample_start, sample_stop)
+        if len(window) == 0:
+            raise RecordingError(f"tare window [{sample_start}, {sample_stop}) not in kept samples")
+        offsets = self.converter.tare(window)
+        nxt = (self.last_sample + 1) if self.last_sample is not None else sample_stop
+        fields = {
+            "sample_start": int(sample_start),
+            "sample_stop": int(sample_stop),
+            "applies_from": int(nxt if applies_from is None else applies_from),
+            "offsets": [float(v) for v in offsets],
+            "cells": list(self.converter.cells),
+        }
+        self.tares.append(fields)
+        return fields
+
+
+@dataclass(frozen=True)
+class ProcessResult:
+    """What :func:`process_run` wrote: the file, rows, frames read and the link health."""
+
+    path: Path
+    rows: int
+    frames: int
+    truncated_source: bool
+    link_health: dict[str, Any]
+
+
+def _blocks(
+    reader: McapRunReader, bus_names: Sequence[str], size: int
+) -> Iterator[dict[str, Frames]]:
+    pend: dict[str, list[Frames]] = {b: [] for b in bus_names}
+    count = 0
+    for run in reader.frame_runs(directions=("rx",)):
+        if run.bus not in pend:
+            continue
+        pend[run.bus].append(run.frames)
+        count += len(run.frames)
+        if count >= size:
+            yield {b: Frames.concatenate(v) for b, v in pend.items() if v}
+            pend = {b: [] for b in bus_names}
+            count = 0
+    if count:
+        yield {b: Frames.concatenate(v) for b, v in pend.items() if v}
+
+
+def _output(run_dir: Path, meta_cal: str) -> Path:
+    default = run_dir / HDF5_NAME
+    if not default.exists() and not (run_dir / (HDF5_NAME + PARTIAL)).exists():
+        return default.with_name(HDF5_NAME + PARTIAL)
+    out = run_dir / "processed"
+    out.mkdir(exist_ok=True)
+    stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%d-%H%M%S")
+    for k in range(100):
+        p = out / f"{stamp}-{meta_cal[7:15]}{f'-{k}' if k else ''}.h5{PARTIAL}"
+        if not p.exists() and not p.with_suffix("").exists():
+            return p
+    raise RecordingError(f"no free output name under {out}")
+
+
+def _metadata(
+    meta: dict[str, dict[str, str]], rig: Rig, source: Path, calibration: Path | None
+) -> dict[str, dict[str, str]]:
+    out = {k: v for k, v in meta.items() if not (calibration and k.startswith("calibration/"))}
+    if calibration is not None:
+        for cell, cal in sorted(rig.calibrations.items()):
+            out[f"calibration/{cell}"] = {
+                "path": str(cal.path),
+                "sha256": cal.sha256,
+                "yaml": cal.path.read_text(),
+            }
+    cal_hash = sha256_text(
+        "".join(v["sha256"] for k, v in sorted(out.items()) if k.startswith("calibration/"))
+    )
+    out["processing"] = {
+        "source": source.name,
+        "calibration_dir": str(calibration or "recorded"),
+        "calibration_sha256": cal_hash,
+        "processed_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+    }
+    return out
+
+
+def process_run(
+    run: str | Path,
+    calibration_dir: str | Path | None = None,
+    *,
+    block_frames: int = 1 << 17,
+) -> ProcessResult:
+    """Re-derive a run's HDF5 file from its MCAP, streaming.
+
+    Output: ``run.h5`` if the run has none (after recovery), else
+    ``processed/<UTC time>-<calibration hash>.h5``; never an existing file. With
+    ``calibration_dir`` the cells' calibrations are read from there instead of the recorded
+    ones (the rig, DBC and sequence always come from the recording).
+
+    Raises
+    ------
+    RecordingError
+        The run or its metadata is unreadable, or the output cannot be written.
+    """
+    rd = open_run(run)
+    src = rd.source_mcap
+    meta = read_metadata(src)
+    events = read_events(src)
+    cal = Path(calibration_dir).resolve() if calibration_dir else None
+    with tempfile.TemporaryDirectory(prefix="rigdaq-process-") as tmp:
+        rig = rebuild_rig(meta, Path(tmp), cal)
+        out_meta = _metadata(meta, rig, src, cal)
+        target = _output(rd.path, out_meta["processing"]["calibration_sha256"])
+        decoder = SampleDecoder(rig.can)
+        rf = RunFile(
+            target,
+            cells=rig.cells,
+            loadcells=[lc.name for lc in rig.loadcells],
+            sample_rate=rig.can.sample_rate,
+            metadata=out_meta,
+        )
+        tares = [e["data"] for e in events if e["kind"] == "tare"]
+        conv = Conversion(converter_for(rig), decoder.columns, rf, tares=tares)
+        reader = McapRunReader(src)
+        frames = 0
+        try:
+            for block in _blocks(reader, [b.name for b in rig.can.buses], block_frames):
+                frames += sum(len(f) for f in block.values())
+                conv.push(decoder.process({b: f.to_block() for b, f in block.items()}))
+            conv.push(decoder.flush())
+        finally:
+            health = decoder.health.snapshot()
+            rf.close(events=events, tares=conv.tares, link_health=health)
+    final = finish_file(target)
+    return ProcessResult(final, rf.rows, frames, reader.truncated, health)

@@ -1,0 +1,202 @@
+"""MCAP recorder: exact round trip, independent readers (python mcap, @mcap/core), loss, chunks."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from rigdaq.errors import RecordingError
+from rigdaq.record.frames import FLAG_BRS, FLAG_FD, Frames
+from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
+from rigdaq.record.mcap_writer import FrameRecorder
+
+HERE = Path(__file__).resolve().parent
+JS = HERE / "js"
+
+
+def _frames(n: int, seed: int = 0, width: int = 8, t0: int = 1_765_674_123_000_000_000) -> Frames:
+    rng = np.random.default_rng(seed)
+    dlc = rng.integers(0, width + 1, n).astype(np.uint8)
+    data = rng.integers(0, 256, (n, width)).astype(np.uint8)
+    data[np.arange(width)[None, :] >= dlc[:, None]] = 0
+    flags = rng.integers(0, 8, n).astype(np.uint8)
+    if width == 64:
+        flags |= FLAG_FD | FLAG_BRS
+    t = t0 + np.cumsum(rng.integers(1, 200_000, n)).astype(np.int64)
+    return Frames(t, rng.integers(0, 2**29, n).astype(np.uint32), flags, dlc, data)
+
+
+def _same(a: Frames, b: Frames) -> None:
+    for f in ("t_ns", "id", "flags", "dlc", "data"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+
+
+@pytest.fixture(scope="module")
+def recorded(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, Frames]]:
+    path = tmp_path_factory.mktemp("mcap") / "run.mcap"
+    rx, tx, fd = _frames(20000, 1), _frames(3000, 2), _frames(500, 3, width=64)
+    with FrameRecorder(
+        path, buses=("rig", "aux"), metadata={"rig": {"name": "test"}}, chunk_size=64 << 10
+    ) as rec:
+        for i in range(0, len(rx), 997):
+            assert rec.put_frames("rig", rx.take(slice(i, i + 997)))
+        for i in range(0, len(tx), 100):
+            assert rec.put_sent("rig", tx.take(slice(i, i + 100)))
+        assert rec.put_frames("aux", fd)
+        rec.put_samples(rx.t_ns, {"x": np.sin(np.arange(len(rx))), "y": np.full(len(rx), np.nan)})
+        rec.put_event("step_start", "go", t_ns=int(rx.t_ns[0]), index=0, name="tare", type="tare")
+    return path, {"/can/rig/rx": rx, "/can/rig/tx": tx, "/can/aux/rx": fd}
+
+
+def test_round_trip_exact(recorded: tuple[Path, dict[str, Frames]]) -> None:
+    path, sent = recorded
+    reader = McapRunReader(path)
+    got: dict[str, list[Frames]] = {}
+    seqs: dict[str, list[np.ndarray]] = {}
+    for run in reader.frame_runs():
+        got.setdefault(run.topic, []).append(run.frames)
+        seqs.setdefault(run.topic, []).append(run.sequence)
+    assert reader.finished and not reader.truncated
+    assert set(got) == set(sent)
+    for topic, frames in sent.items():
+        _same(Frames.concatenate(got[topic]), frames)
+        np.testing.assert_array_equal(np.concatenate(seqs[topic]), np.arange(len(frames)))
+    events = read_events(path)
+    assert [e["kind"] for e in events] == ["step_start"]
+    assert read_metadata(path)["rig"] == {"name": "test"}
+
+
+def test_python_mcap_reader_in_a_separate_process(
+    recorded: tuple[Path, dict[str, Frames]],
+) -> None:
+    path, sent = recorded
+    out = subprocess.run(
+        [sys.executable, str(HERE / "read_with_mcap.py"), str(path)],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    res = json.loads(out.stdout)
+    for topic, frames in sent.items():
+        assert res["counts"][topic] == len(frames)
+        rows = res["frames"][topic]
+        assert [r[0] for r in rows] == frames.t_ns.tolist() == [r[1] for r in rows]
+        assert [r[2] for r in rows] == list(range(len(frames)))
+        assert [r[3] for r in rows] == frames.id.tolist()
+        assert [r[5] for r in rows] == [
+            d[:n].tolist() for d, n in zip(frames.data, frames.dlc, strict=True)
+        ]
+    assert res["counts"]["/rigdaq/events"] == 1
+    assert 0 < res["counts"]["/decoded/samples"] <= 50 * 3 + 2
+    assert res["chunks"] > 1
+    assert {"rig", "rigdaq.recorder", "rigdaq.event"} <= set(res["metadata"])
+
+
+def _node_modules() -> Path:
+    """@mcap/core installed with ``npm ci`` into a cache dir (RIGDAQ_NPM_CACHE or ~/.cache)."""
+    cache = Path(os.environ.get("RIGDAQ_NPM_CACHE", Path.home() / ".cache" / "rigdaq-mcap-js"))
+    cache.mkdir(parents=True, exist_ok=True)
+    for name in ("package.json", "package-lock.json", "read_mcap.js"):
+        shutil.copy(JS / name, cache / name)
+    if not (cache / "node_modules" / "@mcap" / "core").is_dir():
+        subprocess.run(
+            ["npm", "ci", "--no-audit", "--no-fund", "--ignore-scripts"],
+            cwd=cache,
+            check=True,
+            capture_output=True,
+            timeout=300,
+        )
+    return cache
+
+
+def test_typescript_mcap_reader(recorded: tuple[Path, dict[str, Frames]]) -> None:
+    path, sent = recorded
+    cache = _node_modules()
+    out = subprocess.run(
+        ["node", str(cache / "read_mcap.js"), str(path)],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=120,
+    )
+    res = json.loads(out.stdout)
+    assert res["done"] is True
+    total = sum(res["perTopic"].values())
+    assert res["indexed"] == {"messages": total, "chunks": res["indexed"]["chunks"]}
+    for topic, frames in sent.items():
+        assert res["perTopic"][topic] == len(frames)
+        first = res["first"][topic]
+        assert first["sequence"] == 0 and int(first["logTime"]) == frames.t_ns[0]
+        assert first["json"]["data"] == frames.data[0, : frames.dlc[0]].tolist()
+        assert first["json"]["timestamp"]["nsec"] == frames.t_ns[0] % 10**9
+
+
+def test_python_can_messages_are_recorded(tmp_path: Path) -> None:
+    msgs = [
+        can.Message(timestamp=1.5 + i, arbitration_id=0x50 + i, data=bytes([i, 2, 3]))
+        for i in range(3)
+    ]
+    msgs.append(
+        can.Message(
+            timestamp=9.25,
+            arbitration_id=0x1ABCDEF,
+            is_extended_id=True,
+            is_fd=True,
+            bitrate_switch=True,
+            data=bytes(range(12)),
+        )
+    )
+    path = tmp_path / "m.mcap"
+    with FrameRecorder(path) as rec:
+        rec.put_sent("rig", msgs)
+    (run,) = McapRunReader(path).frame_runs()
+    back = run.frames.to_messages()
+    for a, b in zip(msgs, back, strict=True):
+        assert a.equals(b, timestamp_delta=1e-9)
+
+
+def test_full_queue_is_counted_loss(tmp_path: Path) -> None:
+    path = tmp_path / "q.mcap"
+    rec = FrameRecorder(path, queue_frames=100)
+    assert not rec.put_frames("rig", _frames(101))
+    assert rec.put_frames("rig", _frames(50))
+    stats = rec.close()
+    assert stats.frames_lost == {"/can/rig/rx": 101}
+    assert stats.frames_written == {"/can/rig/rx": 50}
+    kinds = [e["kind"] for e in read_events(path)]
+    assert "recorder_loss" in kinds
+    assert json.loads(read_metadata(path)["rigdaq.recorder"]["stats"])["frames_lost"]
+
+
+def test_chunks_close_on_time(tmp_path: Path) -> None:
+    path = tmp_path / "t.mcap"
+    rec = FrameRecorder(path, flush_interval=0.1)
+    frames = _frames(30)
+    for k in range(3):
+        rec.put_frames("rig", frames.take(slice(10 * k, 10 * k + 10)))
+        time.sleep(0.3)
+    # not closed: what is on disk now is what a kill -9 would leave
+    reader = McapRunReader(path)
+    got = Frames.concatenate(r.frames for r in reader.frame_runs())
+    assert reader.truncated and not reader.finished
+    _same(got, frames)
+    assert rec.stats().chunks == 3
+    rec.close()
+
+
+def test_never_overwrites(tmp_path: Path) -> None:
+    path = tmp_path / "x.mcap"
+    path.write_bytes(b"precious")
+    with pytest.raises(RecordingError, match="never overwritten"):
+        FrameRecorder(path)
+    assert path.read_bytes() == b"precious"
