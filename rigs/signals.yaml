@@ -46,6 +46,18 @@ signals:
 
   # Signal 2: static-load study, four offsets at one small amplitude, plus a mid amplitude,
   # all inside the outer loop -57..-3 mm.
+  "1m-short":
+    kind: blocks
+    quantity: displacement
+    description: "modified signal 1 shortened for demos: outer, inner and offset loop"
+    frequency: 0.25
+    taper: 4.0
+    transition: 4.0
+    blocks:
+      - {offset: -0.029, amplitude: 0.028, cycles: 2}   # outer loop -57..-1 mm
+      - {offset: -0.029, amplitude: 0.010, cycles: 2}   # -39..-19
+      - {offset: -0.040, amplitude: 0.010, cycles: 1}   # -50..-30
+
   "2":
     kind: blocks
     quantity: displacement
@@ -73,6 +85,17 @@ signals:
     sign: compression         # x <= 0
     duration: 600.0           # whole signal, tapers included
     taper: 10.0
+    seed: 0
+
+  "3-short":
+    kind: random
+    quantity: displacement
+    description: "signal 3 shortened to 60 s for demos (same bandwidth, rms and sign)"
+    bandwidth: 0.6
+    rms: 0.0192
+    sign: compression
+    duration: 60.0
+    taper: 5.0
     seed: 0
 
   "4":

@@ -26,8 +26,10 @@ GOLDEN_ROWS = """\
 name         kind      duration        min        max  description
 1            blocks     112.0 s  -57.00 mm   +3.00 mm  0.25 Hz blocks nesting in an outer loop -57..+3 mm (in-service)
 1m           blocks     112.0 s  -57.00 mm   +0.00 mm  modified signal 1, never extends: outer loop -57..-1 mm (spring only)
+1m-short     blocks      36.0 s  -57.00 mm   +0.00 mm  modified signal 1 shortened for demos: outer, inner and offset loop
 2            blocks     112.0 s  -57.00 mm   +0.00 mm  0.25 Hz static-load steps, 8 mm amplitude, in an outer loop -57..-3 mm
 3            random     600.0 s  -39.71 mm   +0.00 mm  band-limited random 0.6 Hz, compression only, rms 19.2 mm
+3-short      random      60.0 s  -44.73 mm   +0.00 mm  signal 3 shortened to 60 s for demos (same bandwidth, rms and sign)
 4            random     600.0 s  -52.66 mm  +33.13 mm  band-limited random 0.6 Hz, compression and extension, rms 16.9 mm
 5            random     600.0 s   +0.00 mm  +41.44 mm  band-limited random 0.6 Hz, extension only, rms 23 mm
 sine-0.05    sine       100.0 s  -47.00 mm   +0.00 mm  constant-amplitude sine 0.05 Hz, -27 +- 20 mm
@@ -51,7 +53,7 @@ def test_list_prints_every_signal_with_its_extremes(
     monkeypatch.chdir(ROOT)
     assert run(["list"]) == 0
     out = capsys.readouterr().out
-    header = "signal library rigs/signals.yaml, version 1, 11 signals (extremes at 200 Hz)\n"
+    header = "signal library rigs/signals.yaml, version 1, 13 signals (extremes at 200 Hz)\n"
     assert out == header + GOLDEN_ROWS
 
 

@@ -56,6 +56,19 @@ DEFAULT_LIBRARY: dict[str, Any] = {
                 (-0.029, 0.028, 2),
             ),
         },
+        "1m-short": {
+            "kind": "blocks",
+            "quantity": "displacement",
+            "description": "modified signal 1 shortened for demos: outer, inner and offset loop",
+            "frequency": 0.25,
+            "taper": 4.0,
+            "transition": 4.0,
+            "blocks": _blocks(
+                (-0.029, 0.028, 2),
+                (-0.029, 0.010, 2),
+                (-0.040, 0.010, 1),
+            ),
+        },
         "2": {
             "kind": "blocks",
             "quantity": "displacement",
@@ -82,6 +95,17 @@ DEFAULT_LIBRARY: dict[str, Any] = {
             "sign": "compression",
             "duration": 600.0,
             "taper": 10.0,
+            "seed": 0,
+        },
+        "3-short": {
+            "kind": "random",
+            "quantity": "displacement",
+            "description": "signal 3 shortened to 60 s for demos (same bandwidth, rms and sign)",
+            "bandwidth": 0.6,
+            "rms": 0.0192,
+            "sign": "compression",
+            "duration": 60.0,
+            "taper": 5.0,
             "seed": 0,
         },
         "4": {
