@@ -13,36 +13,36 @@ signals:
   "1":
     kind: blocks
     quantity: displacement
-    description: "0.25 Hz blocks nesting in an outer loop -57..+3 mm (in-service)"
+    description: "0.25 Hz blocks nesting in an outer loop -40..+2 mm (in-service)"
     frequency: 0.25
     taper: 4.0                # one period from rest to block 1 and back
     transition: 4.0           # one period between blocks: every block starts at phase 0
     blocks:
-      - {offset: -0.027, amplitude: 0.030, cycles: 3}   # outer loop -57..+3 mm
-      - {offset: -0.027, amplitude: 0.020, cycles: 3}   # -47..-7
-      - {offset: -0.027, amplitude: 0.010, cycles: 3}   # -37..-17
-      - {offset: -0.027, amplitude: 0.005, cycles: 3}   # -32..-22
-      - {offset: -0.015, amplitude: 0.010, cycles: 3}   # -25..-5
-      - {offset: -0.040, amplitude: 0.010, cycles: 3}   # -50..-30
-      - {offset: -0.027, amplitude: 0.030, cycles: 2}   # outer loop again
+      - {offset: -0.019, amplitude: 0.021, cycles: 3}   # -40..2 mm
+      - {offset: -0.019, amplitude: 0.014, cycles: 3}   # -33..-5 mm
+      - {offset: -0.019, amplitude: 0.007, cycles: 3}   # -26..-12 mm
+      - {offset: -0.019, amplitude: 0.0035, cycles: 3}   # -22.5..-15.5 mm
+      - {offset: -0.0105, amplitude: 0.007, cycles: 3}   # -17.5..-3.5 mm
+      - {offset: -0.028, amplitude: 0.007, cycles: 3}   # -35..-21 mm
+      - {offset: -0.019, amplitude: 0.021, cycles: 2}   # -40..2 mm
 
   # Modified signal 1 (spring-only setup, which cannot be pulled into tension): signal 1 with
   # the outer loop shifted to -57..-1 mm; x <= 0 everywhere, tapers and transitions included.
   "1m":
     kind: blocks
     quantity: displacement
-    description: "modified signal 1, never extends: outer loop -57..-1 mm (spring only)"
+    description: "modified signal 1, never extends: outer loop -40..-1 mm (spring only)"
     frequency: 0.25
     taper: 4.0
     transition: 4.0
     blocks:
-      - {offset: -0.029, amplitude: 0.028, cycles: 3}   # outer loop -57..-1 mm
-      - {offset: -0.029, amplitude: 0.020, cycles: 3}   # -49..-9
-      - {offset: -0.029, amplitude: 0.010, cycles: 3}   # -39..-19
-      - {offset: -0.029, amplitude: 0.005, cycles: 3}   # -34..-24
-      - {offset: -0.015, amplitude: 0.010, cycles: 3}   # -25..-5
-      - {offset: -0.040, amplitude: 0.010, cycles: 3}   # -50..-30
-      - {offset: -0.029, amplitude: 0.028, cycles: 2}   # outer loop again
+      - {offset: -0.0205, amplitude: 0.0195, cycles: 3}   # -40..-1 mm
+      - {offset: -0.0205, amplitude: 0.014, cycles: 3}   # -34.5..-6.5 mm
+      - {offset: -0.0205, amplitude: 0.007, cycles: 3}   # -27.5..-13.5 mm
+      - {offset: -0.0205, amplitude: 0.0035, cycles: 3}   # -24..-17 mm
+      - {offset: -0.0105, amplitude: 0.007, cycles: 3}   # -17.5..-3.5 mm
+      - {offset: -0.028, amplitude: 0.007, cycles: 3}   # -35..-21 mm
+      - {offset: -0.0205, amplitude: 0.0195, cycles: 2}   # -40..-1 mm
 
   # Signal 2: static-load study, four offsets at one small amplitude, plus a mid amplitude,
   # all inside the outer loop -57..-3 mm.
@@ -54,25 +54,25 @@ signals:
     taper: 4.0
     transition: 4.0
     blocks:
-      - {offset: -0.029, amplitude: 0.028, cycles: 2}   # outer loop -57..-1 mm
-      - {offset: -0.029, amplitude: 0.010, cycles: 2}   # -39..-19
-      - {offset: -0.040, amplitude: 0.010, cycles: 1}   # -50..-30
+      - {offset: -0.0205, amplitude: 0.0195, cycles: 2}   # -40..-1 mm
+      - {offset: -0.0205, amplitude: 0.007, cycles: 2}   # -27.5..-13.5 mm
+      - {offset: -0.028, amplitude: 0.007, cycles: 1}   # -35..-21 mm
 
   "2":
     kind: blocks
     quantity: displacement
-    description: "0.25 Hz static-load steps, 8 mm amplitude, in an outer loop -57..-3 mm"
+    description: "0.25 Hz static-load steps, 5.5 mm amplitude, in an outer loop -40..-3 mm"
     frequency: 0.25
     taper: 4.0
     transition: 4.0
     blocks:
-      - {offset: -0.030, amplitude: 0.027, cycles: 3}   # outer loop -57..-3 mm
-      - {offset: -0.012, amplitude: 0.008, cycles: 3}   # -20..-4
-      - {offset: -0.022, amplitude: 0.008, cycles: 3}   # -30..-14
-      - {offset: -0.032, amplitude: 0.008, cycles: 3}   # -40..-24
-      - {offset: -0.042, amplitude: 0.008, cycles: 3}   # -50..-34
-      - {offset: -0.030, amplitude: 0.015, cycles: 3}   # -45..-15
-      - {offset: -0.030, amplitude: 0.027, cycles: 2}   # outer loop again
+      - {offset: -0.0215, amplitude: 0.0185, cycles: 3}   # -40..-3 mm
+      - {offset: -0.009, amplitude: 0.0055, cycles: 3}   # -14.5..-3.5 mm
+      - {offset: -0.016, amplitude: 0.0055, cycles: 3}   # -21.5..-10.5 mm
+      - {offset: -0.023, amplitude: 0.0055, cycles: 3}   # -28.5..-17.5 mm
+      - {offset: -0.03, amplitude: 0.0055, cycles: 3}   # -35.5..-24.5 mm
+      - {offset: -0.0215, amplitude: 0.0105, cycles: 3}   # -32..-11 mm
+      - {offset: -0.0215, amplitude: 0.0185, cycles: 2}   # -40..-3 mm
 
   # Signals 3-5: band-limited random, flat spectrum up to 0.6 Hz, nothing above. rms is taken
   # about zero (the unloaded spring), over the whole signal, tapers included.

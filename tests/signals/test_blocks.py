@@ -60,7 +60,7 @@ def test_signals_have_several_offset_amplitude_combinations() -> None:
 def test_signal_1_reaches_slightly_into_extension() -> None:
     _, x = displacement_signal(1, RATE)
     assert 0.0 < x.max() <= 0.005
-    assert x.max() == pytest.approx(0.003, abs=1e-12)
+    assert x.max() == pytest.approx(0.002, abs=1e-12)
 
 
 def test_modified_signal_1_never_extends_the_spring() -> None:

@@ -25,11 +25,11 @@ def test_library_displacement_signals_pass_the_default_rig_limits() -> None:
 def test_stroke_refusal_names_the_time_and_value() -> None:
     t, x = make_signal("1", 100.0)
     with pytest.raises(LimitViolation) as info:
-        check_limits(t, x, stroke=(-0.05, 0.01), max_velocity=1.0, max_acceleration=10.0, name="1")
+        check_limits(t, x, stroke=(-0.035, 0.01), max_velocity=1.0, max_acceleration=10.0, name="1")
     error = info.value
-    first = int(np.argmax(x < -0.05))
+    first = int(np.argmax(x < -0.035))
     assert error.limit == "stroke minimum"
-    assert error.time == t[first] and error.value == x[first] and error.bound == -0.05
+    assert error.time == t[first] and error.value == x[first] and error.bound == -0.035
     assert f"t = {t[first]:.4f} s" in str(error) and "'1'" in str(error)
     assert isinstance(error, SignalError)
 

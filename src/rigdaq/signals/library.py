@@ -52,7 +52,7 @@ def make_signal(
     --------
     >>> t, x = make_signal("1", 20.0)
     >>> float(x[0]), float(x[-1]), round(float(x.max()), 4)
-    (0.0, 0.0, 0.003)
+    (0.0, 0.0, 0.002)
     """
     return _library(library).get(name).generate(sample_rate, seed)
 
