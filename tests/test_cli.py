@@ -44,3 +44,21 @@ def test_user_error_is_one_line_exit_2(tmp_path):
     assert "Traceback" not in proc.stderr
     assert proc.stderr.count("\n") == 1
     assert "missing.yaml" in proc.stderr
+
+
+def test_check_reports_bus_load(capsys):
+    assert main(["check", str(ROOT / "rigs" / "multileaf-spring-only.yaml")]) == 0
+    # (6 bridge + 1 actuator + 1 setpoint) x 500 Hz x 135 bits = 540 kbit/s
+    assert "load 4000 frames/s, worst case 54.0 % (limit 80 %)" in capsys.readouterr().out
+
+
+def test_check_refuses_bus_above_80_percent(tmp_path, capsys):
+    import shutil
+
+    shutil.copytree(ROOT / "rigs", tmp_path / "rigs")
+    shutil.copytree(ROOT / "calibration", tmp_path / "calibration")
+    rig = tmp_path / "rigs" / "multileaf-spring-only.yaml"
+    rig.write_text(rig.read_text().replace("bitrate: 1 Mbit/s", "bitrate: 500 kbit/s"))
+    assert main(["check", str(rig)]) == 2
+    err = capsys.readouterr().err
+    assert "bus load above 80 %" in err and "108.0 %" in err

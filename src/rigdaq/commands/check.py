@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from rigdaq.bus.busload import MAX_LOAD, check_bus_load
 from rigdaq.config import Rig, load_rig
 
 
@@ -45,10 +46,13 @@ def summary(rig: Rig) -> str:
         f"[{lim.stroke[0] * 1e3:g}, {lim.stroke[1] * 1e3:g}] mm, velocity {lim.velocity:g} m/s, "
         f"acceleration {lim.acceleration:g} m/s^2, tracking error {lim.tracking_error * 1e3:g} mm",
     ]
+    loads = check_bus_load(rig.can, file=rig.path)
     for b in rig.can.buses:
+        load = loads[b.name]
         lines.append(
             f"bus {b.name}: {b.interface} {b.channel}, {b.bitrate / 1e3:g} kbit/s"
-            f"{' FD' if b.fd else ''}, DBC {b.dbc.name}"
+            f"{' FD' if b.fd else ''}, DBC {b.dbc.name}; load {load.frames_per_second:.0f} "
+            f"frames/s, worst case {100 * load.load:.1f} % (limit {100 * MAX_LOAD:.0f} %)"
         )
     lines.append(f"sample rate {rig.can.sample_rate:g} Hz, setpoints {rig.can.setpoint.rate:g} Hz")
     return "\n".join(lines)

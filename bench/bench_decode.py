@@ -1,0 +1,166 @@
+"""Block decode + align + convert throughput vs a saturated 1 Mbit/s bus and vs cantools.
+
+    python bench/bench_decode.py [--seconds 60] [--block 8000]
+
+Frames of the default rig (6 bridge frames + actuator feedback per sample, rigs/rigdaq.dbc) are
+built as arrays, then decoded, aligned by counter and converted to cell forces and 6clc loads in
+blocks of ``--block`` frames (8,000 = one second of a saturated bus). Baselines measured in the
+same run: a saturated bus (~8,000 frames/s of 8-byte frames at 1 Mbit/s, 135 bits worst case)
+and cantools decoding the same frames one message at a time (decode only). The ratios to
+cantools are given for the whole chain (decode + align + convert, which is more work than
+cantools does) and for the block decoder alone (the like-for-like comparison).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tests"))
+
+from bus.conftest import DBC, rig_config, sample_frames  # noqa: E402
+from rigdaq.bus.codec import BlockDecoder, BlockEncoder, FrameBlock  # noqa: E402
+from rigdaq.bus.pipeline import Converter, SixAxisSpec  # noqa: E402
+from rigdaq.bus.samples import SampleDecoder  # noqa: E402
+from rigdaq.loadcell.sixaxis import SixAxisGeometry  # noqa: E402
+
+SATURATED_FPS = 1_000_000 / 125  # ~8,000 frames/s (125 bits average 8-byte frame)
+CELLS = ("L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "L10", "L12", "L13")
+# Kat (2012) Tables A.1 and A.3 (L1 has no measured area: L2's value stands in for the bench)
+E = (
+    np.array([207.09, 192, 200.41, 211.54, 211.34, 208.4, 210, 211.5, 211, 210.4, 211, 211.35])
+    * 1e9
+)
+A = (
+    np.array(
+        [
+            1.0754,
+            1.0754,
+            1.0421,
+            0.9604,
+            0.9614,
+            0.9751,
+            0.9851,
+            0.9496,
+            0.9712,
+            0.9752,
+            0.9545,
+            0.9487,
+        ]
+    )
+    * 1e-4
+)
+
+
+def converter() -> Converter:
+    """The default rig's conversion chain (thesis geometry and cell calibrations)."""
+    g = SixAxisGeometry.symmetric(0.045, 0.035, 0.0825)
+    return Converter(
+        CELLS,
+        2.1,
+        0.3,
+        E,
+        A,
+        [SixAxisSpec("front", g, CELLS[:6]), SixAxisSpec("rear", g, CELLS[6:])],
+    )
+
+
+def frame_arrays(n_samples: int) -> FrameBlock:
+    """The frames of ``n_samples`` samples, interleaved sample by sample, as one FrameBlock."""
+    enc = BlockEncoder(DBC)
+    frames = sample_frames(enc, np.arange(n_samples))
+    ids = np.array([enc.decoder.message(m).frame_id for m in frames], np.uint32)
+    data = np.stack([frames[m][0] for m in frames], axis=1).reshape(-1, 8)
+    n = data.shape[0]
+    return FrameBlock(
+        timestamp=np.repeat(np.arange(n_samples) / 500.0, len(ids)),
+        arbitration_id=np.tile(ids, n_samples),
+        dlc=np.full(n, 8, np.uint8),
+        data=np.ascontiguousarray(data),
+        is_error=np.zeros(n, bool),
+        is_extended=np.zeros(n, bool),
+        is_remote=np.zeros(n, bool),
+    )
+
+
+def ours(block: FrameBlock, step: int) -> tuple[float, int]:
+    """Seconds to decode, align and convert ``block`` in pieces of ``step`` frames."""
+    dec, conv = SampleDecoder(rig_config("bench")), converter()
+    n_out = 0
+    t0 = time.perf_counter()
+    for i in range(0, len(block), step):
+        s = dec.process({"rig": block.take(slice(i, i + step))})
+        n_out += len(conv.convert(s))
+    n_out += len(conv.convert(dec.flush()))
+    return time.perf_counter() - t0, n_out
+
+
+def decode_only(block: FrameBlock, step: int) -> float:
+    """Seconds for the block decoder alone (split by id + decode every message)."""
+    dec = BlockDecoder(DBC)
+    t0 = time.perf_counter()
+    for i in range(0, len(block), step):
+        part = block.take(slice(i, i + step))
+        for name, rows in dec.split(part).items():
+            dec.decode_rows(name, part, rows)
+    return time.perf_counter() - t0
+
+
+def cantools_decode(block: FrameBlock, n: int) -> float:
+    """Seconds for cantools to decode the first ``n`` frames one message at a time."""
+    db = BlockEncoder(DBC).decoder.db
+    ids = block.arbitration_id[:n].tolist()
+    rows = [bytes(r) for r in block.data[:n]]
+    t0 = time.perf_counter()
+    for i, d in zip(ids, rows, strict=True):
+        db.decode_message(i, d, decode_choices=False)
+    return time.perf_counter() - t0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--seconds", type=float, default=60.0, help="bus seconds of frames to decode")
+    p.add_argument(
+        "--block",
+        type=int,
+        nargs="+",
+        default=[8000, 65536],
+        help="frames per block (8,000 = 1 s of a saturated bus; 65,536 = one full ring)",
+    )
+    p.add_argument("--cantools-frames", type=int, default=40_000)
+    a = p.parse_args(argv)
+    n_samples = int(a.seconds * SATURATED_FPS / 7)
+    block = frame_arrays(n_samples)
+    n = len(block)
+    m = min(a.cantools_frames, n)
+    ct_fps = m / min(cantools_decode(block, m) for _ in range(3))
+    print(f"frames: {n:,} ({n_samples:,} samples of 7 frames)")
+    print(f"cantools decode_message, one frame at a time (decode only): {ct_fps:,.0f} frames/s")
+    print(f"saturated 1 Mbit/s bus: {SATURATED_FPS:,.0f} frames/s")
+    ok_bus, best_ct = True, 0.0
+    for step in a.block:
+        t, n_out = min((ours(block, step) for _ in range(3)), key=lambda r: r[0])
+        if n_out != n_samples:
+            raise SystemExit(f"bench error: {n_out} samples out of {n_samples}")
+        fps = n / t
+        r_bus, r_ct = fps / SATURATED_FPS, fps / ct_fps
+        ok_bus = ok_bus and r_bus >= 100
+        best_ct = max(best_ct, r_ct)
+        d_fps = n / min(decode_only(block, step) for _ in range(3))
+        print(
+            f"block {step:>6,} frames: rigdaq decode + align + convert {fps:,.0f} frames/s "
+            f"({1e9 / fps:.0f} ns/frame) = {r_bus:.0f}x the saturated bus (need >= 100x), "
+            f"{r_ct:.1f}x cantools (need >= 20x); decode alone {d_fps:,.0f} frames/s = "
+            f"{d_fps / ct_fps:.1f}x cantools"
+        )
+    # exit status: every block size >= 100x the bus, the best block size >= 20x cantools
+    return 0 if ok_bus and best_ct >= 20 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
