@@ -4,6 +4,6 @@ name: demo
 description: "tare, modified signal 1 and signal 3 at reduced length (demo, under two minutes)"
 steps:
   - tare: {duration: 2 s}
-  - signal: {name: 1m}
+  - signal: {name: 1m-short}
   - dwell: {duration: 1 s}
-  - signal: {name: "3"}
+  - signal: {name: 3-short}

@@ -15,7 +15,17 @@ from collections.abc import Sequence
 from rigdaq import __version__
 from rigdaq.errors import RigdaqError
 
-COMMANDS = ("check", "info", "ls", "monitor", "process", "recover", "signals", "stiffness")
+COMMANDS = (
+    "check",
+    "info",
+    "ls",
+    "monitor",
+    "process",
+    "recover",
+    "run",
+    "signals",
+    "stiffness",
+)
 
 
 def build_parser() -> argparse.ArgumentParser:

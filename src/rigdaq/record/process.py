@@ -153,6 +153,15 @@ class Conversion:
             out.append(self._convert(rest))
         return out
 
+    def mean_raw(self, sample_start: int, sample_stop: int) -> np.ndarray:
+        """Mean un-zeroed cell force [N] per cell over samples [start, stop) already pushed
+        (the zero checks before and after each signal; the tare itself is not changed)."""
+        window = _select(self._recent, self.columns, sample_start, sample_stop)
+        if len(window) == 0:
+            raise RecordingError(f"window [{sample_start}, {sample_stop}) not in kept samples")
+        _, _, force = self.converter.forces(window)
+        return np.asarray(np.nanmean(force, axis=0))
+
     def tare(
         self, sample_start: int, sample_stop: int, *, applies_from: int | None = None
     ) -> dict[str, Any]:

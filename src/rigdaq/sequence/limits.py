@@ -9,6 +9,7 @@ chatter. The monitor's action is the most severe active one: stop > hold > indic
 from __future__ import annotations
 
 import enum
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -68,7 +69,7 @@ class LimitMonitor:
     active: dict[str, bool] = field(default_factory=dict)
     breaches: list[Breach] = field(default_factory=list)
 
-    def update(self, t: ArrayLike, channels: dict[str, ArrayLike]) -> Action:
+    def update(self, t: ArrayLike, channels: Mapping[str, ArrayLike]) -> Action:
         """Feed one block (times ``t`` and each watched channel's samples); return the action.
 
         A channel that a limit watches but the block lacks is an error: a limit that silently

@@ -1,0 +1,125 @@
+"""``rigdaq run SEQUENCE --rig RIG [--virtual]``: run a characterisation sequence and record it."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+from rigdaq.config import load_rig
+from rigdaq.config.sequence import load_sequence
+from rigdaq.errors import ConfigError
+from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
+from rigdaq.sequence.runner import Progress, Runner, RunResult
+from rigdaq.signals import parse_library
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("run", help="run a sequence on the rig (or the virtual rig) and record it")
+    p.add_argument("sequence", help="sequence file, e.g. rigs/sequences/demo.yaml")
+    p.add_argument("--rig", required=True, help="rig file")
+    p.add_argument("--virtual", action="store_true", help="run on the virtual rig")
+    p.add_argument(
+        "--realtime",
+        action="store_true",
+        help="with --virtual: run the virtual rig on its real-time clock (default: stepped, "
+        "as fast as the machine allows)",
+    )
+    p.add_argument("--resume", metavar="RUN", help="continue an aborted run from its failed step")
+    p.add_argument("--out", default="recordings", help="recordings directory (default recordings)")
+    p.add_argument("--signals", default="rigs/signals.yaml", help="signal library file")
+    p.set_defaults(func=run)
+
+
+class ProgressLine:
+    """Step, time left and limit state: one redrawn line on a terminal, a line per step (and
+    every 10 s) otherwise."""
+
+    def __init__(self, out: TextIO) -> None:
+        self.out, self.tty = out, out.isatty()
+        self._step = -1
+        self._last = 0.0
+
+    def __call__(self, p: Progress) -> None:
+        now = time.monotonic()
+        new_step = p.step.index != self._step
+        if not self.tty and not new_step and now - self._last < 10.0:
+            return
+        if self.tty and not new_step and now - self._last < 0.2:
+            return
+        self._step, self._last = p.step.index, now
+        left = max(0.0, p.run_duration - p.run_time)
+        text = (
+            f"step {p.step.index + 1}/{p.steps} {p.step.label:<28} "
+            f"{p.step_time:6.1f}/{p.step.duration:6.1f} s  run left {left:6.1f} s  "
+            f"limits {p.action.name.lower()}" + (f" ({p.reason})" if p.reason != "none" else "")
+        )
+        self.out.write(("\r\x1b[2K" + text) if self.tty else text + "\n")
+        self.out.flush()
+
+    def end(self) -> None:
+        if self.tty:
+            self.out.write("\n")
+
+
+def _library(path: str) -> tuple[Any, Path | None]:
+    p = Path(path)
+    if not p.is_file():
+        return None, None  # the built-in library (identical to rigs/signals.yaml)
+    from rigdaq.config._reader import load_yaml
+
+    return parse_library(load_yaml(p), str(p)), p
+
+
+def summary(r: RunResult) -> str:
+    lines = [
+        f"run {r.run.id}: {r.status}" + (f" ({r.reason})" if r.reason else ""),
+        f"steps done: {len(r.steps_done)}"
+        + (f", resumed from {r.resumed_from}" if r.resumed_from else "")
+        + f"; samples {r.samples}; load cycles {r.cycles:g}",
+    ]
+    for z in r.zero_drift:
+        lines.append(f"zero drift over signal {z['signal']}: max |drift| {z['max_abs']:.2f} N")
+    h = r.link_health
+    lines.append(
+        f"link health: samples lost {h.get('samples_lost', 0)}, incomplete "
+        f"{h.get('samples_incomplete', 0)}, frames lost {h.get('frames_lost', 0)}"
+    )
+    files = sorted(p.name for p in r.run.path.iterdir())
+    lines.append(f"files: {r.run.path}/ ({', '.join(files)})")
+    return "\n".join(lines)
+
+
+def run(args: argparse.Namespace) -> int:
+    rig = load_rig(args.rig)
+    seq = load_sequence(args.sequence)
+    library, lib_path = _library(args.signals)
+    if args.realtime and not args.virtual:
+        raise ConfigError(
+            args.rig, "--realtime", True, "--virtual (hardware always runs in real time)"
+        )
+    driver: Driver
+    if args.virtual and not args.realtime:
+        driver = SteppedDriver(rig)
+    else:
+        driver = RealtimeDriver(rig, virtual=args.virtual)
+    progress = ProgressLine(sys.stdout)
+    try:
+        runner = Runner(
+            rig,
+            seq,
+            driver,
+            root=args.out,
+            library=library,
+            signals_file=lib_path,
+            progress=progress,
+            resume=args.resume,
+        )
+        result = runner.run()
+    finally:
+        progress.end()
+        driver.close()
+    print(summary(result))
+    return 0 if result.status == "success" else 1

@@ -1,0 +1,287 @@
+"""Drivers: the only code that moves the actuator. Stepped (virtual, as fast as possible) or
+real time (any rig, virtual or hardware), behind one small interface the runner uses.
+
+``advance(setpoints, mode)`` commands one value per sample period; ``poll()`` returns what the
+acquisition has received since (raw frames per bus and aligned samples); ``commanded(samples)``
+gives the setpoint that was in force at each sample (for the tracking-error limit);
+``sent()`` the frames sent since the last call (recorded as ``tx``).
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+import time
+from collections.abc import Iterable, Iterator
+from typing import Any, Protocol
+
+import can
+import numpy as np
+from numpy.typing import NDArray
+
+from rigdaq.bus.acquire import AcquiredBlock, Acquisition
+from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.codec import BlockEncoder
+from rigdaq.bus.open import open_bus
+from rigdaq.bus.setpoint import SetpointStream
+from rigdaq.config.can import CanConfig
+from rigdaq.config.rig import Rig
+from rigdaq.errors import BusError, ConfigError
+from rigdaq.sim.faults import Fault
+from rigdaq.sim.loopback import on_channel, wait_received
+from rigdaq.sim.rig import VirtualRig
+from rigdaq.sim.truth import SimTruth, load_truth
+
+HOLD, RUN, STOP = 0, 1, 2
+
+
+class Driver(Protocol):
+    """What the runner needs from a rig (see the module docstring)."""
+
+    config: CanConfig
+    columns: tuple[str, ...]
+
+    def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None: ...
+    def poll(self) -> AcquiredBlock: ...
+    def commanded(self, block: SampleBlock) -> NDArray[np.float64]: ...
+    def sent(self) -> list[can.Message]: ...
+    def close(self) -> None: ...
+
+
+def _truth(rig: Rig, truth: SimTruth | None) -> SimTruth:
+    if truth is not None:
+        return truth
+    if rig.simulation is None:
+        raise ConfigError(rig.path, "simulation", None, "a simulation file for --virtual")
+    return load_truth(rig.simulation)
+
+
+def private_channel(config: CanConfig, interface: str | None, channel: str | None) -> CanConfig:
+    """The CAN section moved to another interface/channel (tests, vcan0, parallel runs)."""
+    if interface is None and channel is None:
+        return config
+    first = config.bus(config.setpoint.bus)
+    return on_channel(config, interface or first.interface, channel or first.channel)
+
+
+class _History:
+    """Commanded value per sample number (a bounded window, for the tracking-error limit)."""
+
+    def __init__(self, size: int = 1 << 16) -> None:
+        self.size = size
+        self.values = np.zeros(size)
+        self.last = -1
+
+    def put(self, first_sample: int, values: NDArray[np.float64]) -> None:
+        k = first_sample + np.arange(values.size)
+        self.values[k % self.size] = values
+        self.last = int(k[-1]) if values.size else self.last
+
+    def get(self, sample: NDArray[np.int64]) -> NDArray[np.float64]:
+        s = np.minimum(np.asarray(sample, np.int64), self.last)
+        out: NDArray[np.float64] = self.values[s % self.size]
+        return out
+
+
+class SteppedDriver:
+    """The virtual rig stepped in lockstep, as fast as the machine allows (deterministic).
+
+    A SETPOINT frame (new counter, new heartbeat) goes out every ``every`` samples carrying the
+    command for the end of that interval; the rig is then stepped ``every`` samples. The
+    acquisition runs as it would on hardware (its own bus instance and receive thread).
+    """
+
+    def __init__(
+        self,
+        rig: Rig,
+        *,
+        truth: SimTruth | None = None,
+        faults: Iterable[Fault] = (),
+        interface: str | None = None,
+        channel: str | None = None,
+        every: int = 10,
+    ) -> None:
+        self.config = private_channel(rig.can, interface, channel)
+        bus_cfg = self.config.bus(self.config.setpoint.bus)
+        self.bus_name = bus_cfg.name
+        self.every = every
+        self._buses: list[can.BusABC] = []
+        try:
+            rig_bus = self._open(bus_cfg, preserve_timestamps=True)
+            self._sp_bus = self._open(bus_cfg)
+            self.sim = VirtualRig(
+                _truth(rig, truth),
+                rig_bus,
+                dbc=bus_cfg.dbc,
+                sample_rate=self.config.sample_rate,
+                faults=faults,
+            )
+            self.acquisition = Acquisition(self.config).start()
+        except BaseException:
+            self.close()
+            raise
+        self.columns = self.acquisition.columns
+        self.encoder = BlockEncoder(bus_cfg.dbc)
+        self.message = self.config.setpoint.message
+        self.frame_id = self.encoder.decoder.message(self.message).frame_id
+        self.counter = 0
+        self.heartbeat = 0
+        self.frames_out = 0
+        self._sent: list[can.Message] = []
+        self._history = _History()
+
+    def _open(self, cfg: Any, **kwargs: Any) -> can.BusABC:
+        bus = open_bus(cfg, **kwargs)
+        self._buses.append(bus)
+        return bus
+
+    def _send(self, value: float, mode: int) -> None:
+        self.counter = (self.counter + 1) % 65536
+        self.heartbeat = (self.heartbeat + 1) % 256
+        data = self.encoder.encode(
+            self.message,
+            {
+                "disp_cmd": np.array([value]),
+                "counter": self.counter,
+                "heartbeat": self.heartbeat,
+                "mode": mode,
+            },
+            saturate=True,
+        )
+        t = self.sim.start_time + self.sim.sample / self.sim.sample_rate
+        msg = can.Message(
+            timestamp=t,
+            arbitration_id=self.frame_id,
+            is_extended_id=False,
+            data=data[0].tobytes(),
+        )
+        self._sp_bus.send(msg)
+        self._sent.append(msg)
+        self.frames_out += 1
+
+    def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None:
+        x = np.asarray(setpoints, dtype=float)
+        for i in range(0, x.size, self.every):
+            part = x[i : i + self.every]
+            self._history.put(self.sim.sample, part)
+            self._send(float(part[-1]), mode)
+            self.sim.step(part.size)
+
+    def poll(self) -> AcquiredBlock:
+        wait_received(self.acquisition, self.bus_name, self.sim.frames_sent + self.frames_out)
+        return self.acquisition.poll()
+
+    def commanded(self, block: SampleBlock) -> NDArray[np.float64]:
+        # a stepped servo heads for the end-of-interval command from the interval's start
+        return self._history.get(block.sample + self.every - 1)
+
+    def sent(self) -> list[can.Message]:
+        out, self._sent = self._sent, []
+        return out
+
+    def close(self) -> None:
+        acq = getattr(self, "acquisition", None)
+        if acq is not None:
+            acq.stop()
+        buses, self._buses = self._buses, []
+        for b in buses:
+            b.shutdown()
+
+
+class RealtimeDriver:
+    """Real time: the setpoint stream at its rate, the acquisition, and (``virtual``) the
+    virtual rig on its own sample clock. Works the same against hardware (``virtual=False``).
+
+    ``advance`` feeds the stream through a bounded queue, so it returns as the stream consumes
+    the values: the runner is paced by the stream, never the other way round.
+    """
+
+    def __init__(
+        self,
+        rig: Rig,
+        *,
+        virtual: bool,
+        truth: SimTruth | None = None,
+        faults: Iterable[Fault] = (),
+        interface: str | None = None,
+        channel: str | None = None,
+        buffer: float = 0.1,
+    ) -> None:
+        self.config = private_channel(rig.can, interface, channel)
+        sp = self.config.setpoint
+        self.rate = sp.rate
+        self._queue: queue.Queue[float] = queue.Queue(maxsize=max(2, int(buffer * sp.rate)))
+        self._closed = threading.Event()
+        self._sent_lock = threading.Lock()
+        self._sent: list[can.Message] = []
+        self._history: list[tuple[float, float]] = []
+        self._value = 0.0
+        self.sim: VirtualRig | None = None
+        self.stream: SetpointStream | None = None
+        self.acquisition: Acquisition | None = None
+        try:
+            if virtual:
+                bus_cfg = self.config.bus(sp.bus)
+                self.sim = VirtualRig(
+                    _truth(rig, truth),
+                    open_bus(bus_cfg),
+                    dbc=bus_cfg.dbc,
+                    sample_rate=self.config.sample_rate,
+                    faults=faults,
+                    own_bus=True,
+                )
+                self.sim.start()
+            self.acquisition = Acquisition(self.config).start()
+            self.stream = SetpointStream.from_config(self.config, self._values())
+            self.stream.start()
+        except BaseException:
+            self.close()
+            raise
+        self.columns = self.acquisition.columns
+
+    def _values(self) -> Iterator[float]:
+        while not self._closed.is_set():
+            try:
+                v = self._queue.get(timeout=0.05)
+            except queue.Empty:
+                yield self._value  # keep the counter advancing: the runner is alive
+                continue
+            self._value = v
+            yield v
+
+    def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None:
+        stream = self.stream
+        if stream is None or stream.error is not None:
+            raise BusError(f"setpoint stream stopped: {stream.error if stream else 'closed'}")
+        stream.mode = mode
+        for v in np.asarray(setpoints, dtype=float):
+            self._queue.put(float(v))
+            self._history.append((time.time() + self._queue.qsize() / self.rate, float(v)))
+        del self._history[: max(0, len(self._history) - (1 << 16))]
+
+    def poll(self) -> AcquiredBlock:
+        acq = self.acquisition
+        if acq is None:
+            raise BusError("acquisition closed")
+        if not acq.running:
+            stopped = {b: acq.health.bus(b).stopped for b in (c.name for c in self.config.buses)}
+            raise BusError(f"acquisition stopped: {stopped}")
+        return acq.poll()
+
+    def commanded(self, block: SampleBlock) -> NDArray[np.float64]:
+        if not self._history:
+            return np.zeros(len(block))
+        h = np.asarray(self._history)
+        out: NDArray[np.float64] = np.interp(block.arrival, h[:, 0], h[:, 1])
+        return out
+
+    def sent(self) -> list[can.Message]:
+        return []  # the stream's frames reach the acquisition's bus and are recorded as rx
+
+    def close(self) -> None:
+        self._closed.set()
+        for part in (self.stream, self.acquisition, self.sim):
+            if part is not None:
+                part.stop()
+        if self.sim is not None:
+            self.sim.close()

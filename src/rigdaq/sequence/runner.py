@@ -1,0 +1,362 @@
+"""The step runner: executes a plan on a driver, records it, watches the limits, stops safely.
+
+Only the runner moves the actuator (through its driver). Every run ends with a stop record and
+an exit status: ``success``, ``abort`` (a limit, Ctrl-C, a recording fault: the setpoint was
+ramped back to the start position) or ``fail`` (the bus was lost: nothing can be commanded, the
+actuator trips on the missing heartbeat, which is the safe state). The data is kept in every
+case: the MCAP is the source of truth and the HDF5 is finished or re-derivable.
+
+These are software limits on top of the rig's hardware interlock, never instead of it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.pipeline import ConvertedBlock
+from rigdaq.config.rig import Rig
+from rigdaq.config.sequence import SequenceConfig
+from rigdaq.errors import BusError, RecordingError, RigdaqError
+from rigdaq.record.live import LiveRecording
+from rigdaq.record.mcap_reader import read_events
+from rigdaq.record.run import RunDir, open_run
+from rigdaq.sequence.drivers import HOLD, RUN, STOP, Driver
+from rigdaq.sequence.limits import Action, LimitMonitor, rig_limits
+from rigdaq.sequence.plan import PlannedStep, build_plan, check_plan
+from rigdaq.signals import SignalLibrary, smooth_steps
+
+CHUNK = 0.1
+"""[s] of setpoints sent between two polls (limit reaction time is about this)."""
+RAMP_DOWN_SPEED = 0.02
+"""[m/s] mean speed of the ramp back to the start position after a stop."""
+HOLD_TIMEOUT = 10.0
+"""[s] a hold that does not clear within this becomes a stop."""
+
+
+@dataclass
+class Progress:
+    """What a progress display is told after every chunk."""
+
+    step: PlannedStep
+    steps: int
+    step_time: float
+    step_duration: float
+    run_time: float
+    run_duration: float
+    action: Action
+    reason: str
+    samples: int
+
+
+@dataclass
+class RunResult:
+    """How a run ended and where its files are."""
+
+    run: RunDir
+    status: str  # success, abort, fail
+    reason: str
+    steps_done: list[int]
+    zero_drift: list[dict[str, Any]]
+    breaches: list[dict[str, Any]]
+    link_health: dict[str, Any]
+    samples: int
+    cycles: float
+    resumed_from: str | None = None
+    converted: list[ConvertedBlock] = field(default_factory=list, repr=False)
+
+
+def signal_cycles(step: PlannedStep) -> float:
+    """Load cycles of a step's setpoints: half the number of direction reversals."""
+    d = np.diff(step.setpoints)
+    s = np.sign(d[np.abs(d) > 1e-9])
+    return float(np.count_nonzero(np.diff(s) != 0)) / 2.0
+
+
+def resume_point(run: str | Path) -> tuple[int, float, str]:
+    """(first step not done, cycles done, run id) of an earlier run, from its events."""
+    rd = open_run(run)
+    done = [e for e in read_events(rd.source_mcap) if e["kind"] == "step_end"]
+    finished = [e["data"] for e in done if e["data"].get("status") == "done"]
+    nxt = max((d["index"] for d in finished), default=-1) + 1
+    cycles = max((float(d.get("cycles_total", 0.0)) for d in finished), default=0.0)
+    return nxt, cycles, rd.id
+
+
+class Runner:
+    """Run one sequence on one driver (see the module docstring)."""
+
+    def __init__(
+        self,
+        rig: Rig,
+        sequence: SequenceConfig,
+        driver: Driver,
+        *,
+        root: str | Path = "recordings",
+        library: SignalLibrary | None = None,
+        signals_file: str | Path | None = None,
+        progress: Callable[[Progress], None] | None = None,
+        resume: str | Path | None = None,
+        keep_converted: bool = False,
+    ) -> None:
+        self.rig, self.sequence, self.driver = rig, sequence, driver
+        self.rate = rig.can.setpoint.rate
+        self.plan = build_plan(sequence, self.rate, library)
+        check_plan(self.plan, rig.limits)
+        self.first, self.cycles, self.resumed_from = 0, 0.0, None
+        if resume is not None:
+            self.first, self.cycles, self.resumed_from = resume_point(resume)
+            if self.first >= len(self.plan):
+                raise RigdaqError(f"{resume}: every step of the sequence is already done")
+            if self.plan[self.first].start != 0.0:
+                raise RigdaqError(f"cannot resume at step {self.first}: it does not start at rest")
+        self.monitor = LimitMonitor(
+            rig_limits(
+                rig.cells,
+                rig.limits.cell_force,
+                rig.limits.spring_force,
+                rig.limits.stroke,
+                rig.limits.tracking_error,
+            )
+        )
+        self.progress = progress
+        self.keep_converted = keep_converted
+        self.recording = LiveRecording(
+            rig, driver.columns, root, sequence=sequence.path, signals=signals_file
+        )
+        self.position = 0.0
+        self.samples = 0
+        self.converted: list[ConvertedBlock] = []
+        self._t_run = 0.0
+        self._run_duration = sum(s.duration for s in self.plan[self.first :])
+        self._step_samples: list[int] = []
+        self._zero: dict[str, dict[str, NDArray[np.float64]]] = {}
+        self._drift: list[dict[str, Any]] = []
+        self._breaches_seen = 0
+        self._lost_before = 0
+
+    # --- one chunk
+    def _channels(self, block: SampleBlock, conv: list[ConvertedBlock]) -> dict[str, NDArray]:
+        force = np.concatenate([c.force for c in conv])
+        ch: dict[str, NDArray] = {c: force[:, i] for i, c in enumerate(self.rig.cells)}
+        disp = np.concatenate([c.displacement for c in conv])
+        ch["displacement"] = disp
+        ch["spring_force"] = np.concatenate([c.spring_force for c in conv])
+        cmd = self.driver.commanded(block)
+        ch["tracking_error"] = np.abs(cmd[-disp.size :] - disp) if disp.size else disp
+        for bit in ("interlock", "tripped"):
+            col = f"ACTUATOR_FB.{bit}"
+            v = block.values.get(col) if len(block) else None
+            ch[bit] = (
+                np.nan_to_num(v[-disp.size :])
+                if v is not None and disp.size
+                else np.zeros(disp.size)
+            )
+        lost = self._lost()
+        ch["loss_rate"] = np.full(disp.size, lost / max(1, disp.size))
+        return ch
+
+    def _lost(self) -> int:
+        snap = self._health()
+        total = int(snap.get("samples_lost", 0)) + int(snap.get("samples_incomplete", 0))
+        new, self._lost_before = total - self._lost_before, total
+        return max(0, new)
+
+    def _health(self) -> dict[str, Any]:
+        acq = getattr(self.driver, "acquisition", None)
+        return acq.health.snapshot() if acq is not None else {}
+
+    def _record(self) -> tuple[SampleBlock, list[ConvertedBlock]]:
+        got = self.driver.poll()
+        sent = self.driver.sent()
+        if sent:
+            self.recording.sent(self.driver.config.setpoint.bus, sent)
+        conv = self.recording.add(got.frames, got.samples)
+        if len(got.samples):
+            self._step_samples += [int(got.samples.sample[0]), int(got.samples.sample[-1])]
+        n = sum(len(c) for c in conv)
+        self.samples += n
+        if self.keep_converted:
+            self.converted += conv
+        return got.samples, conv
+
+    def _chunk(self, x: NDArray[np.float64], mode: int) -> Action:
+        self.driver.advance(x, mode)
+        block, conv = self._record()
+        if conv and sum(len(c) for c in conv):
+            t = block.sample.astype(float) / self.rate
+            ch = self._channels(block, conv)
+            n = ch["displacement"].size
+            self.monitor.update(t[-n:] if n else t[:0], ch)
+        for b in self.monitor.breaches[self._breaches_seen :]:
+            self.recording.event(
+                "limit",
+                f"{b.limit}: {b.value:.6g} ({b.action.name.lower()})",
+                limit=b.limit,
+                channel=b.channel,
+                value=b.value,
+                action=b.action.name.lower(),
+                time=b.time,
+            )
+        self._breaches_seen = len(self.monitor.breaches)
+        return self.monitor.action
+
+    def _show(self, step: PlannedStep, t_step: float) -> None:
+        if self.progress is not None:
+            self.progress(
+                Progress(
+                    step,
+                    len(self.plan),
+                    t_step,
+                    step.duration,
+                    self._t_run,
+                    self._run_duration,
+                    self.monitor.action,
+                    self.monitor.reason(),
+                    self.samples,
+                )
+            )
+
+    # --- steps
+    def _run_step(self, step: PlannedStep) -> None:
+        c = max(1, round(CHUNK * self.rate))
+        x = step.setpoints
+        i, held = 0, 0.0
+        self._step_samples = []
+        while i < x.size:
+            if self.monitor.action is Action.HOLD:
+                if held >= HOLD_TIMEOUT:
+                    raise _Stop(
+                        f"hold did not clear within {HOLD_TIMEOUT:g} s: {self.monitor.reason()}"
+                    )
+                action = self._chunk(np.full(c, self.position), HOLD)
+                held += c / self.rate
+            else:
+                part = x[i : i + c]
+                action = self._chunk(part, RUN)
+                self.position = float(part[-1])
+                i += part.size
+                self._t_run += part.size / self.rate
+            if action is Action.STOP:
+                raise _Stop(self.monitor.reason())
+            self._show(step, i / self.rate)
+        self.recording.check()
+
+    def _window(self) -> tuple[int, int]:
+        """Sample window of the step just run, without its first fifth (settling)."""
+        if not self._step_samples:
+            raise RecordingError("no samples arrived during the step")
+        lo, hi = min(self._step_samples), max(self._step_samples) + 1
+        return lo + (hi - lo) // 5, hi
+
+    def _zero_check(self, step: PlannedStep) -> None:
+        """Mean raw cell forces at rest before and after a signal; their difference is drift."""
+        raw = self.recording.conversion.mean_raw(*self._window())
+        key, signal = step.label.split()[2], step.label.split()[-1]
+        z = self._zero.setdefault(signal, {})
+        z[key] = raw
+        if "before" in z and "after" in z:
+            drift = {
+                c: float(a - b)
+                for c, a, b in zip(self.rig.cells, z["after"], z["before"], strict=True)
+            }
+            entry = {"signal": signal, "drift": drift, "max_abs": max(map(abs, drift.values()))}
+            self._drift.append(entry)
+            self.recording.event("zero_drift", f"zero drift over signal {signal}", **entry)
+            del self._zero[signal]
+
+    def _after_step(self, step: PlannedStep) -> None:
+        if step.kind == "tare":
+            self.recording.tare(*self._window())
+        elif step.kind == "zero-check":
+            self._zero_check(step)
+        if step.kind == "signal":
+            self.cycles += signal_cycles(step)
+
+    def _ramp_down(self, reason: str) -> None:
+        """Ramp the setpoint back to the plan's start position (mode STOP), still recording."""
+        target = self.plan[0].start
+        dist = abs(self.position - target)
+        duration = max(1.0, dist / RAMP_DOWN_SPEED)
+        n = max(1, int(duration * self.rate))
+        t = np.arange(1, n + 1) / self.rate
+        x = smooth_steps(t, [0.0, n / self.rate], [self.position, target])
+        self.recording.event("ramp_down", f"ramp to {target * 1e3:g} mm: {reason}", reason=reason)
+        c = max(1, round(CHUNK * self.rate))
+        for i in range(0, n, c):
+            self.driver.advance(x[i : i + c], STOP)
+            self._record()
+        self.position = target
+
+    # --- the run
+    def run(self) -> RunResult:
+        status, reason, done = "success", "", []
+        rec = self.recording
+        if self.resumed_from:
+            rec.event(
+                "resume",
+                f"resumed from {self.resumed_from} at step {self.first}",
+                run=self.resumed_from,
+                step=self.first,
+                cycles=self.cycles,
+            )
+        step: PlannedStep | None = None
+        try:
+            for step in self.plan[self.first :]:
+                rec.step_start(step.index, step.label, step.kind)
+                self._run_step(step)
+                self._after_step(step)
+                rec.step_end(step.index, "done", "")
+                rec.event("cycles", "", index=step.index, cycles_total=self.cycles)
+                done.append(step.index)
+                step = None
+        except _Stop as stop:
+            status, reason = "abort", str(stop)
+        except KeyboardInterrupt:
+            status, reason = "abort", "interrupted (Ctrl-C)"
+        except RecordingError as exc:
+            status, reason = "abort", f"recording failed: {exc}"
+        except BusError as exc:
+            status, reason = "fail", f"bus lost: {exc}"
+        if step is not None:
+            with contextlib.suppress(RecordingError):
+                rec.step_end(step.index, "aborted" if status == "abort" else "failed", reason)
+        if status == "abort":
+            with contextlib.suppress(BusError, RecordingError):
+                self._ramp_down(reason)
+            with contextlib.suppress(RecordingError):
+                rec.event("abort", reason, reason=reason)
+        health = self._health()
+        health["recorder"] = rec.stats().as_dict()
+        run = rec.run
+        try:
+            run = rec.finish(health)
+        except RecordingError as exc:
+            reason = f"{reason}; {exc}" if reason else str(exc)
+            status = "abort" if status == "success" else status
+        return RunResult(
+            run=run,
+            status=status,
+            reason=reason,
+            steps_done=done,
+            zero_drift=self._drift,
+            breaches=[
+                b.__dict__ | {"action": b.action.name.lower()} for b in self.monitor.breaches
+            ],
+            link_health=health,
+            samples=self.samples,
+            cycles=self.cycles,
+            resumed_from=self.resumed_from,
+            converted=self.converted,
+        )
+
+
+class _Stop(Exception):
+    """Internal: a limit or a hold timeout asks for a safe stop."""
