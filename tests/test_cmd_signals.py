@@ -27,7 +27,7 @@ name         kind      duration        min        max  description
 1            blocks     112.0 s  -40.00 mm   +2.00 mm  0.25 Hz blocks nesting in an outer loop -40..+2 mm (in-service)
 1m           blocks     112.0 s  -40.00 mm   +0.00 mm  modified signal 1, never extends: outer loop -40..-1 mm (spring only)
 1m-short     blocks      36.0 s  -40.00 mm   +0.00 mm  modified signal 1 shortened for demos: outer, inner and offset loop
-2            blocks     112.0 s  -40.00 mm   +0.00 mm  0.25 Hz static-load steps, 5.5 mm amplitude, in an outer loop -40..-3 mm
+2            blocks     112.0 s  -40.00 mm   +0.00 mm  0.25 Hz static-load steps, 5.5 mm amplitude, outer loop -40..-3 mm
 3            random     600.0 s  -39.71 mm   +0.00 mm  band-limited random 0.6 Hz, compression only, rms 19.2 mm
 3-short      random      60.0 s  -44.73 mm   +0.00 mm  signal 3 shortened to 60 s for demos (same bandwidth, rms and sign)
 4            random     600.0 s  -52.66 mm  +33.13 mm  band-limited random 0.6 Hz, compression and extension, rms 16.9 mm

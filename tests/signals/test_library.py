@@ -37,7 +37,19 @@ def test_library_file_equals_the_built_in_default() -> None:
 def test_library_is_versioned_and_holds_every_signal_of_the_thesis() -> None:
     library = default_library()
     assert library.version == 1
-    expected = {"1", "1m", "1m-short", "2", "3", "3-short", "4", "5", "sine-0.05", "sine-0.5", "sweep"}
+    expected = {
+        "1",
+        "1m",
+        "1m-short",
+        "2",
+        "3",
+        "3-short",
+        "4",
+        "5",
+        "sine-0.05",
+        "sine-0.5",
+        "sweep",
+    }
     assert expected | {"shakedown", "calibration"} == set(library.signals)
     assert {library.get(n).quantity for n in expected} == {"displacement"}
     assert library.get("shakedown").quantity == "force"

@@ -72,7 +72,7 @@ DEFAULT_LIBRARY: dict[str, Any] = {
         "2": {
             "kind": "blocks",
             "quantity": "displacement",
-            "description": "0.25 Hz static-load steps, 5.5 mm amplitude, in an outer loop -40..-3 mm",
+            "description": "0.25 Hz static-load steps, 5.5 mm amplitude, outer loop -40..-3 mm",
             "frequency": 0.25,
             "taper": 4.0,
             "transition": 4.0,
