@@ -121,37 +121,37 @@ signals:
     taper: 10.0
     seed: 0
 
-  # Frequency independence (digest section 0): the same -27 +- 20 mm loop as signal 1's second
+  # Frequency independence (digest section 0): the same -19 +- 14 mm loop as signal 1's second
   # block, at 0.05 and 0.5 Hz, and a constant-amplitude sweep.
   "sine-0.05":
     kind: sine
     quantity: displacement
-    description: "constant-amplitude sine 0.05 Hz, -27 +- 20 mm"
+    description: "constant-amplitude sine 0.05 Hz, -19 +- 14 mm"
     frequency: 0.05
-    offset: -0.027
-    amplitude: 0.020
+    offset: -0.019
+    amplitude: 0.014
     cycles: 3
     taper: 20.0
 
   "sine-0.5":
     kind: sine
     quantity: displacement
-    description: "constant-amplitude sine 0.5 Hz, -27 +- 20 mm"
+    description: "constant-amplitude sine 0.5 Hz, -19 +- 14 mm"
     frequency: 0.5
-    offset: -0.027
-    amplitude: 0.020
+    offset: -0.019
+    amplitude: 0.014
     cycles: 10
     taper: 4.0
 
   "sweep":
     kind: sweep
     quantity: displacement
-    description: "logarithmic sine sweep 0.05 -> 4 Hz, -27 +- 5 mm"
+    description: "logarithmic sine sweep 0.05 -> 4 Hz, -19 +- 5 mm"
     f0: 0.05
     f1: 4.0
     duration: 300.0           # the sweep itself, between the tapers
     method: logarithmic
-    offset: -0.027
+    offset: -0.019
     amplitude: 0.005          # 3.2 m/s^2 and 0.13 m/s at 4 Hz
     taper: 20.0
 

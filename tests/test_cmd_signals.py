@@ -32,9 +32,9 @@ name         kind      duration        min        max  description
 3-short      random      60.0 s  -44.73 mm   +0.00 mm  signal 3 shortened to 60 s for demos (same bandwidth, rms and sign)
 4            random     600.0 s  -52.66 mm  +33.13 mm  band-limited random 0.6 Hz, compression and extension, rms 16.9 mm
 5            random     600.0 s   +0.00 mm  +41.44 mm  band-limited random 0.6 Hz, extension only, rms 23 mm
-sine-0.05    sine       100.0 s  -47.00 mm   +0.00 mm  constant-amplitude sine 0.05 Hz, -27 +- 20 mm
-sine-0.5     sine        28.0 s  -47.00 mm   +0.00 mm  constant-amplitude sine 0.5 Hz, -27 +- 20 mm
-sweep        sweep      340.0 s  -32.00 mm   +0.00 mm  logarithmic sine sweep 0.05 -> 4 Hz, -27 +- 5 mm
+sine-0.05    sine       100.0 s  -33.00 mm   +0.00 mm  constant-amplitude sine 0.05 Hz, -19 +- 14 mm
+sine-0.5     sine        28.0 s  -33.00 mm   +0.00 mm  constant-amplitude sine 0.5 Hz, -19 +- 14 mm
+sweep        sweep      340.0 s  -24.00 mm   +0.00 mm  logarithmic sine sweep 0.05 -> 4 Hz, -19 +- 5 mm
 shakedown    sine       140.0 s  -44.60 kN   +0.00 kN  cell shakedown: 22,300 N about -22,300 N at 0.5 Hz, 70 cycles
 calibration  history    174.5 s  -39.64 kN  +19.82 kN  cell calibration: -39,639 N to +19,819.6 N, reversals and dwells
 """  # noqa: E501

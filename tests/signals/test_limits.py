@@ -45,8 +45,8 @@ def test_stroke_refusal_reports_the_earliest_breach_of_either_end() -> None:
 def test_velocity_refusal() -> None:
     t, x = make_signal("sine-0.5", 200.0)
     with pytest.raises(LimitViolation, match="velocity") as info:
-        check_limits(t, x, stroke=(-1.0, 1.0), max_velocity=0.05, max_acceleration=math.inf)
-    assert abs(info.value.value) > 0.05 and info.value.limit == "velocity"
+        check_limits(t, x, stroke=(-1.0, 1.0), max_velocity=0.04, max_acceleration=math.inf)
+    assert abs(info.value.value) > 0.04 and info.value.limit == "velocity"
     assert "m/s" in str(info.value)
 
 

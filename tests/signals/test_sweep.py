@@ -68,7 +68,7 @@ def test_sines_peak_at_their_frequency(
 ) -> None:
     t, x = make_signal(name, 50.0)
     assert spectral_peak(t, x) == pytest.approx(frequency, abs=1.5 / t[-1])
-    assert x.min() == pytest.approx(-0.047, abs=1e-9)
+    assert x.min() == pytest.approx(-0.033, abs=1e-9)
 
 
 def test_sweep_needs_a_rate_above_twice_its_top_frequency() -> None:
