@@ -105,6 +105,7 @@ class Runner:
         progress: Callable[[Progress], None] | None = None,
         resume: str | Path | None = None,
         keep_converted: bool = False,
+        hold_timeout: float = HOLD_TIMEOUT,
     ) -> None:
         self.rig, self.sequence, self.driver = rig, sequence, driver
         self.rate = rig.can.setpoint.rate
@@ -128,6 +129,7 @@ class Runner:
         )
         self.progress = progress
         self.keep_converted = keep_converted
+        self.hold_timeout = hold_timeout
         self.recording = LiveRecording(
             rig, driver.columns, root, sequence=sequence.path, signals=signals_file
         )
@@ -232,9 +234,10 @@ class Runner:
         self._step_samples = []
         while i < x.size:
             if self.monitor.action is Action.HOLD:
-                if held >= HOLD_TIMEOUT:
+                if held >= self.hold_timeout:
                     raise _Stop(
-                        f"hold did not clear within {HOLD_TIMEOUT:g} s: {self.monitor.reason()}"
+                        f"hold did not clear within {self.hold_timeout:g} s: "
+                        f"{self.monitor.reason()}"
                     )
                 action = self._chunk(np.full(c, self.position), HOLD)
                 held += c / self.rate
