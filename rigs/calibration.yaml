@@ -17,7 +17,7 @@ procedure:
   shakedown_batch: 10                   # cycles between zero-return checks
   modulus_range: [150 GPa, 250 GPa]     # plausible for steel (EN19); --force overrides
 can:
-  sample_rate: 500 Hz
+  sample_rate: 200 Hz                   # ample for 0.5 Hz sines and 4 kN/s ramps; keeps stepped runs fast
   buses:
     cal: {interface: virtual, channel: rigdaq-cal, bitrate: 1 Mbit/s, fd: false, dbc: calibration.dbc}
   channels:
@@ -25,4 +25,4 @@ can:
     reference: {bus: cal, message: REF_CELL, signal: force}
     actuator_force: {bus: cal, message: ACTUATOR_FB, signal: force}
     displacement: {bus: cal, message: ACTUATOR_FB, signal: displacement}
-  setpoint: {bus: cal, message: FORCE_SETPOINT, rate: 500 Hz}
+  setpoint: {bus: cal, message: FORCE_SETPOINT, rate: 200 Hz}

@@ -157,7 +157,7 @@ def test_ctrl_c_stops_safely_and_resume_continues(rig, tmp_path):
         if p.step.index == 2:
             raise KeyboardInterrupt
 
-    seq = sequence(tmp_path, SHORT + [{"signal": {"name": "sine-0.5"}}])
+    seq = sequence(tmp_path, [*SHORT, {"signal": {"name": "sine-0.5"}}])
     r, _ = run(rig, seq, tmp_path / "rec", progress=interrupt)
     assert r.status == "abort" and r.reason == "interrupted (Ctrl-C)"
     assert r.steps_done == [0, 1]

@@ -10,11 +10,17 @@ shakedown procedure is exercised for real. Faults for the refusal tests: a disco
 
 Stepped like :class:`rigdaq.sim.rig.VirtualRig`: :meth:`CalibrationRigSim.step` takes the
 FORCE_SETPOINT frames waiting on its bus, advances the actuator and sends CAL_AMP, REF_CELL and
-ACTUATOR_FB frames stamped with simulated time.
+ACTUATOR_FB frames stamped with simulated time. Each setpoint frame applies from its own
+timestamp on (a frame stamped later than the last sample of a step waits for the next step), so
+a controller may send a whole block of setpoints, one per sample, before stepping the block;
+a frame without a timestamp (0) applies at the next sample. The reference cell saturates at
+``reference_full_scale`` (its ``overload`` bit set), as a real amplifier clips.
 """
 
 from __future__ import annotations
 
+import collections
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -24,7 +30,7 @@ import can
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.bus.codec import BlockDecoder, BlockEncoder
+from rigdaq.bus.codec import BlockDecoder, BlockEncoder, FrameBlock
 from rigdaq.config._reader import Node, load_yaml
 from rigdaq.errors import ConfigError
 from rigdaq.loadcell.bridge import ratio_from_strain
@@ -32,6 +38,7 @@ from rigdaq.sim.actuator import Servo, Setpoint
 from rigdaq.sim.truth import ActuatorTruth
 
 SCHEMA = "calsim/1"
+_EPS = 1e-9  # [s] sample times are k / rate: keep "stamped at this sample" from rounding away
 
 
 @dataclass(frozen=True)
@@ -44,6 +51,7 @@ class CalSimTruth:
     poisson: float
     bridge_noise: float
     reference_noise: float
+    reference_full_scale: float  # [N] the reference amplifier clips here (inf: never)
     time_constant: float
     rate_limit: float
     offset_initial: float
@@ -66,7 +74,7 @@ def load_calsim(path: str | Path) -> CalSimTruth:
         n.node("residual_offset"),
     )
     b.only("type", "gauge_factor", "poisson", "noise")
-    r.only("noise")
+    r.only("noise", "full_scale")
     a.only("time_constant", "rate_limit")
     o.only("initial", "decay_cycles", "cycle_threshold")
     cells_node = n.node("cells")
@@ -85,6 +93,9 @@ def load_calsim(path: str | Path) -> CalSimTruth:
         poisson=b.quantity("poisson", "dimensionless"),
         bridge_noise=b.quantity("noise", "dimensionless"),
         reference_noise=r.quantity("noise", "force"),
+        reference_full_scale=(
+            r.quantity("full_scale", "force", positive=True) if r.has("full_scale") else math.inf
+        ),
         time_constant=a.quantity("time_constant", "time", positive=True),
         rate_limit=a.quantity("rate_limit", "dimensionless", positive=True),
         offset_initial=o.quantity("initial", "force"),
@@ -134,6 +145,7 @@ class CalibrationRigSim:
         self.cycles = 0
         self._loaded = False
         self._ever_loaded = False
+        self._pending: collections.deque[tuple[float, Setpoint]] = collections.deque()
         self._rng = np.random.default_rng([truth.seed, sum(map(ord, cell))])
         decoder = BlockDecoder(dbc)
         self.encoder = BlockEncoder(decoder.db)
@@ -155,19 +167,33 @@ class CalibrationRigSim:
         t = self.truth
         return t.offset_initial * math.exp(-self.cycles / t.offset_decay_cycles)
 
-    def _receive(self, t: float) -> None:
+    def _take_setpoints(self) -> None:
+        """Move every FORCE_SETPOINT frame waiting on the bus into the pending queue."""
+        msgs = []
         while (msg := self.bus.recv(0.0)) is not None:
-            if msg.arbitration_id != self._setpoint_id or msg.is_error_frame:
-                continue
-            v = self._decoder.decode_message(
-                "FORCE_SETPOINT", np.frombuffer(bytes(msg.data), np.uint8)[None, :]
+            if msg.arbitration_id == self._setpoint_id and not msg.is_error_frame:
+                msgs.append(msg)
+        if not msgs:
+            return
+        block = FrameBlock.from_messages(msgs)
+        rows = np.arange(len(block))
+        v = self._decoder.decode_rows("FORCE_SETPOINT", block, rows)
+        new = [
+            (float(t), Setpoint(float(f), int(c), int(h), int(m)))
+            for t, f, c, h, m in zip(
+                block.timestamp, v["force_cmd"], v["counter"], v["heartbeat"], v["mode"],
+                strict=True,
             )
-            sp = Setpoint(
-                float(v["force_cmd"][0]),
-                int(v["counter"][0]),
-                int(v["heartbeat"][0]),
-                int(v["mode"][0]),
-            )
+        ]
+        self._pending.extend(new)
+        if any(a[0] > b[0] for a, b in itertools.pairwise(self._pending)):
+            self._pending = collections.deque(sorted(self._pending, key=lambda p: p[0]))
+
+    def _apply_due(self, t: float) -> None:
+        """Give the servo every pending setpoint stamped at or before ``t`` [s]."""
+        pending = self._pending
+        while pending and pending[0][0] <= t + _EPS:
+            _, sp = pending.popleft()
             self.servo.receive(sp, t)
 
     def _count_cycle(self, f: float) -> None:
@@ -184,8 +210,9 @@ class CalibrationRigSim:
         ts = self.start_time + k / self.sample_rate
         force = np.empty(n)
         offset = np.empty(n)
+        self._take_setpoints()
         for i, t in enumerate(ts):
-            self._receive(float(t))
+            self._apply_due(float(t))
             force[i] = self.servo.step(float(t))
             self._count_cycle(force[i])
             offset[i] = self.offset
@@ -205,13 +232,19 @@ class CalibrationRigSim:
         elif self.fault == "reversed":
             ratio = -ratio
         ref = force + self._rng.normal(0.0, tr.reference_noise, force.shape)
+        fs = tr.reference_full_scale
+        overload = (np.abs(ref) >= fs).astype(np.int64)
+        ref = np.clip(ref, -fs, fs)
         counter = k % 4096
         frames = [
             self.encoder.encode_frames(
                 "CAL_AMP", {"ch_a": ratio, "counter": counter}, timestamps=ts, saturate=True
             ),
             self.encoder.encode_frames(
-                "REF_CELL", {"force": ref, "counter": counter}, timestamps=ts, saturate=True
+                "REF_CELL",
+                {"force": ref, "counter": counter, "overload": overload},
+                timestamps=ts,
+                saturate=True,
             ),
             self.encoder.encode_frames(
                 "ACTUATOR_FB",
