@@ -201,6 +201,9 @@ class Acquisition:
         [s] the receive loop's ``recv`` timeout (how fast it sees ``stop``).
     rcvbuf : int
         SocketCAN receive buffer to ask for [bytes].
+    arrival_hints : bool
+        Unwrap long counter gaps by arrival time (:class:`~rigdaq.bus.samples.SampleDecoder`);
+        off for a stepped virtual rig.
 
     Notes
     -----
@@ -221,10 +224,13 @@ class Acquisition:
         reopen_delay: float = 0.1,
         recv_timeout: float = 0.05,
         rcvbuf: int = DEFAULT_RCVBUF,
+        arrival_hints: bool = True,
     ) -> None:
         self.config = config
         self.health = LinkHealth(tuple(b.name for b in config.buses))
-        self.decoder = SampleDecoder(config, horizon=horizon, health=self.health)
+        self.decoder = SampleDecoder(
+            config, horizon=horizon, health=self.health, arrival_hints=arrival_hints
+        )
         self.rings = {b.name: FrameRing(ring_capacity) for b in config.buses}
         opts: dict[str, Any] = {
             "recv_timeout": recv_timeout,

@@ -60,6 +60,10 @@ class SampleDecoder:
         Samples to wait for a late frame before emitting a sample incomplete.
     health : LinkHealth, optional
         Where counts go (a new record by default).
+    arrival_hints : bool
+        Use arrival times to unwrap gaps longer than half the counter period (right for
+        devices on a real sample clock). Off for a stepped virtual rig on a real bus, whose
+        frames arrive at the machine's pace, not the sample clock's.
 
     Raises
     ------
@@ -69,7 +73,12 @@ class SampleDecoder:
     """
 
     def __init__(
-        self, config: CanConfig, *, horizon: int = 64, health: LinkHealth | None = None
+        self,
+        config: CanConfig,
+        *,
+        horizon: int = 64,
+        health: LinkHealth | None = None,
+        arrival_hints: bool = True,
     ) -> None:
         self.config = config
         self.health = (
@@ -84,7 +93,7 @@ class SampleDecoder:
             [s.member for s in self.sources.values()],
             counter_bits=widths.pop(),
             horizon=horizon,
-            sample_rate=config.sample_rate,
+            sample_rate=config.sample_rate if arrival_hints else None,
             health=self.health,
         )
         self.columns = self.aligner.columns

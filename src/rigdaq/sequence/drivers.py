@@ -116,7 +116,8 @@ class SteppedDriver:
                 sample_rate=self.config.sample_rate,
                 faults=faults,
             )
-            self.acquisition = Acquisition(self.config).start()
+            # stepped: frames arrive at the machine's pace, not the sample clock's
+            self.acquisition = Acquisition(self.config, arrival_hints=False).start()
         except BaseException:
             self.close()
             raise

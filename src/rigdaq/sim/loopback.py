@@ -206,6 +206,8 @@ class SimLoop:
             self.rig = VirtualRig(
                 truth, rig_bus, dbc=bus_cfg.dbc, sample_rate=cfg.sample_rate, faults=faults
             )
+            # stepped: frames arrive at the machine's pace, not the sample clock's
+            acquisition.setdefault("arrival_hints", False)
             self.acquisition = Acquisition(cfg, **acquisition).start()
         except BaseException:
             self.close()
