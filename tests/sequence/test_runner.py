@@ -76,7 +76,14 @@ def test_full_run_is_recorded(rig, tmp_path):
         x = f["displacement"][:]
         assert x.min() == pytest.approx(-0.030, abs=1e-3)
         assert f["displacement"].attrs["units"] == "m"
-        assert [s["status"] for s in f["steps"][:]] == [b"done"] * 5
+        steps = f["steps"][:]
+        assert [s["status"] for s in steps] == [b"done"] * 5
+        # steps are placed on /time by their sample numbers, back to back
+        t = f["time"][:]
+        assert steps["start"][0] == 0.0 and steps["end"][-1] == pytest.approx(t[-1])
+        np.testing.assert_allclose(steps["start"][1:], steps["end"][:-1] + 1 / 500.0)
+        ramp = (t >= steps["start"][1]) & (t <= steps["end"][1])
+        assert f["displacement"][:][ramp].min() < -0.025  # the ramp to -30 mm is in its step
     assert len(events(r, "tare")) == 1
     assert r.link_health["samples_lost"] == 0
 

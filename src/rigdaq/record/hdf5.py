@@ -290,23 +290,41 @@ class RunFile:
                 ("end", "f8"),
                 ("start_ns", "i8"),
                 ("end_ns", "i8"),
+                ("sample_start", "i8"),
+                ("sample_end", "i8"),
             ]
         )
+        s0 = self.first_sample or 0
         rows = np.zeros(len(steps), dt)
         for i, s in enumerate(steps):
             end = s.get("end_ns", -1)
+            a, b = int(s.get("sample_start", -1)), int(s.get("sample_end", -1))
+            # samples place a step on /time exactly (a stepped virtual rig runs faster than the
+            # wall clock the event times follow); event times are the fallback
+            if a >= 0:
+                start = (a - s0) / self.sample_rate
+            else:  # the first step starts with the run; others fall back on event time
+                start = 0.0 if i == 0 else (s["start_ns"] - t0) / 1e9
+            stop = (
+                (b - s0) / self.sample_rate if b >= 0 else (end - t0) / 1e9 if end >= 0 else np.nan
+            )
             rows[i] = (
                 int(s.get("index", i)),
                 str(s.get("name", "")),
                 str(s.get("type", "")),
                 str(s.get("status", "")),
-                (s["start_ns"] - t0) / 1e9,
-                (end - t0) / 1e9 if end >= 0 else np.nan,
+                start,
+                stop,
                 s["start_ns"],
                 end,
+                a,
+                b,
             )
         d = self.f.create_dataset("steps", data=rows)
-        d.attrs["units"] = "start, end: s from /time's origin; *_ns: ns since Unix epoch"
+        d.attrs["units"] = (
+            "start, end: s on /time (from the step's first and last sample when known); "
+            "*_ns: ns since Unix epoch; sample_*: sample numbers (-1 unknown)"
+        )
 
     def _tare(self, tares: Sequence[Mapping[str, Any]]) -> None:
         n = len(self.cells)

@@ -125,13 +125,19 @@ class LiveRecording:
         self.events.append({"t_ns": t, "kind": kind, "message": message, "data": data})
         self.recorder.put_event(kind, message, t_ns=t, **data)
 
-    def step_start(self, index: int, name: str, type: str) -> None:
-        """A step begins."""
-        self.event("step_start", f"step {index} {name}", index=index, name=name, type=type)
+    def step_start(self, index: int, name: str, type: str, sample: int | None = None) -> None:
+        """A step begins (``sample``: the first sample number it commands, if known)."""
+        extra = {} if sample is None else {"sample": int(sample)}
+        self.event("step_start", f"step {index} {name}", index=index, name=name, type=type, **extra)
 
-    def step_end(self, index: int, status: str = "done", reason: str = "") -> None:
-        """A step ends (status done, aborted, ...)."""
-        self.event("step_end", f"step {index} {status}", index=index, status=status, reason=reason)
+    def step_end(
+        self, index: int, status: str = "done", reason: str = "", sample: int | None = None
+    ) -> None:
+        """A step ends (status done, aborted, ...; ``sample``: its last sample number)."""
+        extra = {} if sample is None else {"sample": int(sample)}
+        self.event(
+            "step_end", f"step {index} {status}", index=index, status=status, reason=reason, **extra
+        )
 
     def tare(self, sample_start: int, sample_stop: int) -> list[float]:
         """Tare the cells over samples [start, stop) already added; offsets [N] per cell."""

@@ -172,9 +172,16 @@ def _steps(events: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[str
     for e in events:
         d = e.get("data", {})
         if e["kind"] == "step_start":
-            steps[d.get("index", len(steps))] = {**d, "start_ns": e["t_ns"], "status": "open"}
+            steps[d.get("index", len(steps))] = {
+                **d,
+                "start_ns": e["t_ns"],
+                "status": "open",
+                "sample_start": d.get("sample", -1),
+            }
         elif e["kind"] == "step_end" and d.get("index") in steps:
-            steps[d["index"]].update(end_ns=e["t_ns"], status=d.get("status", "done"))
+            steps[d["index"]].update(
+                end_ns=e["t_ns"], status=d.get("status", "done"), sample_end=d.get("sample", -1)
+            )
         elif e["kind"] == "abort":
             aborts.append(str(d.get("reason", e.get("message", ""))))
     return [steps[k] for k in sorted(steps)], aborts

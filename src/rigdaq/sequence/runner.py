@@ -143,6 +143,7 @@ class Runner:
         self._drift: list[dict[str, Any]] = []
         self._breaches_seen = 0
         self._lost_before = 0
+        self._last_sample: int | None = None
 
     # --- one chunk
     def _channels(self, block: SampleBlock, conv: list[ConvertedBlock]) -> dict[str, NDArray]:
@@ -183,6 +184,7 @@ class Runner:
         conv = self.recording.add(got.frames, got.samples)
         if len(got.samples):
             self._step_samples += [int(got.samples.sample[0]), int(got.samples.sample[-1])]
+            self._last_sample = int(got.samples.sample[-1])
         n = sum(len(c) for c in conv)
         self.samples += n
         if self.keep_converted:
@@ -313,10 +315,11 @@ class Runner:
         step: PlannedStep | None = None
         try:
             for step in self.plan[self.first :]:
-                rec.step_start(step.index, step.label, step.kind)
+                nxt = None if self._last_sample is None else self._last_sample + 1
+                rec.step_start(step.index, step.label, step.kind, sample=nxt)
                 self._run_step(step)
                 self._after_step(step)
-                rec.step_end(step.index, "done", "")
+                rec.step_end(step.index, "done", "", sample=self._last_sample)
                 rec.event("cycles", "", index=step.index, cycles_total=self.cycles)
                 done.append(step.index)
                 step = None
@@ -330,7 +333,12 @@ class Runner:
             status, reason = "fail", f"bus lost: {exc}"
         if step is not None:
             with contextlib.suppress(RecordingError):
-                rec.step_end(step.index, "aborted" if status == "abort" else "failed", reason)
+                rec.step_end(
+                    step.index,
+                    "aborted" if status == "abort" else "failed",
+                    reason,
+                    sample=self._last_sample,
+                )
         if status == "abort":
             with contextlib.suppress(BusError, RecordingError):
                 self._ramp_down(reason)
