@@ -202,6 +202,10 @@ def test_zero_drift_measured_and_stored(rig, tmp_path):
     assert set(drift["drift"]) == set(rig.cells)
     assert drift["max_abs"] < 5.0  # N: bridge noise only on the virtual rig
     assert events(r, "zero_drift")[0]["data"]["drift"] == drift["drift"]
+    with h5py.File(r.run.hdf5) as f:
+        (row,) = f["zero_drift"][:]
+        assert row["signal"] == b"sine-0.5"
+        assert row["drift"][rig.cells.index("L4")] == pytest.approx(drift["drift"]["L4"])
 
 
 def test_reprocessing_reproduces_the_live_file(rig, tmp_path):

@@ -18,6 +18,7 @@ path                     shape        dtype   unit   content
 /hangers                 (n, 4)       f8      N      FxF, FzF, FxR, FzR (measured, 6clc loads)
 /steps                   (k,)         compound       index, name, type, status, start/end [s, ns]
 /tare                    (j,)         compound       sample window, applies_from, offsets [N]
+/zero_drift              (k,)         compound N     per signal: raw force at rest after - before
 /link_health             group        attrs          loss counts; ``json`` the whole record
 /meta/<record>           group        attrs          rig, dbc, calibrations (text + sha256), ...
 ======================== ============ ======= =====  ==============================================
@@ -326,6 +327,22 @@ class RunFile:
             "*_ns: ns since Unix epoch; sample_*: sample numbers (-1 unknown)"
         )
 
+    def _zero_drift(self, events: Sequence[Mapping[str, Any]]) -> None:
+        """Zero drift per signal step: mean raw force at rest after minus before [N]."""
+        drifts = [e["data"] for e in events if e["kind"] == "zero_drift"]
+        n = len(self.cells)
+        dt = np.dtype([("signal", _STR), ("drift", "f8", (n,)), ("max_abs", "f8")])
+        rows = np.zeros(len(drifts), dt)
+        for i, d in enumerate(drifts):
+            rows[i] = (
+                str(d["signal"]),
+                [d["drift"].get(c, np.nan) for c in self.cells],
+                d["max_abs"],
+            )
+        ds = self.f.create_dataset("zero_drift", data=rows)
+        ds.attrs["units"] = "N"
+        ds.attrs["cells"] = ",".join(self.cells)
+
     def _tare(self, tares: Sequence[Mapping[str, Any]]) -> None:
         n = len(self.cells)
         dt = np.dtype(
@@ -365,6 +382,7 @@ class RunFile:
         try:
             self._write_buffer(final=True)
             self._steps(events)
+            self._zero_drift(events)
             self._tare(tares)
             self._link_health(link_health or {})
             self.f.attrs["rows"] = self.rows
