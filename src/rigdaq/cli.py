@@ -17,11 +17,14 @@ from rigdaq.errors import RigdaqError
 
 COMMANDS = (
     "check",
+    "compare",
+    "fit",
     "info",
     "ls",
     "monitor",
     "process",
     "recover",
+    "report",
     "run",
     "signals",
     "stiffness",

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from rigdaq.analysis.loaded_length import TABLE_2_1
 from rigdaq.config._reader import Node, file_hash, load_yaml
 from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
@@ -16,16 +17,8 @@ from rigdaq.loadcell.sixaxis import CELL_ORDER, SixAxisGeometry
 SCHEMA = "rig/1"
 SPRINGS = ("multi-leaf", "parabolic")
 SETUPS = ("spring-only", "in-service")
-# Kat (2012) Table 2.1: hanger centre distance from the axle centre [m] (front a, rear b).
-HANGER_POSITIONS: dict[str, tuple[float, float]] = {
-    "Min": (0.430, 0.398),
-    "Pos1": (0.450, 0.418),
-    "Pos2": (0.470, 0.438),
-    "Pos3": (0.490, 0.458),
-    "Normal": (0.510, 0.478),
-    "Pos4": (0.530, 0.498),
-    "Pos5": (0.530, 0.518),
-}
+HANGER_POSITIONS = TABLE_2_1
+"""Kat (2012) Table 2.1 hanger positions by name (one table: the analysis layer's)."""
 _GEOMETRY_KEYS = ("dX1y", "dX2y", "dX12z", "dYx", "dYz", "dZ1x", "dZ23x", "dZ2y", "dZ3y")
 
 

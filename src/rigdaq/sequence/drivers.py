@@ -23,16 +23,15 @@ from rigdaq.bus.acquire import AcquiredBlock, Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus
+from rigdaq.bus.setpoint import MODE_RUN as RUN
 from rigdaq.bus.setpoint import SetpointStream
 from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.faults import Fault
-from rigdaq.sim.loopback import on_channel, wait_received
+from rigdaq.sim.loopback import LockstepSetpoints, on_channel, wait_received
 from rigdaq.sim.rig import VirtualRig
 from rigdaq.sim.truth import SimTruth, load_truth
-
-HOLD, RUN, STOP = 0, 1, 2
 
 
 class Driver(Protocol):
@@ -122,12 +121,9 @@ class SteppedDriver:
             self.close()
             raise
         self.columns = self.acquisition.columns
-        self.encoder = BlockEncoder(bus_cfg.dbc)
-        self.message = self.config.setpoint.message
-        self.frame_id = self.encoder.decoder.message(self.message).frame_id
-        self.counter = 0
-        self.heartbeat = 0
-        self.frames_out = 0
+        self.setpoints = LockstepSetpoints(
+            self._sp_bus, BlockEncoder(bus_cfg.dbc), self.sim, every, self.config.setpoint.message
+        )
         self._sent: list[can.Message] = []
         self._history = _History()
 
@@ -136,40 +132,16 @@ class SteppedDriver:
         self._buses.append(bus)
         return bus
 
-    def _send(self, value: float, mode: int) -> None:
-        self.counter = (self.counter + 1) % 65536
-        self.heartbeat = (self.heartbeat + 1) % 256
-        data = self.encoder.encode(
-            self.message,
-            {
-                "disp_cmd": np.array([value]),
-                "counter": self.counter,
-                "heartbeat": self.heartbeat,
-                "mode": mode,
-            },
-            saturate=True,
-        )
-        t = self.sim.start_time + self.sim.sample / self.sim.sample_rate
-        msg = can.Message(
-            timestamp=t,
-            arbitration_id=self.frame_id,
-            is_extended_id=False,
-            data=data[0].tobytes(),
-        )
-        self._sp_bus.send(msg)
-        self._sent.append(msg)
-        self.frames_out += 1
-
     def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None:
         x = np.asarray(setpoints, dtype=float)
         for i in range(0, x.size, self.every):
             part = x[i : i + self.every]
             self._history.put(self.sim.sample, part)
-            self._send(float(part[-1]), mode)
+            self._sent.append(self.setpoints.send(float(part[-1]), mode))
             self.sim.step(part.size)
 
     def poll(self) -> AcquiredBlock:
-        wait_received(self.acquisition, self.bus_name, self.sim.frames_sent + self.frames_out)
+        wait_received(self.acquisition, self.bus_name, self.sim.frames_sent + self.setpoints.sent)
         return self.acquisition.poll()
 
     def commanded(self, block: SampleBlock) -> NDArray[np.float64]:

@@ -22,13 +22,16 @@ from numpy.typing import NDArray
 
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.pipeline import ConvertedBlock
+from rigdaq.bus.setpoint import MODE_HOLD as HOLD
+from rigdaq.bus.setpoint import MODE_RUN as RUN
+from rigdaq.bus.setpoint import MODE_STOP as STOP
 from rigdaq.config.rig import Rig
 from rigdaq.config.sequence import SequenceConfig
 from rigdaq.errors import BusError, RecordingError, RigdaqError
 from rigdaq.record.live import LiveRecording
 from rigdaq.record.mcap_reader import read_events
 from rigdaq.record.run import RunDir, open_run
-from rigdaq.sequence.drivers import HOLD, RUN, STOP, Driver
+from rigdaq.sequence.drivers import Driver
 from rigdaq.sequence.limits import Action, LimitMonitor, rig_limits
 from rigdaq.sequence.plan import PlannedStep, build_plan, check_plan
 from rigdaq.signals import SignalLibrary, smooth_steps

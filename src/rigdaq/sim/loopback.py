@@ -68,8 +68,19 @@ class LockstepSetpoints:
         self.heartbeat = 0
         self.sent = 0
 
-    def send(self, value: float, mode: int = RUN, *, advance: bool = True) -> None:
-        """Send one frame: ``advance`` the counter (a new setpoint) or repeat it (stale)."""
+    def send(
+        self,
+        value: float,
+        mode: int = RUN,
+        *,
+        advance: bool = True,
+        timestamp: float | None = None,
+    ) -> can.Message:
+        """Send one frame: ``advance`` the counter (a new setpoint) or repeat it (stale).
+
+        ``timestamp`` (default: the rig's current simulated time) stamps the frame; the sent
+        message is returned (for recording it as ``tx``).
+        """
         if advance:
             self.counter = (self.counter + 1) % 65536
         self.heartbeat = (self.heartbeat + 1) % 256
@@ -83,10 +94,17 @@ class LockstepSetpoints:
             },
             saturate=True,
         )
-        self.bus.send(
-            can.Message(arbitration_id=self.frame_id, is_extended_id=False, data=data[0].tobytes())
+        if timestamp is None:
+            timestamp = self.rig.start_time + self.rig.sample / self.rig.sample_rate
+        msg = can.Message(
+            timestamp=timestamp,
+            arbitration_id=self.frame_id,
+            is_extended_id=False,
+            data=data[0].tobytes(),
         )
+        self.bus.send(msg)
         self.sent += 1
+        return msg
 
     def drive(self, values: Iterable[float], mode: int = RUN) -> list[TruthBlock]:
         """Send each value and step the rig ``every`` samples after it; the truth blocks."""

@@ -1,0 +1,39 @@
+"""``rigdaq fit RUN [--model M]``: fit an EPLS model to a run; parameters, metrics, truth."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from rigdaq.analysis.epls import MODELS
+from rigdaq.report.fit_report import fit_run, fit_text, write_fit
+from rigdaq.report.outputs import stderr_progress
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser("fit", help="fit an EPLS model to a recorded run")
+    p.add_argument("run", help="run directory (recordings/<id>) or its run.h5")
+    p.add_argument(
+        "--model",
+        default="elastic-nonlinear",
+        choices=tuple(MODELS),
+        help="EPLS formulation (default elastic-nonlinear)",
+    )
+    p.add_argument("--step", type=int, help="fit only this step (default: the signal steps)")
+    p.add_argument(
+        "--truth",
+        metavar="SIMFILE",
+        help="simulation truth to compare with (default: the one the rig names)",
+    )
+    p.add_argument("--out", metavar="DIR", help="output directory (default RUN/analysis)")
+    p.add_argument("--force", action="store_true", help="replace fit-<model>.* if they exist")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    progress = stderr_progress("fit")
+    result = fit_run(args.run, args.model, step=args.step, truth=args.truth, progress=progress)
+    print(fit_text(result))
+    for path in write_fit(result, args.out, args.force):
+        print(f"wrote {path}")
+    return 0

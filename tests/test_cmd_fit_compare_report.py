@@ -1,0 +1,102 @@
+"""``rigdaq fit``, ``rigdaq compare`` and ``rigdaq report`` on a virtual-rig recording."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rigdaq.commands import compare, fit, report
+from rigdaq.config import load_rig
+from rigdaq.config.sequence import load_sequence
+from rigdaq.errors import RecordingError
+from rigdaq.sequence.drivers import SteppedDriver
+from rigdaq.sequence.runner import Runner
+
+ROOT = Path(__file__).resolve().parents[1]
+SEQUENCE = """\
+rigdaq: sequence/1
+name: report-test
+description: "tare, then the short modified signal 1"
+steps:
+  - tare: {duration: 1 s}
+  - signal: {name: 1m-short}
+"""
+
+
+@pytest.fixture(scope="session")
+def cmd_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The session's recording: the one tests/report/test_run_report.py makes, if it did."""
+    base = tmp_path_factory.getbasetemp() / "report-run"
+    runs = base / "recordings"
+    done = sorted(runs.glob("*/run.h5")) if runs.is_dir() else []
+    if done:
+        return done[0].parent
+    base.mkdir(parents=True, exist_ok=True)
+    seq = base / "sequence.yaml"
+    seq.write_text(SEQUENCE)
+    rig = load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml")
+    driver = SteppedDriver(rig, channel="rigdaq-test-cmd-reports")
+    try:
+        result = Runner(rig, load_sequence(seq), driver, root=runs).run()
+    finally:
+        driver.close()
+    assert result.status == "success"
+    return result.run.path
+
+
+def call(module: object, name: str, argv: Sequence[str]) -> int:
+    parser = argparse.ArgumentParser(prog="rigdaq")
+    module.register(parser.add_subparsers(dest="command"))  # type: ignore[attr-defined]
+    args = parser.parse_args([name, *argv])
+    return int(args.func(args))
+
+
+def test_fit_prints_parameters_beside_truth_and_writes_files(
+    cmd_run: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert call(fit, "fit", [str(cmd_run)]) == 0
+    out, err = capsys.readouterr()
+    assert "elastic-nonlinear fit of run" in out
+    assert "| kL [N/m] |" in out and "1.56e+06" in out  # the virtual spring's kL
+    assert "fitting elastic-nonlinear" in err  # progress on stderr
+    written = cmd_run / "analysis" / "fit-elastic-nonlinear.yaml"
+    data = yaml.safe_load(written.read_text())
+    assert abs(data["parameters"]["k"]["value"] / 4.5e6 - 1) < 0.02
+    assert (cmd_run / "analysis" / "fit-elastic-nonlinear.md").is_file()
+    assert call(fit, "fit", [str(cmd_run / "run.h5"), "--model", "elastic-linear"]) == 0
+    assert call(fit, "fit", [str(cmd_run / "run.h5"), "--model", "elastic-linear"]) == 0
+    assert "fit-elastic-linear-1.yaml" in capsys.readouterr().out
+
+
+def test_fit_of_a_directory_without_run_file_names_process(tmp_path: Path) -> None:
+    with pytest.raises(RecordingError, match=r"rigdaq process"):
+        call(fit, "fit", [str(tmp_path)])
+
+
+def test_compare_prints_and_writes_the_table(
+    cmd_run: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = [str(cmd_run), "--out", str(tmp_path), "--train-samples", "1000"]
+    assert call(compare, "compare", [*argv, "--train-iterations", "60"]) == 0
+    out = capsys.readouterr().out
+    for name in ("elastic-linear", "elastic-nonlinear", "smooth", "nn-velocity", "nn-play"):
+        assert f"| {name} |" in out
+    assert "samples/s" in out
+    assert (tmp_path / "compare.md").read_text().strip() in out
+
+
+def test_report_writes_figures_and_summary(
+    cmd_run: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert call(report, "report", [str(cmd_run), "--model", "smooth"]) == 0
+    summary = cmd_run / "analysis" / "report" / "report.md"
+    assert summary.is_file() and "## EPLS fit (smooth)" in summary.read_text()
+    pngs = sorted((cmd_run / "analysis" / "report").glob("*.png"))
+    assert len(pngs) == 7 and all(p.read_bytes()[:4] == b"\x89PNG" for p in pngs)
+    assert call(report, "report", [str(cmd_run)]) == 0  # a second report: a new directory
+    assert (cmd_run / "analysis" / "report-1" / "report.md").is_file()
+    assert str(summary) in capsys.readouterr().out
