@@ -16,6 +16,7 @@ from rigdaq import __version__
 from rigdaq.errors import RigdaqError
 
 COMMANDS = (
+    "calibrate",
     "check",
     "compare",
     "fit",

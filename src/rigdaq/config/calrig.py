@@ -50,8 +50,16 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
     """Validate a calibration rig file's YAML content."""
     n = Node(path, data)
     n.only(
-        "rigdaq", "name", "description", "amplifier", "reference", "limits", "procedure",
-        "can", "simulation", "calibration_dir",
+        "rigdaq",
+        "name",
+        "description",
+        "amplifier",
+        "reference",
+        "limits",
+        "procedure",
+        "can",
+        "simulation",
+        "calibration_dir",
     )
     if n.raw("rigdaq") != SCHEMA:
         raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
@@ -62,8 +70,12 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
     lim.only("force")
     p = n.node("procedure")
     p.only(
-        "zero_return_tolerance", "unloaded_below", "check_cycles", "max_shakedown_cycles",
-        "shakedown_batch", "modulus_range",
+        "zero_return_tolerance",
+        "unloaded_below",
+        "check_cycles",
+        "max_shakedown_cycles",
+        "shakedown_batch",
+        "modulus_range",
     )
     procedure = Procedure(
         zero_return_tolerance=p.quantity("zero_return_tolerance", "force", positive=True),
@@ -80,8 +92,13 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
     names = {c.name for c in can_cfg.channels}
     for ch in CHANNELS:
         if ch not in names:
-            raise ConfigError(path, f"can.channels.{ch}", "missing", "the channel of the "
-                              + ("cell under calibration" if ch == "cell" else "reference cell"))
+            raise ConfigError(
+                path,
+                f"can.channels.{ch}",
+                "missing",
+                "the channel of the "
+                + ("cell under calibration" if ch == "cell" else "reference cell"),
+            )
     _check_dbc_references(path, can_cfg)
     sim = None
     if n.has("simulation"):

@@ -181,7 +181,11 @@ class CalibrationRigSim:
         new = [
             (float(t), Setpoint(float(f), int(c), int(h), int(m)))
             for t, f, c, h, m in zip(
-                block.timestamp, v["force_cmd"], v["counter"], v["heartbeat"], v["mode"],
+                block.timestamp,
+                v["force_cmd"],
+                v["counter"],
+                v["heartbeat"],
+                v["mode"],
                 strict=True,
             )
         ]

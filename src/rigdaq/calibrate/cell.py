@@ -1,0 +1,230 @@
+"""One cell calibrated end to end: checks, the recorded run, the fit, the report, the record.
+
+Refusals come before anything is written where they can be known up front (unknown cell,
+force histories beyond the reference cell's full scale or the rig's limits); refusals found
+by measuring (disconnected, reversed, saturating reference, no return to zero, implausible E)
+end the recorded run with an ``abort`` event, and no calibration record is touched.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from rigdaq.calibrate.bench import VirtualBench
+from rigdaq.calibrate.procedure import (
+    CalibrationData,
+    CalibrationResult,
+    Progress,
+    check_modulus,
+    check_plan,
+    run_procedure,
+)
+from rigdaq.calibrate.session import (
+    RecordedBench,
+    ReplayBench,
+    finish_recording,
+    open_recording,
+    save_data,
+    session_metadata,
+)
+from rigdaq.config.calibration import CELL_NAME, CellCalibration, load_calibration
+from rigdaq.config.calrig import CalibrationRig
+from rigdaq.config.calwrite import CalibrationChange, proposed_change, write_calibration
+from rigdaq.errors import CalibrationError, RigdaqError
+from rigdaq.loadcell.calstats import NOT_ACCREDITED
+from rigdaq.sim.calrig import CalSimTruth, load_calsim
+
+
+@dataclass(frozen=True)
+class CellOutcome:
+    """What ``calibrate_cell`` did: the result, the change shown, the run and report paths."""
+
+    result: CalibrationResult
+    change: CalibrationChange
+    written: bool
+    run: Path | None
+    report: Path | None
+
+
+def record_path(calibration_dir: Path, cell: str) -> Path:
+    """``<calibration_dir>/<cell>.yaml``."""
+    return Path(calibration_dir) / f"{cell}.yaml"
+
+
+def known_record(calibration_dir: Path, cell: str) -> CellCalibration:
+    """The cell's current record; unknown cells are refused (the area comes from it)."""
+    if not CELL_NAME.match(cell):
+        raise CalibrationError(f"{cell!r} is not a cell name (such as L4)")
+    path = record_path(calibration_dir, cell)
+    if not path.is_file():
+        known = sorted(p.stem for p in Path(calibration_dir).glob("*.yaml"))
+        raise CalibrationError(
+            f"unknown cell {cell!r}: no {path} (known cells: {', '.join(known) or 'none'}); "
+            "create its record with the measured area first"
+        )
+    return load_calibration(path)
+
+
+def virtual_truth(calrig: CalibrationRig, cell: str) -> CalSimTruth:
+    """The virtual calibration rig's truth, refusing a cell it does not simulate."""
+    if calrig.simulation is None:
+        raise CalibrationError(f"{calrig.path} has no simulation file for --virtual")
+    truth = load_calsim(calrig.simulation)
+    if cell not in truth.cells:
+        raise CalibrationError(
+            f"unknown cell {cell!r}: the virtual rig simulates " + ", ".join(sorted(truth.cells))
+        )
+    return truth
+
+
+def _area_source(rec: CellCalibration) -> str:
+    what = "nominal (not measured)" if rec.area_nominal else "measured"
+    return f"{what}, from {rec.path.name} ({rec.source})"
+
+
+def write_record(
+    path: Path, result: CalibrationResult, run_id: str, reference: str, *, dry_run: bool
+) -> tuple[CalibrationChange, bool]:
+    """Step 5: the change old -> new, and the new record unless ``dry_run``."""
+    change = proposed_change(path, result.cell, result.youngs_modulus, result.area)
+    if dry_run:
+        return change, False
+    old = load_calibration(path) if path.exists() else None
+    note = f"minimax fit; least squares gave {result.lstsq.youngs_modulus / 1e9:.4f} GPa"
+    if result.iso376 is not None:
+        note += f"; {NOT_ACCREDITED}"
+    if result.forced:
+        note += "; E outside the plausible range, accepted with --force"
+    write_calibration(
+        path,
+        result.cell,
+        result.youngs_modulus,
+        result.area,
+        method="minimax",
+        source=f"rigdaq calibrate, run {run_id or 'offline'}, against {reference}",
+        date=dt.datetime.now(dt.UTC).date().isoformat(),
+        note=note,
+        area_nominal=old.area_nominal if old else False,
+    )
+    return change, True
+
+
+def _report(run: Path, result: CalibrationResult, data: CalibrationData, **kw: str) -> Path:
+    from rigdaq.report.calibration_report import write_report
+
+    return write_report(run, result, data, **kw)
+
+
+def calibrate_cell(
+    calrig: CalibrationRig,
+    cell: str,
+    *,
+    calibration_dir: Path | None = None,
+    out: Path = Path("recordings"),
+    truth: CalSimTruth | None = None,
+    fault: str | None = None,
+    force: bool = False,
+    dry_run: bool = False,
+    repeat: int = 1,
+    from_run: Path | None = None,
+    channel: str | None = None,
+    progress: Progress | None = None,
+) -> CellOutcome:
+    """Calibrate ``cell`` on the virtual calibration rig (or from a recorded run).
+
+    ``dry_run`` writes nothing: the run goes to a temporary directory and the record is only
+    compared. With ``from_run`` the fit is redone from the recorded frames (the report and
+    data go into a new ``refit-<time>/`` folder of that run). The calibration record is
+    written into ``calibration_dir`` (default the rig file's), its previous values kept in its
+    history.
+    """
+    cal_dir = Path(calibration_dir) if calibration_dir is not None else calrig.calibration_dir
+    rec = known_record(cal_dir, cell)
+    if rec.area <= 0:
+        raise CalibrationError(f"cell {cell}: no area in {rec.path}")
+    if from_run is not None:
+        return _offline(calrig, cell, rec, Path(from_run), force, dry_run, repeat, progress)
+    truth = truth if truth is not None else virtual_truth(calrig, cell)
+    if cell not in truth.cells:
+        raise CalibrationError(f"unknown cell {cell!r}: not simulated by the virtual rig")
+    check_plan(calrig, calrig.can.sample_rate)
+    with tempfile.TemporaryDirectory(prefix="rigdaq-cal-dry-") as tmp:
+        root = Path(tmp) if dry_run else Path(out)
+        meta = session_metadata(calrig, cell, "", record=rec.path, virtual=True, fault=fault)
+        rd, recorder = open_recording(root, calrig, meta)
+        abort: str | None = "interrupted"
+        try:
+            with VirtualBench(
+                calrig, cell, truth, fault=fault, channel=channel, sink=recorder.put_frames
+            ) as bench:
+                result, data = run_procedure(
+                    calrig,
+                    cell,
+                    RecordedBench(bench, recorder),
+                    rec.area,
+                    area_source=_area_source(rec),
+                    force=force,
+                    repeat=repeat,
+                    progress=progress,
+                )
+            abort = None
+        except RigdaqError as exc:
+            abort = str(exc)
+            raise
+        finally:
+            finish_recording(rd, recorder, abort)
+        report = None
+        if not dry_run:
+            save_data(rd.path / "calibration.npz", result, data)
+            report = _report(rd.path, result, data, run_id=rd.id, reference=calrig.reference_name)
+        change, written = write_record(
+            rec.path, result, rd.id, calrig.reference_name, dry_run=dry_run
+        )
+    _step5(progress, change.describe(), written)
+    return CellOutcome(result, change, written, None if dry_run else rd.path, report)
+
+
+def _step5(progress: Progress | None, text: str, written: bool) -> None:
+    if progress is not None:
+        what = "written, previous values kept in its history" if written else "dry run: not written"
+        progress(f"step 5/5 record: {text} ({what})")
+
+
+def _offline(
+    calrig: CalibrationRig,
+    cell: str,
+    rec: CellCalibration,
+    run: Path,
+    force: bool,
+    dry_run: bool,
+    repeat: int,
+    progress: Progress | None,
+) -> CellOutcome:
+    bench = ReplayBench(run, calrig)
+    if bench.cell != cell:
+        raise CalibrationError(f"{run} is a calibration of {bench.cell}, not {cell}")
+    result, data = run_procedure(
+        calrig,
+        cell,
+        bench,
+        rec.area,
+        area_source=_area_source(rec),
+        force=force,
+        repeat=repeat,
+        progress=progress,
+    )
+    check_modulus(calrig, cell, result.minimax, force)
+    report = None
+    if not dry_run:
+        refit = bench.run.path / f"refit-{dt.datetime.now(dt.UTC):%Y%m%d-%H%M%S-%f}"
+        refit.mkdir()
+        save_data(refit / "calibration.npz", result, data)
+        report = _report(refit, result, data, run_id=bench.run.id, reference=calrig.reference_name)
+    change, written = write_record(
+        rec.path, result, bench.run.id, calrig.reference_name, dry_run=dry_run
+    )
+    _step5(progress, change.describe(), written)
+    return CellOutcome(result, change, written, bench.run.path, report)
