@@ -223,3 +223,36 @@ def test_write_calibration_keeps_history(lab):
         pytest.approx(212),
     ]
     assert not list(path.parent.glob(".calwrite-*"))
+
+
+def _matrix_file(path, matrix):
+    path.write_text(
+        yaml.safe_dump({"rigdaq": "matrix6/1", "loadcell": "front", "matrix": matrix.tolist()})
+    )
+    return path
+
+
+def test_fitted_matrix_replaces_eq_a5(lab):
+    import numpy as np
+
+    geo = load_rig(lab / "rigs" / "multileaf-spring-only.yaml").loadcells[0].geometry.matrix
+    _matrix_file(lab / "calibration" / "6clc-front.yaml", geo * 1.01)
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d["loadcells"]["front"].update(matrix="../calibration/6clc-front.yaml"),
+    )
+    r = load_rig(rig)
+    front, rear = r.loadcells
+    np.testing.assert_allclose(front.measurement_matrix, geo * 1.01)
+    np.testing.assert_array_equal(rear.measurement_matrix, rear.geometry.matrix)
+    assert front.matrix_path.name == "6clc-front.yaml"
+
+
+def test_fitted_matrix_refusals(lab):
+    rig = edit(
+        lab / "rigs" / "multileaf-spring-only.yaml",
+        lambda d: d["loadcells"]["front"].update(matrix="../calibration/none.yaml"),
+    )
+    refused(rig, "loadcells.front.matrix", "an existing matrix6/1 file")
+    (lab / "calibration" / "none.yaml").write_text("rigdaq: matrix6/1\nmatrix: [[1, 2], [3, 4]]\n")
+    refused(rig, "none.yaml", "matrix", "6 rows of 6 finite numbers")

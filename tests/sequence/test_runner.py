@@ -276,3 +276,27 @@ def test_kill_9_mid_run_then_recover(tmp_path):
         sample = f["sample"][:]
         assert np.all(np.diff(sample) == 1)  # counters contiguous up to the last flush
     assert "lost" in out.stdout
+
+
+def test_fitted_matrix_is_used_live_and_by_process(rig, tmp_path):
+    import shutil
+
+    shutil.copytree(ROOT / "rigs", tmp_path / "rigs")
+    shutil.copytree(ROOT / "calibration", tmp_path / "calibration")
+    geo = rig.loadcells[0].geometry.matrix
+    (tmp_path / "calibration" / "6clc-front.yaml").write_text(
+        yaml.safe_dump({"rigdaq": "matrix6/1", "matrix": (geo * 1.01).tolist()})
+    )
+    path = tmp_path / "rigs" / "multileaf-spring-only.yaml"
+    data = yaml.safe_load(path.read_text())
+    data["loadcells"]["front"]["matrix"] = "../calibration/6clc-front.yaml"
+    path.write_text(yaml.safe_dump(data))
+    fitted = load_rig(path)
+    r, _ = run(fitted, sequence(tmp_path), tmp_path / "rec")
+    (tmp_path / "calibration" / "6clc-front.yaml").unlink()  # process uses the recorded one
+    again = process_run(r.run.path).path
+    front = fitted.loadcells[0].cells
+    for h5 in (r.run.hdf5, again):
+        with h5py.File(h5) as f:
+            cells = np.column_stack([f[f"cells/{c}/force"][:] for c in front])
+            np.testing.assert_allclose(f["loads/front"][:], cells @ (geo * 1.01).T, atol=1e-6)

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import TYPE_CHECKING, cast
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -21,7 +22,12 @@ from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
 from rigdaq.loadcell.sixaxis import SixAxisGeometry
 from rigdaq.loadcell.uniaxial import cell_force
 
-__all__ = ["ConvertedBlock", "Converter", "SixAxisSpec"]
+if TYPE_CHECKING:
+    from rigdaq.config.rig import Rig
+
+__all__ = ["ConvertedBlock", "Converter", "SixAxisSpec", "converter_for"]
+
+_Six = tuple[str, str, str, str, str, str]
 
 Samples = SampleBlock | Mapping[str, ArrayLike]
 
@@ -205,3 +211,28 @@ class Converter:
             displacement=self._column(samples, self.displacement, r.shape[0]),
             spring_force=self._column(samples, self.spring_force, r.shape[0]),
         )
+
+
+def converter_for(rig: Rig) -> Converter:
+    """The conversion of a rig file: its cells, amplifier, calibrations and 6clcs (each with
+    its fitted matrix where the rig file names one, else the geometric Eq A.5 matrix)."""
+    cells = rig.cells
+    cal = [rig.calibrations[c] for c in cells]
+    missing = [c.cell for c in cal if c.youngs_modulus is None]
+    if missing:
+        raise CalibrationError(f"cells without a Young's modulus: {missing}")
+    channels = {c.name for c in rig.can.channels}
+    return Converter(
+        cells,
+        rig.amplifier.gauge_factor,
+        rig.amplifier.poisson,
+        [float(c.youngs_modulus or 0.0) for c in cal],
+        [c.area for c in cal],
+        [
+            SixAxisSpec(lc.name, lc.measurement_matrix, cast("_Six", lc.cells))
+            for lc in rig.loadcells
+        ],
+        displacement="displacement" if "displacement" in channels else None,
+        spring_force="actuator_force" if "actuator_force" in channels else None,
+        bridge=cast("BridgeType", rig.amplifier.bridge),
+    )

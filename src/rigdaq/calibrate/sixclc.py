@@ -33,12 +33,12 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from rigdaq.config.matrix import MATRIX_SCHEMA, load_matrix
 from rigdaq.errors import CalibrationError, ConfigError
 from rigdaq.loadcell.matrix6 import MatrixFit, crosstalk, fit_matrix
 from rigdaq.loadcell.sixaxis import CELL_ORDER, LOAD_ORDER, SixAxisGeometry
 
 TUBE_RADIUS = 0.016  # [m] loads through the 32 mm round tube (Table A.4)
-MATRIX_SCHEMA = "matrix6/1"
 
 
 @dataclass(frozen=True)
@@ -193,23 +193,6 @@ def matrix_text(cal: SixClcCalibration, name: str, source: str) -> str:
     return "# 6clc matrix calibrated as a unit (rigdaq calibrate --six-axis).\n" + yaml.safe_dump(
         data, sort_keys=False
     )
-
-
-def load_matrix(path: str | Path) -> NDArray[np.float64]:
-    """Read a ``matrix6/1`` file's 6x6 matrix (loads = matrix @ cells)."""
-    p = Path(path)
-    data = yaml.safe_load(p.read_text())
-    if not isinstance(data, dict) or data.get("rigdaq") != MATRIX_SCHEMA:
-        raise ConfigError(
-            p,
-            "rigdaq",
-            None if not isinstance(data, dict) else data.get("rigdaq"),
-            f"the schema tag {MATRIX_SCHEMA!r}",
-        )
-    m = np.asarray(data.get("matrix"), dtype=float)
-    if m.shape != (6, 6) or not np.all(np.isfinite(m)):
-        raise ConfigError(p, "matrix", m.shape, "6 rows of 6 finite numbers")
-    return m
 
 
 def write_matrix(path: Path, text: str) -> None:

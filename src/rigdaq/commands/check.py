@@ -31,6 +31,8 @@ def summary(rig: Rig) -> str:
         lines.append(
             f"{lc.name} 6clc: det(A) {g.determinant:.4e} m^3, cond(A) {g.condition_number:.1f}"
         )
+        if lc.matrix_path is not None:
+            lines.append(f"  loads from the fitted matrix {lc.matrix_path.name} (not Eq A.5)")
         lines.append("  pos  cell        E [GPa]     A [mm^2]     E*A [MN]  area")
         for pos, cell in zip(("X1", "X2", "Y", "Z1", "Z2", "Z3"), lc.cells, strict=True):
             c = rig.calibrations[cell]

@@ -196,7 +196,8 @@ class _Session:
     """Buses, virtual rig, acquisition and setpoint stream of one monitor run."""
 
     def __init__(self, rig: Rig, args: argparse.Namespace) -> None:
-        from rigdaq.sim.loopback import converter_for, on_channel
+        from rigdaq.bus.pipeline import converter_for
+        from rigdaq.sim.loopback import on_channel
 
         self.rig, self.args = rig, args
         cfg: CanConfig = rig.can

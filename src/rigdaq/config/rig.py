@@ -2,14 +2,18 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from rigdaq.analysis.loaded_length import TABLE_2_1
 from rigdaq.config._reader import Node, file_hash, load_yaml
 from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
+from rigdaq.config.matrix import load_matrix
 from rigdaq.errors import ConfigError, GeometryError
 from rigdaq.loadcell.bridge import BRIDGE_TYPES
 from rigdaq.loadcell.sixaxis import CELL_ORDER, SixAxisGeometry
@@ -46,11 +50,22 @@ class Amplifier:
 
 @dataclass(frozen=True)
 class SixAxisCell:
-    """One 6clc: its name (front/rear), geometry and the uni-axial cell at each position."""
+    """One 6clc: its name (front/rear), geometry and the uni-axial cell at each position.
+
+    ``matrix`` is a fitted 6x6 matrix (``rigdaq calibrate --six-axis``) used instead of the
+    geometric Eq A.5 matrix when the rig file names one (``matrix_path``); None otherwise.
+    """
 
     name: str
     geometry: SixAxisGeometry
     cells: tuple[str, ...]  # in CELL_ORDER
+    matrix: NDArray[np.float64] | None = field(default=None, compare=False, repr=False)
+    matrix_path: Path | None = None
+
+    @property
+    def measurement_matrix(self) -> NDArray[np.float64]:
+        """The matrix from cell forces to loads in use: the fitted one, else Eq A.5."""
+        return self.geometry.matrix if self.matrix is None else self.matrix
 
 
 @dataclass(frozen=True)
@@ -249,7 +264,7 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
     calibrations: dict[str, CellCalibration] = {}
     for lname in ("front", "rear"):
         lc = lcs.node(lname)
-        lc.only("geometry", "cells")
+        lc.only("geometry", "cells", "matrix")
         cells_node = lc.node("cells")
         cells_node.only(*CELL_ORDER)
         cells = tuple(cells_node.text(pos) for pos in CELL_ORDER)
@@ -270,7 +285,18 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
                     f"youngs_modulus={cal.youngs_modulus}, area={cal.area})",
                 )
             calibrations[cell] = cal
-        loadcells.append(SixAxisCell(lname, _geometry(lc.node("geometry")), cells))
+        matrix_path = (base / lc.text("matrix")).resolve() if lc.has("matrix") else None
+        if matrix_path is not None and not matrix_path.is_file():
+            raise lc.error("matrix", f"an existing matrix6/1 file (looked for {matrix_path})")
+        loadcells.append(
+            SixAxisCell(
+                lname,
+                _geometry(lc.node("geometry")),
+                cells,
+                load_matrix(matrix_path) if matrix_path else None,
+                matrix_path,
+            )
+        )
     can_cfg = _can(n.node("can"), base)
     _check_dbc_references(path, can_cfg)
     sim = None

@@ -6,7 +6,7 @@ from rigdaq.record.live import LiveRecording
 from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
 from rigdaq.record.mcap_writer import FrameRecorder, RecorderStats
 from rigdaq.record.metadata import run_metadata
-from rigdaq.record.process import Conversion, converter_for, process_run
+from rigdaq.record.process import Conversion, process_run
 from rigdaq.record.recover import RecoveryReport, recover_mcap, recover_run
 from rigdaq.record.run import RunDir, RunInfo, finish_file, list_runs, new_run, open_run, run_info
 
@@ -21,7 +21,6 @@ __all__ = [
     "RunDir",
     "RunFile",
     "RunInfo",
-    "converter_for",
     "finish_file",
     "list_runs",
     "new_run",

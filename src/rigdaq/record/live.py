@@ -17,7 +17,7 @@ import numpy as np
 
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.codec import FrameBlock
-from rigdaq.bus.pipeline import ConvertedBlock
+from rigdaq.bus.pipeline import ConvertedBlock, converter_for
 from rigdaq.config import Rig
 from rigdaq.errors import RecordingError
 from rigdaq.loadcell.sixaxis import LOAD_ORDER
@@ -25,7 +25,7 @@ from rigdaq.record.frames import Frames, nanoseconds
 from rigdaq.record.hdf5 import RunFile
 from rigdaq.record.mcap_writer import FrameInput, FrameRecorder, RecorderStats
 from rigdaq.record.metadata import run_metadata
-from rigdaq.record.process import Conversion, converter_for
+from rigdaq.record.process import Conversion
 from rigdaq.record.run import RunDir, finish_file, new_run
 
 __all__ = ["LiveRecording"]

@@ -76,7 +76,8 @@ def run_metadata(
     """The metadata records of a run (pass to ``FrameRecorder(metadata=...)`` and RunFile).
 
     Records: ``run`` (id, start), ``rig`` (name, path, sha256, yaml), ``dbc/<bus>``,
-    ``calibration/<cell>`` (yaml + sha256), ``sequence`` and ``signals`` (yaml text, if
+    ``calibration/<cell>`` (yaml + sha256), ``matrix/<6clc>`` (a fitted 6clc matrix the rig
+    uses, yaml + sha256), ``sequence`` and ``signals`` (yaml text, if
     given as text or a path), ``software`` (versions), then ``extra`` as given.
     """
     out: Metadata = {
@@ -87,6 +88,9 @@ def run_metadata(
         out[f"dbc/{b.name}"] = _file_record(b.dbc)
     for cell, cal in sorted(rig.calibrations.items()):
         out[f"calibration/{cell}"] = {**_file_record(cal.path, "yaml"), "sha256": cal.sha256}
+    for lc in rig.loadcells:
+        if lc.matrix_path is not None:
+            out[f"matrix/{lc.name}"] = _file_record(lc.matrix_path, "yaml")
     for name, src in (("sequence", sequence), ("signals", signals)):
         if src is None:
             continue
@@ -132,6 +136,13 @@ def rebuild_rig(
         for key, rec in meta.items():
             if key.startswith("calibration/"):
                 (cal_dir / f"{key.split('/', 1)[1]}.yaml").write_text(rec["yaml"])
+    for name, lc in data.get("loadcells", {}).items():
+        if "matrix" in lc:  # a fitted 6clc matrix: the one recorded, not today's file
+            rec = meta.get(f"matrix/{name}")
+            if rec is None:
+                raise RecordingError(f"the run's metadata has no matrix/{name} record")
+            (base / f"matrix-{name}.yaml").write_text(rec["yaml"])
+            lc["matrix"] = f"matrix-{name}.yaml"
     rig_path = base / "rig.yaml"
     rig_path.write_text(yaml.safe_dump(data))
     return parse_rig(rig_path, data, cal_dir)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.pipeline import ConvertedBlock, Converter, SixAxisSpec
+from rigdaq.bus.pipeline import ConvertedBlock, Converter, converter_for
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import Rig
 from rigdaq.errors import RecordingError
@@ -31,28 +31,7 @@ from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
 from rigdaq.record.metadata import rebuild_rig, sha256_text
 from rigdaq.record.run import HDF5_NAME, PARTIAL, finish_file, open_run
 
-__all__ = ["Conversion", "ProcessResult", "converter_for", "process_run"]
-
-
-def converter_for(rig: Rig) -> Converter:
-    """The pipeline converter of a rig: its cells, amplifier, calibrations and 6clcs."""
-    cells = rig.cells
-    cal = [rig.calibrations[c] for c in cells]
-    missing = [c.cell for c in cal if c.youngs_modulus is None]
-    if missing:
-        raise RecordingError(f"cells without a Young's modulus: {missing}")
-    channels = {c.name for c in rig.can.channels}
-    return Converter(
-        cells,
-        rig.amplifier.gauge_factor,
-        rig.amplifier.poisson,
-        [float(c.youngs_modulus or 0.0) for c in cal],
-        [c.area for c in cal],
-        [SixAxisSpec(lc.name, lc.geometry, lc.cells) for lc in rig.loadcells],  # type: ignore[arg-type]
-        displacement="displacement" if "displacement" in channels else None,
-        spring_force="actuator_force" if "actuator_force" in channels else None,
-        bridge=rig.amplifier.bridge,  # type: ignore[arg-type]
-    )
+__all__ = ["Conversion", "ProcessResult", "process_run"]
 
 
 def _select(blocks: Sequence[SampleBlock], columns: Sequence[str], lo: int, hi: int) -> SampleBlock:

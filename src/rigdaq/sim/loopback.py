@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from collections.abc import Iterable
 from dataclasses import replace
-from typing import TYPE_CHECKING, Any, cast
+from typing import TYPE_CHECKING, Any
 
 import can
 import numpy as np
@@ -22,10 +22,9 @@ from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus
-from rigdaq.bus.pipeline import Converter, SixAxisSpec
+from rigdaq.bus.pipeline import converter_for
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError, ConfigError
-from rigdaq.loadcell.bridge import BridgeType
 from rigdaq.sim.actuator import HOLD, RUN
 from rigdaq.sim.faults import Fault
 from rigdaq.sim.rig import TruthBlock, VirtualRig
@@ -154,21 +153,6 @@ def collect(
             break
         n = now
     return acq.poll(flush=flush).samples
-
-
-def converter_for(rig: Rig) -> Converter:
-    """The acquisition-side conversion of a rig file: its calibrations, amplifier and 6clcs."""
-    cells = rig.cells
-    cals = [rig.calibrations[c] for c in cells]
-    return Converter(
-        cells,
-        rig.amplifier.gauge_factor,
-        rig.amplifier.poisson,
-        [c.youngs_modulus or 0.0 for c in cals],  # refused by Converter if missing
-        [c.area for c in cals],
-        [SixAxisSpec(lc.name, lc.geometry, lc.cells) for lc in rig.loadcells],  # type: ignore[arg-type]
-        bridge=cast("BridgeType", rig.amplifier.bridge),
-    )
 
 
 def on_channel(config: CanConfig, interface: str, channel: str) -> CanConfig:
