@@ -1,8 +1,8 @@
 """Child script for the kill -9 test: a live recording of synthetic frames until killed.
 
 Usage: python kill_child.py ROOT RATE. Prints "run <dir>" once, then after each block
-"put <wall time ns> <rx frames queued so far>" (flushed), so the parent knows what was handed
-to the recorder before it sent SIGKILL.
+"put <wall time ns> <rx frames queued so far> <rx frames fsynced so far>" (flushed), so the
+parent knows what was handed to the recorder, and what it had made durable, before SIGKILL.
 """
 
 import sys
@@ -33,7 +33,8 @@ def main(root: str, rate: float) -> None:
         live.add({"rig": rx}, dec.process({"rig": rx.to_block()}))
         live.sent("rig", tx)
         sent += len(rx)
-        print(f"put {time.time_ns()} {sent}", flush=True)
+        synced = live.stats().frames_synced.get("/can/rig/rx", 0)
+        print(f"put {time.time_ns()} {sent} {synced}", flush=True)
         t_next += period
         time.sleep(max(0.0, t_next - time.monotonic()))
 

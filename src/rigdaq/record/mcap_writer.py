@@ -93,6 +93,7 @@ class RecorderStats:
     """Counts of a recorder; ``frames_written``/``frames_lost`` per channel topic."""
 
     frames_written: dict[str, int] = field(default_factory=dict)
+    frames_synced: dict[str, int] = field(default_factory=dict)  # durable: fsynced chunks
     frames_lost: dict[str, int] = field(default_factory=dict)
     decoded_written: int = 0
     events_written: int = 0
@@ -110,6 +111,7 @@ class RecorderStats:
         """JSON-able copy."""
         return {
             "frames_written": dict(self.frames_written),
+            "frames_synced": dict(self.frames_synced),
             "frames_lost": dict(self.frames_lost),
             "decoded_written": self.decoded_written,
             "events_written": self.events_written,
@@ -302,14 +304,15 @@ class FrameRecorder:
         with self._cond:
             s = self._stats
             return RecorderStats(
-                dict(s.frames_written),
-                dict(s.frames_lost),
-                s.decoded_written,
-                s.events_written,
-                self._file.stats.chunk_count,
-                self._file.offset,
-                s.queue_high_water,
-                s.error,
+                frames_written=dict(s.frames_written),
+                frames_synced=dict(s.frames_synced),
+                frames_lost=dict(s.frames_lost),
+                decoded_written=s.decoded_written,
+                events_written=s.events_written,
+                chunks=self._file.stats.chunk_count,
+                bytes_written=self._file.offset,
+                queue_high_water=s.queue_high_water,
+                error=s.error,
             )
 
     # --- writer thread
@@ -371,6 +374,7 @@ class FrameRecorder:
         if due or stop:
             self._file.flush()
             self._chunk_opened = None
+            self._stats.frames_synced = dict(self._stats.frames_written)
 
     def _write_frames(self, topic: str, frames: Frames) -> None:
         self._file.add_messages(self._channels[topic], frames.t_ns, encode_frames(frames))
