@@ -215,3 +215,21 @@ def test_report_writes_pngs_and_links_them(run: RunData, tmp_path: Path) -> None
     assert "| 2 | signal 1m-short | signal | done |" in md
     with pytest.raises(RecordingError, match="--force"):
         write_report(run, out=tmp_path / "rep")
+
+
+def test_parabolic_elastic_linear_fit_recovers_the_virtual_spring(tmp_path: Path) -> None:
+    """Issue 7: on virtual-rig data the elastic-linear fit of the parabolic spring is within
+    2 % of the simulated parameters."""
+    rig = load_rig(ROOT / "rigs" / "parabolic-spring-only.yaml")
+    seq_path = tmp_path / "sequence.yaml"
+    seq_path.write_text(SEQUENCE)
+    driver = SteppedDriver(rig, channel="rigdaq-test-parabolic")
+    try:
+        result = Runner(rig, load_sequence(seq_path), driver, root=tmp_path / "rec").run()
+    finally:
+        driver.close()
+    assert result.status == "success", result.reason
+    truth = load_truth(ROOT / "rigs" / "sim" / "parabolic.sim.yaml").spring
+    fit = fit_run(load_run(result.run.path), "elastic-linear").fit
+    for key in ("k", "kL", "kUL"):
+        assert fit.params[key] == pytest.approx(getattr(truth, key), rel=0.02), key
