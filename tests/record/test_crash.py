@@ -39,11 +39,16 @@ def _run_child(root: Path, seconds: float) -> tuple[Path, list[tuple[int, int, i
     assert first[0] == "run", first
     run_dir = Path(first[1])
     progress: list[tuple[int, int, int]] = []
-    deadline = time.monotonic() + seconds
-    while time.monotonic() < deadline:
+    # the clock starts at the first durable chunk: a fresh checkout first compiles the numba
+    # frame encoder, which can take longer than the whole test window
+    give_up = time.monotonic() + 120.0
+    deadline = give_up
+    while time.monotonic() < min(deadline, give_up):
         line = child.stdout.readline().split()
         if line and line[0] == "put":
             progress.append((int(line[1]), int(line[2]), int(line[3])))
+            if deadline == give_up and progress[-1][2] > 0:
+                deadline = time.monotonic() + seconds
     os.kill(child.pid, signal.SIGKILL)
     child.wait(timeout=30)
     progress += [

@@ -255,7 +255,9 @@ def test_kill_9_mid_run_then_recover(tmp_path):
     while time.monotonic() < deadline and not partial:
         partial = list(rec.glob("*/run.mcap.partial")) if rec.exists() else []
         time.sleep(0.2)
-    time.sleep(4.0)
+    # kill once several chunks are on disk (a fresh checkout first compiles numba kernels)
+    while time.monotonic() < deadline and partial and partial[0].stat().st_size < 500_000:
+        time.sleep(0.2)
     os.kill(child.pid, signal.SIGKILL)
     child.wait()
     assert partial, "the run never started"
