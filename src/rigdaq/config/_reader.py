@@ -117,6 +117,15 @@ class Node:
             raise self.error(name, f"one of {', '.join(choices)}")
         return v
 
+    def existing_file(self, name: str, base: Path, what: str) -> Path | None:
+        """The existing file named by key ``name`` (relative to ``base``); None if absent."""
+        if not self.has(name):
+            return None
+        path = (base / self.text(name)).resolve()
+        if not path.is_file():
+            raise self.error(name, f"an existing {what} (looked for {path})")
+        return path
+
     def flag(self, name: str, default: bool | None = None) -> bool:
         if default is not None and name not in self.data:
             return default

@@ -100,11 +100,7 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
                 + ("cell under calibration" if ch == "cell" else "reference cell"),
             )
     _check_dbc_references(path, can_cfg)
-    sim = None
-    if n.has("simulation"):
-        sim = (base / n.text("simulation")).resolve()
-        if not sim.is_file():
-            raise n.error("simulation", f"an existing simulation file (looked for {sim})")
+    sim = n.existing_file("simulation", base, "simulation file")
     return CalibrationRig(
         name=n.text("name"),
         description=n.text("description", default=""),

@@ -171,9 +171,9 @@ def _can(n: Node, base: Path) -> CanConfig:
     for name in buses_node.data:
         b = buses_node.node(str(name))
         b.only("interface", "channel", "bitrate", "fd", "dbc")
-        dbc = (base / b.text("dbc")).resolve()
-        if not dbc.is_file():
-            raise b.error("dbc", f"an existing DBC file (looked for {dbc})")
+        dbc = b.existing_file("dbc", base, "DBC file")
+        if dbc is None:
+            raise b.error("dbc", "a DBC file")
         bitrate = b.quantity("bitrate", "bitrate", positive=True)
         buses.append(
             BusConfig(
@@ -285,9 +285,7 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
                     f"youngs_modulus={cal.youngs_modulus}, area={cal.area})",
                 )
             calibrations[cell] = cal
-        matrix_path = (base / lc.text("matrix")).resolve() if lc.has("matrix") else None
-        if matrix_path is not None and not matrix_path.is_file():
-            raise lc.error("matrix", f"an existing matrix6/1 file (looked for {matrix_path})")
+        matrix_path = lc.existing_file("matrix", base, "matrix6/1 file")
         loadcells.append(
             SixAxisCell(
                 lname,
@@ -299,11 +297,7 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
         )
     can_cfg = _can(n.node("can"), base)
     _check_dbc_references(path, can_cfg)
-    sim = None
-    if n.has("simulation"):
-        sim = (base / n.text("simulation")).resolve()
-        if not sim.is_file():
-            raise n.error("simulation", f"an existing simulation file (looked for {sim})")
+    sim = n.existing_file("simulation", base, "simulation file")
     return Rig(
         name=n.text("name"),
         description=n.text("description", default=""),
