@@ -171,27 +171,6 @@ def _from_theta(th: FloatArray, scale: float) -> dict[str, float]:
     return dict(zip(keys, (float(v) for v in vals), strict=True))
 
 
-def _metrics(measured: FloatArray, predicted: FloatArray, noise_floor: float) -> dict[str, float]:
-    """Every metric of :mod:`rigdaq.analysis.metrics` (Kat (2012) Ch 5), in percent."""
-    sg = mt.sprague_geers(measured, predicted)
-    ru = mt.russell(measured, predicted)
-    re = mt.modified_re(measured, predicted, level=10.0, noise_floor=noise_floor)
-    p_level = np.nan if re.p_level is None else re.p_level
-    values = {
-        "sg_magnitude": sg.magnitude,
-        "sg_phase": sg.phase,
-        "sg_comprehensive": sg.comprehensive,
-        "russell_magnitude": ru.magnitude,
-        "russell_phase": ru.phase,
-        "russell_comprehensive": ru.comprehensive,
-        "mre_mean": re.mean,
-        "mre_p_mean": re.p_mean,
-        "mre_level": 10.0,
-        "mre_p_level": p_level,
-    }
-    return {key: float(np.asarray(v)) for key, v in values.items()}
-
-
 def fit_epls(
     x: ArrayLike,
     force: ArrayLike,
@@ -262,5 +241,5 @@ def fit_epls(
         rms=float(np.sqrt(np.mean(r**2))),
         max_error=float(np.max(np.abs(r))),
         n_samples=int(r.size),
-        metrics=_metrics(fa, predicted, noise_floor),
+        metrics=mt.all_metrics(fa, predicted, noise_floor),
     )

@@ -305,3 +305,34 @@ def modified_re(
     p_mean = _percent_at_or_below(re, mean)
     p_level = None if level is None else _out(_percent_at_or_below(re, level))
     return ModifiedREResult(_out(mean), _out(p_mean), float(threshold), level, p_level)
+
+
+def all_metrics(
+    measured: npt.ArrayLike,
+    predicted: npt.ArrayLike,
+    noise_floor: float = 25.0,
+    level: float = 10.0,
+) -> dict[str, float]:
+    """Every metric of Kat (2012) Ch 5 in percent, as one flat dict.
+
+    Keys: ``sg_magnitude``, ``sg_phase``, ``sg_comprehensive``, ``russell_*`` likewise,
+    ``mre_mean`` and ``mre_p_mean`` (m%REm with P), ``mre_level`` and ``mre_p_level`` (m%REs at
+    ``level`` with P); m%RE at threshold 100 % with measured |F| below ``noise_floor`` set to 0
+    (the thesis used 25 N).
+    """
+    sg = sprague_geers(measured, predicted)
+    ru = russell(measured, predicted)
+    re = modified_re(measured, predicted, level=level, noise_floor=noise_floor)
+    values = {
+        "sg_magnitude": sg.magnitude,
+        "sg_phase": sg.phase,
+        "sg_comprehensive": sg.comprehensive,
+        "russell_magnitude": ru.magnitude,
+        "russell_phase": ru.phase,
+        "russell_comprehensive": ru.comprehensive,
+        "mre_mean": re.mean,
+        "mre_p_mean": re.p_mean,
+        "mre_level": level,
+        "mre_p_level": np.nan if re.p_level is None else re.p_level,
+    }
+    return {k: float(np.asarray(v)) for k, v in values.items()}

@@ -31,7 +31,6 @@ __all__ = [
     "COMPARE_HEADERS",
     "Comparison",
     "ModelScore",
-    "all_metrics",
     "compare_run",
     "comparison_markdown",
     "write_comparison",
@@ -90,32 +89,6 @@ class Comparison:
     train_samples: int
     train_iterations: int
     predictions: dict[str, FloatArray]
-
-
-def all_metrics(
-    measured: FloatArray, predicted: FloatArray, noise_floor: float = 25.0, level: float = 10.0
-) -> dict[str, float]:
-    """S&G and Russell M/P/C, m%REm with P and m%REs at ``level`` with P, in percent.
-
-    Keys as ``FitResult.metrics`` of :mod:`rigdaq.analysis.fit`; m%RE at threshold 100 %
-    with measured |F| below ``noise_floor`` [N] set to 0 (Kat (2012) Table 5.6, ch. 5).
-    """
-    sg = mt.sprague_geers(measured, predicted)
-    ru = mt.russell(measured, predicted)
-    re = mt.modified_re(measured, predicted, level=level, noise_floor=noise_floor)
-    values = {
-        "sg_magnitude": sg.magnitude,
-        "sg_phase": sg.phase,
-        "sg_comprehensive": sg.comprehensive,
-        "russell_magnitude": ru.magnitude,
-        "russell_phase": ru.phase,
-        "russell_comprehensive": ru.comprehensive,
-        "mre_mean": re.mean,
-        "mre_p_mean": re.p_mean,
-        "mre_level": level,
-        "mre_p_level": np.nan if re.p_level is None else re.p_level,
-    }
-    return {k: float(np.asarray(v)) for k, v in values.items()}
 
 
 def _best_time(evaluate: Callable[[], FloatArray], repeats: int) -> tuple[float, FloatArray]:
@@ -194,7 +167,7 @@ def compare_run(
         seconds, predicted = _best_time(evaluate, repeats)
         predictions[name] = predicted
         rms = float(np.sqrt(np.mean((predicted - f) ** 2)))
-        metrics = all_metrics(f, predicted, noise_floor, level)
+        metrics = mt.all_metrics(f, predicted, noise_floor, level)
         scores.append(ModelScore(name, metrics, rms, seconds, x.size, build))
     return Comparison(
         data, rows, tuple(scores), noise_floor, level, train_samples, train_iterations, predictions

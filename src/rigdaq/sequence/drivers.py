@@ -13,7 +13,7 @@ import queue
 import threading
 import time
 from collections.abc import Iterable, Iterator
-from typing import Any, Protocol
+from typing import Protocol
 
 import can
 import numpy as np
@@ -21,7 +21,6 @@ from numpy.typing import NDArray
 
 from rigdaq.bus.acquire import AcquiredBlock, Acquisition
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.setpoint import MODE_RUN as RUN
 from rigdaq.bus.setpoint import SetpointStream
@@ -29,7 +28,7 @@ from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.faults import Fault
-from rigdaq.sim.loopback import LockstepSetpoints, on_channel, wait_received
+from rigdaq.sim.loopback import SimLoop, on_channel, wait_received
 from rigdaq.sim.rig import VirtualRig
 from rigdaq.sim.truth import SimTruth, load_truth
 
@@ -86,8 +85,9 @@ class SteppedDriver:
     """The virtual rig stepped in lockstep, as fast as the machine allows (deterministic).
 
     A SETPOINT frame (new counter, new heartbeat) goes out every ``every`` samples carrying the
-    command for the end of that interval; the rig is then stepped ``every`` samples. The
-    acquisition runs as it would on hardware (its own bus instance and receive thread).
+    command for the end of that interval; the rig is then stepped ``every`` samples
+    (:class:`rigdaq.sim.loopback.SimLoop`). The acquisition runs as it would on hardware (its
+    own bus instance and receive thread).
     """
 
     def __init__(
@@ -100,48 +100,28 @@ class SteppedDriver:
         channel: str | None = None,
         every: int = 10,
     ) -> None:
-        self.config = private_channel(rig.can, interface, channel)
-        bus_cfg = self.config.bus(self.config.setpoint.bus)
-        self.bus_name = bus_cfg.name
-        self.every = every
-        self._buses: list[can.BusABC] = []
-        try:
-            rig_bus = self._open(bus_cfg, preserve_timestamps=True)
-            self._sp_bus = self._open(bus_cfg)
-            self.sim = VirtualRig(
-                _truth(rig, truth),
-                rig_bus,
-                dbc=bus_cfg.dbc,
-                sample_rate=self.config.sample_rate,
-                faults=faults,
-            )
-            # stepped: frames arrive at the machine's pace, not the sample clock's
-            self.acquisition = Acquisition(self.config, arrival_hints=False).start()
-        except BaseException:
-            self.close()
-            raise
-        self.columns = self.acquisition.columns
-        self.setpoints = LockstepSetpoints(
-            self._sp_bus, BlockEncoder(bus_cfg.dbc), self.sim, every, self.config.setpoint.message
+        self.loop = SimLoop(
+            rig, interface=interface, channel=channel, truth=truth, faults=faults, every=every
         )
+        self.config = self.loop.config
+        self.acquisition = self.loop.acquisition
+        self.sim = self.loop.rig
+        self.columns = self.acquisition.columns
+        self.every = every
         self._sent: list[can.Message] = []
         self._history = _History()
-
-    def _open(self, cfg: Any, **kwargs: Any) -> can.BusABC:
-        bus = open_bus(cfg, **kwargs)
-        self._buses.append(bus)
-        return bus
 
     def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None:
         x = np.asarray(setpoints, dtype=float)
         for i in range(0, x.size, self.every):
             part = x[i : i + self.every]
             self._history.put(self.sim.sample, part)
-            self._sent.append(self.setpoints.send(float(part[-1]), mode))
+            self._sent.append(self.loop.setpoints.send(float(part[-1]), mode))
             self.sim.step(part.size)
 
     def poll(self) -> AcquiredBlock:
-        wait_received(self.acquisition, self.bus_name, self.sim.frames_sent + self.setpoints.sent)
+        sent = self.sim.frames_sent + self.loop.setpoints.sent
+        wait_received(self.acquisition, self.loop.bus_name, sent)
         return self.acquisition.poll()
 
     def commanded(self, block: SampleBlock) -> NDArray[np.float64]:
@@ -153,12 +133,7 @@ class SteppedDriver:
         return out
 
     def close(self) -> None:
-        acq = getattr(self, "acquisition", None)
-        if acq is not None:
-            acq.stop()
-        buses, self._buses = self._buses, []
-        for b in buses:
-            b.shutdown()
+        self.loop.close()
 
 
 class RealtimeDriver:
