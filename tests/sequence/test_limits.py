@@ -94,8 +94,11 @@ def test_rig_limits_graded():
         "interlock": [0.0],
         "tripped": [0.0],
         "loss_rate": [0.0],
+        "bus_off": [0.0],
     }
     assert mon.update([0], base) is Action.NONE
+    assert mon.update([0.5], {**base, "bus_off": [1.0]}) is Action.INDICATE
+    assert mon.update([0.6], base) is Action.NONE
     assert mon.update([1], {**base, "L1": [-45e3]}) is Action.INDICATE
     assert mon.update([2], {**base, "tracking_error": [0.006]}) is Action.HOLD
     assert mon.update([3], {**base, "interlock": [1.0]}) is Action.STOP

@@ -302,3 +302,14 @@ def test_fitted_matrix_is_used_live_and_by_process(rig, tmp_path):
         with h5py.File(h5) as f:
             cells = np.column_stack([f[f"cells/{c}/force"][:] for c in front])
             np.testing.assert_allclose(f["loads/front"][:], cells @ (geo * 1.01).T, atol=1e-6)
+
+
+def test_bus_off_is_reported_then_its_loss_stops_the_run(rig, tmp_path):
+    from rigdaq.sim.faults import BusOff
+
+    r, _ = run(rig, sequence(tmp_path), tmp_path / "rec", faults=[BusOff(sample=1500)])
+    assert [b["limit"] for b in r.breaches][:2] == ["bus-off", "link loss"]
+    bus = r.link_health["buses"]["rig"]
+    assert bus["bus_off_events"] == 1 and bus["reopen_count"] == 1  # reopened...
+    assert r.link_health["samples_lost"] > 0  # ...but the samples sent meanwhile are gone
+    _aborted(r, "link loss (stop)")  # so the run stops safely (the bus works again: ramp down)

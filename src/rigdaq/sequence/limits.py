@@ -156,7 +156,9 @@ def rig_limits(
     Per-cell force (|F| <= ``cell_force``), spring force and displacement (stroke): indicate at
     90 % of the band, stop at the band. Tracking error |setpoint - displacement|: indicate at
     90 %, hold at the limit (the servo is not following; freeze and let it catch up). Actuator
-    interlock open or tripped: stop. Link loss rate above ``max_loss_rate``: stop.
+    interlock open or tripped: stop. Link loss rate above ``max_loss_rate``: stop. A bus-off
+    (the acquisition reopens the bus where the interface allows): indicate; a bus that cannot be
+    reopened ends the run as ``fail``.
     """
     out: list[Limit] = []
     for c in cells:
@@ -169,4 +171,6 @@ def rig_limits(
     out.append(Limit("interlock", "interlock", -0.5, 0.5, Action.STOP))
     out.append(Limit("actuator tripped", "tripped", -0.5, 0.5, Action.STOP))
     out.append(Limit("link loss", "loss_rate", -1.0, max_loss_rate, Action.STOP))
+    # a bus-off the acquisition recovered from is reported; the frames it cost count as loss
+    out.append(Limit("bus-off", "bus_off", -0.5, 0.5, Action.INDICATE))
     return tuple(out)

@@ -146,6 +146,7 @@ class Runner:
         self._drift: list[dict[str, Any]] = []
         self._breaches_seen = 0
         self._lost_before = 0
+        self._bus_off_before = 0
         self._last_sample: int | None = None
 
     # --- one chunk
@@ -165,15 +166,19 @@ class Runner:
                 if v is not None and disp.size
                 else np.zeros(disp.size)
             )
-        lost = self._lost()
+        lost, bus_off = self._link_news()
         ch["loss_rate"] = np.full(disp.size, lost / max(1, disp.size))
+        ch["bus_off"] = np.full(disp.size, float(bus_off))
         return ch
 
-    def _lost(self) -> int:
+    def _link_news(self) -> tuple[int, int]:
+        """Samples lost or incomplete, and bus-off events, since the last block."""
         snap = self._health()
         total = int(snap.get("samples_lost", 0)) + int(snap.get("samples_incomplete", 0))
+        offs = sum(int(b.get("bus_off_events", 0)) for b in snap.get("buses", {}).values())
         new, self._lost_before = total - self._lost_before, total
-        return max(0, new)
+        new_offs, self._bus_off_before = offs - self._bus_off_before, offs
+        return max(0, new), max(0, new_offs)
 
     def _health(self) -> dict[str, Any]:
         acq = getattr(self.driver, "acquisition", None)
