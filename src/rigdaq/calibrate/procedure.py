@@ -67,7 +67,7 @@ class CalibrationResult:
     hysteresis: float  # [N] largest |loading - unloading| error at equal reference force
     zero_return: float  # [N] offset after the calibration history
     check_offsets: tuple[float, ...]  # [N] after each cycle of the first check
-    shakedown: tuple[tuple[int, float], ...]  # (cycles so far, offset [N]) after each batch
+    shakedown: tuple[tuple[int, float], ...]  # (cycles so far, offset [N]) after each cycle
     tare_ratio: float  # [V/V] bridge zero at rest
     forced: bool
     tolerance: float = 0.0  # [N] the zero-return tolerance the shakedown aimed for
@@ -181,9 +181,12 @@ class _Steps:
             data, eps = self.run(
                 cycles_phase(name, "shakedown", n, self.bench.rate, dwell_each=False)
             )
-            offset = float(zero_offsets(eps, data.reference, self.stiffness, p.unloaded_below)[-1])
+            # one offset per cycle (the sine touches zero force at the top of every cycle); the
+            # last, over the closing dwell, decides
+            offs = zero_offsets(eps, data.reference, self.stiffness, p.unloaded_below)
+            offset = float(offs[-1])
+            out += [(done + n - len(offs) + 1 + k, float(o)) for k, o in enumerate(offs)]
             done += n
-            out.append((done, offset))
             _say(
                 self.progress,
                 f"{self.cell} step 2/5 shakedown: {done} cycles, zero offset "
