@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import queue
+import sys
 import threading
 import time
 from collections.abc import Iterable
@@ -37,6 +38,8 @@ from rigdaq.errors import BusError, RigdaqError
 
 __all__ = ["MODE_HOLD", "MODE_RUN", "MODE_STOP", "SetpointStream"]
 
+SWITCH_INTERVAL = 0.001
+"""[s] thread switch interval while a stream runs (see :meth:`SetpointStream.start`)."""
 MODE_HOLD, MODE_RUN, MODE_STOP = 0, 1, 2
 _COUNTER_MOD = 1 << 16
 _HEARTBEAT_MOD = 1 << 8
@@ -113,6 +116,7 @@ class SetpointStream:
         self.max_consecutive_errors = max_consecutive_errors
         self._consecutive = 0
         self._own_bus = own_bus
+        self._switch_interval: float | None = None
         self._source = iter(source)
         self._queue: queue.Queue[object] = queue.Queue(maxsize=max(1, lookahead))
         self._stop = threading.Event()
@@ -141,7 +145,14 @@ class SetpointStream:
             raise
 
     def start(self) -> SetpointStream:
-        """Start the producer and sender threads."""
+        """Start the producer and sender threads.
+
+        The interpreter's thread switch interval is lowered to 1 ms while the stream runs: with
+        the default 5 ms, a busy process (acquisition, virtual rig, display threads) can keep
+        the sender off the GIL for longer than the actuator's 50 ms heartbeat timeout.
+        """
+        self._switch_interval = sys.getswitchinterval()
+        sys.setswitchinterval(min(self._switch_interval, SWITCH_INTERVAL))
         self._producer.start()
         self._sender.start()
         return self
@@ -259,6 +270,9 @@ class SetpointStream:
             self._producer.join(timeout=0.2)
         if self._own_bus:
             self.bus.shutdown()
+        if self._switch_interval is not None:
+            sys.setswitchinterval(self._switch_interval)
+            self._switch_interval = None
 
     def __enter__(self) -> SetpointStream:
         return self.start()
