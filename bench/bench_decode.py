@@ -23,51 +23,19 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
-from bus.conftest import DBC, rig_config, sample_frames  # noqa: E402
+from bus.conftest import DBC, sample_frames  # noqa: E402
 from rigdaq.bus.codec import BlockDecoder, BlockEncoder, FrameBlock  # noqa: E402
-from rigdaq.bus.pipeline import Converter, SixAxisSpec  # noqa: E402
+from rigdaq.bus.pipeline import Converter, converter_for  # noqa: E402
 from rigdaq.bus.samples import SampleDecoder  # noqa: E402
-from rigdaq.loadcell.sixaxis import SixAxisGeometry  # noqa: E402
+from rigdaq.config import load_rig  # noqa: E402
 
 SATURATED_FPS = 1_000_000 / 125  # ~8,000 frames/s (125 bits average 8-byte frame)
-CELLS = ("L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "L10", "L12", "L13")
-# Kat (2012) Tables A.1 and A.3 (L1 has no measured area: L2's value stands in for the bench)
-E = (
-    np.array([207.09, 192, 200.41, 211.54, 211.34, 208.4, 210, 211.5, 211, 210.4, 211, 211.35])
-    * 1e9
-)
-A = (
-    np.array(
-        [
-            1.0754,
-            1.0754,
-            1.0421,
-            0.9604,
-            0.9614,
-            0.9751,
-            0.9851,
-            0.9496,
-            0.9712,
-            0.9752,
-            0.9545,
-            0.9487,
-        ]
-    )
-    * 1e-4
-)
+RIG = load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml")
 
 
 def converter() -> Converter:
-    """The default rig's conversion chain (thesis geometry and cell calibrations)."""
-    g = SixAxisGeometry.symmetric(0.045, 0.035, 0.0825)
-    return Converter(
-        CELLS,
-        2.1,
-        0.3,
-        E,
-        A,
-        [SixAxisSpec("front", g, CELLS[:6]), SixAxisSpec("rear", g, CELLS[6:])],
-    )
+    """The default rig's conversion chain (its geometry and the shipped cell calibrations)."""
+    return converter_for(RIG)
 
 
 def frame_arrays(n_samples: int) -> FrameBlock:
@@ -90,7 +58,7 @@ def frame_arrays(n_samples: int) -> FrameBlock:
 
 def ours(block: FrameBlock, step: int) -> tuple[float, int]:
     """Seconds to decode, align and convert ``block`` in pieces of ``step`` frames."""
-    dec, conv = SampleDecoder(rig_config("bench")), converter()
+    dec, conv = SampleDecoder(RIG.can), converter()
     n_out = 0
     t0 = time.perf_counter()
     for i in range(0, len(block), step):
