@@ -28,7 +28,7 @@ from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.faults import Fault
-from rigdaq.sim.loopback import SimLoop, on_channel
+from rigdaq.sim.loopback import SimLoop, on_channel, wait_received
 from rigdaq.sim.rig import VirtualRig
 from rigdaq.sim.truth import SimTruth, load_truth
 
@@ -112,7 +112,6 @@ class SteppedDriver:
         self._history = _History()
         self._reopens = 0
         self._written_off = 0
-        self.settle = 0.2
 
     def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None:
         x = np.asarray(setpoints, dtype=float)
@@ -126,25 +125,14 @@ class SteppedDriver:
         """Wait until every frame sent so far has arrived, then poll.
 
         Frames sent while the acquisition was reopening its bus after a bus-off never arrive
-        (the aligner counts them as missing); once a reopen happened and nothing has arrived
-        for ``settle`` seconds, they are written off instead of waited for.
+        (the aligner counts them as missing): they are written off, not waited for.
         """
         h = self.acquisition.health.bus(self.loop.bus_name)
         expected = self.sim.frames_sent + self.loop.setpoints.sent - self._written_off
-        deadline = time.monotonic() + 30.0
-        last, quiet_since = h.frames, time.monotonic()
-        while h.frames < expected:
-            now = time.monotonic()
-            if h.stopped:
-                raise BusError(f"acquisition stopped: {h.stopped}")
-            if h.frames != last:
-                last, quiet_since = h.frames, now
-            elif h.reopen_count > self._reopens and now - quiet_since > self.settle:
-                self._written_off += expected - h.frames
-                break
-            if now > deadline:
-                raise BusError(f"acquisition got {h.frames} of {expected} frames within 30 s")
-            time.sleep(0.002)
+        got = wait_received(
+            self.acquisition, self.loop.bus_name, expected, reopens_seen=self._reopens
+        )
+        self._written_off += max(0, expected - got)
         self._reopens = h.reopen_count
         return self.acquisition.poll()
 

@@ -119,15 +119,38 @@ class LockstepSetpoints:
         return self.drive([0.0] * n, mode=HOLD)
 
 
-def wait_received(acq: Acquisition, bus: str, frames: int, timeout: float = 30.0) -> int:
-    """Wait until ``bus`` of ``acq`` has received at least ``frames`` frames in all."""
+def wait_received(
+    acq: Acquisition,
+    bus: str,
+    frames: int,
+    timeout: float = 30.0,
+    *,
+    reopens_seen: int | None = None,
+    settle: float = 0.2,
+) -> int:
+    """Wait until ``bus`` of ``acq`` has received at least ``frames`` frames in all.
+
+    With ``reopens_seen``: frames sent while the acquisition reopened its bus after a bus-off
+    never arrive; once the bus was reopened more often than that and nothing has arrived for
+    ``settle`` seconds, return the (smaller) count instead of waiting for them.
+    """
     h = acq.health.bus(bus)
     deadline = time.monotonic() + timeout
+    last, quiet_since = h.frames, time.monotonic()
     while h.frames < frames:
-        if time.monotonic() > deadline:
+        now = time.monotonic()
+        if now > deadline:
             raise BusError(f"acquisition got {h.frames} of {frames} frames within {timeout} s")
         if h.stopped:
             raise BusError(f"acquisition stopped: {h.stopped}")
+        if h.frames != last:
+            last, quiet_since = h.frames, now
+        elif (
+            reopens_seen is not None
+            and h.reopen_count > reopens_seen
+            and now - quiet_since > settle
+        ):
+            break
         time.sleep(0.002)
     return h.frames
 
