@@ -90,16 +90,36 @@ def test_reordering_and_gaps(first, n, k, p_drop, jitter, rnd) -> None:
     assert h.samples_lost == (hi - lo + 1) - expected_rows.size
 
 
+def _warm(al: Aligner, k: int, n: int) -> None:
+    """Push ``n > horizon`` complete samples 0..n-1: past the start-up hold, all are emitted."""
+    out = al.push({f"m{i}": (np.arange(n), 0.0, {"v": np.zeros(n)}) for i in range(k)})
+    assert out.sample.tolist() == list(range(n))
+
+
+def test_first_sample_held_for_a_horizon_so_reordered_start_is_kept() -> None:
+    al = Aligner(_members(1), horizon=4)
+    out = al.push({"m0": ([1, 2, 3], 0.0, {"v": [1.0, 2, 3]})})
+    assert out.sample.size == 0  # sample 0 may still come
+    out = al.push({"m0": ([0, 4, 5, 6], 0.0, {"v": [0.0, 4, 5, 6]})})
+    assert out.sample.tolist() == [0, 1, 2, 3, 4, 5, 6]
+    assert out["c0"].tolist() == [0.0, 1, 2, 3, 4, 5, 6]
+    assert al.health.late_frames == {} and al.health.samples_lost == 0
+
+
 def test_complete_samples_emitted_at_once_incomplete_after_horizon() -> None:
     al = Aligner(_members(2), horizon=4)
+    _warm(al, 2, 10)
     out = al.push(
-        {"m0": ([0, 1, 2], 0.0, {"v": [1.0, 2, 3]}), "m1": ([0, 2], 0.0, {"v": [4.0, 6]})}
+        {"m0": ([10, 11, 12], 0.0, {"v": [1.0, 2, 3]}), "m1": ([10, 12], 0.0, {"v": [4.0, 6]})}
     )
-    assert out.sample.tolist() == [0]  # 1 incomplete and young: holds back 1 and 2
+    assert out.sample.tolist() == [10]  # 11 incomplete and young: holds back 11, 12
     out = al.push(
-        {"m0": ([3, 4, 5, 6], 0.0, {"v": [0.0] * 4}), "m1": ([3, 4, 5, 6], 0.0, {"v": [0.0] * 4})}
+        {
+            "m0": ([13, 14, 15, 16], 0.0, {"v": [0.0] * 4}),
+            "m1": ([13, 14, 15, 16], 0.0, {"v": [0.0] * 4}),
+        }
     )
-    assert out.sample.tolist() == [1, 2, 3, 4, 5, 6]
+    assert out.sample.tolist() == [11, 12, 13, 14, 15, 16]
     assert out.complete.tolist() == [False, True, True, True, True, True]
     assert np.isnan(out["c1"][0]) and out["c0"][0] == 2.0
     assert al.health.missing_frames == {"m1": 1}
@@ -107,18 +127,19 @@ def test_complete_samples_emitted_at_once_incomplete_after_horizon() -> None:
 
 def test_late_and_duplicate_frames_counted() -> None:
     al = Aligner(_members(2), horizon=8)
+    _warm(al, 2, 10)
     first = al.push(
         {
-            "m0": ([0, 1, 2, 3, 4], 0.0, {"v": [0.0] * 5}),
-            "m1": ([0, 2, 3, 4], 0.0, {"v": [0.0] * 4}),
+            "m0": ([10, 11, 12, 13, 14], 0.0, {"v": [0.0] * 5}),
+            "m1": ([10, 12, 13, 14], 0.0, {"v": [0.0] * 4}),
         }
     )
-    assert first.sample.tolist() == [0]  # 1 waits for m1, and holds back 2..4
-    out = al.push({"m1": ([1, 4], 0.0, {"v": [9.0, 7.0]})})  # 1 arrives, 4 again
-    assert out.sample.tolist() == [1, 2, 3, 4] and out.complete.all()
+    assert first.sample.tolist() == [10]  # 11 waits for m1
+    out = al.push({"m1": ([11, 14], 0.0, {"v": [9.0, 7.0]})})  # 11 arrives, 14 again
+    assert out.sample.tolist() == [11, 12, 13, 14] and out.complete.all()
     assert out["c1"].tolist() == [9.0, 0.0, 0.0, 7.0]  # a repeat replaces the earlier frame
     assert al.health.duplicate_frames == {"m1": 1}
-    al.push({"m0": ([2], 0.0, {"v": [1.0]})})  # sample 2 was emitted already
+    al.push({"m0": ([12], 0.0, {"v": [1.0]})})  # sample 12 was emitted already
     assert al.health.late_frames == {"m0": 1}
     assert al.health.missing_frames == {}
 

@@ -3,6 +3,8 @@
 Every device frame of one tick of the shared sample clock carries the same (12-bit) counter.
 :class:`Aligner` unwraps each message's counter into a monotonic sample number, groups frames
 of the same sample, and emits samples in order once complete, or once older than a horizon.
+The first sample is held for one horizon: a reordered frame of an earlier sample may still
+arrive, and emitting first would make it late (lost).
 
 Rule for incomplete samples (documented in docs/bus.md): a sample of which some but not all
 frames arrived within the horizon is emitted NaN-filled in the missing columns with
@@ -343,6 +345,8 @@ class Aligner:
             prev[1:] = uniq[:-1]
             prev[:1] = uniq[:1] - 1 if self._emitted is None else self._emitted
             young_gap = (uniq - prev > 1) & (prev + 1 > old)
+            if self._emitted is None:  # start-up: an earlier first frame may still arrive
+                young_gap[:1] = uniq[:1] > old
             final = (complete | (uniq <= old)) & ~young_gap
             n = int(np.argmin(final)) if not final.all() else uniq.size
         self._pend_sample, self._pend_vals = uniq[n:], vals[:, n:]
