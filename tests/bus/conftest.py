@@ -13,6 +13,8 @@ from rigdaq.bus.codec import BlockEncoder
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
 
 DBC = Path(__file__).resolve().parents[2] / "rigs" / "rigdaq.dbc"
+FD_DBC = Path(__file__).resolve().parent / "fd.dbc"  # one 64-byte CAN FD frame for all 12 cells
+FD_CELLS = ("L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "L10", "L12", "L13")
 CELLS = {
     "BRIDGE_F1": ("L1", "L2"),
     "BRIDGE_F2": ("L3", "L4"),
@@ -38,6 +40,40 @@ def rig_config(channel: str, interface: str = "virtual", sample_rate: float = 50
     ]
     bus = BusConfig("rig", interface, channel, 1_000_000, False, DBC)
     return CanConfig((bus,), tuple(chans), SetpointConfig("rig", "SETPOINT", 500.0), sample_rate)
+
+
+def fd_config(channel: str, interface: str = "virtual") -> CanConfig:
+    """A CAN FD bus: the 12 cells in one 64-byte FD frame, the actuator in a classic one."""
+    chans = [
+        ChannelSource(cell, "rig", "BRIDGE_FD", f"ch_{i + 1:02d}")
+        for i, cell in enumerate(FD_CELLS)
+    ]
+    chans += [
+        ChannelSource("displacement", "rig", "ACTUATOR_FB", "displacement"),
+        ChannelSource("actuator_force", "rig", "ACTUATOR_FB", "force"),
+    ]
+    bus = BusConfig("rig", interface, channel, 1_000_000, True, FD_DBC)
+    return CanConfig((bus,), tuple(chans), SetpointConfig("rig", "SETPOINT", 500.0), 500.0)
+
+
+def fd_frames(
+    encoder: BlockEncoder, counters: np.ndarray, rng: np.random.Generator | None = None
+) -> dict[str, tuple[np.ndarray, dict[str, np.ndarray]]]:
+    """Encoded BRIDGE_FD (n, 64) and ACTUATOR_FB (n, 8) frames of ``fd.dbc`` and their values."""
+    rng = rng or np.random.default_rng(1)
+    n = counters.size
+    bridge = {f"ch_{i:02d}": np.round(rng.uniform(-3e-3, 3e-3, n), 9) for i in range(1, 13)}
+    bridge["counter"] = counters % 4096
+    act = {
+        "displacement": np.round(rng.uniform(-0.1, 0.1, n), 6),
+        "force": np.round(rng.uniform(-5e4, 5e4, n), 2),
+        "counter": counters % 4096,
+        "ready": np.ones(n),
+    }
+    return {
+        "BRIDGE_FD": (encoder.encode("BRIDGE_FD", bridge), bridge),
+        "ACTUATOR_FB": (encoder.encode("ACTUATOR_FB", act), act),
+    }
 
 
 @pytest.fixture
@@ -88,7 +124,10 @@ def interleave(frames: dict[str, tuple[np.ndarray, dict]], encoder: BlockEncoder
     import can
 
     ids = {m: encoder.decoder.message(m).frame_id for m in frames}
+    fd = {m: encoder.decoder.message(m).is_fd for m in frames}
     n = next(iter(frames.values()))[0].shape[0]
     for i in range(n):
         for m, (data, _) in frames.items():
-            yield can.Message(arbitration_id=ids[m], is_extended_id=False, data=data[i].tobytes())
+            yield can.Message(
+                arbitration_id=ids[m], is_extended_id=False, is_fd=fd[m], data=data[i].tobytes()
+            )

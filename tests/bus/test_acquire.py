@@ -10,11 +10,12 @@ import numpy as np
 import pytest
 
 from rigdaq.bus.acquire import Acquisition, FrameRing
+from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus, open_buses
 from rigdaq.config.can import BusConfig
 from rigdaq.errors import BusError
 
-from .conftest import interleave, sample_frames
+from .conftest import FD_DBC, fd_config, fd_frames, interleave, sample_frames
 
 
 def _wait(pred, timeout: float = 5.0) -> None:
@@ -208,3 +209,30 @@ def test_receive_error_reopens_and_continues(config, tx, encoder) -> None:
     b = acq.health.bus("rig")
     assert b.receive_errors == 1 and "closed" in (b.last_error or "")
     assert len(s) == 10 and s.complete.all()
+
+
+def test_can_fd_frames_decoded_and_short_fd_frames_counted(channel, tx) -> None:
+    """A CAN FD bus (rig file ``fd: true``): 64-byte frames carrying all 12 cells decode next
+    to classic frames; an FD frame of the wrong length is counted, never half-decoded."""
+    encoder = BlockEncoder(FD_DBC)
+    frames = fd_frames(encoder, np.arange(4090, 4190))
+    msgs = list(interleave(frames, encoder))
+    assert msgs[0].is_fd and len(msgs[0].data) == 64 and not msgs[1].is_fd
+    with Acquisition(fd_config(channel)) as acq:
+        for m in msgs[:100]:
+            tx.send(m)
+        short = can.Message(arbitration_id=0x110, is_extended_id=False, is_fd=True, data=bytes(48))
+        tx.send(short)
+        for m in msgs[100:]:
+            tx.send(m)
+        s = _collect(acq, len(msgs) + 1)
+    assert len(s) == 100 and s.complete.all()
+    assert s.sample.tolist() == list(range(4090, 4190))
+    bridge = frames["BRIDGE_FD"][1]
+    for i, cell in enumerate(("L1", "L2", "L3", "L4", "L5", "L6", "L7", "L8", "L9", "L10")):
+        np.testing.assert_allclose(s[cell], bridge[f"ch_{i + 1:02d}"], rtol=1e-12)
+    np.testing.assert_allclose(s["L13"], bridge["ch_12"], rtol=1e-12)
+    np.testing.assert_allclose(s["displacement"], frames["ACTUATOR_FB"][1]["displacement"])
+    snap = acq.health.snapshot()
+    assert snap["wrong_dlc"] == {"BRIDGE_FD": 1}
+    assert snap["messages"]["BRIDGE_FD"] == 100 and snap["frames_lost"] == 0

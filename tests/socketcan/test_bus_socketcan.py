@@ -9,6 +9,7 @@ from __future__ import annotations
 import subprocess
 import time
 from collections.abc import Callable, Iterator
+from pathlib import Path
 
 import can
 import numpy as np
@@ -21,7 +22,7 @@ from rigdaq.bus.open import kernel_drops, open_bus, tune_socket
 from rigdaq.bus.setpoint import SetpointStream
 from rigdaq.config.can import CanConfig
 
-from ..bus.conftest import DBC, interleave, rig_config, sample_frames
+from ..bus.conftest import DBC, FD_DBC, fd_config, fd_frames, interleave, rig_config, sample_frames
 
 pytestmark = pytest.mark.socketcan
 
@@ -158,3 +159,31 @@ def test_receive_buffer_and_kernel_drops(config, tx, encoder) -> None:
             rx.shutdown()
         assert drops is not None and got + drops == n
         assert (drops == 0) if size > 4096 else (drops > 0)
+
+
+def test_can_fd_acquisition_and_cansend_interop(can_utils, vcan_channel) -> None:
+    """A rig file with ``fd: true`` on vcan0 (MTU 72): 64-byte FD frames from python-can and from
+    can-utils' ``cansend ID##F<data>`` decode next to classic frames, nothing lost."""
+    mtu = int(Path(f"/sys/class/net/{vcan_channel}/mtu").read_text())
+    assert mtu == 72, f"{vcan_channel} has MTU {mtu}; CAN FD needs 72 (ip link set vcan0 mtu 72)"
+    encoder = BlockEncoder(FD_DBC)
+    frames = fd_frames(encoder, np.arange(4080, 4111))
+    msgs = list(interleave(frames, encoder))
+    last = msgs[-2:]  # sample 4110: its FD frame goes through cansend, its classic one python-can
+    with (
+        can.Bus(interface="socketcan", channel=vcan_channel, fd=True, ignore_config=True) as tx,
+        Acquisition(fd_config(vcan_channel, interface="socketcan")) as acq,
+    ):
+        for m in msgs[:-2]:
+            tx.send(m, timeout=1.0)
+        fd_line = f"{last[0].arbitration_id:03X}##0{bytes(last[0].data).hex()}"
+        subprocess.run([can_utils["cansend"], vcan_channel, fd_line], check=True)
+        tx.send(last[1], timeout=1.0)
+        s = _samples(acq, len(msgs))
+    assert len(s) == 31 and s.complete.all()
+    assert s.counter.tolist() == [c % 4096 for c in range(4080, 4111)]
+    np.testing.assert_allclose(s["L13"], frames["BRIDGE_FD"][1]["ch_12"], rtol=1e-12)
+    np.testing.assert_allclose(s["L1"], frames["BRIDGE_FD"][1]["ch_01"], rtol=1e-12)
+    np.testing.assert_allclose(s["actuator_force"], frames["ACTUATOR_FB"][1]["force"])
+    assert acq.health.messages == {"BRIDGE_FD": 31, "ACTUATOR_FB": 31}
+    assert acq.health.wrong_dlc == {} and acq.health.frames_lost == 0
