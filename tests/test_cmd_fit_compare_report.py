@@ -66,10 +66,19 @@ def test_fit_prints_parameters_beside_truth_and_writes_files(
     written = cmd_run / "analysis" / "fit-elastic-nonlinear.yaml"
     data = yaml.safe_load(written.read_text())
     assert abs(data["parameters"]["k"]["value"] / 4.5e6 - 1) < 0.02
+    assert "bootstrap over branches: 100/100 refits" in err
+    assert data["uncertainty"]["bootstrap_rounds"] == 100
+    for p in data["parameters"].values():
+        assert p["sigma_bootstrap"] > 0 and p["sigma"] > 0
+    assert "1 sigma (bootstrap)" in out
     assert (cmd_run / "analysis" / "fit-elastic-nonlinear.md").is_file()
-    assert call(fit, "fit", [str(cmd_run / "run.h5"), "--model", "elastic-linear"]) == 0
-    assert call(fit, "fit", [str(cmd_run / "run.h5"), "--model", "elastic-linear"]) == 0
+    linear = [str(cmd_run / "run.h5"), "--model", "elastic-linear", "--bootstrap", "0"]
+    assert call(fit, "fit", linear) == 0
+    assert call(fit, "fit", linear) == 0
     assert "fit-elastic-linear-1.yaml" in capsys.readouterr().out
+    data = yaml.safe_load((cmd_run / "analysis" / "fit-elastic-linear-1.yaml").read_text())
+    assert data["uncertainty"]["bootstrap_rounds"] == 0
+    assert "sigma_bootstrap" not in data["parameters"]["k"]
 
 
 def test_fit_of_a_directory_without_run_file_names_process(tmp_path: Path) -> None:

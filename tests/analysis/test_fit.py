@@ -96,3 +96,39 @@ def test_bad_input_refused() -> None:
         fit_epls(x, x[:-1])
     with pytest.raises(SignalError):
         fit_epls(x, x, model="bouc-wen")  # type: ignore[arg-type]
+
+
+def test_bootstrap_over_branches_matches_jacobian_for_white_noise() -> None:
+    """With white noise both uncertainties estimate the same spread; the draws are seeded."""
+    x, f = _noisy(MULTI_LEAF, 5)
+    fit = fit_epls(x, f, bootstrap=40, seed=2)
+    assert fit.bootstrap_rounds == 40 and set(fit.bootstrap) == set(fit.params)
+    for key, sd in fit.bootstrap.items():
+        assert 0.3 < sd / fit.uncertainty[key] < 3.0, key
+    again = fit_epls(x, f, bootstrap=40, seed=2)
+    assert again.bootstrap == fit.bootstrap
+    assert fit_epls(x, f).bootstrap == {} and fit_epls(x, f).params == fit.params
+
+
+def test_bootstrap_sees_correlated_error_the_jacobian_misses() -> None:
+    """A slow drift on the force (correlated residuals): the Jacobian sigma understates the
+    error of the fit, the branch bootstrap does not."""
+    x = signal1_like()
+    rng = np.random.default_rng(7)
+    drift = 300.0 * np.sin(2 * np.pi * 7 * np.arange(x.size) / x.size)
+    f = MULTI_LEAF.force(x) + drift + rng.normal(0.0, 50.0, x.size)
+    done: list[tuple[int, int]] = []
+    fit = fit_epls(x, f, bootstrap=40, progress=lambda i, n: done.append((i, n)))
+    assert done[-1] == (40, 40) and len(done) == 40
+    for key in ("k", "kL", "kUL", "fy"):
+        assert fit.bootstrap[key] > 2.0 * fit.uncertainty[key], key
+    err = abs(fit.params["k"] - MULTI_LEAF.k)
+    assert err > 3.0 * fit.uncertainty["k"]  # the Jacobian sigma is too small here
+    assert err < 3.0 * fit.bootstrap["k"]
+
+
+def test_bootstrap_refused_on_too_few_branches() -> None:
+    x = np.concatenate([np.linspace(0.0, -0.03, 300), np.linspace(-0.03, -0.01, 200)])
+    f = MULTI_LEAF.force(x)
+    with pytest.raises(SignalError, match="at least 4 branches"):
+        fit_epls(x, f, model="elastic-linear", bootstrap=10)

@@ -5,6 +5,7 @@ of a record; :func:`fit_epls` does that automatically for the initial estimates 
 every parameter by least squares on the whole force history.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -34,6 +35,9 @@ class FitResult:
     params, uncertainty, initial : dict
         Fitted values, their standard deviations (from the least-squares Jacobian) and the
         thesis-procedure starting values, keyed k, kL, kUL (and fy) in N/m.
+    bootstrap : dict
+        Standard deviations from a bootstrap over the record's branches (empty unless asked
+        for, see :func:`fit_epls`); ``bootstrap_rounds`` refits were made.
     rms, max_error : float
         Root-mean-square and largest absolute force error of the fit [N].
     metrics : dict
@@ -49,6 +53,8 @@ class FitResult:
     max_error: float
     n_samples: int
     metrics: dict[str, float] = field(default_factory=dict)
+    bootstrap: dict[str, float] = field(default_factory=dict)
+    bootstrap_rounds: int = 0
 
     def build(self) -> ElasticLinear | ElasticNonlinear | SmoothEPLS:
         """The fitted model, ready for ``.force(x)``."""
@@ -178,6 +184,9 @@ def fit_epls(
     *,
     threshold: float | None = None,
     noise_floor: float = 25.0,
+    bootstrap: int = 0,
+    seed: int = 0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> FitResult:
     """Fit an EPLS model to a measured force-displacement record.
 
@@ -193,6 +202,15 @@ def fit_epls(
         :func:`rigdaq.analysis.loops.split_record`).
     noise_floor : float, default 25.0
         Measured |F| below this is set to 0 for m%RE (the thesis used 25 N, Ch 5).
+    bootstrap : int, default 0
+        Bootstrap refits over branches (0: none). Each round draws the record's branches with
+        replacement and refits from the fitted values; the model still runs over the whole
+        history (an EPLS force depends on all of it), each sample's squared residual weighted by
+        the times its branch was drawn. Needs at least 4 branches.
+    seed : int
+        Seed of the bootstrap draws (the result is reproducible).
+    progress : callable, optional
+        Called ``progress(done, total)`` after each bootstrap round.
 
     Returns
     -------
@@ -204,7 +222,8 @@ def fit_epls(
     sum (F_model - F)^2 over the whole history in the variables kUL, kL - kUL, k - kL (all
     >= 0, so k > kL >= kUL holds) and fy in (0, 1]. Standard deviations come from
     s^2 (J^T J)^-1 with s^2 the residual variance; residuals of a hysteresis fit are
-    correlated, so read them as a lower bound.
+    correlated, so read them as a lower bound. The branch bootstrap keeps the correlation within
+    a branch and is the more honest figure when noise is not white (drift, a slow offset).
     """
     xa = np.asarray(x, dtype=np.float64)
     fa = np.asarray(force, dtype=np.float64)
@@ -227,6 +246,7 @@ def fit_epls(
     upper = np.array([np.inf, np.inf, np.inf, 1.0][: th0.size])
     sol = least_squares(residual, np.clip(th0, lower, upper), bounds=(lower, upper), method="trf")
     params = _from_theta(sol.x, scale)
+    boot = _bootstrap(residual, sol.x, (lower, upper), record, bootstrap, seed, progress)
     r = sol.fun
     dof = max(r.size - th0.size, 1)
     cov_th = np.linalg.pinv(sol.jac.T @ sol.jac) * float(r @ r) / dof
@@ -242,4 +262,41 @@ def fit_epls(
         max_error=float(np.max(np.abs(r))),
         n_samples=int(r.size),
         metrics=mt.all_metrics(fa, predicted, noise_floor),
+        bootstrap={}
+        if boot is None
+        else dict(zip(params, (float(v) for v in np.std(boot @ a.T, axis=0, ddof=1)), strict=True)),
+        bootstrap_rounds=0 if boot is None else boot.shape[0],
     )
+
+
+def _bootstrap(
+    residual: Callable[[FloatArray], FloatArray],
+    theta: FloatArray,
+    bounds: tuple[FloatArray, FloatArray],
+    record: Record,
+    rounds: int,
+    seed: int,
+    progress: Callable[[int, int], None] | None,
+) -> FloatArray | None:
+    """Refits over branches drawn with replacement: (rounds, n_theta) fitted variables."""
+    if rounds <= 0:
+        return None
+    tps = record.turning_points
+    n_branch = tps.size - 1
+    if rounds == 1 or n_branch < 4:
+        raise SignalError(
+            f"bootstrap needs at least 2 rounds over at least 4 branches; asked {rounds} "
+            f"rounds, the record has {n_branch} branches"
+        )
+    # sample i belongs to branch j when tps[j] <= i < tps[j + 1] (the last sample to the last)
+    branch = np.searchsorted(tps[1:-1], np.arange(int(tps[-1]) + 1), side="right")
+    rng = np.random.default_rng(seed)
+    out = np.empty((rounds, theta.size))
+    for b in range(rounds):
+        drawn = rng.multinomial(n_branch, np.full(n_branch, 1.0 / n_branch))
+        w = np.sqrt(drawn[branch].astype(np.float64))
+        sol = least_squares(lambda th, w=w: residual(th) * w, theta, bounds=bounds, method="trf")
+        out[b] = sol.x
+        if progress is not None:
+            progress(b + 1, rounds)
+    return out

@@ -19,6 +19,13 @@ def register(sub: Any) -> None:
         choices=tuple(MODELS),
         help="EPLS formulation (default elastic-nonlinear)",
     )
+    p.add_argument(
+        "--bootstrap",
+        type=int,
+        default=100,
+        metavar="N",
+        help="bootstrap refits over branches for a second 1-sigma (default 100; 0: none)",
+    )
     p.add_argument("--step", type=int, help="fit only this step (default: the signal steps)")
     p.add_argument(
         "--truth",
@@ -32,7 +39,14 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     progress = stderr_progress("fit")
-    result = fit_run(args.run, args.model, step=args.step, truth=args.truth, progress=progress)
+    result = fit_run(
+        args.run,
+        args.model,
+        step=args.step,
+        truth=args.truth,
+        bootstrap=args.bootstrap,
+        progress=progress,
+    )
     print(fit_text(result))
     for path in write_fit(result, args.out, args.force):
         print(f"wrote {path}")

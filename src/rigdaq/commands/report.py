@@ -19,6 +19,13 @@ def register(sub: Any) -> None:
         choices=tuple(MODELS),
         help="EPLS formulation to fit and overlay (default elastic-nonlinear)",
     )
+    p.add_argument(
+        "--bootstrap",
+        type=int,
+        default=100,
+        metavar="N",
+        help="bootstrap refits over branches for a second 1-sigma (default 100; 0: none)",
+    )
     p.add_argument("--step", type=int, help="use only this step (default: the signal steps)")
     p.add_argument("--out", metavar="DIR", help="report directory (default RUN/analysis/report)")
     p.add_argument("--force", action="store_true", help="replace an existing report's files")
@@ -32,6 +39,7 @@ def run(args: argparse.Namespace) -> int:
         step=args.step,
         out=args.out,
         force=args.force,
+        bootstrap=args.bootstrap,
         progress=stderr_progress("report"),
     )
     print(f"report {report.markdown}")

@@ -86,6 +86,8 @@ def fit_run(
     step: int | None = None,
     truth: str | Path | None = None,
     noise_floor: float = 25.0,
+    bootstrap: int = 0,
+    seed: int = 0,
     progress: Progress | None = None,
 ) -> RunFit:
     """Fit an EPLS model to a run's signal steps (or one step).
@@ -102,12 +104,28 @@ def fit_run(
         Simulation truth file; default the one the run's rig names (virtual rig only).
     noise_floor : float
         Measured |F| [N] below this is set to 0 for m%RE (25 N as the thesis, Ch 5).
+    bootstrap, seed : int
+        Bootstrap refits over branches for a second uncertainty (0: none), and their seed
+        (:func:`rigdaq.analysis.fit.fit_epls`).
     """
     data = run if isinstance(run, RunData) else load_run(run, truth)
     rows = signal_window(data, step)
     if progress:
         progress(f"fitting {model} to {rows.size} samples of {data.path}")
-    result = fit_epls(data.x[rows], data.force[rows], model, noise_floor=noise_floor)  # type: ignore[arg-type]
+
+    def rounds(done: int, total: int) -> None:
+        if progress and (done % max(total // 5, 1) == 0 or done == total):
+            progress(f"bootstrap over branches: {done}/{total} refits")
+
+    result = fit_epls(
+        data.x[rows],
+        data.force[rows],
+        model,  # type: ignore[arg-type]
+        noise_floor=noise_floor,
+        bootstrap=bootstrap,
+        seed=seed,
+        progress=rounds,
+    )
     return RunFit(data, rows, result, step)
 
 
@@ -116,7 +134,7 @@ def _relative(value: float, truth: float | None) -> str:
 
 
 def parameter_rows(f: RunFit) -> list[list[object]]:
-    """Table rows: parameter, fitted, one sigma, initial estimate, truth, error vs truth."""
+    """Table rows: parameter, fitted, one sigma (Jacobian, bootstrap), initial, truth, error."""
     truth = f.truth
     rows: list[list[object]] = []
     for key, value in f.fit.params.items():
@@ -126,6 +144,7 @@ def parameter_rows(f: RunFit) -> list[list[object]]:
                 f"{key} [{UNITS.get(key, '')}]",
                 f"{value:.6g}",
                 f"{f.fit.uncertainty[key]:.3g}",
+                f"{f.fit.bootstrap[key]:.3g}" if key in f.fit.bootstrap else "",
                 f"{f.fit.initial[key]:.6g}",
                 "" if t is None else f"{t:.6g}",
                 _relative(value, t),
@@ -134,7 +153,15 @@ def parameter_rows(f: RunFit) -> list[list[object]]:
     return rows
 
 
-PARAMETER_HEADERS = ("parameter", "fitted", "1 sigma", "initial", "truth", "fit - truth")
+PARAMETER_HEADERS = (
+    "parameter",
+    "fitted",
+    "1 sigma (Jacobian)",
+    "1 sigma (bootstrap)",
+    "initial",
+    "truth",
+    "fit - truth",
+)
 
 
 def metric_line(metrics: dict[str, float]) -> str:
@@ -184,6 +211,7 @@ def fit_yaml(f: RunFit) -> dict[str, Any]:
         k: {
             "value": v,
             "sigma": r.uncertainty[k],
+            **({"sigma_bootstrap": r.bootstrap[k]} if k in r.bootstrap else {}),
             "initial": r.initial[k],
             "unit": UNITS.get(k, ""),
             **({"truth": truth[k]} if k in truth else {}),
@@ -204,6 +232,15 @@ def fit_yaml(f: RunFit) -> dict[str, Any]:
         "max_error": r.max_error,
         "metrics": {k: v for k, v in r.metrics.items()},
         "metrics_units": "percent; noise floor 25 N for m%RE, m%REs at mre_level",
+        "uncertainty": {
+            "sigma": "least-squares Jacobian, s^2 (J^T J)^-1 (a lower bound)",
+            "bootstrap_rounds": r.bootstrap_rounds,
+            **(
+                {"sigma_bootstrap": "refits over branches drawn with replacement"}
+                if r.bootstrap_rounds
+                else {}
+            ),
+        },
     }
     if truth:
         out["truth_file"] = f.run.truth_source

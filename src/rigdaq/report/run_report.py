@@ -225,6 +225,7 @@ def write_report(
     step: int | None = None,
     out: str | Path | None = None,
     force: bool = False,
+    bootstrap: int = 0,
     progress: Progress | None = None,
 ) -> RunReport:
     """Fit, plot and summarise a run.
@@ -241,11 +242,13 @@ def write_report(
         Report directory (default ``<run>/analysis/report``, numbered if it exists).
     force : bool
         Replace the files of an existing report directory.
+    bootstrap : int
+        Bootstrap refits over branches for the parameters' second uncertainty (0: none).
     """
     data = run if isinstance(run, RunData) else load_run(run)
     say = progress or (lambda _msg: None)
     directory = _directory(data, out, force)
-    f = fit_run(data, model, step=step, progress=say)
+    f = fit_run(data, model, step=step, bootstrap=bootstrap, progress=say)
     _make(directory)
     say(f"plotting {len(FIGURES)} figures into {directory}")
     predicted = f.predicted()
