@@ -19,13 +19,7 @@ def register(sub: Any) -> None:
         choices=tuple(MODELS),
         help="EPLS formulation (default elastic-nonlinear)",
     )
-    p.add_argument(
-        "--bootstrap",
-        type=int,
-        default=100,
-        metavar="N",
-        help="bootstrap refits over branches for a second 1-sigma (default 100; 0: none)",
-    )
+    add_bootstrap_option(p)
     p.add_argument("--step", type=int, help="fit only this step (default: the signal steps)")
     p.add_argument(
         "--truth",
@@ -35,6 +29,17 @@ def register(sub: Any) -> None:
     p.add_argument("--out", metavar="DIR", help="output directory (default RUN/analysis)")
     p.add_argument("--force", action="store_true", help="replace fit-<model>.* if they exist")
     p.set_defaults(func=run)
+
+
+def add_bootstrap_option(p: argparse.ArgumentParser) -> None:
+    """``--bootstrap N`` (fit and report): refits over branches for the second sigma."""
+    p.add_argument(
+        "--bootstrap",
+        type=int,
+        default=100,
+        metavar="N",
+        help="bootstrap refits over branches for a second 1-sigma (default 100; 0: none)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:

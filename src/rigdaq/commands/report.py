@@ -6,6 +6,7 @@ import argparse
 from typing import Any
 
 from rigdaq.analysis.epls import MODELS
+from rigdaq.commands.fit import add_bootstrap_option
 from rigdaq.report.outputs import stderr_progress
 from rigdaq.report.run_report import write_report
 
@@ -19,13 +20,7 @@ def register(sub: Any) -> None:
         choices=tuple(MODELS),
         help="EPLS formulation to fit and overlay (default elastic-nonlinear)",
     )
-    p.add_argument(
-        "--bootstrap",
-        type=int,
-        default=100,
-        metavar="N",
-        help="bootstrap refits over branches for a second 1-sigma (default 100; 0: none)",
-    )
+    add_bootstrap_option(p)
     p.add_argument("--step", type=int, help="use only this step (default: the signal steps)")
     p.add_argument("--out", metavar="DIR", help="report directory (default RUN/analysis/report)")
     p.add_argument("--force", action="store_true", help="replace an existing report's files")
