@@ -138,3 +138,48 @@ def test_failing_or_nan_producer_freezes_counter(buses, encoder) -> None:
         assert why in (s.producer_error or "") and s.new_setpoints == 1
         got = _received(rx, encoder)
         assert got["counter"][-1] == 1 and got["disp_cmd"][-1] == pytest.approx(0.001)
+
+
+def test_owned_send_only_bus_does_not_pile_up_received_frames(channel, encoder) -> None:
+    """Every bus on a channel gets every frame: an owned stream bus that never read them would
+    grow python-can's virtual queue without bound (memory, and GC pauses that stall the
+    sender). The stream discards them; a bus it does not own is left alone."""
+    config = rig_config(channel)
+    with can.Bus(interface="virtual", channel=channel, ignore_config=True) as other:
+        s = SetpointStream.from_config(config, iter(lambda: 0.0, 1), rate=1000.0).start()
+        try:
+            frame = can.Message(arbitration_id=0x101, data=bytes(8), is_extended_id=False)
+            for _ in range(3000):
+                other.send(frame)
+            _wait(lambda: s.discarded_frames >= 3000)
+            assert s.bus.recv(0.0) is None  # nothing left queued
+            assert s.frames_sent > 0 and s.error is None
+        finally:
+            s.stop()
+        assert s.discarded_frames == 3000
+        # a bus the caller owns: its frames stay for the caller to read
+        while other.recv(0.0) is not None:  # the first stream's setpoints
+            pass
+        with can.Bus(interface="virtual", channel=channel, ignore_config=True) as third:
+            shared = SetpointStream(other, encoder, iter(lambda: 0.0, 1), rate=1000.0).start()
+            try:
+                third.send(frame)
+                _wait(lambda: shared.frames_sent >= 20)
+            finally:
+                shared.stop()
+            got = other.recv(0.0)
+            assert got is not None and got.arbitration_id == 0x101
+            assert shared.discarded_frames == 0
+
+
+def test_stream_freezes_gc_and_restores_on_stop(buses, encoder) -> None:
+    import gc
+
+    tx, _ = buses
+    before = gc.get_freeze_count()
+    s = SetpointStream(tx, encoder, iter(lambda: 0.0, 1), rate=1000.0).start()
+    try:
+        assert gc.get_freeze_count() > before  # objects alive at start skip full collections
+    finally:
+        s.stop()
+    assert gc.get_freeze_count() == 0

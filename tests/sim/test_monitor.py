@@ -49,3 +49,26 @@ def test_a_slow_terminal_drops_updates_not_work():
     d.close()
     assert offered < 0.5  # offering never waits for the terminal
     assert d.shown + d.dropped <= 200 and d.dropped > 100
+
+
+def test_trip_note_names_the_watchdog_and_survives_a_rearm():
+    import numpy as np
+
+    from rigdaq.commands.monitor import trip_note
+    from rigdaq.sim.actuator import Servo, Setpoint
+    from rigdaq.sim.truth import ActuatorTruth
+
+    servo = Servo(ActuatorTruth(), 500.0)
+    assert trip_note(servo) is None
+    for k, x in enumerate(np.linspace(0.0, -0.01, 50)):
+        servo.receive(Setpoint(float(x), k, k % 256, 1), k / 500.0)
+        servo.step(k / 500.0)
+    for k in range(50, 100):  # the sender falls silent
+        servo.step(k / 500.0)
+    assert servo.tripped
+    servo.receive(Setpoint(-0.01, 50, 77, 0), 0.2)  # a hold frame re-arms
+    servo.step(0.2)
+    assert not servo.tripped
+    note = trip_note(servo)
+    assert note is not None
+    assert "tripped 1 time(s)" in note and "heartbeat watchdog" in note and "50 ms" in note

@@ -18,7 +18,7 @@ import pytest
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.codec import BlockEncoder
-from rigdaq.bus.open import kernel_drops, open_bus, tune_socket
+from rigdaq.bus.open import kernel_drops, open_bus, receive_nothing, tune_socket
 from rigdaq.bus.setpoint import SetpointStream
 from rigdaq.config.can import CanConfig
 
@@ -187,3 +187,22 @@ def test_can_fd_acquisition_and_cansend_interop(can_utils, vcan_channel) -> None
     np.testing.assert_allclose(s["actuator_force"], frames["ACTUATOR_FB"][1]["force"])
     assert acq.health.messages == {"BRIDGE_FD": 31, "ACTUATOR_FB": 31}
     assert acq.health.wrong_dlc == {} and acq.health.frames_lost == 0
+
+
+def test_send_only_socket_receives_nothing(vcan_channel, tx) -> None:
+    """An empty CAN_RAW_FILTER: the kernel queues nothing for the setpoint stream's socket, so
+    its buffer never fills; the stream needs no draining there."""
+    with (
+        can.Bus(interface="socketcan", channel=vcan_channel, ignore_config=True) as quiet,
+        can.Bus(interface="socketcan", channel=vcan_channel, ignore_config=True) as listener,
+    ):
+        assert receive_nothing(quiet)
+        frame = can.Message(arbitration_id=0x123, data=bytes(8), is_extended_id=False)
+        for _ in range(50):
+            tx.send(frame, timeout=1.0)
+        got = [listener.recv(5.0) for _ in range(50)]
+        assert all(m is not None and m.arbitration_id == 0x123 for m in got)
+        assert quiet.recv(0.2) is None
+        quiet.send(frame, timeout=1.0)  # it still sends
+        echo = listener.recv(5.0)
+        assert echo is not None and echo.arbitration_id == 0x123

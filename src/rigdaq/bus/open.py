@@ -25,12 +25,22 @@ import can
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError
 
-__all__ = ["BusSet", "SocketInfo", "kernel_drops", "open_bus", "open_buses", "tune_socket"]
+__all__ = [
+    "BusSet",
+    "SocketInfo",
+    "kernel_drops",
+    "open_bus",
+    "open_buses",
+    "receive_nothing",
+    "tune_socket",
+]
 
 _AF_CAN = 29
 _SO_RCVBUFFORCE = 33
 _SO_MEMINFO = 55
 _SK_MEMINFO_DROPS = 8
+_SOL_CAN_RAW = 101  # SOL_CAN_BASE + CAN_RAW (linux/can/raw.h)
+_CAN_RAW_FILTER = 1
 #: Receive buffer asked for on SocketCAN [bytes]; the kernel doubles it and caps SO_RCVBUF at
 #: net.core.rmem_max unless the process may use SO_RCVBUFFORCE (CAP_NET_ADMIN).
 DEFAULT_RCVBUF = 8 * 1024 * 1024
@@ -84,6 +94,25 @@ def tune_socket(bus: can.BusABC, rcvbuf: int = DEFAULT_RCVBUF) -> SocketInfo:
     got = sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
     note = "" if got >= rcvbuf else f"capped at {got} B (raise net.core.rmem_max)"
     return SocketInfo(got, note)
+
+
+def receive_nothing(bus: can.BusABC) -> bool:
+    """Make a send-only bus queue no received frames, where the interface can.
+
+    Every bus on a channel gets a copy of every frame; one that only sends never reads them, so
+    they pile up (python-can's virtual bus: an unbounded queue of Message objects, a memory leak
+    whose garbage-collection pauses grow until they stall the setpoint thread; SocketCAN: a full
+    receive buffer). On SocketCAN an empty ``CAN_RAW_FILTER`` makes the kernel deliver nothing:
+    returns True. Elsewhere returns False, and the bus's owner must discard what arrives.
+    """
+    sock = _can_socket(bus)
+    if sock is None:
+        return False
+    try:
+        sock.setsockopt(_SOL_CAN_RAW, _CAN_RAW_FILTER, b"")
+    except OSError:
+        return False
+    return True
 
 
 def kernel_drops(bus: can.BusABC) -> int | None:

@@ -15,10 +15,15 @@ thread owns the schedule and the frame content:
   (``skipped_periods``), never made up with a burst.
 - A send error is counted with its text (``send_errors``, ``last_error``); after
   ``max_consecutive_errors`` in a row the stream stops and :meth:`SetpointStream.check` raises.
+- A bus the stream owns only sends: it is told to receive nothing (SocketCAN) or what it
+  receives is discarded each period (``discarded_frames``; python-can's virtual bus queues every
+  frame of the channel without bound, and the growing heap's garbage-collection pauses would
+  stall this thread past the heartbeat timeout).
 """
 
 from __future__ import annotations
 
+import gc
 import math
 import queue
 import sys
@@ -32,7 +37,7 @@ import can
 import numpy as np
 
 from rigdaq.bus.codec import BlockEncoder
-from rigdaq.bus.open import open_bus
+from rigdaq.bus.open import open_bus, receive_nothing
 from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError, RigdaqError
 
@@ -71,6 +76,9 @@ class SetpointStream:
     ----------
     counter, heartbeat, frames_sent, new_setpoints, stale_frames, skipped_periods : int
         Live counts (``stale_frames``: frames repeating the last value, counter frozen).
+    discarded_frames : int
+        Frames received on an owned bus and thrown away (it only sends; none on SocketCAN,
+        where the kernel is told to deliver none).
     send_errors, last_error, error : int, str, BusError
         Send failures; ``error`` is set when the stream stopped because of them.
     exhausted : bool
@@ -116,6 +124,8 @@ class SetpointStream:
         self.max_consecutive_errors = max_consecutive_errors
         self._consecutive = 0
         self._own_bus = own_bus
+        self.discarded_frames = 0
+        self._discard = own_bus and not receive_nothing(bus)
         self._switch_interval: float | None = None
         self._source = iter(source)
         self._queue: queue.Queue[object] = queue.Queue(maxsize=max(1, lookahead))
@@ -147,12 +157,16 @@ class SetpointStream:
     def start(self) -> SetpointStream:
         """Start the producer and sender threads.
 
-        The interpreter's thread switch interval is lowered to 1 ms while the stream runs: with
-        the default 5 ms, a busy process (acquisition, virtual rig, display threads) can keep
-        the sender off the GIL for longer than the actuator's 50 ms heartbeat timeout.
+        Two process-wide settings while the stream runs, so nothing holds the sender off the
+        GIL for the actuator's 50 ms heartbeat timeout: the thread switch interval is lowered to
+        1 ms (with the default 5 ms a busy process, acquisition, virtual rig and display
+        threads, can), and the objects alive at the start are frozen out of the garbage
+        collector (``gc.freeze``): a full collection of the ~120,000 objects numpy, scipy,
+        cantools and matplotlib leave took 20-50 ms on a 2-core machine, about 1 ms frozen.
         """
         self._switch_interval = sys.getswitchinterval()
         sys.setswitchinterval(min(self._switch_interval, SWITCH_INTERVAL))
+        gc.freeze()
         self._producer.start()
         self._sender.start()
         return self
@@ -233,11 +247,23 @@ class SetpointStream:
         if self.record_times:
             self.send_times.append(time.perf_counter())
 
+    def _discard_received(self, limit: int = 10_000) -> None:
+        """Throw away what an owned, send-only bus received (see the module notes)."""
+        for _ in range(limit):
+            try:
+                if self.bus.recv(0.0) is None:
+                    return
+            except (can.CanError, OSError):
+                return
+            self.discarded_frames += 1
+
     def _run(self) -> None:
         t0 = time.perf_counter()
         k = 0
         while not self._stop.is_set():
             self._send_one()
+            if self._discard:
+                self._discard_received()
             if self._consecutive >= self.max_consecutive_errors:
                 self.error = BusError(
                     f"setpoint stream stopped after {self._consecutive} send errors: "
@@ -273,6 +299,7 @@ class SetpointStream:
         if self._switch_interval is not None:
             sys.setswitchinterval(self._switch_interval)
             self._switch_interval = None
+            gc.unfreeze()
 
     def __enter__(self) -> SetpointStream:
         return self.start()

@@ -19,7 +19,7 @@ import threading
 import time
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
@@ -32,6 +32,9 @@ from rigdaq.bus.setpoint import MODE_HOLD, SetpointStream
 from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig, load_rig
 from rigdaq.errors import ConfigError, RigdaqError
+
+if TYPE_CHECKING:
+    from rigdaq.sim.actuator import Servo
 
 TARE_S = 0.5
 
@@ -175,8 +178,34 @@ def render(rig: Rig, acq: Acquisition, stats: Stats, rates: str, load: float) ->
     return "\n".join(lines)
 
 
-def summary(rig: Rig, acq: Acquisition, stats: Stats, display: Display) -> str:
-    """The text printed when the monitor ends."""
+_TRIP_CAUSE = {
+    "heartbeat": "its heartbeat watchdog: no new SETPOINT heartbeat for {hb:.0f} ms, the "
+    "setpoint sender was held off (a loaded machine starves it)",
+    "counter": "its counter watchdog: the setpoint counter did not advance for {cnt:.0f} ms in "
+    "run mode",
+}
+
+
+def trip_note(servo: Servo) -> str | None:
+    """Why the virtual servo tripped, in words (None if it never did)."""
+    if not servo.trips:
+        return None
+    p = servo.params
+    cause = _TRIP_CAUSE.get(servo.last_trip_reason or "", "{reason}").format(
+        hb=p.heartbeat_timeout * 1e3,
+        cnt=p.counter_timeout * 1e3,
+        reason=servo.last_trip_reason,
+    )
+    return (
+        f"virtual actuator tripped {servo.trips} time(s), last by {cause}; it holds its "
+        "position until re-armed by a hold frame"
+    )
+
+
+def summary(
+    rig: Rig, acq: Acquisition, stats: Stats, display: Display, trip: str | None = None
+) -> str:
+    """The text printed when the monitor ends (``trip``: why a virtual actuator tripped)."""
     h = acq.health
     elapsed = time.monotonic() - stats.started
     return "\n".join(
@@ -189,6 +218,7 @@ def summary(rig: Rig, acq: Acquisition, stats: Stats, display: Display) -> str:
             f"actuator tripped in {stats.tripped} samples; display updates shown "
             f"{display.shown}, dropped {display.dropped} (a slow terminal drops only these)",
         ]
+        + ([] if trip is None else [trip])
     )
 
 
@@ -298,7 +328,8 @@ def run(args: argparse.Namespace) -> int:
     finally:
         session.stop()
         display.close()
-    print(summary(rig, session.acq, stats, display))
+    trip = trip_note(session.virtual.servo) if session.virtual is not None else None
+    print(summary(rig, session.acq, stats, display, trip))
     return 0
 
 

@@ -92,6 +92,7 @@ class Servo:
         self.tripped = False
         self.trip_reason: str | None = None
         self.trips = 0
+        self.last_trip_reason: str | None = None  # kept after a re-arm
         self.interlock_open = False
         self._armed = False
         self._heartbeat = -1
@@ -170,6 +171,7 @@ class Servo:
 
     def _trip(self, reason: str) -> None:
         self.tripped, self.trip_reason = True, reason
+        self.last_trip_reason = reason
         self.trips += 1
         self.target = self.position
 
