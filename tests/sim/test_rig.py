@@ -92,3 +92,18 @@ def test_from_rig_and_real_time_mode(rig, channel):
     finally:
         rx.shutdown()
         tx.shutdown()
+
+
+def test_lockstep_setpoint_bus_keeps_no_frames(rig, channel):
+    """The stepped loop's setpoint bus only sends; every rig frame reaches it too (a virtual
+    channel copies each frame to every bus) and is discarded, never piled up in memory."""
+    from rigdaq.bus.open import discard_received
+
+    with SimLoop(rig, channel=channel) as loop:
+        loop.hold(100)
+        loop.drive([-0.0001 * k for k in range(60)])
+        sp = loop.setpoints
+        left = discard_received(sp.bus)
+        assert left < 7 * sp.every + 7  # at most the frames since the last setpoint
+        assert sp.discarded_frames + left == len(IDS) * loop.rig.sample
+        assert loop.collect().complete.all()  # the acquisition still got everything

@@ -28,6 +28,7 @@ from rigdaq.errors import BusError
 __all__ = [
     "BusSet",
     "SocketInfo",
+    "discard_received",
     "kernel_drops",
     "open_bus",
     "open_buses",
@@ -113,6 +114,23 @@ def receive_nothing(bus: can.BusABC) -> bool:
     except OSError:
         return False
     return True
+
+
+def discard_received(bus: can.BusABC, limit: int = 10_000) -> int:
+    """Throw away up to ``limit`` frames waiting on a send-only bus; returns how many.
+
+    For the interfaces where :func:`receive_nothing` cannot stop delivery (python-can's
+    ``virtual``); a receive error ends the draining quietly (the next send reports the bus).
+    """
+    n = 0
+    while n < limit:
+        try:
+            if bus.recv(0.0) is None:
+                break
+        except (can.CanError, OSError):
+            break
+        n += 1
+    return n
 
 
 def kernel_drops(bus: can.BusABC) -> int | None:

@@ -37,7 +37,7 @@ import can
 import numpy as np
 
 from rigdaq.bus.codec import BlockEncoder
-from rigdaq.bus.open import open_bus, receive_nothing
+from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError, RigdaqError
 
@@ -247,23 +247,13 @@ class SetpointStream:
         if self.record_times:
             self.send_times.append(time.perf_counter())
 
-    def _discard_received(self, limit: int = 10_000) -> None:
-        """Throw away what an owned, send-only bus received (see the module notes)."""
-        for _ in range(limit):
-            try:
-                if self.bus.recv(0.0) is None:
-                    return
-            except (can.CanError, OSError):
-                return
-            self.discarded_frames += 1
-
     def _run(self) -> None:
         t0 = time.perf_counter()
         k = 0
         while not self._stop.is_set():
             self._send_one()
             if self._discard:
-                self._discard_received()
+                self.discarded_frames += discard_received(self.bus)
             if self._consecutive >= self.max_consecutive_errors:
                 self.error = BusError(
                     f"setpoint stream stopped after {self._consecutive} send errors: "

@@ -21,7 +21,7 @@ import numpy as np
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.codec import BlockEncoder
-from rigdaq.bus.open import open_bus
+from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.bus.pipeline import converter_for
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError, ConfigError
@@ -41,6 +41,8 @@ class LockstepSetpoints:
     ----------
     bus : can.BusABC
         The bus to send on (not the rig's own bus instance: a bus does not hear itself).
+        With ``send_only`` (default) it is told to receive nothing, or drained after each
+        frame: every bus on a channel gets every frame, and one never read piles them up.
     encoder : BlockEncoder
         Encoder of the rig's DBC.
     rig : VirtualRig
@@ -48,6 +50,10 @@ class LockstepSetpoints:
     every : int
         Samples per setpoint; keep ``every / sample_rate`` well under the 50 ms heartbeat
         timeout (default 10 samples = 20 ms at 500 Hz).
+    message : str
+        The DBC's setpoint message.
+    send_only : bool
+        Nobody reads ``bus``: what it receives is not kept (``discarded_frames`` counts it).
     """
 
     def __init__(
@@ -57,10 +63,14 @@ class LockstepSetpoints:
         rig: VirtualRig,
         every: int = 10,
         message: str = "SETPOINT",
+        *,
+        send_only: bool = True,
     ) -> None:
         if every < 1:
             raise ValueError(f"every must be >= 1 sample, got {every}")
         self.bus, self.encoder, self.rig, self.every = bus, encoder, rig, every
+        self.discarded_frames = 0
+        self._discard = send_only and not receive_nothing(bus)
         self.message = message
         self.frame_id = encoder.decoder.message(message).frame_id
         self.counter = 0
@@ -103,6 +113,8 @@ class LockstepSetpoints:
         )
         self.bus.send(msg)
         self.sent += 1
+        if self._discard:
+            self.discarded_frames += discard_received(self.bus)
         return msg
 
     def drive(self, values: Iterable[float], mode: int = RUN) -> list[TruthBlock]:
