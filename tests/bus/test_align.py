@@ -175,3 +175,78 @@ def test_bad_arguments() -> None:
         Aligner([])
     with pytest.raises(ValueError):
         Aligner(_members(1), horizon=5000)
+
+
+def _frames(rng: np.random.Generator, k: int, n: int, first: int, p: float) -> list:
+    """Arrival-ordered (member, sample) frames of ``n`` samples with losses, duplicates and late
+    repeats, each with probability ``p`` (0 for a healthy bus), and maybe reordered."""
+    out = []
+    for s in range(first, first + n):
+        for i in range(k):
+            if rng.random() >= p:  # lost otherwise
+                out.append((i, s))
+            if rng.random() < p:  # a duplicate now, or a late one much later
+                out.append((i, s) if rng.random() < 0.5 else (i, s - int(rng.integers(1, 200))))
+    if rng.random() < p * 5:  # reorder within a few frames
+        order = np.argsort(np.arange(len(out)) + rng.integers(0, 12, len(out)), kind="stable")
+        out = [out[j] for j in order]
+    return out
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    st.integers(1, 4),
+    st.integers(0, 4095),
+    st.integers(1, 400),
+    st.sampled_from([0.0, 0.0, 0.002, 0.02, 0.2]),
+    st.booleans(),
+    st.randoms(use_true_random=False),
+)
+def test_fast_path_matches_general_path(k, first, n, p, hints, rnd) -> None:
+    """The slice fast path and the general path give identical samples and health, for frames
+    with gaps, reordering, duplicates, late frames and counter wrap, in blocks cut anywhere."""
+    rng = np.random.default_rng(rnd.randint(0, 2**32))
+    frames = np.array(_frames(rng, k, n, first, p), np.int64).reshape(-1, 2)
+    arrival = (np.arange(len(frames)) + rng.random(len(frames))) / (500.0 * k)
+    cuts = np.sort(rng.integers(0, len(frames) + 1, int(rng.integers(0, 40))))
+    members = [Member(f"m{i}", {"a": f"a{i}", "b": f"b{i}"}) for i in range(k)]
+    rate = 500.0 if hints else None
+    fast, slow = (Aligner(members, horizon=16, sample_rate=rate) for _ in range(2))
+    slow._span = lambda parts: None  # type: ignore[method-assign]
+    for block, t in zip(np.split(frames, cuts), np.split(arrival, cuts), strict=True):
+        push = {}
+        for i in range(k):
+            mine = block[:, 0] == i
+            s = block[mine, 1]
+            if s.size or rng.random() < 0.5:
+                push[f"m{i}"] = (s % 4096, t[mine], {"a": s * 0.5, "b": rng.normal(size=s.size)})
+        _same(fast.push(push), slow.push(push))
+    _same(fast.flush(), slow.flush())
+    assert fast.health.snapshot() == slow.health.snapshot()
+
+
+def _same(a, b) -> None:
+    for f in ("sample", "counter", "arrival", "complete"):
+        np.testing.assert_array_equal(getattr(a, f), getattr(b, f))
+    assert a.values.keys() == b.values.keys()
+    for c in a.values:
+        np.testing.assert_array_equal(a.values[c], b.values[c])
+
+
+def test_healthy_blocks_take_the_fast_path() -> None:
+    al = Aligner(_members(3), horizon=8)
+
+    def general(parts, flush):  # type: ignore[no-untyped-def]
+        raise AssertionError("general path taken")
+
+    al._merge = general  # type: ignore[method-assign]
+    s = np.arange(4090, 4200)
+    got = []
+    for a, b in itertools.pairwise([0, 7, 50, 51, 110]):  # members cut at different samples
+        got.append(
+            al.push(
+                {f"m{i}": (s[a + i : b] % 4096, 0.0, {"v": s[a + i : b] * 1.0}) for i in range(3)}
+            )
+        )
+    sample = np.concatenate([g.sample for g in got])
+    assert sample.tolist() == s[: sample.size].tolist() and sample.size > 90

@@ -165,3 +165,32 @@ def test_frame_block_from_messages() -> None:
     assert dec.split(b) == {"BRIDGE_F1": [0]} or dec.split(b)["BRIDGE_F1"].tolist() == [0]
     joined = FrameBlock.concatenate([b, b.take(np.array([1]))])
     assert joined.arbitration_id.tolist() == [0x101, 0x40, 0x40]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(1, 30), st.integers(8, 64), st.randoms(use_true_random=False))
+def test_decode_rows_into_matches_decode_rows(odd_db, rig_db, n, width, rnd) -> None:
+    """Signals written in place are decode_rows' values as float64 (8-byte and wider blocks)."""
+    rng = np.random.default_rng(rnd.randint(0, 2**32))
+    for db in (odd_db, rig_db):
+        dec = BlockDecoder(db)
+        block = FrameBlock(
+            timestamp=np.zeros(n),
+            arbitration_id=np.zeros(n, np.uint32),
+            dlc=np.full(n, 8, np.uint8),
+            data=rng.integers(0, 256, (n, width), dtype=np.uint8),
+            is_error=np.zeros(n, bool),
+            is_extended=np.zeros(n, bool),
+            is_remote=np.zeros(n, bool),
+        )
+        rows = np.flatnonzero(rng.random(n) < 0.7)
+        for msg in db.messages:
+            ref = dec.decode_rows(msg.name, block, rows)
+            into = {s.name: np.empty(rows.size) for s in msg.signals[::2]}
+            rest = dec.decode_rows_into(msg.name, block, rows, into)
+            assert set(rest) | set(into) == set(ref) and not set(rest) & set(into)
+            for name, v in into.items():
+                np.testing.assert_array_equal(v, ref[name].astype(np.float64))
+            for name, v in rest.items():
+                assert v.dtype == ref[name].dtype
+                np.testing.assert_array_equal(v, ref[name])

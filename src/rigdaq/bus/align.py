@@ -91,25 +91,40 @@ def unwrap_counter(
     >>> unwrap_counter([4094, 4095, 0, 2, 1], 12).tolist()
     [4094, 4095, 4096, 4098, 4097]
     """
-    c = np.asarray(counter, dtype=np.int64)
+    t = None if timestamp is None else np.asarray(timestamp, dtype=np.float64)
+    return _unwrap_seq(
+        np.asarray(counter, dtype=np.int64), bits, start, t, start_time, sample_rate
+    )[0]
+
+
+def _unwrap_seq(
+    c: NDArray[np.int64],
+    bits: int,
+    start: int | None,
+    t: NDArray[np.float64] | None,
+    start_time: float | None,
+    sample_rate: float | None,
+) -> tuple[NDArray[np.int64], bool]:
+    """:func:`unwrap_counter`, and whether the samples are consecutive (each one step on)."""
     if c.size == 0:
-        return c
+        return c, True
     m = 1 << bits
-    t = None if timestamp is None or not sample_rate else np.asarray(timestamp, dtype=np.float64)
+    t = t if sample_rate else None
     first = _first_sample(int(c[0]), m, start, t, start_time, sample_rate)
-    if c.size > 1:
-        d = c[1:] - c[:-1]
-        if bool(np.all((d == 1) | (d == 1 - m))):  # the normal case: consecutive samples
-            return first + np.arange(c.size, dtype=np.int64)
+    if c.size == 1:
+        return np.array([first], np.int64), True
+    d = c[1:] - c[:-1]
+    if bool(np.all((d == 1) | (d == 1 - m))):  # the normal case: consecutive samples
+        return first + np.arange(c.size, dtype=np.int64), True
     hint = np.zeros(c.size - 1, np.int64)
     if t is not None and sample_rate:
         hint = np.rint((t[1:] - t[:-1]) * sample_rate).astype(np.int64)
-    steps = _nearest(c[1:] - c[:-1], hint, m)
+    steps = _nearest(d, hint, m)
     out = np.empty_like(c)
     out[0] = first
     np.cumsum(steps, out=out[1:])
     out[1:] += first
-    return out
+    return out, False
 
 
 def _first_sample(
@@ -179,7 +194,10 @@ class SampleBlock:
         )
 
 
-_Part = tuple[int, NDArray[np.int64], NDArray[np.float64], Mapping[str, ArrayLike]]
+# member, sample numbers, arrival times, values (member columns x frames), consecutive
+_Part = tuple[int, NDArray[np.int64], NDArray[np.float64], NDArray[np.float64], bool]
+_Frames = tuple[ArrayLike, ArrayLike, Mapping[str, ArrayLike]]
+_Arrays = tuple[ArrayLike, ArrayLike, NDArray[np.float64]]
 
 
 @dataclass
@@ -204,6 +222,13 @@ class Aligner:
         [Hz]; with arrival times it lets gaps longer than half the counter period unwrap.
     health : LinkHealth, optional
         Where losses are counted (a new record if not given).
+
+    Notes
+    -----
+    The normal case of a healthy bus, where each member's frames of a block are consecutive
+    samples that (with the pending ones) cover one range without a gap and none is late, is
+    filled by slices; anything else takes the general path (grouping and scatters). Both give
+    the same samples and counts.
     """
 
     def __init__(
@@ -227,7 +252,15 @@ class Aligner:
         self.columns: tuple[str, ...] = tuple(c for m in self.members for c in m.columns.values())
         self._index = {m.key: i for i, m in enumerate(self.members)}
         self._cols = [
-            np.array([self.columns.index(c) for c in m.columns.values()]) for m in self.members
+            np.array([self.columns.index(c) for c in m.columns.values()], np.intp)
+            for m in self.members
+        ]
+        # each member's rows of the value matrix: a slice where its columns are distinct names
+        self._rows = [
+            slice(int(c[0]), int(c[-1]) + 1)
+            if c.size and bool(np.all(c == c[0] + np.arange(c.size)))
+            else None
+            for c in self._cols
         ]
         self._last: list[_Anchor | None] = [None] * len(self.members)
         self._ref: _Anchor | None = None
@@ -238,26 +271,19 @@ class Aligner:
         self._pend_present = np.empty((len(self.members), 0), bool)
         self._pend_arrival = np.empty(0)
 
-    def _unwrap(self, k: int, counter: NDArray, t: NDArray) -> NDArray[np.int64]:
+    def _unwrap(self, k: int, counter: NDArray[np.int64], t: NDArray) -> tuple[NDArray, bool]:
         anchor = self._last[k] or self._ref
         start = None if anchor is None else anchor.sample
         t0 = None if anchor is None else anchor.time
-        seq = unwrap_counter(
-            counter, self.bits, start, timestamp=t, start_time=t0, sample_rate=self.sample_rate
-        )
+        seq, consecutive = _unwrap_seq(counter, self.bits, start, t, t0, self.sample_rate)
         if seq.size:
             self._last[k] = _Anchor(int(seq[-1]), float(t[-1]))
-            if self._ref is None or seq.max() > self._ref.sample:
-                i = int(np.argmax(seq))
+            i = seq.size - 1 if consecutive else int(np.argmax(seq))
+            if self._ref is None or seq[i] > self._ref.sample:
                 self._ref = _Anchor(int(seq[i]), float(t[i]))
-        return seq
+        return seq, consecutive
 
-    def push(
-        self,
-        frames: Mapping[str, tuple[ArrayLike, ArrayLike, Mapping[str, ArrayLike]]],
-        *,
-        flush: bool = False,
-    ) -> SampleBlock:
+    def push(self, frames: Mapping[str, _Frames], *, flush: bool = False) -> SampleBlock:
         """Add decoded frames and return the samples now final.
 
         Parameters
@@ -267,16 +293,98 @@ class Aligner:
         flush : bool
             Emit every pending sample, complete or not (end of acquisition).
         """
-        parts: list[_Part] = []
+        arrays: dict[str, _Arrays] = {}
         for key, (counter, t, signals) in frames.items():
+            c = np.asarray(counter, dtype=np.int64)
+            values = np.empty((len(self._cols[self._index[key]]), c.size))
+            for row, sig in zip(values, self.members[self._index[key]].columns, strict=True):
+                row[...] = signals[sig]
+            arrays[key] = (c, t, values)
+        return self.push_arrays(arrays, flush=flush)
+
+    def push_arrays(self, frames: Mapping[str, _Arrays], *, flush: bool = False) -> SampleBlock:
+        """:meth:`push` with each member's values as one (columns, frames) float64 array.
+
+        Parameters
+        ----------
+        frames : mapping
+            Member key -> (counter, arrival time, values); row i of values is the signal of
+            ``member.columns``' i-th entry.
+        flush : bool
+            Emit every pending sample, complete or not (end of acquisition).
+        """
+        parts: list[_Part] = []
+        for key, (counter, t, values) in frames.items():
             k = self._index[key]
             c = np.asarray(counter, dtype=np.int64)
             tt = np.asarray(t, dtype=np.float64)
             if tt.shape != c.shape:
                 tt = np.broadcast_to(tt, c.shape)
-            seq = self._unwrap(k, c, tt)
-            parts.append((k, seq, tt, signals))
-        return self._merge(parts, flush)
+            seq, consecutive = self._unwrap(k, c, tt)
+            if seq.size:
+                parts.append((k, seq, tt, values, consecutive))
+        span = self._span(parts)
+        return self._merge_span(parts, *span, flush) if span else self._merge(parts, flush)
+
+    def _span(self, parts: list[_Part]) -> tuple[int, int] | None:
+        """(first, last) sample when the fast path applies (see Notes), else None."""
+        if not parts or not all(p[4] for p in parts):
+            return None
+        spans = [(int(seq[0]), int(seq[-1])) for _, seq, _, _, _ in parts]
+        if self._emitted is not None and min(spans)[0] <= self._emitted:
+            return None  # late frames
+        pend = self._pend_sample
+        if pend.size:
+            lo, hi = int(pend[0]), int(pend[-1])
+            if hi - lo + 1 != pend.size:
+                return None
+            spans.append((lo, hi))
+        spans.sort()
+        lo, hi = spans[0]
+        for a, b in spans[1:]:
+            if a > hi + 1:
+                return None  # a gap: samples of which no frame arrived
+            hi = max(hi, b)
+        return lo, hi
+
+    def _new(self, n: int) -> tuple[NDArray[np.float64], NDArray[np.bool_], NDArray[np.float64]]:
+        """Empty values, presence and arrival for ``n`` samples, pending ones not yet in."""
+        vals = np.full((len(self.columns), n), np.nan)
+        return vals, np.zeros((len(self.members), n), bool), np.full(n, -np.inf)
+
+    def _merge_span(self, parts: list[_Part], lo: int, hi: int, flush: bool) -> SampleBlock:
+        vals, present, arrival = self._new(hi - lo + 1)
+        m = self._pend_sample.size
+        if m:
+            p = slice(int(self._pend_sample[0]) - lo, int(self._pend_sample[0]) - lo + m)
+            vals[:, p], present[:, p], arrival[p] = (
+                self._pend_vals,
+                self._pend_present,
+                self._pend_arrival,
+            )
+        for k, seq, t, values, _ in parts:
+            rows = slice(int(seq[0]) - lo, int(seq[0]) - lo + seq.size)
+            mine = present[k, rows]
+            self.health.count("duplicate_frames", self.members[k].key, int(np.count_nonzero(mine)))
+            mine[...] = True
+            self._put(k, vals, rows, values)
+            np.maximum(arrival[rows], t, out=arrival[rows])
+        return self._emit(np.arange(lo, hi + 1, dtype=np.int64), vals, present, arrival, flush)
+
+    def _put(
+        self,
+        k: int,
+        vals: NDArray[np.float64],
+        where: slice | NDArray[np.intp],
+        values: NDArray[np.float64],
+    ) -> None:
+        """Write member ``k``'s values into its columns of the samples ``where``."""
+        rows = self._rows[k]
+        if rows is not None:
+            vals[rows, where] = values
+        else:  # a column name shared with another member: column by column, as named
+            for col, v in zip(self._cols[k], values, strict=True):
+                vals[col, where] = v
 
     def _drop_late(self, k: int, seq: NDArray[np.int64]) -> NDArray[np.bool_]:
         if self._emitted is None:
@@ -286,22 +394,20 @@ class Aligner:
         return keep
 
     def _merge(self, parts: list[_Part], flush: bool) -> SampleBlock:
-        keeps = [self._drop_late(k, seq) for k, seq, _, _ in parts]
-        new_seq = [seq[keep] for (_, seq, _, _), keep in zip(parts, keeps, strict=True)]
+        keeps = [self._drop_late(k, seq) for k, seq, _, _, _ in parts]
+        new_seq = [p[1][keep] for p, keep in zip(parts, keeps, strict=True)]
         m = self._pend_sample.size
         uniq, inv = _group(np.concatenate([self._pend_sample, *new_seq]))
-        vals = np.full((len(self.columns), uniq.size), np.nan)
-        present = np.zeros((len(self.members), uniq.size), bool)
-        arrival = np.full(uniq.size, -np.inf)
+        vals, present, arrival = self._new(uniq.size)
         if m:
             vals[:, inv[:m]] = self._pend_vals
             present[:, inv[:m]] = self._pend_present
             arrival[inv[:m]] = self._pend_arrival
         pos = m
-        for (k, _, t, signals), keep, seq in zip(parts, keeps, new_seq, strict=True):
+        for (k, _, t, values, _), keep, seq in zip(parts, keeps, new_seq, strict=True):
             rows = inv[pos : pos + seq.size]
             pos += seq.size
-            self._fill(k, rows, np.asarray(t)[keep], signals, keep, vals, present, arrival)
+            self._fill(k, rows, t[keep], values, keep, vals, present, arrival)
         return self._emit(uniq, vals, present, arrival, flush)
 
     def _fill(
@@ -309,23 +415,19 @@ class Aligner:
         k: int,
         rows: NDArray[np.intp],
         t: NDArray[np.float64],
-        signals: Mapping[str, ArrayLike],
+        values: NDArray[np.float64],
         keep: NDArray[np.bool_],
         vals: NDArray[np.float64],
         present: NDArray[np.bool_],
         arrival: NDArray[np.float64],
     ) -> None:
-        key = self.members[k].key
         mine = present[k]
         before = int(np.count_nonzero(mine))
         mine[rows] = True
         dup = rows.size - (int(np.count_nonzero(mine)) - before)
-        self.health.count("duplicate_frames", key, dup)
-        every = bool(keep.all())
+        self.health.count("duplicate_frames", self.members[k].key, dup)
         where = _as_slice(rows) if dup == 0 else rows
-        for sig, col in zip(self.members[k].columns, self._cols[k], strict=True):
-            v = np.asarray(signals[sig])
-            vals[col, where] = v if every else v[keep]
+        self._put(k, vals, where, values if bool(keep.all()) else values[:, keep])
         arrival[where] = np.maximum(arrival[where], t)
 
     def _emit(
@@ -355,7 +457,7 @@ class Aligner:
         self._account(out_seq, present[:, :n], complete[:n])
         return SampleBlock(
             sample=out_seq,
-            counter=out_seq % (1 << self.bits),
+            counter=out_seq & ((1 << self.bits) - 1),
             arrival=arrival[:n],
             complete=complete[:n],
             values={c: vals[i, :n] for i, c in enumerate(self.columns)},
@@ -368,11 +470,13 @@ class Aligner:
         prev = seq[0] - 1 if self._emitted is None else self._emitted
         lost = int(seq[-1] - prev - seq.size)
         self._emitted = int(seq[-1])
-        h.samples_complete += int(complete.sum())
-        h.samples_incomplete += int((~complete).sum())
+        n_complete = int(np.count_nonzero(complete))
+        h.samples_complete += n_complete
+        h.samples_incomplete += seq.size - n_complete
         h.samples_lost += lost
-        for k, mem in enumerate(self.members):
-            h.count("missing_frames", mem.key, seq.size - int(np.count_nonzero(present[k])) + lost)
+        have = np.count_nonzero(present, axis=1).tolist()
+        for mem, n in zip(self.members, have, strict=True):
+            h.count("missing_frames", mem.key, seq.size - n + lost)
 
     def flush(self) -> SampleBlock:
         """Emit every pending sample (end of acquisition)."""

@@ -360,13 +360,49 @@ class BlockDecoder:
             s.name: _physical(_extract(block.data, s, cache), s, scaling) for s in layout.signals
         }
 
+    def decode_rows_into(
+        self,
+        name: str,
+        block: FrameBlock,
+        rows: NDArray[np.intp],
+        out: Mapping[str, NDArray[np.float64]],
+    ) -> dict[str, NDArray[Any]]:
+        """:meth:`decode_rows`, writing the signals named in ``out`` into its float64 arrays.
+
+        Each array of ``out`` receives ``decode_rows(...)[signal]`` as float64 (the same values,
+        without the intermediate array); the other signals are returned as by decode_rows.
+        """
+        if block.data.shape[1] != 8 or self._width[name] != 8:
+            decoded = self.decode_rows(name, block, rows)
+            for sig, dst in out.items():
+                dst[...] = decoded.pop(sig)
+            return decoded
+        layout = self.message(name)
+        cache: _Words = {}
+        for big in {s.big_endian for s in layout.signals}:
+            cache[(0, big)] = _block_word(block, big)[rows]
+        rest: dict[str, NDArray[Any]] = {}
+        for s in layout.signals:
+            raw = _extract(block.data, s, cache)
+            if s.name not in out:
+                rest[s.name] = _physical(raw, s, True)
+            elif s.is_integer:
+                out[s.name][...] = raw
+            else:  # float64(raw) * scale + offset, as _physical
+                dst = np.multiply(raw, s.scale, out=out[s.name])
+                if s.offset:
+                    dst += s.offset
+        return rest
+
     def split(self, block: FrameBlock) -> dict[str, NDArray[np.intp]]:
         """Row indices of each known message in ``block`` (data frames only, any DLC)."""
         ok = ~block.is_error & ~block.is_remote
         ids = block.arbitration_id
+        # data frames with standard / extended ids
+        kinds = {False: ok & ~block.is_extended, True: ok & block.is_extended}
         out: dict[str, NDArray[np.intp]] = {}
         for fid, layout in self.layouts.items():
-            rows = np.flatnonzero(ok & (ids == fid) & (block.is_extended == layout.is_extended))
+            rows = np.flatnonzero((ids == fid) & kinds[layout.is_extended])
             if rows.size:
                 out[layout.name] = rows
         return out

@@ -10,7 +10,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import NDArray
 
 from rigdaq.bus.align import Aligner, Member, SampleBlock
 from rigdaq.bus.codec import BlockDecoder, FrameBlock, MessageLayout
@@ -26,7 +26,7 @@ COUNTER_SIGNAL = "counter"
 FLAG_PREFIXES = ("overload", "fault")
 
 
-_Frames = tuple[ArrayLike, ArrayLike, Mapping[str, ArrayLike]]
+_Arrays = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
 
 
 @dataclass(frozen=True)
@@ -104,6 +104,22 @@ class SampleDecoder:
             )
             for src in self.sources.values()
         }
+        # per group, the signals its members' columns need (layout order); per member, the
+        # rows of those in its column order (None: the same order)
+        needed: dict[int, set[str]] = {}
+        for src in self.sources.values():
+            needed.setdefault(self._layout_group[src.key], set()).update(src.member.columns)
+        self._group_signals = {
+            g: tuple(s.name for s in src.layout.signals if s.name in needed[g])
+            for src in self.sources.values()
+            for g in [self._layout_group[src.key]]
+        }
+        self._order: dict[str, NDArray[np.intp] | None] = {}
+        for src in self.sources.values():
+            sigs = self._group_signals[self._layout_group[src.key]]
+            order = np.array([sigs.index(s) for s in src.member.columns], np.intp)
+            same = order.size == len(sigs) and bool(np.all(order == np.arange(len(sigs))))
+            self._order[src.key] = None if same else order
         if len(set(self.columns)) != len(self.columns):
             raise ConfigError("rig", "can.channels", list(self.columns), "unique column names")
 
@@ -130,54 +146,71 @@ class SampleDecoder:
 
     def process(self, frames: Mapping[str, FrameBlock], *, flush: bool = False) -> SampleBlock:
         """Decode and align one block of frames per bus; returns the samples now final."""
-        parts: dict[str, _Frames] = {}
+        parts: dict[str, _Arrays] = {}
         for bus, block in frames.items():
             parts.update(self._decode_bus(bus, block))
-        return self.aligner.push(parts, flush=flush)
+        return self.aligner.push_arrays(parts, flush=flush)
 
     def flush(self) -> SampleBlock:
         """Emit every pending sample, complete or not."""
         return self.aligner.flush()
 
-    def _decode_bus(self, bus: str, block: FrameBlock) -> dict[str, _Frames]:
+    def _decode_bus(self, bus: str, block: FrameBlock) -> dict[str, _Arrays]:
         dec = self.decoders[bus]
         rows_by_msg = dec.split(block)
         self._count_unknown(block, rows_by_msg)
         # messages of one layout (the six bridge frames) are decoded in one batch
         groups: dict[int, list[tuple[_Source, np.ndarray]]] = {}
+        every: dict[int, bool] = {}  # per length: every frame of the block has it (the norm)
         for name, rows in rows_by_msg.items():
             layout = dec.message(name)
-            good = rows[block.dlc[rows] == layout.length]
+            if layout.length not in every:
+                every[layout.length] = bool(np.all(block.dlc == layout.length))
+            good = rows if every[layout.length] else rows[block.dlc[rows] == layout.length]
             self.health.count("wrong_dlc", name, rows.size - good.size)
             self.health.count("messages", name, good.size)
             src = self.sources.get((bus, name))
             if src is not None and good.size:
                 groups.setdefault(self._layout_group[src.key], []).append((src, good))
-        parts: dict[str, _Frames] = {}
-        for members in groups.values():
-            parts.update(self._decode_group(block, members))
+        parts: dict[str, _Arrays] = {}
+        for g, members in groups.items():
+            parts.update(self._decode_group(block, g, members))
         return parts
 
     def _decode_group(
-        self, block: FrameBlock, members: list[tuple[_Source, np.ndarray]]
-    ) -> dict[str, _Frames]:
+        self, block: FrameBlock, group: int, members: list[tuple[_Source, np.ndarray]]
+    ) -> dict[str, _Arrays]:
         first = members[0][0]
         rows = np.concatenate([r for _, r in members]) if len(members) > 1 else members[0][1]
-        values = self.decoders[first.bus].decode_rows(first.layout.name, block, rows)
-        t = block.timestamp[rows]
-        out: dict[str, _Frames] = {}
+        sigs = self._group_signals[group]
+        values = np.empty((len(sigs), rows.size))  # the columns as floats, as the aligner has them
+        into = {s: v for s, v in zip(sigs, values, strict=True) if s != COUNTER_SIGNAL}
+        rest = self.decoders[first.bus].decode_rows_into(first.layout.name, block, rows, into)
+        counter, t = rest[COUNTER_SIGNAL], block.timestamp[rows]
+        if COUNTER_SIGNAL in sigs:  # the counter configured as a channel too
+            values[sigs.index(COUNTER_SIGNAL)] = counter
+        flags = {f: values[sigs.index(f)] for f in first.flags}
+        any_flag = any(np.count_nonzero(v) for v in flags.values())
+        out: dict[str, _Arrays] = {}
         start = 0
         for src, r in members:
             part = slice(start, start + r.size)
             start += r.size
-            vals = {k: v[part] for k, v in values.items()}
-            for f in src.flags:
-                n = int(np.count_nonzero(vals[f]))
+            for f in src.flags if any_flag else ():
+                n = int(np.count_nonzero(flags[f][part]))
                 self.health.count("flags", f"{src.layout.name}.{f}", n)
-            out[src.key] = (vals[COUNTER_SIGNAL], t[part], vals)
+            order = self._order[src.key]
+            out[src.key] = (
+                counter[part],
+                t[part],
+                values[:, part] if order is None else values[order, part],
+            )
         return out
 
     def _count_unknown(self, block: FrameBlock, rows_by_msg: Mapping[str, np.ndarray]) -> None:
+        n_known = sum(r.size for r in rows_by_msg.values())
+        if n_known == len(block) - int(np.count_nonzero(block.is_error)):
+            return  # every data frame belongs to a message (the rows are disjoint)
         known = np.zeros(len(block), bool)
         for rows in rows_by_msg.values():
             known[rows] = True
