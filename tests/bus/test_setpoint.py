@@ -183,3 +183,23 @@ def test_stream_freezes_gc_and_restores_on_stop(buses, encoder) -> None:
     finally:
         s.stop()
     assert gc.get_freeze_count() == 0
+
+
+def test_sender_thread_gets_realtime_scheduling_where_permitted(buses, encoder) -> None:
+    """Where the OS allows it (root, CAP_SYS_NICE, an rtprio limit) the sender runs SCHED_FIFO;
+    elsewhere it says so (None) and keeps normal scheduling; priority=None never asks."""
+    import os
+
+    tx, _ = buses
+    for priority in (20, None):
+        s = SetpointStream(tx, encoder, iter(lambda: 0.0, 1), rate=1000.0, priority=priority)
+        with s:
+            _wait(lambda s=s: s.frames_sent >= 5)
+            policy = os.sched_getscheduler(s._sender.native_id or 0)
+            if s.realtime_priority is None:
+                assert policy == os.SCHED_OTHER
+            else:
+                assert priority == s.realtime_priority == 20 and policy == os.SCHED_FIFO
+                assert os.sched_getparam(s._sender.native_id or 0).sched_priority == 20
+        if priority is None:
+            assert s.realtime_priority is None

@@ -15,6 +15,8 @@ thread owns the schedule and the frame content:
   (``skipped_periods``), never made up with a burst.
 - A send error is counted with its text (``send_errors``, ``last_error``); after
   ``max_consecutive_errors`` in a row the stream stops and :meth:`SetpointStream.check` raises.
+- The sender thread asks for real-time scheduling (``SCHED_FIFO``, ``priority``) where the OS
+  permits it, so a loaded machine does not hold it off past the heartbeat timeout.
 - A bus the stream owns only sends: it is told to receive nothing (SocketCAN) or what it
   receives is discarded each period (``discarded_frames``; python-can's virtual bus queues every
   frame of the channel without bound, and the growing heap's garbage-collection pauses would
@@ -25,6 +27,7 @@ from __future__ import annotations
 
 import gc
 import math
+import os
 import queue
 import sys
 import threading
@@ -41,10 +44,12 @@ from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError, RigdaqError
 
-__all__ = ["MODE_HOLD", "MODE_RUN", "MODE_STOP", "SetpointStream"]
+__all__ = ["MODE_HOLD", "MODE_RUN", "MODE_STOP", "REALTIME_PRIORITY", "SetpointStream"]
 
 SWITCH_INTERVAL = 0.001
 """[s] thread switch interval while a stream runs (see :meth:`SetpointStream.start`)."""
+REALTIME_PRIORITY = 20
+"""Default ``SCHED_FIFO`` priority of the sender thread (1-99; see :class:`SetpointStream`)."""
 MODE_HOLD, MODE_RUN, MODE_STOP = 0, 1, 2
 _COUNTER_MOD = 1 << 16
 _HEARTBEAT_MOD = 1 << 8
@@ -71,11 +76,17 @@ class SetpointStream:
         Initial mode: 0 hold, 1 run, 2 stop/ramp-down (settable while running).
     initial : float
         Displacement sent until the producer yields its first value [m].
+    priority : int or None
+        Real-time (``SCHED_FIFO``) priority for the sender thread where the OS allows it (root,
+        ``CAP_SYS_NICE`` or an ``rtprio`` limit); elsewhere, or with None, the thread keeps
+        normal scheduling. It sleeps between frames, so it cannot starve the machine.
 
     Attributes
     ----------
     counter, heartbeat, frames_sent, new_setpoints, stale_frames, skipped_periods : int
         Live counts (``stale_frames``: frames repeating the last value, counter frozen).
+    realtime_priority : int or None
+        The sender thread's ``SCHED_FIFO`` priority once it runs (None: normal scheduling).
     discarded_frames : int
         Frames received on an owned bus and thrown away (it only sends; none on SocketCAN,
         where the kernel is told to deliver none).
@@ -100,6 +111,7 @@ class SetpointStream:
         lookahead: int = 4,
         max_consecutive_errors: int = 50,
         own_bus: bool = False,
+        priority: int | None = REALTIME_PRIORITY,
     ) -> None:
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate must be a positive number of Hz, got {rate}")
@@ -122,6 +134,8 @@ class SetpointStream:
         self.send_times: list[float] = []
         self.record_times = False
         self.max_consecutive_errors = max_consecutive_errors
+        self.priority = priority
+        self.realtime_priority: int | None = None
         self._consecutive = 0
         self._own_bus = own_bus
         self.discarded_frames = 0
@@ -248,6 +262,8 @@ class SetpointStream:
             self.send_times.append(time.perf_counter())
 
     def _run(self) -> None:
+        if self.priority is not None:
+            self.realtime_priority = _realtime(self.priority)
         t0 = time.perf_counter()
         k = 0
         while not self._stop.is_set():
@@ -301,3 +317,17 @@ class SetpointStream:
         tb: TracebackType | None,
     ) -> None:
         self.stop()
+
+
+def _realtime(priority: int) -> int | None:
+    """Give the calling thread ``SCHED_FIFO`` at ``priority``; None where not permitted.
+
+    Under load the OS, not the GIL, is what holds a normal thread off its period: with the full
+    test suite running beside the demo's live view the sender's largest gap was 11-39 ms with
+    normal scheduling and 7-16 ms with this (3 runs each).
+    """
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (OSError, AttributeError):  # no permission, or not Linux
+        return None
+    return priority
