@@ -50,6 +50,8 @@ SWITCH_INTERVAL = 0.001
 """[s] thread switch interval while a stream runs (see :meth:`SetpointStream.start`)."""
 REALTIME_PRIORITY = 20
 """Default ``SCHED_FIFO`` priority of the sender thread (1-99; see :class:`SetpointStream`)."""
+MIN_SLEEP = 2e-4
+"""[s] the sender sleeps at least this long per frame, even when behind schedule."""
 MODE_HOLD, MODE_RUN, MODE_STOP = 0, 1, 2
 _COUNTER_MOD = 1 << 16
 _HEARTBEAT_MOD = 1 << 8
@@ -282,8 +284,10 @@ class SetpointStream:
                 skip = int(late // self.period)
                 self.skipped_periods += skip
                 k += skip
-            delay = t0 + k * self.period - time.perf_counter()
-            if delay > 0 and self._stop.wait(delay):
+            # never a busy loop: behind schedule, a real-time thread would keep the CPU from
+            # every normal one (a slow or single-CPU machine), so it always sleeps a little
+            delay = max(t0 + k * self.period - time.perf_counter(), MIN_SLEEP)
+            if self._stop.wait(delay):
                 return
 
     def check(self) -> None:
