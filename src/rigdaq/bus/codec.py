@@ -254,12 +254,22 @@ def _extract(
     return raw
 
 
-def _physical(raw: NDArray[Any], sig: SignalLayout, scaling: bool) -> NDArray[Any]:
+def _physical(
+    raw: NDArray[Any], sig: SignalLayout, scaling: bool, out: NDArray[np.float64] | None = None
+) -> NDArray[Any]:
+    """Raw integers to the decoded values; written into ``out`` (as float64) when given."""
     if not scaling or sig.is_integer:
-        return raw if raw.dtype == np.int64 or sig.length == 64 else raw.astype(np.int64)
-    phys = raw.astype(np.float64) * sig.scale
-    # raw 0 gives +0.0 either way, so skipping a zero offset keeps cantools' exact results
-    return phys + sig.offset if sig.offset else phys
+        value = raw if raw.dtype == np.int64 or sig.length == 64 else raw.astype(np.int64)
+        if out is None:
+            return value
+        out[...] = value
+        return out
+    # float64(raw) * scale (+ offset); raw 0 gives +0.0 either way, so skipping a zero offset
+    # keeps cantools' exact results
+    phys = np.multiply(raw, sig.scale, dtype=np.float64, out=out)
+    if sig.offset:
+        phys += sig.offset
+    return phys
 
 
 def _block_word(block: FrameBlock, big_endian: bool) -> NDArray[np.uint64]:
@@ -350,14 +360,20 @@ class BlockDecoder:
         Faster than ``decode_message(name, block.data[rows])``: the block's first 8 bytes are
         read as one 64-bit word array, shared by every message of the block.
         """
-        layout = self.message(name)
         if block.data.shape[1] != 8 or self._width[name] != 8:
             return self.decode_message(name, block.data[rows], scaling=scaling)
-        cache: _Words = {}
-        for big in {s.big_endian for s in layout.signals}:
-            cache[(0, big)] = _block_word(block, big)[rows]
+        layout = self.message(name)
+        cache = self._row_words(layout, block, rows)
         return {
             s.name: _physical(_extract(block.data, s, cache), s, scaling) for s in layout.signals
+        }
+
+    @staticmethod
+    def _row_words(layout: MessageLayout, block: FrameBlock, rows: NDArray[np.intp]) -> _Words:
+        """The first 64-bit word of each frame ``rows``, in each byte order ``layout`` uses."""
+        return {
+            (0, big): _block_word(block, big)[rows]
+            for big in {s.big_endian for s in layout.signals}
         }
 
     def decode_rows_into(
@@ -378,20 +394,12 @@ class BlockDecoder:
                 dst[...] = decoded.pop(sig)
             return decoded
         layout = self.message(name)
-        cache: _Words = {}
-        for big in {s.big_endian for s in layout.signals}:
-            cache[(0, big)] = _block_word(block, big)[rows]
+        cache = self._row_words(layout, block, rows)
         rest: dict[str, NDArray[Any]] = {}
         for s in layout.signals:
-            raw = _extract(block.data, s, cache)
+            value = _physical(_extract(block.data, s, cache), s, True, out.get(s.name))
             if s.name not in out:
-                rest[s.name] = _physical(raw, s, True)
-            elif s.is_integer:
-                out[s.name][...] = raw
-            else:  # float64(raw) * scale + offset, as _physical
-                dst = np.multiply(raw, s.scale, out=out[s.name])
-                if s.offset:
-                    dst += s.offset
+                rest[s.name] = value
         return rest
 
     def split(self, block: FrameBlock) -> dict[str, NDArray[np.intp]]:
