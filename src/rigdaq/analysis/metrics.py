@@ -312,17 +312,18 @@ def all_metrics(
     predicted: npt.ArrayLike,
     noise_floor: float = 25.0,
     level: float = 10.0,
+    threshold: float = 100.0,
 ) -> dict[str, float]:
     """Every metric of Kat (2012) Ch 5 in percent, as one flat dict.
 
     Keys: ``sg_magnitude``, ``sg_phase``, ``sg_comprehensive``, ``russell_*`` likewise,
     ``mre_mean`` and ``mre_p_mean`` (m%REm with P), ``mre_level`` and ``mre_p_level`` (m%REs at
-    ``level`` with P); m%RE at threshold 100 % with measured |F| below ``noise_floor`` set to 0
-    (the thesis used 25 N).
+    ``level`` with P); m%RE at ``threshold`` (default 100 %) with measured |F| below
+    ``noise_floor`` set to 0 (the thesis used 25 N).
     """
     sg = sprague_geers(measured, predicted)
     ru = russell(measured, predicted)
-    re = modified_re(measured, predicted, level=level, noise_floor=noise_floor)
+    re = modified_re(measured, predicted, threshold, level, noise_floor)
     values = {
         "sg_magnitude": sg.magnitude,
         "sg_phase": sg.phase,

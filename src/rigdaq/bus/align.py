@@ -177,6 +177,16 @@ class SampleBlock:
     def __getitem__(self, column: str) -> NDArray[np.float64]:
         return self.values[column]
 
+    def take(self, index: NDArray[np.intp] | NDArray[np.bool_] | slice) -> SampleBlock:
+        """The samples selected by an index, mask or slice, in that order."""
+        return SampleBlock(
+            self.sample[index],
+            self.counter[index],
+            self.arrival[index],
+            self.complete[index],
+            {c: v[index] for c, v in self.values.items()},
+        )
+
     @classmethod
     def concatenate(cls, blocks: Sequence[SampleBlock], columns: Sequence[str]) -> SampleBlock:
         """Join blocks in order."""

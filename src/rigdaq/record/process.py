@@ -36,24 +36,7 @@ __all__ = ["Conversion", "ProcessResult", "process_run"]
 
 def _select(blocks: Sequence[SampleBlock], columns: Sequence[str], lo: int, hi: int) -> SampleBlock:
     whole = SampleBlock.concatenate(list(blocks), columns)
-    keep = (whole.sample >= lo) & (whole.sample < hi)
-    return SampleBlock(
-        whole.sample[keep],
-        whole.counter[keep],
-        whole.arrival[keep],
-        whole.complete[keep],
-        {c: v[keep] for c, v in whole.values.items()},
-    )
-
-
-def _rows(samples: SampleBlock, keep: np.ndarray) -> SampleBlock:
-    return SampleBlock(
-        samples.sample[keep],
-        samples.counter[keep],
-        samples.arrival[keep],
-        samples.complete[keep],
-        {c: v[keep] for c, v in samples.values.items()},
-    )
+    return whole.take((whole.sample >= lo) & (whole.sample < hi))
 
 
 class Conversion:
@@ -124,10 +107,10 @@ class Conversion:
             if before.all():
                 break
             if before.any():
-                out.append(self._convert(_rows(rest, before)))
+                out.append(self._convert(rest.take(before)))
             t = self.pending.pop(0)
             self.tare(int(t["sample_start"]), int(t["sample_stop"]), applies_from=at)
-            rest = _rows(rest, ~before)
+            rest = rest.take(~before)
         if len(rest):
             out.append(self._convert(rest))
         return out

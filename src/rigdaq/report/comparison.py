@@ -23,7 +23,7 @@ from rigdaq.analysis import metrics as mt
 from rigdaq.analysis.epls import MODELS
 from rigdaq.analysis.fit import fit_epls
 from rigdaq.analysis.nn import train_neural_spring
-from rigdaq.report.markdown import table
+from rigdaq.report.markdown import COMPARISON_KEYS, METRIC_HEADERS, table
 from rigdaq.report.outputs import Progress, free_stem, write_text
 from rigdaq.report.run_data import RunData, load_run, signal_window
 
@@ -40,15 +40,7 @@ FloatArray = NDArray[np.float64]
 EPLS_NAMES = tuple(MODELS)
 NN_INPUTS = {"nn-velocity": "velocity", "nn-play": "play"}
 COMPARE_HEADERS = (
-    "model",
-    "S&G M [%]",
-    "S&G P [%]",
-    "S&G C [%]",
-    "Russell M [%]",
-    "Russell P [%]",
-    "Russell C [%]",
-    "m%REm [%] (P)",
-    "m%REs (P)",
+    *METRIC_HEADERS,
     "rms [N]",
     "eval [ms]",
     "samples/s",
@@ -178,8 +170,7 @@ def score_row(s: ModelScore) -> list[object]:
     """One row of the comparison table (:data:`COMPARE_HEADERS`)."""
     m = s.metrics
     row: list[object] = [s.name]
-    keys = [f"{a}_{b}" for a in ("sg", "russell") for b in ("magnitude", "phase", "comprehensive")]
-    row += [f"{m[k]:.3f}" for k in keys]
+    row += [f"{m[k]:.3f}" for k in COMPARISON_KEYS]
     row.append(f"{m['mre_mean']:.3g} ({m['mre_p_mean']:.3g})")
     row.append(f"{m['mre_level']:g}% ({m['mre_p_level']:.3g})")
     row += [f"{s.rms:.4g}", f"{s.seconds * 1e3:.3g}", f"{s.samples_per_second:.3g}"]

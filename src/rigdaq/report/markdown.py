@@ -6,7 +6,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy.typing as npt
 
-from rigdaq.analysis.metrics import modified_re, russell, sprague_geers
+from rigdaq.analysis.metrics import all_metrics
 
 METRIC_HEADERS = (
     "model",
@@ -19,6 +19,12 @@ METRIC_HEADERS = (
     "m%REm [%] (P)",
     "m%REs (P)",
 )
+COMPARISON_KEYS = tuple(
+    f"{metric}_{part}"
+    for metric in ("sg", "russell")
+    for part in ("magnitude", "phase", "comprehensive")
+)
+"""The keys of :func:`rigdaq.analysis.metrics.all_metrics` behind the S&G and Russell columns."""
 
 
 def _cell(value: object) -> str:
@@ -74,13 +80,11 @@ def metrics_table(
     headers = list(METRIC_HEADERS) + (["time [s]"] if seconds is not None else [])
     rows = []
     for name, predicted in predictions.items():
-        sg, ru = sprague_geers(measured, predicted), russell(measured, predicted)
-        mre = modified_re(measured, predicted, threshold, level, noise_floor)
+        m = all_metrics(measured, predicted, noise_floor, level, threshold)
         row: list[object] = [name]
-        row += [f"{float(v):.2f}" for v in (sg.magnitude, sg.phase, sg.comprehensive)]
-        row += [f"{float(v):.2f}" for v in (ru.magnitude, ru.phase, ru.comprehensive)]
-        row += [f"{float(mre.mean):.4g} ({float(mre.p_mean):.4g})"]
-        row += [f"{level:g}% ({float(mre.p_level or 0.0):.4g})"]
+        row += [f"{m[k]:.2f}" for k in COMPARISON_KEYS]
+        row += [f"{m['mre_mean']:.4g} ({m['mre_p_mean']:.4g})"]
+        row += [f"{level:g}% ({m['mre_p_level']:.4g})"]
         if seconds is not None:
             row.append(float(seconds.get(name, float("nan"))))
         rows.append(row)
