@@ -10,42 +10,15 @@ import pytest
 import yaml
 
 from rigdaq.commands import compare, fit, report
-from rigdaq.config import load_rig
-from rigdaq.config.sequence import load_sequence
 from rigdaq.errors import RecordingError
-from rigdaq.sequence.drivers import SteppedDriver
-from rigdaq.sequence.runner import Runner
 
-ROOT = Path(__file__).resolve().parents[1]
-SEQUENCE = """\
-rigdaq: sequence/1
-name: report-test
-description: "tare, then the short modified signal 1"
-steps:
-  - tare: {duration: 1 s}
-  - signal: {name: 1m-short}
-"""
+from .report.conftest import record_once
 
 
 @pytest.fixture(scope="session")
 def cmd_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The session's recording: the one tests/report/test_run_report.py makes, if it did."""
-    base = tmp_path_factory.getbasetemp() / "report-run"
-    runs = base / "recordings"
-    done = sorted(runs.glob("*/run.h5")) if runs.is_dir() else []
-    if done:
-        return done[0].parent
-    base.mkdir(parents=True, exist_ok=True)
-    seq = base / "sequence.yaml"
-    seq.write_text(SEQUENCE)
-    rig = load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml")
-    driver = SteppedDriver(rig, channel="rigdaq-test-cmd-reports")
-    try:
-        result = Runner(rig, load_sequence(seq), driver, root=runs).run()
-    finally:
-        driver.close()
-    assert result.status == "success"
-    return result.run.path
+    return record_once(tmp_path_factory.getbasetemp() / "report-run", "rigdaq-test-cmd-reports")
 
 
 def call(module: object, name: str, argv: Sequence[str]) -> int:

@@ -9,22 +9,10 @@ import yaml
 from rigdaq.config import HANGER_POSITIONS, load_calibration, load_rig
 from rigdaq.errors import ConfigError
 
+from ..thesis import TABLE_A3
+
 ROOT = Path(__file__).resolve().parents[2]
 RIGS = sorted(p for p in (ROOT / "rigs").glob("*.yaml") if "rigdaq: rig/1" in p.read_text())
-THESIS_E = {
-    "L1": 207.09,
-    "L2": 192,
-    "L3": 200.41,
-    "L4": 211.54,
-    "L5": 211.34,
-    "L6": 208.4,
-    "L7": 210,
-    "L8": 211.5,
-    "L9": 211,
-    "L10": 210.4,
-    "L12": 211,
-    "L13": 211.35,
-}
 
 
 @pytest.fixture
@@ -66,7 +54,7 @@ def test_shipped_calibrations_carry_thesis_values():
         if c.cell == "L11":
             assert c.youngs_modulus is None and not c.usable
         else:
-            assert c.youngs_modulus == pytest.approx(THESIS_E[c.cell] * 1e9)
+            assert c.youngs_modulus == pytest.approx(TABLE_A3[c.cell] * 1e9)
     l1 = load_calibration(ROOT / "calibration" / "L1.yaml")
     assert l1.area_nominal and l1.area == pytest.approx(1e-4)
     l2 = load_calibration(ROOT / "calibration" / "L2.yaml")

@@ -23,41 +23,9 @@ from rigdaq.sequence.drivers import SteppedDriver
 from rigdaq.sequence.runner import Runner
 from rigdaq.sim.truth import load_truth
 
-ROOT = Path(__file__).resolve().parents[2]
-RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
+from .conftest import ROOT, SEQUENCE
+
 TRUTH = load_truth(ROOT / "rigs" / "sim" / "multileaf.sim.yaml").spring
-SEQUENCE = """\
-rigdaq: sequence/1
-name: report-test
-description: "tare, then the short modified signal 1"
-steps:
-  - tare: {duration: 1 s}
-  - signal: {name: 1m-short}
-"""
-
-
-def record_once(base: Path, channel: str) -> Path:
-    """A virtual-rig run of SEQUENCE under ``base`` (reused if it was made already)."""
-    runs = base / "recordings"
-    done = sorted(runs.glob("*/run.h5")) if runs.is_dir() else []
-    if done:
-        return done[0].parent
-    base.mkdir(parents=True, exist_ok=True)
-    seq_path = base / "sequence.yaml"
-    seq_path.write_text(SEQUENCE)
-    rig = load_rig(RIG)
-    driver = SteppedDriver(rig, channel=channel)
-    try:
-        result = Runner(rig, load_sequence(seq_path), driver, root=runs).run()
-    finally:
-        driver.close()
-    assert result.status == "success", result.reason
-    return result.run.path
-
-
-@pytest.fixture(scope="session")
-def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    return record_once(tmp_path_factory.getbasetemp() / "report-run", "rigdaq-test-reports")
 
 
 @pytest.fixture(scope="module")

@@ -10,38 +10,10 @@ import yaml
 from rigdaq.errors import ConfigError
 from rigdaq.sim.truth import load_truth, truth_from_dict
 
+from ..thesis import TABLE_A1, TABLE_A3
+
 ROOT = Path(__file__).resolve().parents[2]
 SIM = ROOT / "rigs" / "sim"
-
-# Kat (2012) Table A.3 [GPa] and Table A.1 [m^2]; L1 area nominal 10 x 10 mm, L11 E = mean.
-TABLE_A3 = {
-    "L1": 207.09,
-    "L2": 192,
-    "L3": 200.41,
-    "L4": 211.54,
-    "L5": 211.34,
-    "L6": 208.4,
-    "L7": 210,
-    "L8": 211.5,
-    "L9": 211,
-    "L10": 210.4,
-    "L12": 211,
-    "L13": 211.35,
-}
-TABLE_A1 = {
-    "L2": 0.00010754,
-    "L3": 0.00010421,
-    "L4": 0.00009604,
-    "L5": 0.00009614,
-    "L6": 0.00009751,
-    "L7": 0.00009851,
-    "L8": 0.00009496,
-    "L9": 0.00009712,
-    "L10": 0.00009752,
-    "L11": 0.00009900,
-    "L12": 0.00009545,
-    "L13": 0.00009487,
-}
 
 
 @pytest.mark.parametrize("name", ["multileaf", "parabolic"])
