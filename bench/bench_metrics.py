@@ -8,10 +8,9 @@ from __future__ import annotations
 
 import functools
 import math
-import time
-from collections.abc import Callable
 
 import numpy as np
+from _common import best
 
 from rigdaq.analysis.metrics import modified_re, russell, sprague_geers
 
@@ -38,15 +37,6 @@ def _plain(m: list[float], p: list[float]) -> tuple[float, float, float]:
     return sg, phase, p_mean
 
 
-def _best(func: Callable[[], object], repeat: int = 3) -> float:
-    best = math.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        func()
-        best = min(best, time.perf_counter() - start)
-    return best
-
-
 def main() -> None:
     rng = np.random.default_rng(0)
     t = np.linspace(0.0, 2000.0, N)
@@ -58,14 +48,14 @@ def main() -> None:
         russell(m, p)
         modified_re(m, p, level=10.0, noise_floor=25.0)
 
-    fast = _best(all_three)
+    fast = best(all_three)
     per_metric = {
-        "sprague_geers": _best(functools.partial(sprague_geers, m, p)),
-        "russell": _best(functools.partial(russell, m, p)),
+        "sprague_geers": best(functools.partial(sprague_geers, m, p)),
+        "russell": best(functools.partial(russell, m, p)),
     }
-    per_metric["modified_re"] = _best(lambda: modified_re(m, p, level=10.0, noise_floor=25.0))
+    per_metric["modified_re"] = best(lambda: modified_re(m, p, level=10.0, noise_floor=25.0))
     ml, pl = m[:N_LOOP].tolist(), p[:N_LOOP].tolist()
-    slow = _best(lambda: _plain(ml, pl), repeat=1) * N / N_LOOP
+    slow = best(lambda: _plain(ml, pl), repeat=1) * N / N_LOOP
     print(f"samples: {N:,}")
     for name, seconds in per_metric.items():
         print(f"  {name:14s} {seconds:7.3f} s")

@@ -7,24 +7,14 @@ Run ``python bench/bench_nn.py``. Kat (2012) found its NN 3x faster than its EPL
 from __future__ import annotations
 
 import functools
-import math
-import time
-from collections.abc import Callable
+
+from _common import best
 
 from rigdaq.analysis.epls import ElasticLinear, ElasticNonlinear
 from rigdaq.analysis.nn import grey_box_path, train_neural_spring
 
 N = 2_000_000
 FS = 100.0
-
-
-def _best(func: Callable[[], object], repeat: int = 5) -> float:
-    best = math.inf
-    for _ in range(repeat):
-        start = time.perf_counter()
-        func()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def main() -> None:
@@ -47,11 +37,11 @@ def main() -> None:
     spring.force(x[:1000])
     linear.force(x[:1000])
     times = {
-        "EPLS elastic-nonlinear": _best(lambda: spring.force(x)),
-        "EPLS elastic-linear": _best(lambda: linear.force(x)),
+        "EPLS elastic-nonlinear": best(lambda: spring.force(x), repeat=5),
+        "EPLS elastic-linear": best(lambda: linear.force(x), repeat=5),
     }
     for name, net in nets.items():
-        times[name] = _best(functools.partial(net.force, x, dt), repeat=3)
+        times[name] = best(functools.partial(net.force, x, dt), repeat=3)
     print(f"samples: {x.size:,}")
     for name, seconds in times.items():
         rate = x.size / seconds / 1e6

@@ -19,26 +19,13 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
+from _common import BUS_RATE, fast_rig
 from mcap.reader import NonSeekingReader
 
-from rigdaq.config import Rig
-from rigdaq.config.rig import parse_rig
 from rigdaq.record.mcap_writer import FrameRecorder
 from rigdaq.record.metadata import run_metadata
 from rigdaq.record.run import finish_file, new_run
 from rigdaq.record.synthetic import SyntheticFrames
-
-BUS_RATE = 8000.0
-RIG = Path(__file__).resolve().parents[1] / "rigs" / "multileaf-spring-only.yaml"
-
-
-def fast_rig() -> tuple[Rig, str]:
-    """The default rig with its sample clock at 1 kHz: 8 frames a sample make 8,000 frames/s
-    (the shipped 500 Hz gives 4,000). Returns the rig and its YAML text to embed."""
-    data = yaml.safe_load(RIG.read_text())
-    data["can"]["sample_rate"] = f"{BUS_RATE / 8:g} Hz"
-    return parse_rig(RIG, data), yaml.safe_dump(data)
 
 
 def record(root: Path, minutes: float) -> tuple[Path, int]:

@@ -18,27 +18,14 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
+from _common import BUS_RATE, fast_rig
 from mcap.writer import Writer
 
 from rigdaq.bus.samples import SampleDecoder
-from rigdaq.config import Rig
-from rigdaq.config.rig import parse_rig
 from rigdaq.record.canjson import FRAME_SCHEMA
 from rigdaq.record.frames import FLAG_NAMES, Frames
 from rigdaq.record.live import LiveRecording
 from rigdaq.record.synthetic import SyntheticFrames
-
-BUS_RATE = 8000.0  # frames/s on a saturated 1 Mbit/s bus
-RIG = Path(__file__).resolve().parents[1] / "rigs" / "multileaf-spring-only.yaml"
-
-
-def fast_rig() -> tuple[Rig, str]:
-    """The default rig with its sample clock at 1 kHz: 8 frames a sample make 8,000 frames/s
-    (the shipped 500 Hz gives 4,000). Returns the rig and its YAML text to embed."""
-    data = yaml.safe_load(RIG.read_text())
-    data["can"]["sample_rate"] = f"{BUS_RATE / 8:g} Hz"
-    return parse_rig(RIG, data), yaml.safe_dump(data)
 
 
 def _baseline(frames: list[Frames], path: Path) -> float:
