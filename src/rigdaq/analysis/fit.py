@@ -7,12 +7,13 @@ every parameter by least squares on the whole force history.
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import least_squares
 
+from rigdaq.analysis import fit_status as fs
 from rigdaq.analysis import metrics as mt
 from rigdaq.analysis.epls import MODELS, ElasticLinear, ElasticNonlinear, SmoothEPLS
 from rigdaq.analysis.loops import Branch, Record, split_record
@@ -43,6 +44,12 @@ class FitResult:
     metrics : dict
         Sprague & Geers, Russell and m%RE (m%REm and m%REs at 10 %) of the fitted force against
         the measured one, in percent (:mod:`rigdaq.analysis.metrics`).
+    status : FitStatus
+        Convergence, iterations, cost, active bounds, undetermined parameters, the halves' fits.
+    warnings : tuple of FitWarning
+        Named reasons not to trust the fit (:mod:`rigdaq.analysis.fit_status`); a sigma is
+        ``inf`` for a parameter the data cannot determine and ``nan`` for one held at a bound,
+        never 0.
     """
 
     model: str
@@ -55,6 +62,13 @@ class FitResult:
     metrics: dict[str, float] = field(default_factory=dict)
     bootstrap: dict[str, float] = field(default_factory=dict)
     bootstrap_rounds: int = 0
+    status: fs.FitStatus = field(default_factory=lambda: fs.FitStatus(True, "", 0, 0.0))
+    warnings: tuple[fs.FitWarning, ...] = ()
+
+    @property
+    def causes(self) -> tuple[str, ...]:
+        """The causes of the warnings (``model-error``, ``drift``, ``pinned`` ...)."""
+        return tuple(w.cause for w in self.warnings)
 
     def build(self) -> ElasticLinear | ElasticNonlinear | SmoothEPLS:
         """The fitted model, ready for ``.force(x)``."""
@@ -186,6 +200,7 @@ def fit_epls(
     noise_floor: float = 25.0,
     bootstrap: int = 0,
     seed: int = 0,
+    halves: bool = True,
     progress: Callable[[int, int], None] | None = None,
 ) -> FitResult:
     """Fit an EPLS model to a measured force-displacement record.
@@ -209,21 +224,33 @@ def fit_epls(
         the times its branch was drawn. Needs at least 4 branches.
     seed : int
         Seed of the bootstrap draws (the result is reproducible).
+    halves : bool, default True
+        Also fit each half of the record (split at the turning point nearest the middle) and
+        warn ``drift`` when they disagree (:mod:`rigdaq.analysis.fit_status`).
     progress : callable, optional
         Called ``progress(done, total)`` after each bootstrap round.
 
     Returns
     -------
     FitResult
+        With ``status`` (convergence, cost, iterations, active bounds, undetermined
+        parameters) and ``warnings`` (named causes, :mod:`rigdaq.analysis.fit_status`).
 
     Notes
     -----
     The least squares (scipy ``least_squares``, trust-region reflective) minimise
     sum (F_model - F)^2 over the whole history in the variables kUL, kL - kUL, k - kL (all
-    >= 0, so k > kL >= kUL holds) and fy in (0, 1]. Standard deviations come from
-    s^2 (J^T J)^-1 with s^2 the residual variance; residuals of a hysteresis fit are
-    correlated, so read them as a lower bound. The branch bootstrap keeps the correlation within
-    a branch and is the more honest figure when noise is not white (drift, a slow offset).
+    >= 0, so k > kL >= kUL holds) and fy in [0.05, 1]. Standard deviations come from
+    s^2 (J^T J)^+ with s^2 the residual variance, over the variables off their bounds; a
+    parameter along a null direction of J gets ``inf``, one set by a variable held at its bound
+    ``nan``. Residuals of a hysteresis fit are correlated, so read them as a lower bound; the
+    branch bootstrap keeps the correlation within a branch and is the more honest figure when
+    noise is not white (drift, a slow offset).
+
+    Below fy* = kUL (k - kL) / (kL (k - kUL)) fy does not change the force (the fy plateau,
+    :func:`rigdaq.analysis.fit_status.fy_plateau`), so a start there never moves. The
+    elastic-nonlinear fit therefore starts from the best point of a profile over fy above the
+    plateau, and refits from the profile if it still ends in the plateau.
     """
     xa = np.asarray(x, dtype=np.float64)
     fa = np.asarray(force, dtype=np.float64)
@@ -244,29 +271,169 @@ def fit_epls(
     th0 = _to_theta(p0, scale)
     lower = np.array([1e-3, 0.0, 1e-3, 0.05][: th0.size])
     upper = np.array([np.inf, np.inf, np.inf, 1.0][: th0.size])
-    sol = least_squares(residual, np.clip(th0, lower, upper), bounds=(lower, upper), method="trf")
+    bounds = (lower, upper)
+    sol, starts = _solve(residual, np.clip(th0, lower, upper), bounds, scale)
     params = _from_theta(sol.x, scale)
-    boot = _bootstrap(residual, sol.x, (lower, upper), record, bootstrap, seed, progress)
-    r = sol.fun
-    dof = max(r.size - th0.size, 1)
-    cov_th = np.linalg.pinv(sol.jac.T @ sol.jac) * float(r @ r) / dof
     a = _jacobian_map(th0.size, scale)
-    sd = np.sqrt(np.clip(np.diag(a @ cov_th @ a.T), 0.0, None))
-    predicted = fa + r
+    active = _at_bound(sol, bounds)
+    sd, undetermined = fs.sigmas(sol.jac, sol.fun, a, active)
+    boot = _bootstrap(residual, sol.x, bounds, record, bootstrap, seed, progress)
+    r = sol.fun
+    rms = float(np.sqrt(np.mean(r**2)))
+    keys = list(params)
+    status = fs.FitStatus(
+        converged=bool(sol.status > 0),
+        message=str(sol.message),
+        iterations=int(sol.nfev),
+        cost=float(sol.cost),
+        starts=starts,
+        noise=_noise_sigma(fa),
+        pinned=tuple(fs.CONSTRAINTS[i] for i in np.flatnonzero(active)),
+        undetermined=tuple(k for k, u in zip(keys, undetermined, strict=True) if u),
+        halves=_halves(residual, sol.x, bounds, record, a, keys) if halves else {},
+    )
+    boot_sd: dict[str, float] = {}
+    if boot is not None:
+        spread = np.std(boot @ a.T, axis=0, ddof=1)
+        spread = np.where(np.isfinite(sd), spread, sd)  # undetermined / pinned stay so
+        boot_sd = dict(zip(keys, (float(v) for v in spread), strict=True))
     return FitResult(
         model=model,
         params=params,
-        uncertainty=dict(zip(params, (float(v) for v in sd), strict=True)),
+        uncertainty=dict(zip(keys, (float(v) for v in sd), strict=True)),
         initial=p0,
-        rms=float(np.sqrt(np.mean(r**2))),
+        rms=rms,
         max_error=float(np.max(np.abs(r))),
         n_samples=int(r.size),
-        metrics=mt.all_metrics(fa, predicted, noise_floor),
-        bootstrap={}
-        if boot is None
-        else dict(zip(params, (float(v) for v in np.std(boot @ a.T, axis=0, ddof=1)), strict=True)),
+        metrics=mt.all_metrics(fa, fa + r, noise_floor),
+        bootstrap=boot_sd,
         bootstrap_rounds=0 if boot is None else boot.shape[0],
+        status=status,
+        warnings=_warnings(status, rms, params, float(np.max(np.abs(fa)))),
     )
+
+
+def _solve(
+    residual: Callable[[FloatArray], FloatArray],
+    th0: FloatArray,
+    bounds: tuple[FloatArray, FloatArray],
+    scale: float,
+) -> tuple[Any, int]:
+    """Least squares from the start (and from the fy profile's best point, elastic-nonlinear)."""
+    if th0.size < 4:
+        return least_squares(residual, th0, bounds=bounds, method="trf"), 1
+    th0 = _profile_start(residual, th0, bounds, scale)
+    sol = least_squares(residual, th0, bounds=bounds, method="trf")
+    p = _from_theta(sol.x, scale)
+    if p["fy"] > fs.fy_plateau(p["k"], p["kL"], p["kUL"]) + _PLATEAU_MARGIN:
+        return sol, 1
+    again = least_squares(
+        residual, _profile_start(residual, sol.x, bounds, scale), bounds=bounds, method="trf"
+    )
+    return (again if again.cost < sol.cost else sol), 2
+
+
+def _at_bound(sol: Any, bounds: tuple[FloatArray, FloatArray]) -> NDArray[np.bool_]:
+    """Free variables the solver holds at a bound, or left within 1e-6 of one."""
+    near = [np.isfinite(b) & (np.abs(sol.x - b) <= 1e-6 * (1.0 + np.abs(b))) for b in bounds]
+    return np.asarray((sol.active_mask != 0) | near[0] | near[1])
+
+
+_PLATEAU_MARGIN = 0.01
+_PROFILE_POINTS = 9
+
+
+def _profile_start(
+    residual: Callable[[FloatArray], FloatArray],
+    th: FloatArray,
+    bounds: tuple[FloatArray, FloatArray],
+    scale: float,
+) -> FloatArray:
+    """The start with the best fy of a profile above the plateau (stiffnesses held)."""
+    p = _from_theta(th, scale)
+    lo = min(max(fs.fy_plateau(p["k"], p["kL"], p["kUL"]), bounds[0][3]), 0.98)
+    grid = lo + (1.0 - lo) * np.arange(1, _PROFILE_POINTS + 1) / (_PROFILE_POINTS + 1)
+    candidates = [th] + [np.array([*th[:3], g]) for g in grid]
+    costs = [float(np.sum(residual(c) ** 2)) for c in candidates]
+    return np.clip(candidates[int(np.argmin(costs))], *bounds)
+
+
+def _halves(
+    residual: Callable[[FloatArray], FloatArray],
+    theta: FloatArray,
+    bounds: tuple[FloatArray, FloatArray],
+    record: Record,
+    a: FloatArray,
+    keys: list[str],
+) -> dict[str, tuple[float, float, float, float]]:
+    """(value, sigma) of each parameter fitted to each half of the record, split at the turning
+    point nearest the middle; the model runs over the whole history, the residuals of the other
+    half weigh nothing. Empty when the record has fewer than 4 turning points."""
+    tps = record.turning_points
+    n = int(tps[-1]) + 1
+    if tps.size < 5:
+        return {}
+    split = int(tps[np.argmin(np.abs(tps - n / 2))])
+    idx = np.arange(n)
+    out: list[tuple[FloatArray, FloatArray]] = []
+    for w in (idx < split, idx >= split):
+        weight = w.astype(np.float64)
+        sol = least_squares(
+            lambda th, w=weight: residual(th) * w, theta, bounds=bounds, method="trf"
+        )
+        sd, _ = fs.sigmas(sol.jac, sol.fun, a, _at_bound(sol, bounds))
+        out.append((a @ sol.x, sd))
+    (v1, s1), (v2, s2) = out
+    return {k: (float(v1[i]), float(s1[i]), float(v2[i]), float(s2[i])) for i, k in enumerate(keys)}
+
+
+def _warnings(
+    status: fs.FitStatus, rms: float, params: dict[str, float], peak: float
+) -> tuple[fs.FitWarning, ...]:
+    """The named causes not to trust a fit (:mod:`rigdaq.analysis.fit_status`)."""
+    out = []
+    if not status.converged:
+        out.append(fs.FitWarning("not-converged", status.message))
+    noise = max(status.noise, 1e-5 * peak)
+    if rms > fs.MODEL_ERROR_RATIO * noise:
+        out.append(
+            fs.FitWarning(
+                "model-error",
+                f"rms residual {rms:.4g} N is {rms / noise:.3g} x the noise estimate "
+                f"{status.noise:.3g} N: the model cannot follow the data",
+            )
+        )
+    apart = []
+    for key, (v1, s1, v2, s2) in status.halves.items():
+        combined = float(np.hypot(s1, s2))
+        if np.isfinite(combined) and combined > 0 and abs(v1 - v2) > fs.DRIFT_SIGMAS * combined:
+            apart.append(f"{key} {v1:.5g} vs {v2:.5g} ({abs(v1 - v2) / combined:.3g} sigma)")
+    if apart:
+        out.append(
+            fs.FitWarning(
+                "drift",
+                "fits of the first and second half disagree: "
+                + "; ".join(apart)
+                + " (the spring changed during the record, or the model error depends on "
+                "the amplitude)",
+            )
+        )
+    if status.pinned:
+        out.append(
+            fs.FitWarning(
+                "pinned",
+                f"held at a bound: {', '.join(status.pinned)} (the data want a value the "
+                "model forbids; its sigma is undefined)",
+            )
+        )
+    if status.undetermined:
+        out.append(
+            fs.FitWarning(
+                "undetermined",
+                f"the data do not determine {', '.join(status.undetermined)} (sigma infinite)",
+            )
+        )
+    return tuple(out)
 
 
 def _bootstrap(

@@ -20,6 +20,7 @@ from rigdaq.analysis.fit import FitResult, fit_epls
 from rigdaq.report.markdown import table
 from rigdaq.report.outputs import Progress, free_stem, write_text
 from rigdaq.report.run_data import RunData, load_run, signal_window
+from rigdaq.sim.truth import SpringTruth
 
 __all__ = [
     "METRIC_LABELS",
@@ -59,9 +60,10 @@ class RunFit:
 
     @property
     def truth(self) -> dict[str, float]:
-        """The virtual spring's parameters (empty on a real rig or without a truth file)."""
+        """The virtual spring's EPLS parameters (empty on a real rig, without a truth file, or
+        when the virtual spring is not an EPLS: then the fit has no true parameters)."""
         s = self.run.truth
-        if s is None:
+        if not isinstance(s, SpringTruth):
             return {}
         values = {"k": s.k, "kL": s.kL, "kUL": s.kUL}
         if s.fy is not None:

@@ -21,7 +21,7 @@ import yaml
 from numpy.typing import NDArray
 
 from rigdaq.errors import RecordingError, SignalError
-from rigdaq.sim.truth import SpringTruth, load_truth
+from rigdaq.sim.truth import AnySpringTruth, load_truth
 
 __all__ = ["RunData", "StepWindow", "load_run", "resolve_run_file", "signal_window"]
 
@@ -69,7 +69,7 @@ class RunData:
     lf: float
     lr: float
     hanger_position: str
-    truth: SpringTruth | None = None
+    truth: AnySpringTruth | None = None
     truth_source: str = ""
     contact_points: dict[str, tuple[float, float, float]] = field(default_factory=dict)
 

@@ -20,7 +20,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rigdaq.analysis.epls import MODELS, ElasticLinear, ElasticNonlinear, Stepper
-from rigdaq.sim.truth import SpringTruth
+from rigdaq.sim.springs import BoucWenSpring, SpringStepper, StickSlipSpring
+from rigdaq.sim.truth import AnySpringTruth, BoucWenTruth, SpringTruth, StickSlipTruth
 
 MULTILEAF = SpringTruth(model="elastic-nonlinear", k=4.5e6, kL=1.56e6, kUL=1.30e6, fy=0.869)
 """The virtual multi-leaf spring (same values as ``rigs/sim/multileaf.sim.yaml``)."""
@@ -40,13 +41,27 @@ def spring_model(spring: SpringTruth) -> ElasticLinear | ElasticNonlinear:
     return ElasticLinear(spring.k, spring.kL, spring.kUL)
 
 
+def plant_model(
+    spring: AnySpringTruth,
+) -> ElasticLinear | ElasticNonlinear | BoucWenSpring | StickSlipSpring:
+    """The force model of any spring truth: an EPLS, or a plant of :mod:`rigdaq.sim.springs`."""
+    if isinstance(spring, BoucWenTruth):
+        return BoucWenSpring(spring.k, spring.alpha, spring.beta, spring.gamma)
+    if isinstance(spring, StickSlipTruth):
+        return StickSlipSpring(
+            spring.k_layered, spring.k_stick, spring.interfaces, spring.friction, spring.preload
+        )
+    return spring_model(spring)
+
+
 class LeafSpringPlant:
     """The spring between the actuator and the hangers: displacement in, spring force out.
 
     Parameters
     ----------
-    spring : SpringTruth
-        EPLS parameters; the spring starts virgin at x = 0, F = 0.
+    spring : SpringTruth, BoucWenTruth or StickSlipTruth
+        The simulated spring (the EPLS, or a plant of another kind so that a fit meets model
+        error); it starts virgin at x = 0, F = 0.
 
     Examples
     --------
@@ -55,10 +70,10 @@ class LeafSpringPlant:
     -49920
     """
 
-    def __init__(self, spring: SpringTruth) -> None:
+    def __init__(self, spring: AnySpringTruth) -> None:
         self.spring = spring
-        self.model = spring_model(spring)
-        self._stepper: Stepper = self.model.stepper()
+        self.model = plant_model(spring)
+        self._stepper: Stepper | SpringStepper = self.model.stepper()
 
     def step(self, x: float) -> float:
         """Move to displacement ``x`` [m]; the spring force [N]."""

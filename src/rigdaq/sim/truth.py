@@ -24,7 +24,9 @@ from rigdaq.config._reader import Node, load_yaml
 from rigdaq.errors import ConfigError
 from rigdaq.loadcell.bridge import BRIDGE_TYPES
 
-SPRING_MODELS = ("elastic-linear", "elastic-nonlinear")
+SPRING_MODELS = ("elastic-linear", "elastic-nonlinear", "bouc-wen", "stick-slip")
+"""Spring plants: the two EPLS formulations (:mod:`rigdaq.sim.plant`) and two of another kind
+(:mod:`rigdaq.sim.springs`), so a fit can meet a truth that is not its own model."""
 CELL_POSITIONS = ("X1", "X2", "Y", "Z1", "Z2", "Z3")
 
 
@@ -37,6 +39,37 @@ class SpringTruth:
     kL: float
     kUL: float
     fy: float | None = None
+
+
+@dataclass(frozen=True)
+class BoucWenTruth:
+    """A Bouc-Wen spring (:class:`rigdaq.sim.springs.BoucWenSpring`): k [N/m], beta, gamma [1/m]."""
+
+    k: float
+    alpha: float
+    beta: float
+    gamma: float
+    model: str = "bouc-wen"
+
+
+@dataclass(frozen=True)
+class StickSlipTruth:
+    """A multi-leaf stick-slip stack (:class:`rigdaq.sim.springs.StickSlipSpring`).
+
+    ``k_layered`` [N/m] is the blade stack's layered stiffness (Kat (2012) App. B, ``rigdaq
+    stiffness``), ``blades`` the spring file it came from, ``interfaces`` blades - 1.
+    """
+
+    k_layered: float
+    k_stick: float
+    interfaces: int
+    friction: float
+    preload: float
+    blades: str = ""
+    model: str = "stick-slip"
+
+
+AnySpringTruth = SpringTruth | BoucWenTruth | StickSlipTruth
 
 
 @dataclass(frozen=True)
@@ -105,7 +138,7 @@ class SimTruth:
 
     source: str
     seed: int
-    spring: SpringTruth
+    spring: AnySpringTruth
     suspension: SuspensionTruth
     actuator: ActuatorTruth
     bridge: BridgeTruth
@@ -171,9 +204,13 @@ def _seed(root: Node) -> int:
     return seed
 
 
-def _spring(node: Node) -> SpringTruth:
-    node.only("model", "k", "kL", "kUL", "fy")
+def _spring(node: Node) -> AnySpringTruth:
     model = node.text("model", choices=SPRING_MODELS)
+    if model == "bouc-wen":
+        return _bouc_wen(node)
+    if model == "stick-slip":
+        return _stick_slip(node)
+    node.only("model", "k", "kL", "kUL", "fy")
     k, kL, kUL = (_number(node, key) for key in ("k", "kL", "kUL"))
     if not k > kL > kUL:
         raise ConfigError(node.file, node.path, (k, kL, kUL), "k > kL > kUL (Kat 2012, Ch 3)")
@@ -183,6 +220,39 @@ def _spring(node: Node) -> SpringTruth:
         if not fy < 1.0:
             raise node.error("fy", "a yield fraction between 0 and 1 (Eq 3.4)")
     return SpringTruth(model=model, k=k, kL=kL, kUL=kUL, fy=fy)
+
+
+def _bouc_wen(node: Node) -> BoucWenTruth:
+    node.only("model", "k", "alpha", "beta", "gamma")
+    alpha = _number(node, "alpha", positive=False)
+    if alpha > 1.0:
+        raise node.error("alpha", "a stiffness ratio in [0, 1]")
+    beta = _number(node, "beta", positive=False)
+    gamma = node.raw("gamma")
+    if isinstance(gamma, bool) or not isinstance(gamma, int | float) or abs(gamma) > beta:
+        raise node.error("gamma", f"a number with |gamma| <= beta = {beta!r} [1/m]")
+    return BoucWenTruth(k=_number(node, "k"), alpha=alpha, beta=beta, gamma=float(gamma))
+
+
+def _stick_slip(node: Node) -> StickSlipTruth:
+    node.only("model", "k_layered", "k_stick", "interfaces", "friction", "preload", "blades")
+    k_layered, k_stick = _number(node, "k_layered"), _number(node, "k_stick")
+    if not k_stick >= k_layered:
+        raise node.error("k_stick", f"a stiffness >= k_layered = {k_layered!r} [N/m]")
+    interfaces = node.integer("interfaces")
+    if interfaces < 1:
+        raise node.error("interfaces", "an integer >= 1 (blades - 1)")
+    preload = node.quantity("preload", "force", default=0.0)
+    if preload < 0:
+        raise node.error("preload", "a slip force >= 0 [N]")
+    return StickSlipTruth(
+        k_layered=k_layered,
+        k_stick=k_stick,
+        interfaces=interfaces,
+        friction=_number(node, "friction", positive=False),
+        preload=preload,
+        blades=node.text("blades", default=""),
+    )
 
 
 def _suspension(node: Node) -> SuspensionTruth:

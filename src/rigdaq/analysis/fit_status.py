@@ -1,0 +1,172 @@
+"""Honest EPLS fits: the status of a least-squares fit, its uncertainties and named warnings.
+
+A fit can look exact and be worthless: a parameter the data cannot determine (fy on purely
+elastic data, or in the fy plateau of :func:`fy_plateau`) has a zero Jacobian column, and a
+pseudo-inverse then reports a sigma of 0; a parameter held at a bound gets whatever the other
+directions give it. Here such parameters get ``inf`` (undetermined) or ``nan`` (pinned), never 0,
+and every fit carries warnings with a machine-readable cause:
+
+- ``model-error``: the rms residual is far above the noise estimate (the model cannot follow the
+  data: another hysteresis law, a nonlinear layered region);
+- ``drift``: fits of the two halves of the record disagree beyond their uncertainty (the spring
+  changed during the record, or the model error depends on the amplitude);
+- ``pinned``: a constraint of the fit is active (``kL = kUL``, ``k = kL``, a bound on kUL or fy);
+- ``undetermined``: the data do not constrain a parameter (sigma infinite);
+- ``not-converged``: the optimiser stopped without meeting its tolerances.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = [
+    "DRIFT_SIGMAS",
+    "MODEL_ERROR_RATIO",
+    "FitStatus",
+    "FitWarning",
+    "fy_plateau",
+    "sigmas",
+]
+
+FloatArray = NDArray[np.float64]
+
+MODEL_ERROR_RATIO = 3.0
+"""rms residual / noise estimate above which a fit warns ``model-error``."""
+DRIFT_SIGMAS = 5.0
+"""Combined one-sigma distances between the halves' fits above which a fit warns ``drift``."""
+RANK_RTOL = 1e-6
+"""Singular values of the column-scaled Jacobian below this fraction of the largest are null."""
+
+CONSTRAINTS = ("kUL at its lower bound", "kL = kUL", "k = kL", "fy at a bound")
+"""What an active bound on each free variable (kUL, kL - kUL, k - kL, fy) means."""
+OWNER = (2, 1, 0, 3)
+"""Index in (k, kL, kUL, fy) of the parameter each free variable sets (kUL, kL - kUL, k - kL,
+fy): its sigma is undefined (nan) when that variable is held at its bound."""
+
+
+@dataclass(frozen=True)
+class FitWarning:
+    """One reason not to trust a fit: a ``cause`` (see the module docstring) and a sentence."""
+
+    cause: str
+    message: str
+
+    def __str__(self) -> str:
+        return f"{self.cause}: {self.message}"
+
+
+@dataclass(frozen=True)
+class FitStatus:
+    """How the least squares ended.
+
+    Attributes
+    ----------
+    converged : bool
+        The optimiser met a tolerance (scipy ``status > 0``).
+    message : str
+        The optimiser's own message.
+    iterations : int
+        Residual evaluations of the accepted fit (scipy ``nfev``).
+    cost : float
+        Half the sum of squared residuals [N^2].
+    starts : int
+        Starting points tried (the fy profile may add some, see :func:`fy_plateau`).
+    noise : float
+        Force noise estimate [N] (robust, from second differences).
+    pinned : tuple of str
+        Active constraints (:data:`CONSTRAINTS`).
+    undetermined : tuple of str
+        Parameters the data do not determine (sigma inf).
+    halves : dict
+        (value, sigma, value, sigma) of each parameter fitted to the first and to the second
+        half of the record (empty if not made).
+    """
+
+    converged: bool
+    message: str
+    iterations: int
+    cost: float
+    starts: int = 1
+    noise: float = 0.0
+    pinned: tuple[str, ...] = ()
+    undetermined: tuple[str, ...] = ()
+    halves: dict[str, tuple[float, float, float, float]] = field(default_factory=dict)
+
+
+def fy_plateau(k: float, kL: float, kUL: float) -> float:
+    """The yield fraction below which fy stops affecting an unloading branch.
+
+    From a turning point on the loading line F = kL x, the solid line of slope k meets the
+    unloading line F = kUL x at the force fraction
+    ``fy* = kUL (k - kL) / (kL (k - kUL))`` of the turning-point force; a yield force below that
+    (fy < fy*) is never reached, the branch is elastic-linear (Table 3.1) and the force does not
+    depend on fy. On purely elastic data (kL = kUL) fy* = 1: fy is undetermined.
+
+    Examples
+    --------
+    >>> round(fy_plateau(4.5e6, 1.56e6, 1.30e6), 4)
+    0.7656
+    """
+    return kUL * (k - kL) / (kL * (k - kUL))
+
+
+def sigmas(
+    jac: FloatArray,
+    residual: FloatArray,
+    to_params: FloatArray,
+    active: NDArray[np.bool_],
+) -> tuple[FloatArray, NDArray[np.bool_]]:
+    """One-sigma uncertainty of each parameter, and which ones the data do not determine.
+
+    Parameters
+    ----------
+    jac : (n, p) array
+        Jacobian of the residuals in the free variables.
+    residual : (n,) array
+        Residuals at the solution (zero rows carry no weight).
+    to_params : (p, p) array
+        Linear map from the free variables to the parameters.
+    active : (p,) bool array
+        Free variables held at a bound.
+
+    Returns
+    -------
+    sigma : (p,) array
+        ``sqrt(diag(A C A^T))`` with C = s^2 (J^T J)^+ over the variables off their bounds;
+        ``inf`` where a parameter has a component along a null direction of J, ``nan`` where
+        the variable it owns (:data:`OWNER`) is at a bound.
+    undetermined : (p,) bool array
+        The parameters with ``inf``.
+
+    Notes
+    -----
+    The columns of J are scaled to unit norm before the SVD, so the rank test
+    (:data:`RANK_RTOL`) does not depend on the parameters' units.
+    """
+    free = ~active
+    if not free.any():
+        return np.full(to_params.shape[0], np.nan), np.zeros(to_params.shape[0], bool)
+    j = jac[:, free]
+    norms = np.linalg.norm(j, axis=0)
+    scale = np.where(norms > 0.0, norms, 1.0)
+    _, s, vt = np.linalg.svd(j / scale, full_matrices=False)
+    keep = s > RANK_RTOL * s.max() if s.size and s.max() > 0.0 else np.zeros(s.size, bool)
+    used = np.count_nonzero(residual)
+    dof = max(int(used) - int(keep.sum()), 1)
+    s2 = float(residual @ residual) / dof
+    v = vt.T
+    cov_scaled = (v[:, keep] / s[keep] ** 2) @ v[:, keep].T * s2
+    cov = cov_scaled / np.outer(scale, scale)
+    a = to_params[:, free]
+    sd = np.sqrt(np.clip(np.einsum("ij,jk,ik->i", a, cov, a), 0.0, None))
+    grad = a / scale
+    null = v[:, ~keep]
+    along = np.abs(grad @ null).max(axis=1) if null.size else np.zeros(a.shape[0])
+    undetermined = along > 1e-6 * np.maximum(np.abs(grad).max(axis=1), 1e-300)
+    sd = np.where(undetermined, np.inf, sd)
+    pinned_owner = np.zeros(a.shape[0], bool)
+    pinned_owner[[OWNER[i] for i in np.flatnonzero(active)]] = True
+    return np.where(pinned_owner & ~undetermined, np.nan, sd), undetermined

@@ -1,0 +1,109 @@
+"""Honest fits: status, named warnings and never a zero sigma (rigdaq.analysis.fit_status).
+
+The data come from models the EPLS is not (a Bouc-Wen spring, a stick-slip blade stack of
+rigdaq.sim.springs), from a purely elastic spring, a drifting one and a noisy one.
+"""
+
+import numpy as np
+import pytest
+
+from rigdaq.analysis.epls import ElasticNonlinear
+from rigdaq.analysis.fit import FitResult, fit_epls
+from rigdaq.analysis.fit_status import fy_plateau
+from rigdaq.sim.springs import BoucWenSpring, StickSlipSpring
+
+from .test_fit import MULTI_LEAF, signal1_like
+
+
+def _noise(x: np.ndarray, sigma: float, seed: int) -> np.ndarray:
+    return np.random.default_rng(seed).normal(0.0, sigma, x.size)
+
+
+def _no_zero_sigma(fit: FitResult) -> None:
+    for sd in (*fit.uncertainty.values(), *fit.bootstrap.values()):
+        assert np.isnan(sd) or sd > 1e-9
+
+
+def test_right_model_has_a_clean_status() -> None:
+    x = signal1_like()
+    fit = fit_epls(x, MULTI_LEAF.force(x) + _noise(x, 50.0, 1), bootstrap=10)
+    assert fit.warnings == ()
+    s = fit.status
+    assert s.converged and s.iterations > 0 and s.cost > 0 and s.pinned == () and s.starts >= 1
+    assert s.noise == pytest.approx(50.0, rel=0.1)
+    assert s.cost == pytest.approx(0.5 * fit.rms**2 * fit.n_samples, rel=1e-9)
+    assert set(s.halves) == set(fit.params)
+    _no_zero_sigma(fit)
+
+
+@pytest.mark.parametrize(
+    "spring",
+    [BoucWenSpring(4.5e6, 0.32, 365.0, 365.0), StickSlipSpring(1.31e6, 4.5e6, 7, 0.1, 400.0)],
+    ids=["bouc-wen", "stick-slip"],
+)
+def test_another_hysteresis_model_warns_model_error(spring: object) -> None:
+    x = signal1_like()
+    fit = fit_epls(x, spring.force(x) + _noise(x, 50.0, 2), bootstrap=10)  # type: ignore[attr-defined]
+    assert "model-error" in fit.causes
+    assert fit.rms > 3.0 * fit.status.noise
+    _no_zero_sigma(fit)
+
+
+def test_elastic_data_pins_kl_and_leaves_k_and_fy_undetermined() -> None:
+    """The issue's case: fy got 0.0 (Jacobian) and 9e-16 (bootstrap) on elastic data."""
+    x = signal1_like()
+    fit = fit_epls(x, 1.4e6 * x + _noise(x, 50.0, 3), bootstrap=10)
+    assert {"pinned", "undetermined"} <= set(fit.causes)
+    assert "kL = kUL" in fit.status.pinned
+    assert set(fit.status.undetermined) == {"k", "fy"}
+    assert np.isinf(fit.uncertainty["k"]) and np.isinf(fit.uncertainty["fy"])
+    assert np.isinf(fit.bootstrap["fy"])
+    assert np.isnan(fit.uncertainty["kL"])  # set by the pinned kL - kUL
+    assert 0.0 < fit.uncertainty["kUL"] < 100.0  # the one line the data do determine
+    assert fit.params["kUL"] == pytest.approx(1.4e6, rel=1e-3)
+    _no_zero_sigma(fit)
+
+
+def test_drifting_spring_warns_drift() -> None:
+    """Stiffness 5 % up over the record: the halves' fits are many sigmas apart."""
+    x = signal1_like()
+    f = MULTI_LEAF.force(x) * np.linspace(1.0, 1.05, x.size) + _noise(x, 50.0, 4)
+    fit = fit_epls(x, f)
+    assert "drift" in fit.causes
+    (first, s1, second, s2) = fit.status.halves["kL"]
+    assert second > first and abs(second - first) > 5 * np.hypot(s1, s2)
+    _no_zero_sigma(fit)
+
+
+def test_high_noise_fit_leaves_the_fy_plateau_and_stays_honest() -> None:
+    """500 N noise: no warning, fy above its plateau, every parameter within 4 sigma."""
+    x = signal1_like()
+    fit = fit_epls(x, MULTI_LEAF.force(x) + _noise(x, 500.0, 5))
+    p = fit.params
+    assert p["fy"] > fy_plateau(p["k"], p["kL"], p["kUL"])
+    assert fit.warnings == ()
+    for key, value in p.items():
+        assert abs(value - getattr(MULTI_LEAF, key)) < 4.0 * fit.uncertainty[key], key
+
+
+def test_start_in_the_plateau_is_profiled_out() -> None:
+    """A spring whose truth fy is well above fy*: a start at fy* would never move."""
+    truth = ElasticNonlinear(4.5e6, 1.55e6, 1.2e6, 0.95)
+    x = signal1_like()
+    fit = fit_epls(x, truth.force(x) + _noise(x, 50.0, 6))
+    assert fit.params["fy"] == pytest.approx(0.95, abs=0.01)
+    assert fit.warnings == ()
+
+
+def test_plateau_closed_form() -> None:
+    """fy* is the force fraction where the solid line from a loading-line turning point meets
+    the unloading line (Table 3.1 corner): below it the elastic-nonlinear model is
+    elastic-linear, above it it is not."""
+    k, kL, kUL = 4.5e6, 1.55e6, 1.2e6
+    star = fy_plateau(k, kL, kUL)
+    x = np.concatenate([np.linspace(0.0, -0.03, 301), np.linspace(-0.03, -0.005, 251)])
+    below = [ElasticNonlinear(k, kL, kUL, fy).force(x) for fy in (0.3, star - 1e-6)]
+    np.testing.assert_allclose(below[0], below[1], atol=1e-6)
+    above = ElasticNonlinear(k, kL, kUL, min(star + 0.05, 1.0)).force(x)
+    assert np.max(np.abs(above - below[0])) > 100.0
+    assert fy_plateau(k, kL, kL) == pytest.approx(1.0)
