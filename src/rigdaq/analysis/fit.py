@@ -406,7 +406,8 @@ def _warnings(
     apart = []
     for key, (v1, s1, v2, s2) in status.halves.items():
         combined = float(np.hypot(s1, s2))
-        if np.isfinite(combined) and combined > 0 and abs(v1 - v2) > fs.DRIFT_SIGMAS * combined:
+        big = abs(v1 - v2) > fs.DRIFT_RELATIVE * 0.5 * abs(v1 + v2)
+        if np.isfinite(combined) and big and abs(v1 - v2) > fs.DRIFT_SIGMAS * combined:
             apart.append(f"{key} {v1:.5g} vs {v2:.5g} ({abs(v1 - v2) / combined:.3g} sigma)")
     if apart:
         out.append(

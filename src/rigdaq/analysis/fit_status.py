@@ -8,8 +8,9 @@ and every fit carries warnings with a machine-readable cause:
 
 - ``model-error``: the rms residual is far above the noise estimate (the model cannot follow the
   data: another hysteresis law, a nonlinear layered region);
-- ``drift``: fits of the two halves of the record disagree beyond their uncertainty (the spring
-  changed during the record, or the model error depends on the amplitude);
+- ``drift``: fits of the two halves of the record disagree beyond their uncertainty and by more
+  than :data:`DRIFT_RELATIVE` (the spring changed during the record, or the model error depends
+  on the amplitude);
 - ``pinned``: a constraint of the fit is active (``kL = kUL``, ``k = kL``, a bound on kUL or fy);
 - ``undetermined``: the data do not constrain a parameter (sigma infinite);
 - ``not-converged``: the optimiser stopped without meeting its tolerances.
@@ -23,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "DRIFT_RELATIVE",
     "DRIFT_SIGMAS",
     "MODEL_ERROR_RATIO",
     "FitStatus",
@@ -37,6 +39,10 @@ MODEL_ERROR_RATIO = 3.0
 """rms residual / noise estimate above which a fit warns ``model-error``."""
 DRIFT_SIGMAS = 5.0
 """Combined one-sigma distances between the halves' fits above which a fit warns ``drift``."""
+DRIFT_RELATIVE = 0.01
+"""...and the relative difference above which it does: the Jacobian sigma is a lower bound when
+the residuals are correlated (servo lag, transducer noise through k at a reversal), so on the
+virtual rig the halves of one constant spring differ by several of them, though by under 0.5 %."""
 RANK_RTOL = 1e-6
 """Singular values of the column-scaled Jacobian below this fraction of the largest are null."""
 

@@ -131,6 +131,31 @@ def fit_run(
     return RunFit(data, rows, result, step)
 
 
+def sigma_text(sd: float) -> str:
+    """A one-sigma value as printed: ``inf (undetermined)``, ``nan (pinned)`` or the number."""
+    if np.isinf(sd):
+        return "inf (undetermined)"
+    if np.isnan(sd):
+        return "nan (pinned)"
+    return f"{sd:.3g}"
+
+
+def status_lines(r: FitResult) -> list[str]:
+    """The fit's status and every warning, one line each (``rigdaq fit`` prints them)."""
+    s = r.status
+    lines = [
+        f"status: {'converged' if s.converged else 'NOT converged'} after {s.iterations} "
+        f"evaluations ({s.starts} start{'s' if s.starts > 1 else ''}), cost {s.cost:.4g} N^2, "
+        f"noise estimate {s.noise:.3g} N, rms / noise {r.rms / max(s.noise, 1e-300):.3g}"
+    ]
+    if s.pinned:
+        lines.append(f"at a bound: {', '.join(s.pinned)}")
+    lines += [f"WARNING {w}" for w in r.warnings]
+    if not r.warnings:
+        lines.append("no warnings")
+    return lines
+
+
 def _relative(value: float, truth: float | None) -> str:
     return "" if truth is None else f"{100.0 * (value - truth) / truth:+.2f} %"
 
@@ -145,8 +170,8 @@ def parameter_rows(f: RunFit) -> list[list[object]]:
             [
                 f"{key} [{UNITS.get(key, '')}]",
                 f"{value:.6g}",
-                f"{f.fit.uncertainty[key]:.3g}",
-                f"{f.fit.bootstrap[key]:.3g}" if key in f.fit.bootstrap else "",
+                sigma_text(f.fit.uncertainty[key]),
+                sigma_text(f.fit.bootstrap[key]) if key in f.fit.bootstrap else "",
                 f"{f.fit.initial[key]:.6g}",
                 "" if t is None else f"{t:.6g}",
                 _relative(value, t),
@@ -190,9 +215,11 @@ def fit_text(f: RunFit) -> str:
         f"rms error {r.rms:.4g} N, max |error| {r.max_error:.4g} N "
         f"(peak |F| {float(np.max(np.abs(f.run.force[f.rows]))):.4g} N)",
         metric_line(r.metrics),
+        *status_lines(r),
     ]
-    if f.truth:
-        lines.append(f"truth: {f.run.truth_source} ({f.run.truth.model if f.run.truth else ''})")
+    if f.run.truth is not None:
+        note = "" if f.truth else "; not an EPLS, so no true parameters"
+        lines.append(f"truth: {f.run.truth_source} ({f.run.truth.model}{note})")
     return "\n".join(lines)
 
 
@@ -201,7 +228,7 @@ def fit_markdown(f: RunFit) -> str:
     parts = fit_text(f).split("\n")
     head, body = parts[0], "\n".join(parts[2:])
     body = body.replace("\nrms error", "\n\nrms error").replace("\nS&G M", "\n\nS&G M")
-    body = body.replace("\ntruth:", "\n\ntruth:")
+    body = body.replace("\ntruth:", "\n\ntruth:").replace("\nstatus:", "\n\nstatus:")
     return f"# EPLS fit: {f.fit.model}\n\n{head}\n\n{body}\n"
 
 
@@ -234,6 +261,17 @@ def fit_yaml(f: RunFit) -> dict[str, Any]:
         "max_error": r.max_error,
         "metrics": {k: v for k, v in r.metrics.items()},
         "metrics_units": "percent; noise floor 25 N for m%RE, m%REs at mre_level",
+        "status": {
+            "converged": r.status.converged,
+            "message": r.status.message,
+            "iterations": r.status.iterations,
+            "cost": r.status.cost,
+            "starts": r.status.starts,
+            "noise": r.status.noise,
+            "pinned": list(r.status.pinned),
+            "undetermined": list(r.status.undetermined),
+        },
+        "warnings": [{"cause": w.cause, "message": w.message} for w in r.warnings],
         "uncertainty": {
             "sigma": "least-squares Jacobian, s^2 (J^T J)^-1 (a lower bound)",
             "bootstrap_rounds": r.bootstrap_rounds,
