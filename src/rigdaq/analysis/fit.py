@@ -287,7 +287,7 @@ def fit_epls(
         iterations=int(sol.nfev),
         cost=float(sol.cost),
         starts=starts,
-        noise=_noise_sigma(fa),
+        noise=float(np.hypot(_noise_sigma(fa), params["k"] * _noise_sigma(xa))),
         pinned=tuple(fs.CONSTRAINTS[i] for i in np.flatnonzero(active)),
         undetermined=tuple(k for k, u in zip(keys, undetermined, strict=True) if u),
         halves=_halves(residual, sol.x, bounds, record, a, keys) if halves else {},
@@ -395,7 +395,7 @@ def _warnings(
     if not status.converged:
         out.append(fs.FitWarning("not-converged", status.message))
     noise = max(status.noise, 1e-5 * peak)
-    if rms > fs.MODEL_ERROR_RATIO * noise:
+    if noise > 0.0 and rms > fs.MODEL_ERROR_RATIO * noise:
         out.append(
             fs.FitWarning(
                 "model-error",
@@ -405,6 +405,8 @@ def _warnings(
         )
     apart = []
     for key, (v1, s1, v2, s2) in status.halves.items():
+        if key not in fs.DRIFT_PARAMETERS:
+            continue
         combined = float(np.hypot(s1, s2))
         big = abs(v1 - v2) > fs.DRIFT_RELATIVE * 0.5 * abs(v1 + v2)
         if np.isfinite(combined) and big and abs(v1 - v2) > fs.DRIFT_SIGMAS * combined:

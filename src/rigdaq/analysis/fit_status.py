@@ -6,8 +6,9 @@ pseudo-inverse then reports a sigma of 0; a parameter held at a bound gets whate
 directions give it. Here such parameters get ``inf`` (undetermined) or ``nan`` (pinned), never 0,
 and every fit carries warnings with a machine-readable cause:
 
-- ``model-error``: the rms residual is far above the noise estimate (the model cannot follow the
-  data: another hysteresis law, a nonlinear layered region);
+- ``model-error``: the rms residual is more than :data:`MODEL_ERROR_RATIO` times the noise
+  estimate (the model cannot follow the data: another hysteresis law, a nonlinear layered
+  region);
 - ``drift``: fits of the two halves of the record disagree beyond their uncertainty and by more
   than :data:`DRIFT_RELATIVE` (the spring changed during the record, or the model error depends
   on the amplitude);
@@ -24,6 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 __all__ = [
+    "DRIFT_PARAMETERS",
     "DRIFT_RELATIVE",
     "DRIFT_SIGMAS",
     "MODEL_ERROR_RATIO",
@@ -39,6 +41,9 @@ MODEL_ERROR_RATIO = 3.0
 """rms residual / noise estimate above which a fit warns ``model-error``."""
 DRIFT_SIGMAS = 5.0
 """Combined one-sigma distances between the halves' fits above which a fit warns ``drift``."""
+DRIFT_PARAMETERS = ("k", "kL", "kUL")
+"""The parameters compared between the halves: a spring that changes changes its stiffness; fy
+follows the amplitude content of each half and would flag a constant spring."""
 DRIFT_RELATIVE = 0.01
 """...and the relative difference above which it does: the Jacobian sigma is a lower bound when
 the residuals are correlated (servo lag, transducer noise through k at a reversal), so on the
@@ -81,7 +86,9 @@ class FitStatus:
     starts : int
         Starting points tried (the fy profile may add some, see :func:`fy_plateau`).
     noise : float
-        Force noise estimate [N] (robust, from second differences).
+        Noise estimate [N]: the force noise and the displacement noise through k,
+        ``hypot(sigma_F, k sigma_x)``, each robust from second differences (the displacement
+        noise moves the model, the force noise the measurement).
     pinned : tuple of str
         Active constraints (:data:`CONSTRAINTS`).
     undetermined : tuple of str

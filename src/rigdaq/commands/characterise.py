@@ -1,0 +1,150 @@
+"""``rigdaq characterise SPRING --rig RIG [--virtual]``: the thesis's test programme, fitted and
+cross-validated, with its report (docs/characterise.md)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def register(sub: Any) -> None:
+    p = sub.add_parser(
+        "characterise",
+        help="run a spring's characterisation programme, fit on some signals, validate on the rest",
+    )
+    p.add_argument("spring", help="spring name as the rig file gives it (multi-leaf, parabolic)")
+    p.add_argument("--rig", required=True, help="rig file (its spring, setup and hanger position)")
+    p.add_argument("--virtual", action="store_true", help="run on the virtual rig (stepped)")
+    p.add_argument(
+        "--programme",
+        metavar="FILE",
+        help="programme file (default rigs/sequences/programme/<spring>-<setup>.yaml; with "
+        "--virtual the -short one unless --full)",
+    )
+    p.add_argument("--full", action="store_true", help="with --virtual: the full programme")
+    p.add_argument(
+        "--out", metavar="DIR", help="programme directory (default recordings/characterise/NAME)"
+    )
+    p.add_argument("--signals", default="rigs/signals.yaml", help="signal library file")
+    p.add_argument(
+        "--bootstrap", type=int, default=0, metavar="N", help="bootstrap refits per fit (default 0)"
+    )
+    p.add_argument("--no-networks", action="store_true", help="leave the NN emulators out")
+    p.add_argument(
+        "--analyse-only", action="store_true", help="record nothing: analyse the runs recorded"
+    )
+    p.add_argument(
+        "--yes", action="store_true", help="do not wait for the operator at a hanger position"
+    )
+    p.set_defaults(func=run)
+
+
+def _prompt(args: argparse.Namespace) -> Any:
+    def ask(message: str) -> None:
+        if args.virtual or args.yes:
+            print(f"rigdaq characterise: {message} (not waiting: "
+                  f"{'virtual rig' if args.virtual else '--yes'})")  # fmt: skip
+            return
+        input(f"rigdaq characterise: check {message}, then press Enter (Ctrl-C stops) ")
+
+    return ask
+
+
+def _run_one(args: argparse.Namespace, rig: Any, out: Path) -> Any:
+    from rigdaq.commands.run import _library
+    from rigdaq.errors import RigdaqError
+    from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
+    from rigdaq.sequence.runner import Runner
+
+    library, lib_path = _library(args.signals)
+
+    def one(prun: Any) -> Path:
+        driver: Driver = SteppedDriver(rig) if args.virtual else RealtimeDriver(rig, virtual=False)
+        try:
+            result = Runner(
+                rig, prun.sequence, driver, root=out / "runs", library=library,
+                signals_file=lib_path,
+            ).run()  # fmt: skip
+        finally:
+            driver.close()
+        if result.status != "success":
+            raise RigdaqError(
+                f"run {prun.name} ended {result.status}: {result.reason} (kept in "
+                f"{result.run.path}; rerun the command to try it again)"
+            )
+        return Path(result.run.path)
+
+    return one
+
+
+def run(args: argparse.Namespace) -> int:
+    from rigdaq.config import load_rig
+    from rigdaq.errors import ConfigError
+    from rigdaq.report.characterise import record_programme, require
+    from rigdaq.report.characterise_report import CharacteriseReport, write_report
+    from rigdaq.report.cross_validation import NN_INPUTS, cross_validate
+    from rigdaq.report.outputs import stderr_progress
+    from rigdaq.report.programme import default_programme, load_programme
+    from rigdaq.report.run_data import load_run
+
+    rig = load_rig(args.rig)
+    if args.spring != rig.spring:
+        raise ConfigError(args.rig, "spring", rig.spring, f"the spring asked for, {args.spring!r}")
+    path = args.programme or default_programme(
+        rig.spring, rig.setup, args.virtual and not args.full
+    )
+    programme = load_programme(path)
+    if (programme.spring, programme.setup) != (rig.spring, rig.setup):
+        raise ConfigError(
+            programme.path, "spring", (programme.spring, programme.setup),
+            f"the rig's spring and setup ({rig.spring}, {rig.setup})",
+        )  # fmt: skip
+    out = Path(args.out or Path("recordings") / "characterise" / programme.name)
+    say = stderr_progress("characterise")
+    if programme.shortened:
+        say(f"{programme.name}: SHORTENED signals ({programme.description})")
+    recorded = record_programme(
+        programme, rig, out, _run_one(args, rig, out), prompt=_prompt(args), say=say,
+        record=not args.analyse_only,
+    )  # fmt: skip
+    position = rig.hangers.position
+    require(recorded, programme, position)
+    results = []
+    runs = {}
+    for pos in programme.positions(position):
+        keys = {r.name: r.key(position) for r in programme.runs if (r.position or position) == pos}
+        here = {name: recorded.runs[k] for name, k in keys.items() if k in recorded.runs}
+        if not all(t in here for t in programme.training):
+            continue
+        data = {name: load_run(p) for name, p in here.items()}
+        runs.update({f"{pos}/{n}": d for n, d in data.items()})
+        results.append(
+            cross_validate(
+                data,
+                programme.training,
+                pos,
+                bootstrap=args.bootstrap,
+                networks=() if args.no_networks else tuple(NN_INPUTS),
+                progress=say,
+            )
+        )
+    waiting = tuple(r.key(position) for r in recorded.waiting)
+    report = CharacteriseReport(programme, rig.name, runs, tuple(results), waiting)
+    written = write_report(report, out)
+    for cv in results:
+        for (model, trained), fit in cv.fits.items():
+            for w in fit.warnings:
+                print(f"{cv.position} {model} on {trained}: WARNING {w}")
+    print(f"wrote {written[0]} ({len(written) - 2} plots, {written[1].name})")
+    if waiting:
+        from rigdaq.report.characterise import hanger_text
+
+        nxt = next(r.position for r in recorded.waiting if r.position)
+        print(
+            f"still to record: {', '.join(waiting)}; move the hangers to {hanger_text(nxt)}, "
+            f"set hangers.position in {args.rig} and run this command again",
+            file=sys.stdout,
+        )
+    return 0
