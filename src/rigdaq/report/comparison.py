@@ -6,6 +6,10 @@ formulations, each fitted to the run, and two networks (thesis inputs: displacem
 4-point moving-average velocity; rate-independent inputs: displacement and play operators),
 trained on a decimated copy of the same data. Every model is then evaluated on the full
 record and timed in the same process.
+
+When the run has several signal steps, the models are also fitted and trained on the first
+signal step alone and scored on each of the others (``held_out``), as the thesis validated: a
+network scored on the data it was trained on looks 3-40 times better than it predicts.
 """
 
 from __future__ import annotations
@@ -22,7 +26,7 @@ from numpy.typing import NDArray
 from rigdaq.analysis import metrics as mt
 from rigdaq.analysis.epls import MODELS
 from rigdaq.analysis.fit import fit_epls
-from rigdaq.analysis.nn import train_neural_spring
+from rigdaq.analysis.nn import NeuralSpring, train_neural_spring
 from rigdaq.report.markdown import COMPARISON_KEYS, METRIC_HEADERS, table
 from rigdaq.report.outputs import Progress, free_stem, write_text
 from rigdaq.report.run_data import RunData, load_run, signal_window
@@ -81,6 +85,8 @@ class Comparison:
     train_samples: int
     train_iterations: int
     predictions: dict[str, FloatArray]
+    held_out: tuple[tuple[str, str, ModelScore], ...] = ()
+    """(trained on, validated on, score) per held-out signal step and model."""
 
 
 def _best_time(evaluate: Callable[[], FloatArray], repeats: int) -> tuple[float, FloatArray]:
@@ -94,26 +100,35 @@ def _best_time(evaluate: Callable[[], FloatArray], repeats: int) -> tuple[float,
     return float(best), out
 
 
-def _epls(x: FloatArray, f: FloatArray) -> dict[str, tuple[Callable[[], FloatArray], float]]:
-    models: dict[str, tuple[Callable[[], FloatArray], float]] = {}
+Predictor = Callable[[FloatArray], FloatArray]
+
+
+def _epls(x: FloatArray, f: FloatArray) -> dict[str, tuple[Predictor, float]]:
+    """Each EPLS formulation fitted to (x, f): its force function and the fit time [s]."""
+    models: dict[str, tuple[Predictor, float]] = {}
     for name in EPLS_NAMES:
         t0 = time.perf_counter()
         model = fit_epls(x, f, name).build()  # type: ignore[arg-type]
-        models[name] = (partial(model.force, x), time.perf_counter() - t0)
+        models[name] = (model.force, time.perf_counter() - t0)
     return models
+
+
+def _nn_force(spring: NeuralSpring, dt: float, x: FloatArray) -> FloatArray:
+    return spring.force(x, dt)
 
 
 def _networks(
     x: FloatArray, f: FloatArray, dt: float, train_samples: int, iterations: int
-) -> dict[str, tuple[Callable[[], FloatArray], float]]:
+) -> dict[str, tuple[Predictor, float]]:
+    """Each network trained on decimated (x, f): its force function and the training time."""
     step = max(1, x.size // train_samples)
-    models: dict[str, tuple[Callable[[], FloatArray], float]] = {}
+    models: dict[str, tuple[Predictor, float]] = {}
     for name, inputs in NN_INPUTS.items():
         t0 = time.perf_counter()
         spring = train_neural_spring(
             x[::step], f[::step], inputs=inputs, dt=dt * step, max_nfev=iterations
         )
-        models[name] = (partial(spring.force, x, dt), time.perf_counter() - t0)
+        models[name] = (partial(_nn_force, spring, dt), time.perf_counter() - t0)
     return models
 
 
@@ -155,15 +170,56 @@ def compare_run(
     models.update(_networks(x, f, dt, train_samples, train_iterations))
     say(f"evaluating and timing {len(models)} models")
     scores, predictions = [], {}
-    for name, (evaluate, build) in models.items():
-        seconds, predicted = _best_time(evaluate, repeats)
+    for name, (predict, build) in models.items():
+        seconds, predicted = _best_time(partial(predict, x), repeats)
         predictions[name] = predicted
         rms = float(np.sqrt(np.mean((predicted - f) ** 2)))
         metrics = mt.all_metrics(f, predicted, noise_floor, level)
         scores.append(ModelScore(name, metrics, rms, seconds, x.size, build))
+    held = _held_out(data, noise_floor, level, train_samples, train_iterations, say)
     return Comparison(
-        data, rows, tuple(scores), noise_floor, level, train_samples, train_iterations, predictions
+        data,
+        rows,
+        tuple(scores),
+        noise_floor,
+        level,
+        train_samples,
+        train_iterations,
+        predictions,
+        held if step is None else (),
     )
+
+
+def _held_out(
+    data: RunData,
+    noise_floor: float,
+    level: float,
+    train_samples: int,
+    train_iterations: int,
+    say: Progress,
+) -> tuple[tuple[str, str, ModelScore], ...]:
+    """Fit and train on the first signal step, score on every other signal step."""
+    steps = data.signal_steps
+    if len(steps) < 2:
+        return ()
+    first = steps[0]
+    rows = signal_window(data, first.index)
+    x, f = data.x[rows], data.force[rows]
+    label = f"{first.index} {first.name}"
+    say(f"held out: fitting and training on step {label} alone")
+    models = _epls(x, f)
+    models.update(_networks(x, f, 1.0 / data.sample_rate, train_samples, train_iterations))
+    out = []
+    for s in steps[1:]:
+        vrows = signal_window(data, s.index)
+        xv, fv = data.x[vrows], data.force[vrows]
+        for name, (predict, build) in models.items():
+            predicted = predict(xv)
+            rms = float(np.sqrt(np.mean((predicted - fv) ** 2)))
+            metrics = mt.all_metrics(fv, predicted, noise_floor, level)
+            score = ModelScore(name, metrics, rms, np.nan, xv.size, build)
+            out.append((label, f"{s.index} {s.name}", score))
+    return tuple(out)
 
 
 def score_row(s: ModelScore) -> list[object]:
@@ -181,6 +237,18 @@ def score_row(s: ModelScore) -> list[object]:
 def comparison_table(c: Comparison) -> str:
     """The Markdown table of every model and metric, with the speed columns."""
     return table(COMPARE_HEADERS, [score_row(s) for s in c.scores])
+
+
+HELD_OUT_HEADERS = (METRIC_HEADERS[0], "trained on", "validated on", *METRIC_HEADERS[1:], "rms [N]")
+
+
+def held_out_table(c: Comparison) -> str:
+    """Scores of the models fitted to the first signal step on each other signal step."""
+    rows = []
+    for trained, validated, s in c.held_out:
+        row = score_row(s)[: 1 + len(COMPARISON_KEYS) + 2]
+        rows.append([row[0], trained, validated, *row[1:], f"{s.rms:.4g}"])
+    return table(HELD_OUT_HEADERS, rows)
 
 
 def comparison_markdown(c: Comparison) -> str:
@@ -205,8 +273,25 @@ def comparison_markdown(c: Comparison) -> str:
             f"The slowest EPLS ({slowest_epls.name}) is {ratio:.3g} x as fast as the fastest "
             f"network ({fastest_nn.name}) (Kat (2012) found its NN 3 x faster than its EPLS).",
             "",
+            *_held_out_section(c),
         ]
     )
+
+
+def _held_out_section(c: Comparison) -> list[str]:
+    if not c.held_out:
+        return ["The run has one signal step: no held-out validation (the table above scores "
+                "every model on the data it was fitted to).", ""]  # fmt: skip
+    return [
+        "## Validated on held-out signals",
+        "",
+        "Every model fitted or trained on the first signal step alone, then predicting the "
+        "others from their displacement (Kat (2012) validated so; the table above scores the "
+        "models on the data they were fitted to).",
+        "",
+        held_out_table(c),
+        "",
+    ]
 
 
 def write_comparison(c: Comparison, out: str | Path | None = None, force: bool = False) -> Path:
