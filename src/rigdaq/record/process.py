@@ -150,6 +150,60 @@ class Conversion:
         return fields
 
 
+def zero_windows(events: Sequence[Mapping[str, Any]]) -> list[tuple[str, str, int, int]]:
+    """(signal, "before" or "after", first, stop) sample window of every finished zero check:
+    the step's samples without their first fifth (settling), as the runner measured them."""
+    starts = {e["data"]["index"]: e["data"] for e in events if e["kind"] == "step_start"}
+    out = []
+    for e in events:
+        end = e["data"]
+        start = starts.get(end.get("index")) if e["kind"] == "step_end" else None
+        if start is None or start.get("type") != "zero-check" or end.get("status") != "done":
+            continue
+        if "sample" not in start or "sample" not in end:
+            continue
+        lo, hi = int(start["sample"]), int(end["sample"]) + 1
+        words = str(start["name"]).split()
+        out.append((words[-1], words[2], lo + (hi - lo) // 5, hi))
+    return out
+
+
+class ZeroDrift:
+    """Recomputes the zero drift of every signal with the calibration being applied."""
+
+    def __init__(self, events: Sequence[Mapping[str, Any]], cells: Sequence[str]) -> None:
+        self.pending = zero_windows(events)
+        self.cells = tuple(cells)
+        self.raw: dict[str, dict[str, np.ndarray]] = {}
+        self.entries: list[dict[str, Any]] = []
+
+    def update(self, conv: Conversion) -> None:
+        """Measure every zero check whose window has been pushed completely."""
+        last = conv.last_sample
+        while self.pending and last is not None and self.pending[0][3] <= last + 1:
+            signal, when, lo, hi = self.pending.pop(0)
+            z = self.raw.setdefault(signal, {})
+            z[when] = conv.mean_raw(lo, hi)
+            if "before" in z and "after" in z:
+                drift = {
+                    c: float(a - b)
+                    for c, a, b in zip(self.cells, z["after"], z["before"], strict=True)
+                }
+                self.entries.append(
+                    {"signal": signal, "drift": drift, "max_abs": max(map(abs, drift.values()))}
+                )
+                del self.raw[signal]
+
+    def events(self, events: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+        """The recorded events with their ``zero_drift`` ones replaced by the recomputed."""
+        kept = [e for e in events if e["kind"] != "zero_drift"]
+        return kept + [
+            {"t_ns": 0, "kind": "zero_drift", "message": f"zero drift over signal {d['signal']}",
+             "data": d}
+            for d in self.entries
+        ]  # fmt: skip
+
+
 @dataclass(frozen=True)
 class ProcessResult:
     """What :func:`process_run` wrote: the file, rows, frames read and the link health."""
@@ -227,7 +281,8 @@ def process_run(
     Output: ``run.h5`` if the run has none (after recovery), else
     ``processed/<UTC time>-<calibration hash>.h5``; never an existing file. With
     ``calibration_dir`` the cells' calibrations are read from there instead of the recorded
-    ones (the rig, DBC and sequence always come from the recording).
+    ones (the rig, DBC and sequence always come from the recording). ``/zero_drift`` is
+    recomputed from the zero checks' sample windows with the calibration applied.
 
     Raises
     ------
@@ -253,15 +308,18 @@ def process_run(
         )
         tares = [e["data"] for e in events if e["kind"] == "tare"]
         conv = Conversion(converter_for(rig), decoder.columns, rf, tares=tares)
+        zero = ZeroDrift(events, rig.cells)
         reader = McapRunReader(src)
         frames = 0
         try:
             for block in _blocks(reader, [b.name for b in rig.can.buses], block_frames):
                 frames += sum(len(f) for f in block.values())
                 conv.push(decoder.process({b: f.to_block() for b, f in block.items()}))
+                zero.update(conv)
             conv.push(decoder.flush())
+            zero.update(conv)
         finally:
             health = decoder.health.snapshot()
-            rf.close(events=events, tares=conv.tares, link_health=health)
+            rf.close(events=zero.events(events), tares=conv.tares, link_health=health)
     final = finish_file(target)
     return ProcessResult(final, rf.rows, frames, reader.truncated, health)
