@@ -19,6 +19,7 @@ suspension:
   lf: 510 mm
   lr: 478 mm
   longitudinal: true
+  friction: 0.05           # Coulomb coefficient at the hanger contacts (rigdaq.sim.hangers)
 
 actuator:
   time_constant: 15 ms

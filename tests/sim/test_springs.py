@@ -10,9 +10,10 @@ from hypothesis import strategies as st
 
 from rigdaq.commands.stiffness import load_spring, stiffness_rows
 from rigdaq.errors import ConfigError
+from rigdaq.sim.hangers import HangerContacts, hanger_loads
 from rigdaq.sim.plant import LeafSpringPlant
 from rigdaq.sim.springs import BoucWenSpring, StickSlipSpring, loop_energy
-from rigdaq.sim.truth import BoucWenTruth, StickSlipTruth, load_truth
+from rigdaq.sim.truth import BoucWenTruth, StickSlipTruth, SuspensionTruth, load_truth
 
 ROOT = Path(__file__).resolve().parents[2]
 BW = BoucWenSpring(4.5e6, 0.32, 365.0, 365.0)
@@ -115,3 +116,26 @@ def test_stick_slip_layered_stiffness_is_the_blade_stacks() -> None:
     assert truth.interfaces == stack.blade_count - 1
     row = next(r for r in stiffness_rows(stack) if r.clamping == "none" and r.regime == "layered")
     assert truth.k_layered == pytest.approx(abs(row.combined), rel=1e-4)
+
+
+def test_hanger_friction_closed_form_and_limits() -> None:
+    """Compressing and extending through the same x differ by 2 mu |Fz| in each Fx; mu = 0
+    is Model 2 exactly; any split into blocks gives the same loads."""
+    mu = 0.05
+    s = SuspensionTruth(lf=0.51, lr=0.478, friction=mu)
+    x = np.concatenate([np.linspace(0.0, -0.03, 301), np.linspace(-0.03, 0.0, 301)[1:]])
+    fs = 1.5e6 * x
+    loads = HangerContacts(s).loads(fs, x)
+    plain = hanger_loads(fs, x, s)
+    down, up = 150, 450  # the same x = -0.015 m, compressing and extending
+    assert x[down] == pytest.approx(x[up])
+    for side in ("front", "rear"):
+        got, ref = getattr(loads, side), getattr(plain, side)
+        np.testing.assert_allclose(got[:, 2], ref[:, 2])
+        width = abs(got[down, 0] - got[up, 0])
+        assert width == pytest.approx(2 * mu * abs(ref[down, 2]), rel=1e-9)
+    none = HangerContacts(SuspensionTruth(lf=0.51, lr=0.478)).loads(fs, x)
+    np.testing.assert_array_equal(none.front, plain.front)
+    c = HangerContacts(s)
+    parts = [c.loads(fs[i : i + 7], x[i : i + 7]).front for i in range(0, x.size, 7)]
+    np.testing.assert_allclose(np.concatenate(parts), loads.front)

@@ -40,7 +40,7 @@ from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.actuator import ActuatorNode, Servo
 from rigdaq.sim.amplifier import BridgeAmplifier
 from rigdaq.sim.faults import Fault, FaultInjector, FaultLog
-from rigdaq.sim.hangers import hanger_loads
+from rigdaq.sim.hangers import HangerContacts
 from rigdaq.sim.plant import LeafSpringPlant
 from rigdaq.sim.sixclc import SixClcReading, SixClcSim
 from rigdaq.sim.truth import SimTruth, load_truth
@@ -151,6 +151,7 @@ class VirtualRig:
         self.actuator = ActuatorNode(decoder)
         self.servo = Servo(self.truth.actuator, self.sample_rate)
         self.plant = LeafSpringPlant(self.truth.spring)
+        self.hangers = HangerContacts(self.truth.suspension)
         self.front = SixClcSim(self.truth.front, self.truth.bridge, self._rng)
         self.rear = SixClcSim(self.truth.rear, self.truth.bridge, self._rng)
         self.front_amp = BridgeAmplifier(decoder, FRONT_MESSAGES)
@@ -257,7 +258,7 @@ class VirtualRig:
         bits: NDArray[np.int64],
     ) -> TruthBlock:
         force = self.plant.advance(x)
-        hangers = hanger_loads(force, x, self.truth.suspension)
+        hangers = self.hangers.loads(force, x)
         a = self.truth.actuator
         return TruthBlock(
             sample=k,

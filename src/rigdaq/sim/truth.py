@@ -74,11 +74,13 @@ AnySpringTruth = SpringTruth | BoucWenTruth | StickSlipTruth
 
 @dataclass(frozen=True)
 class SuspensionTruth:
-    """Hanger spans [m] from the axle seat and whether longitudinal forces (Eq 4.5/4.6) act."""
+    """Hanger spans [m] from the axle seat, whether longitudinal forces (Eq 4.5/4.6) act, and
+    the Coulomb friction coefficient at the hanger contacts (:mod:`rigdaq.sim.hangers`)."""
 
     lf: float
     lr: float
     longitudinal: bool = True
+    friction: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -256,11 +258,12 @@ def _stick_slip(node: Node) -> StickSlipTruth:
 
 
 def _suspension(node: Node) -> SuspensionTruth:
-    node.only("lf", "lr", "longitudinal")
+    node.only("lf", "lr", "longitudinal", "friction")
     return SuspensionTruth(
         lf=node.quantity("lf", "length", positive=True),
         lr=node.quantity("lr", "length", positive=True),
         longitudinal=node.flag("longitudinal", default=True),
+        friction=_number(node, "friction", 0.0, positive=False),
     )
 
 
