@@ -288,7 +288,7 @@ def fit_epls(
         cost=float(sol.cost),
         starts=starts,
         noise=float(np.hypot(_noise_sigma(fa), params["k"] * _noise_sigma(xa))),
-        pinned=tuple(fs.CONSTRAINTS[i] for i in np.flatnonzero(active)),
+        pinned=tuple(fs.constraint(int(i), float(sol.x[i])) for i in np.flatnonzero(active)),
         undetermined=tuple(k for k, u in zip(keys, undetermined, strict=True) if u),
         halves=_halves(residual, sol.x, bounds, record, a, keys) if halves else {},
     )

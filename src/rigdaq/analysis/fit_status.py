@@ -31,6 +31,7 @@ __all__ = [
     "MODEL_ERROR_RATIO",
     "FitStatus",
     "FitWarning",
+    "constraint",
     "fy_plateau",
     "sigmas",
 ]
@@ -51,8 +52,8 @@ virtual rig the halves of one constant spring differ by several of them, though 
 RANK_RTOL = 1e-6
 """Singular values of the column-scaled Jacobian below this fraction of the largest are null."""
 
-CONSTRAINTS = ("kUL at its lower bound", "kL = kUL", "k = kL", "fy at a bound")
-"""What an active bound on each free variable (kUL, kL - kUL, k - kL, fy) means."""
+CONSTRAINTS = ("kUL at its lower bound", "kL = kUL", "k = kL", "fy at its lower bound")
+"""What an active lower bound on each free variable (kUL, kL - kUL, k - kL, fy) means."""
 OWNER = (2, 1, 0, 3)
 """Index in (k, kL, kUL, fy) of the parameter each free variable sets (kUL, kL - kUL, k - kL,
 fy): its sigma is undefined (nan) when that variable is held at its bound."""
@@ -107,6 +108,11 @@ class FitStatus:
     pinned: tuple[str, ...] = ()
     undetermined: tuple[str, ...] = ()
     halves: dict[str, tuple[float, float, float, float]] = field(default_factory=dict)
+
+
+def constraint(index: int, value: float) -> str:
+    """The active constraint of free variable ``index`` at ``value`` (fy's upper bound: 1)."""
+    return "fy = 1" if index == 3 and value > 0.5 else CONSTRAINTS[index]
 
 
 def fy_plateau(k: float, kL: float, kUL: float) -> float:
