@@ -6,10 +6,12 @@ rigdaq.sim.springs), from a purely elastic spring, a drifting one and a noisy on
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from rigdaq.analysis.epls import ElasticNonlinear
 from rigdaq.analysis.fit import FitResult, fit_epls
-from rigdaq.analysis.fit_status import fy_plateau
+from rigdaq.analysis.fit_status import OWNER, fy_plateau, sigmas
 from rigdaq.sim.springs import BoucWenSpring, StickSlipSpring
 
 from .test_fit import MULTI_LEAF, signal1_like
@@ -107,3 +109,22 @@ def test_plateau_closed_form() -> None:
     above = ElasticNonlinear(k, kL, kUL, min(star + 0.05, 1.0)).force(x)
     assert np.max(np.abs(above - below[0])) > 100.0
     assert fy_plateau(k, kL, kL) == pytest.approx(1.0)
+
+
+@given(st.integers(0, 2**32 - 1))
+def test_sigmas_are_the_ols_standard_errors_of_a_linear_model(seed: int) -> None:
+    """For a linear model the Jacobian sigma is the closed form s^2 (J^T J)^-1; a zero column
+    is undetermined (inf), a variable held at its bound gives nan to the parameter it owns."""
+    rng = np.random.default_rng(seed)
+    jac = rng.normal(size=(200, 4)) * np.array([1.0, 1e3, 1e-3, 10.0])
+    r = rng.normal(size=200)
+    sd, und = sigmas(jac, r, np.eye(4), np.zeros(4, bool))
+    expected = np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)) * (r @ r) / (200 - 4))
+    np.testing.assert_allclose(sd, expected, rtol=1e-9)
+    assert not und.any()
+    jac[:, 1] = 0.0
+    sd, und = sigmas(jac, r, np.eye(4), np.zeros(4, bool))
+    assert und.tolist() == [False, True, False, False] and np.isinf(sd[1])
+    assert np.isfinite(sd[[0, 2, 3]]).all()
+    sd, _ = sigmas(jac, r, np.eye(4), np.array([False, True, False, False]))
+    assert np.isnan(sd[OWNER[1]]) and np.isfinite(sd[[0, 2, 3]]).all()
