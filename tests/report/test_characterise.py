@@ -133,3 +133,31 @@ def test_refusals(tmp_path: Path) -> None:
     argv = ["multi-leaf", "--rig", rig, "--programme", str(programme), "--analyse-only"]
     with pytest.raises(RigdaqError, match="no recorded training run 1m-short"):
         call([*argv, "--out", str(tmp_path / "empty")])
+
+
+@pytest.mark.parametrize(
+    "change, fragment",
+    [
+        ("training: [1m-short]", "training: [nope]"),
+        ("training: [1m-short]", "training: []"),
+        ("position: Pos3", "position: Pos9"),
+        ("rigdaq: programme/1", "rigdaq: programme/0"),
+    ],
+)
+def test_programme_refusals_name_the_file_and_key(
+    tmp_path: Path, change: str, fragment: str
+) -> None:
+    path = _programme(tmp_path)
+    path.write_text(path.read_text().replace(change, fragment))
+    with pytest.raises(ConfigError) as err:
+        load_programme(path)
+    key = fragment.split(":")[0]
+    assert "programme.yaml" in str(err.value) and key in str(err.value)
+
+
+def test_operator_without_stdin_is_refused(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """On a real rig the command waits for the operator; with stdin closed it stops cleanly."""
+    monkeypatch.setattr("sys.stdin", io.StringIO(""))
+    args = argparse.Namespace(virtual=False, yes=False)
+    with pytest.raises(RigdaqError, match="--yes"):
+        characterise._prompt(args)("hangers at Normal")

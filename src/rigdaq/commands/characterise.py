@@ -47,7 +47,14 @@ def _prompt(args: argparse.Namespace) -> Any:
             print(f"rigdaq characterise: {message} (not waiting: "
                   f"{'virtual rig' if args.virtual else '--yes'})")  # fmt: skip
             return
-        input(f"rigdaq characterise: check {message}, then press Enter (Ctrl-C stops) ")
+        try:
+            input(f"rigdaq characterise: check {message}, then press Enter (Ctrl-C stops) ")
+        except EOFError:
+            from rigdaq.errors import RigdaqError
+
+            raise RigdaqError(
+                f"no operator to confirm {message} (stdin closed): confirm and rerun with --yes"
+            ) from None
 
     return ask
 
