@@ -59,10 +59,10 @@ class FitResult:
     rms: float
     max_error: float
     n_samples: int
+    status: fs.FitStatus
     metrics: dict[str, float] = field(default_factory=dict)
     bootstrap: dict[str, float] = field(default_factory=dict)
     bootstrap_rounds: int = 0
-    status: fs.FitStatus = field(default_factory=lambda: fs.FitStatus(True, "", 0, 0.0))
     warnings: tuple[fs.FitWarning, ...] = ()
 
     @property
