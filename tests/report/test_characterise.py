@@ -161,3 +161,25 @@ def test_operator_without_stdin_is_refused(tmp_path: Path, monkeypatch: pytest.M
     args = argparse.Namespace(virtual=False, yes=False)
     with pytest.raises(RigdaqError, match="--yes"):
         characterise._prompt(args)("hangers at Normal")
+
+
+def test_analyse_only_reports_what_is_missing(
+    programme_run: tuple[Path, Path, str], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Only the training run listed: the sine waits, the report covers what is there."""
+    out, programme, _ = programme_run
+    partial = tmp_path / "partial"
+    partial.mkdir()
+    manifest = yaml.safe_load((out / "runs.yaml").read_text())
+    first = (out / "runs" / manifest["Normal/1m-short"]).resolve()
+    (partial / "runs.yaml").write_text(yaml.safe_dump({"Normal/1m-short": str(first)}))
+    rig = str(ROOT / "rigs" / "multileaf-spring-only-stickslip.yaml")
+    argv = ["multi-leaf", "--rig", rig, "--programme", str(programme), "--analyse-only"]
+    assert call([*argv, "--out", str(partial), "--no-networks"]) == 0
+    printed = capsys.readouterr().out
+    assert "still to record: Normal/sine-0.5, Pos3/3-short; move the hangers to Pos3" in printed
+    assert not (partial / "runs").exists()  # nothing recorded
+    assert (
+        "Not recorded yet: Normal/sine-0.5, Pos3/3-short."
+        in (partial / "report" / "report.md").read_text()
+    )

@@ -4,7 +4,6 @@ cross-validated, with its report (docs/characterise.md)."""
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
@@ -148,10 +147,12 @@ def run(args: argparse.Namespace) -> int:
     if waiting:
         from rigdaq.report.characterise import hanger_text
 
-        nxt = next(r.position for r in recorded.waiting if r.position)
-        print(
-            f"still to record: {', '.join(waiting)}; move the hangers to {hanger_text(nxt)}, "
-            f"set hangers.position in {args.rig} and run this command again",
-            file=sys.stdout,
+        elsewhere = [r.position for r in recorded.waiting if r.position not in (None, position)]
+        todo = (
+            f"move the hangers to {hanger_text(elsewhere[0])}, set hangers.position in "
+            f"{args.rig} and run this command again"
+            if elsewhere
+            else "run this command again without --analyse-only"
         )
+        print(f"still to record: {', '.join(waiting)}; {todo}")
     return 0
