@@ -9,6 +9,7 @@ tests and the virtual rig. cantools' ``Message.decode`` is the reference both ar
 
 from __future__ import annotations
 
+import collections
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -38,10 +39,11 @@ _PAD = 8
 
 @dataclass(frozen=True)
 class SignalLayout:
-    """One integer signal as a shift and mask over a 64-bit word cut from the frame bytes.
+    """One signal as a shift and mask over a 64-bit word cut from the frame bytes.
 
     ``byte`` is the first byte of the word, ``shift`` the position of the signal's least
     significant bit in it; ``big_endian`` words are read most-significant byte first.
+    ``is_float`` signals (32 or 64 bits) carry IEEE 754 bits, read as float32 / float64.
     Physical value = raw * ``scale`` + ``offset`` (the DBC's factor and offset).
     """
 
@@ -53,10 +55,12 @@ class SignalLayout:
     big_endian: bool
     scale: float
     offset: float
+    is_float: bool = False
+    unit: str = ""
 
     @property
     def is_integer(self) -> bool:
-        """True where raw and physical values coincide (counters, status bits)."""
+        """True where raw and physical values coincide (counters, status bits, identity floats)."""
         return self.scale == 1 and self.offset == 0
 
     @property
@@ -72,7 +76,14 @@ class SignalLayout:
 
 @dataclass(frozen=True)
 class MessageLayout:
-    """A DBC message with a fixed layout: id, name, length [bytes], signals."""
+    """A DBC message (or one signal set of a multiplexed message) with a fixed layout.
+
+    ``key`` names it uniquely in its DBC: the message name where that is unique, else
+    ``NAME@0x123`` (standard id, 3 hex digits) or ``NAME@0x00000123`` (extended id, 8 digits);
+    a multiplexed message has one layout per signal set, keyed ``KEY[MUX=1]`` (``[A=1,B=2]``
+    for extended multiplexing), whose ``selector`` lists the (multiplexer signal, value) pairs
+    a frame must carry to have this signal set.
+    """
 
     frame_id: int
     name: str
@@ -80,22 +91,64 @@ class MessageLayout:
     is_extended: bool
     is_fd: bool
     signals: tuple[SignalLayout, ...]
+    key: str = ""
+    selector: tuple[tuple[str, int], ...] = ()
+
+    @property
+    def ident(self) -> tuple[int, bool]:
+        """(frame id, extended): what identifies the message on the bus."""
+        return self.frame_id, self.is_extended
 
     def signal(self, name: str) -> SignalLayout:
         """The signal called ``name`` (KeyError if absent)."""
         for s in self.signals:
             if s.name == name:
                 return s
-        raise KeyError(f"{self.name} has no signal {name!r}")
+        raise KeyError(f"{self.key or self.name} has no signal {name!r}")
+
+
+def id_text(frame_id: int, extended: bool) -> str:
+    """A frame id as rig files and keys write it: ``0x123`` standard, ``0x00000123`` extended.
+
+    Examples
+    --------
+    >>> id_text(0x123, False), id_text(0x123, True)
+    ('0x123', '0x00000123')
+    """
+    return f"0x{frame_id:08X}" if extended else f"0x{frame_id:03X}"
+
+
+def _one_line(text: str) -> str:
+    """cantools' whole error text on one line (its messages often span several)."""
+    return " | ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
 @lru_cache(maxsize=16)
 def _load_cached(path: str, mtime_ns: int) -> cantools.database.can.Database:
     del mtime_ns  # part of the cache key only: an edited file is read again
-    db = cantools.database.load_file(path, strict=True)
+    try:
+        db = cantools.database.load_file(path, strict=True)
+    except OSError as exc:
+        raise ConfigError(path, "", str(exc), "a readable DBC file") from exc
+    except _PARSE_ERRORS as exc:
+        text = _one_line(str(exc) or type(exc).__name__)
+        raise ConfigError(path, "", text, "a valid DBC file") from None
     if not isinstance(db, cantools.database.can.Database):
         raise ConfigError(path, "", type(db).__name__, "a CAN database (DBC)")
     return db
+
+
+#: What cantools raises for a malformed file (its parser's errors are wrapped, its semantic
+#: checks raise ValueError/KeyError/IndexError, its bit-layout checks its own Error).
+_PARSE_ERRORS = (
+    cantools.database.UnsupportedDatabaseFormatError,
+    cantools.database.Error,
+    ValueError,
+    KeyError,
+    IndexError,
+    TypeError,
+    UnicodeDecodeError,
+)
 
 
 def load_dbc(path: str | Path) -> cantools.database.can.Database:
@@ -104,23 +157,23 @@ def load_dbc(path: str | Path) -> cantools.database.can.Database:
     Raises
     ------
     ConfigError
-        The file is missing or not a valid CAN database.
+        The file is missing or not a valid CAN database (cantools' whole message, one line).
     """
     p = Path(path)
     try:
-        return _load_cached(str(p.resolve()), p.stat().st_mtime_ns)
+        mtime = p.stat().st_mtime_ns
     except OSError as exc:
         raise ConfigError(p, "", str(exc), "a readable DBC file") from exc
-    except (cantools.database.UnsupportedDatabaseFormatError, ValueError) as exc:
-        raise ConfigError(p, "", str(exc).splitlines()[0], "a valid DBC file") from exc
+    return _load_cached(str(p.resolve()), mtime)
 
 
-def _signal_layout(msg_name: str, sig: cantools.database.can.Signal) -> SignalLayout:
-    where = f"{msg_name}.{sig.name}"
-    if sig.is_float:
-        raise ConfigError("DBC", where, "float signal", "an integer signal (fixed layout)")
-    if sig.multiplexer_ids or sig.is_multiplexer:
-        raise ConfigError("DBC", where, "multiplexed signal", "a fixed (non-multiplexed) layout")
+class _Unsupported(Exception):
+    """A message rigdaq cannot decode in blocks, with the reason (refused only when used)."""
+
+
+def _signal_layout(sig: cantools.database.can.Signal) -> SignalLayout:
+    if sig.is_float and sig.length not in (32, 64):
+        raise _Unsupported(f"float signal {sig.name} of {sig.length} bits")
     # Signals inside the first 8 bytes all read the same word (byte 0), cut once per block.
     if sig.byte_order == "little_endian":
         first, shift = (0, sig.start) if sig.start + sig.length <= 64 else divmod(sig.start, 8)
@@ -132,7 +185,7 @@ def _signal_layout(msg_name: str, sig: cantools.database.can.Signal) -> SignalLa
         shift = 63 - (lsb - 8 * first)
         big = True
     if (not big and shift + sig.length > 64) or (big and shift < 0):
-        raise ConfigError("DBC", where, f"{sig.length} bits", "a signal within 8 adjacent bytes")
+        raise _Unsupported(f"signal {sig.name} of {sig.length} bits spans more than 8 bytes")
     return SignalLayout(
         name=sig.name,
         byte=first,
@@ -142,29 +195,134 @@ def _signal_layout(msg_name: str, sig: cantools.database.can.Signal) -> SignalLa
         big_endian=big,
         scale=float(sig.scale),
         offset=float(sig.offset),
+        is_float=bool(sig.is_float),
+        unit=sig.unit or "",
     )
 
 
-def compile_layouts(db: cantools.database.can.Database) -> dict[int, MessageLayout]:
-    """Compile every message of ``db`` into a :class:`MessageLayout`, keyed by frame id.
+#: Most signal sets one multiplexed message may compile into.
+MAX_SIGNAL_SETS = 1024
 
-    Raises
-    ------
-    ConfigError
-        A message has a float or multiplexed signal (not a fixed integer layout).
+
+def _children(msg: cantools.database.can.Message, mux: str | None, value: int | None) -> list:
+    """The signals of cantools' codec node (parent ``mux``, multiplexer id ``value``)."""
+    return [
+        s
+        for s in msg.signals
+        if s.multiplexer_signal == mux
+        and (value is None or (s.multiplexer_ids is not None and value in s.multiplexer_ids))
+    ]
+
+
+def _mux_values(msg: cantools.database.can.Message, mux: cantools.database.can.Signal) -> list:
+    """The ids a multiplexer selects (its children's, and its named choices, as cantools)."""
+    ids: set[int] = set()
+    for s in msg.signals:
+        if s.multiplexer_signal == mux.name and s.multiplexer_ids is not None:
+            ids.update(s.multiplexer_ids)
+    if mux.conversion.choices:
+        ids.update(int(k) for k in mux.conversion.choices)
+    return sorted(ids)
+
+
+def _signal_sets(msg: cantools.database.can.Message) -> list[tuple[list, list[tuple[str, int]]]]:
+    """Every signal set a frame of ``msg`` can decode to, with its multiplexer selector.
+
+    Follows cantools' decoding: the root signals, then for each multiplexer among the signals
+    so far, one branch per id it selects (extended multiplexing nests these).
     """
-    out: dict[int, MessageLayout] = {}
-    for m in db.messages:
-        sigs = tuple(_signal_layout(m.name, s) for s in m.signals)
-        out[m.frame_id] = MessageLayout(
-            frame_id=m.frame_id,
-            name=m.name,
-            length=m.length,
-            is_extended=bool(m.is_extended_frame),
-            is_fd=bool(m.is_fd),
-            signals=sigs,
-        )
+    out: list[tuple[list, list[tuple[str, int]]]] = []
+
+    def walk(signals: list, pending: list, selector: list[tuple[str, int]]) -> None:
+        if len(out) > MAX_SIGNAL_SETS:
+            raise _Unsupported(f"more than {MAX_SIGNAL_SETS} multiplexed signal sets")
+        if not pending:
+            out.append((signals, selector))
+            return
+        mux, rest = pending[0], pending[1:]
+        if mux.is_float or mux.scale != 1 or mux.offset != 0:
+            raise _Unsupported(f"multiplexer {mux.name} is scaled or float")
+        for v in _mux_values(msg, mux):
+            kids = _children(msg, mux.name, v)
+            walk(
+                signals + kids,
+                rest + [k for k in kids if k.is_multiplexer],
+                [*selector, (mux.name, v)],
+            )
+
+    root = _children(msg, None, None)
+    walk(root, [s for s in root if s.is_multiplexer], [])
     return out
+
+
+@dataclass(frozen=True)
+class Compiled:
+    """A DBC compiled for block decoding.
+
+    ``layouts`` maps each key to its layout; ``by_id`` each (id, extended) to the keys of its
+    signal sets (one for a plain message); ``unsupported`` each message rigdaq cannot decode in
+    blocks to the reason (refused only when a rig uses it; its frames are counted, not decoded).
+    """
+
+    layouts: dict[str, MessageLayout]
+    by_id: dict[tuple[int, bool], tuple[str, ...]]
+    unsupported: dict[str, str]
+    keys_of: dict[str, tuple[str, ...]]
+    unsupported_ids: dict[tuple[int, bool], str]
+
+
+def _message_keys(db: cantools.database.can.Database) -> list[str]:
+    names = collections.Counter(m.name for m in db.messages)
+    keys: list[str] = []
+    for m in db.messages:
+        ident = id_text(m.frame_id, bool(m.is_extended_frame))
+        key = m.name if names[m.name] == 1 else f"{m.name}@{ident}"
+        while key in keys:
+            key += "'"
+        keys.append(key)
+    return keys
+
+
+def compile_layouts(db: cantools.database.can.Database) -> Compiled:
+    """Compile every message of ``db`` (see :class:`Compiled`); never raises for a message."""
+    layouts: dict[str, MessageLayout] = {}
+    by_id: dict[tuple[int, bool], list[str]] = {}
+    unsupported: dict[str, str] = {}
+    keys_of: dict[str, tuple[str, ...]] = {}
+    owner: dict[tuple[int, bool], str] = {}
+    for key, m in zip(_message_keys(db), db.messages, strict=True):
+        ident = (m.frame_id, bool(m.is_extended_frame))
+        if ident in owner:
+            why = f"{id_text(*ident)} is also message {owner[ident]}"
+            unsupported[key] = why
+            unsupported.setdefault(owner[ident], f"{id_text(*ident)} is also message {key}")
+            continue
+        owner[ident] = key
+        try:
+            sets = _signal_sets(m)
+            compiled = [(tuple(_signal_layout(s) for s in sigs), sel) for sigs, sel in sets]
+        except _Unsupported as exc:
+            unsupported[key] = str(exc)
+            continue
+        plain = not m.is_multiplexed()
+        keys = []
+        for sigs, sel in compiled:
+            k = key if plain else key + "[" + ",".join(f"{a}={v}" for a, v in sel) + "]"
+            layouts[k] = MessageLayout(
+                m.frame_id, m.name, m.length, ident[1], bool(m.is_fd), sigs, k, tuple(sel)
+            )
+            keys.append(k)
+        keys_of[key] = tuple(keys)
+        by_id[ident] = keys
+    bad_ids: dict[tuple[int, bool], str] = {}
+    for ident, key in owner.items():
+        if key in unsupported:
+            bad_ids[ident] = key
+            by_id.pop(ident, None)
+            for k in keys_of.pop(key, ()):
+                layouts.pop(k)
+    frozen = {i: tuple(k) for i, k in by_id.items()}
+    return Compiled(layouts, frozen, unsupported, keys_of, bad_ids)
 
 
 @dataclass(frozen=True)
@@ -242,8 +400,15 @@ def _words(data: NDArray[np.uint8], sig: SignalLayout, cache: _Words) -> NDArray
 
 def _extract(
     data: NDArray[np.uint8], sig: SignalLayout, cache: _Words
-) -> NDArray[np.int64] | NDArray[np.uint64]:
+) -> NDArray[np.int64] | NDArray[np.uint64] | NDArray[np.float64]:
     word = _words(data, sig, cache)
+    if sig.is_float:
+        bits = word >> np.uint64(sig.shift)
+        if sig.length == 64:
+            return bits.view(np.float64)
+        single = (bits & np.uint64(0xFFFFFFFF)).astype(np.uint32).view(np.float32)
+        with np.errstate(invalid="ignore"):  # signalling NaN bits widen to a quiet NaN
+            return single.astype(np.float64)
     if sig.signed:
         # shift the signal's top bit to bit 63, then shift back arithmetically: sign-extended
         up = np.uint64(64 - sig.shift - sig.length)
@@ -259,7 +424,8 @@ def _physical(
 ) -> NDArray[Any]:
     """Raw integers to the decoded values; written into ``out`` (as float64) when given."""
     if not scaling or sig.is_integer:
-        value = raw if raw.dtype == np.int64 or sig.length == 64 else raw.astype(np.int64)
+        keep = raw.dtype.kind == "f" or raw.dtype == np.int64 or sig.length == 64
+        value = raw if keep else raw.astype(np.int64)
         if out is None:
             return value
         out[...] = value
@@ -267,7 +433,7 @@ def _physical(
     # float64(raw) * scale (+ offset); raw 0 gives +0.0 either way, so skipping a zero offset
     # keeps cantools' exact results
     phys = np.multiply(raw, sig.scale, dtype=np.float64, out=out)
-    if sig.offset:
+    if sig.offset or sig.is_float:  # cantools adds the offset: -0.0 + 0.0 is +0.0
         phys += sig.offset
     return phys
 
@@ -289,8 +455,13 @@ def _pad(data: NDArray[np.uint8], width: int) -> NDArray[np.uint8]:
     return out
 
 
+#: ``split`` reasons for frames of a known id that are counted, never decoded.
+REASON_TOO_LONG = "frame longer than the bus allows"
+REASON_NO_SET = "multiplexer value selects no signal set"
+
+
 class BlockDecoder:
-    """Vectorised decoder for the fixed layouts of a DBC.
+    """Vectorised decoder for every message of a DBC that has a fixed bit layout.
 
     Parameters
     ----------
@@ -301,25 +472,103 @@ class BlockDecoder:
     -----
     Each signal is read as a 64-bit word cut from its first byte (little- or big-endian as the
     DBC says), shifted right by the position of its least significant bit and masked to its
-    length; signed signals are sign-extended by (raw XOR 2^(L-1)) - 2^(L-1). The physical value is
-    ``float64(raw) * scale + offset``, the same floating-point operations cantools does, so
-    results are bit-identical to ``Message.decode(data, decode_choices=False)``.
+    length; signed signals are sign-extended by (raw XOR 2^(L-1)) - 2^(L-1), IEEE float signals
+    reinterpreted as float32 / float64. The physical value is ``float64(raw) * scale + offset``,
+    the same floating-point operations cantools does, so results are bit-identical to
+    ``Message.decode(data, decode_choices=False)``. Messages are identified by (id, extended);
+    a multiplexed message compiles into one fixed layout per signal set (see
+    :class:`MessageLayout`), and :meth:`split` sends each frame to the set its multiplexer
+    values select. A message that cannot be compiled is refused by :meth:`message` with the
+    reason; its frames are counted by :meth:`split`, never decoded.
     """
 
     def __init__(self, db: cantools.database.can.Database | str | Path) -> None:
+        self.path = str(db) if isinstance(db, str | Path) else "DBC"
         self.db = load_dbc(db) if isinstance(db, str | Path) else db
-        self.layouts = compile_layouts(self.db)
-        self._by_name = {m.name: m for m in self.layouts.values()}
+        self.compiled = compile_layouts(self.db)
+        self.layouts = self.compiled.layouts
         self._width = {
-            m.name: max([8, *(s.byte + 8 for s in m.signals)]) for m in self.layouts.values()
+            k: max([8, *(s.byte + 8 for s in m.signals)]) for k, m in self.layouts.items()
         }
+        self._by_name: dict[str, list[str]] = {}
+        for key in (*self.compiled.keys_of, *self.compiled.unsupported):
+            name = key.split("@", 1)[0].rstrip("'")
+            self._by_name.setdefault(name, []).append(key)
 
-    def message(self, name: str) -> MessageLayout:
-        """The layout of message ``name`` (KeyError if absent)."""
+    def _message_keys(self, ref: str) -> list[str]:
+        """The message keys ``ref`` may mean: a key, a unique name, an id or NODE.NAME."""
+        if ref in self.compiled.keys_of or ref in self.compiled.unsupported:
+            return [ref]
+        if ref.lower().startswith("0x"):
+            try:
+                fid = int(ref, 16)
+            except ValueError:
+                return []
+            ext = len(ref) > 5 or fid > 0x7FF
+            return [
+                k
+                for m, k in zip(self.db.messages, _message_keys(self.db), strict=True)
+                if (m.frame_id, bool(m.is_extended_frame)) == (fid, ext)
+            ]
+        if "." in ref:
+            node, name = ref.split(".", 1)
+            return [
+                k
+                for m, k in zip(self.db.messages, _message_keys(self.db), strict=True)
+                if m.name == name and node in (m.senders or [])
+            ]
+        return list(self._by_name.get(ref, []))
+
+    def resolve(self, ref: str, signal: str | None = None) -> MessageLayout:
+        """The layout a rig file means by message ``ref`` (and, for a multiplexed message, the
+        signal set holding ``signal``).
+
+        ``ref`` is a message name where unique in the DBC, else its key (``NAME@0x123``), its id
+        (``0x123`` standard, ``0x00000123`` or any id above 0x7FF extended) or ``NODE.NAME``
+        (the sender), or a signal-set key ``KEY[MUX=1]``.
+
+        Raises
+        ------
+        ConfigError
+            No such message, an ambiguous reference, a message rigdaq cannot decode (with the
+            reason), or no / several signal sets holding ``signal``.
+        """
+        if ref in self.layouts:
+            return self.layouts[ref]
+        keys = self._message_keys(ref)
+        if not keys:
+            raise ConfigError(self.path, ref, ref, "a message of the DBC (name, key or id)")
+        if len(keys) > 1:
+            raise ConfigError(self.path, ref, ref, f"one message: name one of {', '.join(keys)}")
+        key = keys[0]
+        if key in self.compiled.unsupported:
+            why = self.compiled.unsupported[key]
+            raise ConfigError(self.path, key, why, "a message rigdaq can decode in blocks")
+        sets = [self.layouts[k] for k in self.compiled.keys_of[key]]
+        if len(sets) == 1:
+            return sets[0]
+        if signal is None:
+            choices = ", ".join(m.key for m in sets)
+            raise ConfigError(self.path, key, ref, f"one signal set of it: {choices}")
+        having = [m for m in sets if any(s.name == signal for s in m.signals)]
+        if len(having) == 1:
+            return having[0]
+        if not having:
+            raise ConfigError(self.path, key, signal, f"a signal of message {key}")
+        choices = ", ".join(m.key for m in having)
+        raise ConfigError(self.path, key, signal, f"a signal of one signal set: name {choices}")
+
+    def message(self, ref: str) -> MessageLayout:
+        """The layout of message ``ref`` (a key, a unique name or an id; see :meth:`resolve`).
+
+        Raises KeyError for a message the DBC lacks; ConfigError for one it cannot decode.
+        """
         try:
-            return self._by_name[name]
-        except KeyError:
-            raise KeyError(f"DBC has no message {name!r}") from None
+            return self.resolve(ref)
+        except ConfigError as exc:
+            if not self._message_keys(ref) and ref not in self.layouts:
+                raise KeyError(f"DBC has no message {ref!r}") from None
+            raise exc
 
     def decode_message(
         self, name: str, data: ArrayLike, *, scaling: bool = True
@@ -329,7 +578,7 @@ class BlockDecoder:
         Parameters
         ----------
         name : str
-            DBC message name.
+            Message key (see :meth:`resolve`).
         data : array_like
             (n, width) uint8 frame bytes (width >= the message length; shorter frames are
             zero-padded, as cantools' ``allow_truncated`` would not do: check DLC first).
@@ -340,12 +589,12 @@ class BlockDecoder:
         -------
         dict
             Signal name -> (n,) array: int64 for raw values and unscaled signals (uint64 for
-            unsigned 64-bit ones), float64 for scaled ones.
+            unsigned 64-bit ones), float64 for scaled and float ones.
         """
         layout = self.message(name)
         d = np.asarray(data, dtype=np.uint8)
-        if d.shape[1] < self._width[name]:
-            d = _pad(d, self._width[name])
+        if d.shape[1] < self._width[layout.key]:
+            d = _pad(d, self._width[layout.key])
         cache: _Words = {}
         out: dict[str, NDArray[Any]] = {}
         for sig in layout.signals:
@@ -360,9 +609,9 @@ class BlockDecoder:
         Faster than ``decode_message(name, block.data[rows])``: the block's first 8 bytes are
         read as one 64-bit word array, shared by every message of the block.
         """
-        if block.data.shape[1] != 8 or self._width[name] != 8:
-            return self.decode_message(name, block.data[rows], scaling=scaling)
         layout = self.message(name)
+        if block.data.shape[1] != 8 or self._width[layout.key] != 8:
+            return self.decode_message(layout.key, block.data[rows], scaling=scaling)
         cache = self._row_words(layout, block, rows)
         return {
             s.name: _physical(_extract(block.data, s, cache), s, scaling) for s in layout.signals
@@ -388,12 +637,12 @@ class BlockDecoder:
         Each array of ``out`` receives ``decode_rows(...)[signal]`` as float64 (the same values,
         without the intermediate array); the other signals are returned as by decode_rows.
         """
-        if block.data.shape[1] != 8 or self._width[name] != 8:
-            decoded = self.decode_rows(name, block, rows)
+        layout = self.message(name)
+        if block.data.shape[1] != 8 or self._width[layout.key] != 8:
+            decoded = self.decode_rows(layout.key, block, rows)
             for sig, dst in out.items():
                 dst[...] = decoded.pop(sig)
             return decoded
-        layout = self.message(name)
         cache = self._row_words(layout, block, rows)
         rest: dict[str, NDArray[Any]] = {}
         for s in layout.signals:
@@ -402,18 +651,75 @@ class BlockDecoder:
                 rest[s.name] = value
         return rest
 
-    def split(self, block: FrameBlock) -> dict[str, NDArray[np.intp]]:
-        """Row indices of each known message in ``block`` (data frames only, any DLC)."""
+    def split(
+        self, block: FrameBlock, rejected: dict[tuple[str, str], int] | None = None
+    ) -> dict[str, NDArray[np.intp]]:
+        """Row indices of each message key in ``block`` (data frames only, any DLC).
+
+        Frames of a known id that cannot be decoded are left out and, where ``rejected`` is
+        given, counted in it by (message key, reason): frames longer than the block's width
+        (a CAN FD frame on a classic bus: its bytes were cut), frames of a message rigdaq
+        cannot decode, and frames whose multiplexer values select no signal set (cantools
+        raises DecodeError on those).
+        """
         ok = ~block.is_error & ~block.is_remote
-        ids = block.arbitration_id
-        # data frames with standard / extended ids
-        kinds = {False: ok & ~block.is_extended, True: ok & block.is_extended}
+        code = block.arbitration_id.astype(np.int64) | (block.is_extended.astype(np.int64) << 32)
+        code = np.where(ok, code, -1)
+        too_long = block.dlc > block.data.shape[1]
         out: dict[str, NDArray[np.intp]] = {}
-        for fid, layout in self.layouts.items():
-            rows = np.flatnonzero((ids == fid) & kinds[layout.is_extended])
-            if rows.size:
-                out[layout.name] = rows
+        for c in np.unique(code).tolist():
+            ident = (c & 0xFFFFFFFF, bool(c >> 32))
+            keys = self.compiled.by_id.get(ident) if c >= 0 else None
+            if keys is None:
+                bad = self.compiled.unsupported_ids.get(ident) if c >= 0 else None
+                if bad is not None and rejected is not None:
+                    n = int(np.count_nonzero(code == c))
+                    _tally(rejected, bad, self.compiled.unsupported[bad], n)
+                continue
+            rows = np.flatnonzero(code == c)
+            long_rows = too_long[rows]
+            if long_rows.any():
+                if rejected is not None:
+                    base = keys[0].split("[", 1)[0]
+                    _tally(rejected, base, REASON_TOO_LONG, int(np.count_nonzero(long_rows)))
+                rows = rows[~long_rows]
+            if len(keys) == 1 and not self.layouts[keys[0]].selector:
+                if rows.size:
+                    out[keys[0]] = rows
+                continue
+            self._split_sets(block, rows, keys, out, rejected)
         return out
+
+    def _split_sets(
+        self,
+        block: FrameBlock,
+        rows: NDArray[np.intp],
+        keys: tuple[str, ...],
+        out: dict[str, NDArray[np.intp]],
+        rejected: dict[tuple[str, str], int] | None,
+    ) -> None:
+        """Rows of a multiplexed message to the signal set their multiplexer values select."""
+        layouts = [self.layouts[k] for k in keys]
+        data = _pad(block.data[rows], max(self._width[k] for k in keys))
+        cache: _Words = {}
+        mux: dict[str, NDArray[Any]] = {}
+        taken = np.zeros(rows.size, bool)
+        for lay in layouts:
+            hit = np.ones(rows.size, bool)
+            for sig_name, value in lay.selector:
+                if sig_name not in mux:
+                    mux[sig_name] = _extract(data, lay.signal(sig_name), cache)
+                hit &= mux[sig_name] == value
+            if hit.any():
+                out[lay.key] = rows[hit]
+                taken |= hit
+        n_bad = rows.size - int(np.count_nonzero(taken))
+        if n_bad and rejected is not None:
+            _tally(rejected, keys[0].split("[", 1)[0], REASON_NO_SET, n_bad)
+
+
+def _tally(counts: dict[tuple[str, str], int], key: str, reason: str, n: int) -> None:
+    counts[(key, reason)] = counts.get((key, reason), 0) + n
 
 
 def _check_range(
@@ -435,6 +741,15 @@ def _check_range(
             f"{name}.{sig.name}: raw value {v} outside [{sig.raw_min}, {sig.raw_max}]"
         )
     return raw
+
+
+def _float_bits(value: NDArray, sig: SignalLayout, scaling: bool) -> NDArray[np.uint64]:
+    """IEEE bits of a float signal: (value - offset) / scale as float32 or float64."""
+    v = np.asarray(value, np.float64)
+    raw = (v - sig.offset) / sig.scale if scaling and not sig.is_integer else v
+    if sig.length == 64:
+        return raw.view(np.uint64)
+    return raw.astype(np.float32).view(np.uint32).astype(np.uint64)
 
 
 class BlockEncoder:
@@ -465,6 +780,7 @@ class BlockEncoder:
         extra = set(signals) - known
         if extra:
             raise KeyError(f"{name} has no signal(s) {sorted(extra)}")
+        signals = {**dict(layout.selector), **signals}
         arrays = np.broadcast_arrays(*(np.asarray(v) for v in signals.values()))
         values = dict(zip(signals, arrays, strict=True))
         n = arrays[0].size if arrays else 0
@@ -484,7 +800,9 @@ class BlockEncoder:
         saturate: bool,
     ) -> None:
         v = np.asarray(value)
-        if v.dtype.kind in "iu" and (sig.is_integer or not scaling):
+        if sig.is_float:
+            raw = _float_bits(v, sig, scaling)
+        elif v.dtype.kind in "iu" and (sig.is_integer or not scaling):
             raw = _check_range(name, v, sig, saturate)
         else:
             v = v.astype(np.float64)
