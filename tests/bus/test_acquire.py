@@ -10,12 +10,13 @@ import numpy as np
 import pytest
 
 from rigdaq.bus.acquire import Acquisition, FrameRing
+from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus, open_buses
 from rigdaq.config.can import BusConfig
 from rigdaq.errors import BusError
 
-from .conftest import FD_DBC, fd_config, fd_frames, interleave, sample_frames
+from .conftest import BRIDGES, FD_DBC, fd_config, fd_frames, interleave, sample_frames
 
 
 def _wait(pred, timeout: float = 5.0) -> None:
@@ -162,7 +163,34 @@ def test_stalled_consumer_is_counted_loss(config, tx, encoder) -> None:
         assert b.buffer_full == 560 and acq.rings["rig"].high_water == 140
         s = acq.poll(flush=True).samples
     assert len(s) == 20 and s.complete.all()
-    assert acq.health.frames_lost >= 560
+    assert acq.health.frames_lost == 560
+    assert acq.health.lost_by_cause == {"counter_gap": 0, "ring_full": 560, "kernel_drop": 0}
+
+
+def test_ring_drop_and_its_counter_gap_counted_once(config, tx, encoder) -> None:
+    """Frames the full ring threw away leave counter gaps once later frames arrive: each lost
+    frame is counted once (as ring_full), not again as a gap; a wire loss is a counter gap."""
+    first = list(interleave(sample_frames(encoder, np.arange(100)), encoder))
+    later = list(interleave(sample_frames(encoder, np.arange(100, 200)), encoder))
+    del later[7 * 50 + 2]  # BRIDGE_F3 of sample 150, lost on the wire
+    with Acquisition(config, ring_capacity=140) as acq:
+        for m in first:  # 700 frames, nobody polls: 560 thrown away
+            tx.send(m)
+        _wait(lambda: acq.health.bus("rig").frames == 700)
+        blocks = [acq.poll().samples]
+        for i in range(0, len(later), 70):  # then a consumer that keeps up
+            for m in later[i : i + 70]:
+                tx.send(m)
+            _wait(lambda i=i: acq.health.bus("rig").frames == 700 + min(i + 70, len(later)))
+            blocks.append(acq.poll().samples)
+        blocks.append(acq.poll(flush=True).samples)
+    s = SampleBlock.concatenate(blocks, acq.columns)
+    h = acq.health
+    ids = [encoder.decoder.message(m).frame_id for m in (*BRIDGES, "ACTUATOR_FB")]
+    assert h.bus("rig").ring_dropped == {(fid, False): 80 for fid in ids}
+    assert sum(h.missing_frames.values()) == 561  # samples 20..99 (7 frames each) and one
+    assert h.lost_by_cause == {"counter_gap": 1, "ring_full": 560, "kernel_drop": 0}
+    assert h.frames_lost == 561 and len(s) == 120 and int(np.count_nonzero(~s.complete)) == 1
 
 
 def test_ring_buffer() -> None:

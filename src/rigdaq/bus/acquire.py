@@ -146,7 +146,7 @@ class _Receiver:
     def _handle(self, msg: can.Message) -> None:
         self.h.frames += 1
         if not self.ring.put(msg):
-            self.h.buffer_full += 1
+            self.health.count_ring_drop(self.cfg.name, msg.arbitration_id, msg.is_extended_id)
         if msg.is_error_frame and self.health.count_error_frame(
             self.cfg.name, msg.arbitration_id, msg.data
         ):

@@ -160,9 +160,9 @@ class SampleBlock:
     """Aligned samples in sample-number order.
 
     ``sample`` is the unwrapped sample number (time = sample / sample_rate, up to the origin),
-    ``counter`` the raw wrapped counter, ``arrival`` the arrival time of the sample's latest
-    frame [s], ``complete`` whether every member's frame arrived; ``values`` maps column name to
-    a float64 array, NaN where its frame is missing.
+    ``counter`` the sample number wrapped to the narrowest counter width, ``arrival`` the
+    arrival time of the sample's latest frame [s], ``complete`` whether every member's frame
+    arrived; ``values`` maps column name to a float64 array, NaN where its frame is missing.
     """
 
     sample: NDArray[np.int64]
@@ -223,8 +223,9 @@ class Aligner:
     ----------
     members : sequence of Member
         The messages that make up one sample.
-    counter_bits : int
-        Width of the wrapping counter.
+    counter_bits : int or sequence of int
+        Width of the wrapping counter: one for all members, or one per member (each device
+        message may carry a counter of its own width).
     horizon : int
         Samples to wait for a missing frame: a sample is emitted incomplete once the newest
         sample seen is ``horizon`` ahead of it. Complete samples are emitted at once.
@@ -245,17 +246,21 @@ class Aligner:
         self,
         members: Sequence[Member],
         *,
-        counter_bits: int = 12,
+        counter_bits: int | Sequence[int] = 12,
         horizon: int = 64,
         sample_rate: float | None = None,
         health: LinkHealth | None = None,
     ) -> None:
         if not members:
             raise ValueError("Aligner needs at least one member message")
-        if not 0 < horizon < (1 << counter_bits) // 2:
-            raise ValueError(f"horizon must be in (0, {(1 << counter_bits) // 2}), got {horizon}")
+        bits = [counter_bits] * len(members) if isinstance(counter_bits, int) else counter_bits
+        if len(bits) != len(members):
+            raise ValueError(f"{len(bits)} counter widths for {len(members)} members")
+        if not 0 < horizon < (1 << min(bits)) // 2:
+            raise ValueError(f"horizon must be in (0, {(1 << min(bits)) // 2}), got {horizon}")
         self.members = tuple(members)
-        self.bits = counter_bits
+        self.member_bits = tuple(int(b) for b in bits)
+        self.bits = min(self.member_bits)
         self.horizon = horizon
         self.sample_rate = sample_rate
         self.health = health if health is not None else LinkHealth()
@@ -281,11 +286,16 @@ class Aligner:
         self._pend_present = np.empty((len(self.members), 0), bool)
         self._pend_arrival = np.empty(0)
 
-    def _unwrap(self, k: int, counter: NDArray[np.int64], t: NDArray) -> tuple[NDArray, bool]:
-        anchor = self._last[k] or self._ref
+    def _unwrap(
+        self, k: int, counter: NDArray[np.int64], t: NDArray, first: _Anchor | None
+    ) -> tuple[NDArray, bool]:
+        # a member's first frame is placed beside the first frame of this push (interleaved
+        # with it), not beside the newest sample seen: a narrow counter may wrap in between
+        anchor = self._last[k] or first or self._ref
         start = None if anchor is None else anchor.sample
         t0 = None if anchor is None else anchor.time
-        seq, consecutive = _unwrap_seq(counter, self.bits, start, t, t0, self.sample_rate)
+        bits = self.member_bits[k]
+        seq, consecutive = _unwrap_seq(counter, bits, start, t, t0, self.sample_rate)
         if seq.size:
             self._last[k] = _Anchor(int(seq[-1]), float(t[-1]))
             i = seq.size - 1 if consecutive else int(np.argmax(seq))
@@ -324,15 +334,21 @@ class Aligner:
             Emit every pending sample, complete or not (end of acquisition).
         """
         parts: list[_Part] = []
-        for key, (counter, t, values) in frames.items():
+        first: _Anchor | None = None
+        # the widest counters first: a narrower one is unwrapped against them
+        order = sorted(frames, key=lambda key: -self.member_bits[self._index[key]])
+        for key in order:
+            counter, t, values = frames[key]
             k = self._index[key]
             c = np.asarray(counter, dtype=np.int64)
             tt = np.asarray(t, dtype=np.float64)
             if tt.shape != c.shape:
                 tt = np.broadcast_to(tt, c.shape)
-            seq, consecutive = self._unwrap(k, c, tt)
+            seq, consecutive = self._unwrap(k, c, tt, first)
             if seq.size:
                 parts.append((k, seq, tt, values, consecutive))
+                if first is None:
+                    first = _Anchor(int(seq[0]), float(tt[0]))
         span = self._span(parts)
         return self._merge_span(parts, *span, flush) if span else self._merge(parts, flush)
 

@@ -495,6 +495,16 @@ class BlockDecoder:
             name = key.split("@", 1)[0].rstrip("'")
             self._by_name.setdefault(name, []).append(key)
 
+    @staticmethod
+    def cached(path: str | Path) -> BlockDecoder:
+        """The decoder of a DBC file, compiled once per path and modification time."""
+        p = Path(path)
+        try:
+            mtime = p.stat().st_mtime_ns
+        except OSError as exc:
+            raise ConfigError(p, "", str(exc), "a readable DBC file") from exc
+        return _decoder_cached(str(p.resolve()), mtime)
+
     def _message_keys(self, ref: str) -> list[str]:
         """The message keys ``ref`` may mean: a key, a unique name, an id or NODE.NAME."""
         if ref in self.compiled.keys_of or ref in self.compiled.unsupported:
@@ -716,6 +726,12 @@ class BlockDecoder:
         n_bad = rows.size - int(np.count_nonzero(taken))
         if n_bad and rejected is not None:
             _tally(rejected, keys[0].split("[", 1)[0], REASON_NO_SET, n_bad)
+
+
+@lru_cache(maxsize=16)
+def _decoder_cached(path: str, mtime_ns: int) -> BlockDecoder:
+    del mtime_ns  # part of the cache key only
+    return BlockDecoder(path)
 
 
 def _tally(counts: dict[tuple[str, str], int], key: str, reason: str, n: int) -> None:

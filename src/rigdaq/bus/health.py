@@ -68,6 +68,10 @@ def decode_error_frame(class_bits: int, data: bytes | bytearray) -> tuple[list[s
     return classes, status
 
 
+def _ident(frame_id: int, extended: bool) -> str:
+    return f"0x{frame_id:08X}" if extended else f"0x{frame_id:03X}"
+
+
 def _bump(d: dict[Any, int], key: Any, n: int = 1) -> None:
     d[key] = d.get(key, 0) + n
 
@@ -77,8 +81,9 @@ class BusHealth:
     """Counts of one bus, written by its receive thread.
 
     ``buffer_full`` counts frames thrown away because rigdaq's ring buffer was full (a stalled
-    consumer); ``kernel_drops`` the socket's receive-queue drops where the interface exposes
-    them (SocketCAN), else None with the reason in ``kernel_drops_note``.
+    consumer), ``ring_dropped`` the same per (id, extended); ``kernel_drops`` the socket's
+    receive-queue drops where the interface exposes them (SocketCAN), else None with the
+    reason in ``kernel_drops_note``.
     """
 
     name: str
@@ -87,6 +92,7 @@ class BusHealth:
     error_classes: dict[str, int] = field(default_factory=dict)
     controller_status: dict[str, int] = field(default_factory=dict)
     buffer_full: int = 0
+    ring_dropped: dict[tuple[int, bool], int] = field(default_factory=dict)
     bus_off_events: int = 0
     reopen_count: int = 0
     receive_errors: int = 0
@@ -104,6 +110,7 @@ class BusHealth:
             "error_classes": dict(self.error_classes),
             "controller_status": dict(self.controller_status),
             "buffer_full": self.buffer_full,
+            "ring_dropped": {_ident(*k): v for k, v in self.ring_dropped.items()},
             "bus_off_events": self.bus_off_events,
             "reopen_count": self.reopen_count,
             "receive_errors": self.receive_errors,
@@ -130,6 +137,9 @@ class LinkHealth:
         Frames arriving after their sample was emitted; repeats of a (counter, message).
     unknown_ids : dict[int, int]
         Data frames with an id the DBC does not know.
+    rejected_frames : dict[str, int]
+        Frames of a known id never decoded, per ``KEY: reason`` (over-long for the bus, a
+        message rigdaq cannot decode, a multiplexer value of no signal set); kept raw.
     wrong_dlc : dict[str, int]
         Frames of a known id with a length other than the DBC's (dropped, never decoded).
     flags : dict[str, int]
@@ -147,6 +157,8 @@ class LinkHealth:
         self.late_frames: dict[str, int] = {}
         self.duplicate_frames: dict[str, int] = {}
         self.unknown_ids: dict[int, int] = {}
+        self.rejected_frames: dict[str, int] = {}
+        self.sources: dict[str, tuple[str, int, bool]] = {}
         self.wrong_dlc: dict[str, int] = {}
         self.flags: dict[str, int] = {}
         self.samples_complete = 0
@@ -164,6 +176,19 @@ class LinkHealth:
             with self._lock:
                 _bump(getattr(self, table), key, n)
 
+    def add_source(self, key: str, bus: str, frame_id: int, extended: bool) -> None:
+        """Declare aligned message ``key``'s bus and id, so a ring drop of its frames and the
+        counter gap it leaves are counted as one lost frame (:attr:`lost_by_cause`)."""
+        with self._lock:
+            self.sources[key] = (bus, frame_id, extended)
+
+    def count_ring_drop(self, bus: str, frame_id: int, extended: bool) -> None:
+        """One frame of ``bus`` thrown away because its ring was full."""
+        b = self.bus(bus)
+        with self._lock:
+            b.buffer_full += 1
+            _bump(b.ring_dropped, (frame_id, extended))
+
     def count_error_frame(self, bus: str, class_bits: int, data: bytes | bytearray) -> bool:
         """Record one error frame on ``bus``; True if it reports bus-off."""
         classes, status = decode_error_frame(class_bits, data)
@@ -180,13 +205,41 @@ class LinkHealth:
         return busoff
 
     @property
-    def frames_lost(self) -> int:
-        """All frames known lost: counter gaps plus ring-buffer and kernel drops."""
+    def lost_by_cause(self) -> dict[str, int]:
+        """Frames known lost, each counted once, by cause.
+
+        ``ring_full``: thrown away by rigdaq's ring (every one, whether or not a counter gap
+        shows it); ``kernel_drop``: the socket's drops; ``counter_gap``: frames of aligned
+        messages missing from emitted samples beyond what those two explain (lost on the
+        wire, in the device or the driver). A ring drop of a message's frame leaves a counter
+        gap of that message once later frames arrive; that gap is not counted again, nor is a
+        gap up to the kernel's drop count (which names no message).
+        """
         with self._lock:
-            lost = sum(self.missing_frames.values())
+            ring = kernel = 0
             for b in self.buses.values():
-                lost += b.buffer_full + (b.kernel_drops or 0)
-            return lost
+                ring += b.buffer_full
+                kernel += b.kernel_drops or 0
+            missing: dict[tuple[str, int, bool], int] = {}
+            for key, n in self.missing_frames.items():
+                src = self.sources.get(key)
+                ident = src if src is not None else (key, -1, False)
+                missing[ident] = missing.get(ident, 0) + n
+            gap = 0
+            for (bus, fid, ext), n in missing.items():
+                rx = self.buses.get(bus)
+                dropped = rx.ring_dropped.get((fid, ext), 0) if rx is not None else 0
+                gap += max(0, n - dropped)
+            return {
+                "counter_gap": gap - min(gap, kernel),
+                "ring_full": ring,
+                "kernel_drop": kernel,
+            }
+
+    @property
+    def frames_lost(self) -> int:
+        """All frames known lost, each once: the sum of :attr:`lost_by_cause`."""
+        return sum(self.lost_by_cause.values())
 
     @property
     def stopped(self) -> dict[str, str]:
@@ -204,10 +257,12 @@ class LinkHealth:
                 "late_frames": dict(self.late_frames),
                 "duplicate_frames": dict(self.duplicate_frames),
                 "unknown_ids": {f"0x{k:X}": v for k, v in self.unknown_ids.items()},
+                "rejected_frames": dict(self.rejected_frames),
                 "wrong_dlc": dict(self.wrong_dlc),
                 "flags": dict(self.flags),
                 "samples_complete": self.samples_complete,
                 "samples_incomplete": self.samples_incomplete,
                 "samples_lost": self.samples_lost,
                 "frames_lost": self.frames_lost,
+                "lost_by_cause": self.lost_by_cause,
             }

@@ -15,13 +15,13 @@ from numpy.typing import NDArray
 from rigdaq.bus.align import Aligner, Member, SampleBlock
 from rigdaq.bus.codec import BlockDecoder, FrameBlock, MessageLayout
 from rigdaq.bus.health import LinkHealth
-from rigdaq.config.can import CanConfig
+from rigdaq.config.can import DEFAULT_COUNTER, CanConfig
 from rigdaq.errors import ConfigError
 
 __all__ = ["COUNTER_SIGNAL", "FLAG_PREFIXES", "SampleDecoder"]
 
-#: Name of the sample-counter signal every aligned message must carry.
-COUNTER_SIGNAL = "counter"
+#: Name of the sample-counter signal of an aligned message whose bus names no other.
+COUNTER_SIGNAL = DEFAULT_COUNTER
 #: Signals whose set bit is counted in ``LinkHealth.flags`` (amplifier overload, sensor fault).
 FLAG_PREFIXES = ("overload", "fault")
 
@@ -36,13 +36,16 @@ class _Source:
     layout: MessageLayout
     member: Member
     flags: tuple[str, ...]
+    counter: str
 
 
-def _columns(config: CanConfig, bus: str, layout: MessageLayout) -> dict[str, str]:
-    mapped = {c.signal: c.name for c in config.channels if (c.bus, c.message) == (bus, layout.name)}
+def _columns(mapped: dict[str, str], layout: MessageLayout, counter: str) -> dict[str, str]:
+    """The configured channels of ``layout``, then its other signals as ``KEY.signal``
+    (neither the counter nor the multiplexer values that select the signal set)."""
+    skip = {counter, *(name for name, _ in layout.selector)}
     for sig in layout.signals:
-        if sig.name not in mapped and sig.name != COUNTER_SIGNAL:
-            mapped[sig.name] = f"{layout.name}.{sig.name}"
+        if sig.name not in mapped and sig.name not in skip:
+            mapped[sig.name] = f"{layout.key}.{sig.name}"
     return mapped
 
 
@@ -68,8 +71,9 @@ class SampleDecoder:
     Raises
     ------
     ConfigError
-        A channel names an unknown message or signal, a message has no ``counter`` signal, or
-        the counters differ in width.
+        A channel names an unknown or undecodable message or signal, or a message lacks its
+        counter signal (``counter`` unless the bus's ``framing`` names another) or has one that
+        is not a raw integer.
     """
 
     def __init__(
@@ -84,14 +88,13 @@ class SampleDecoder:
         self.health = (
             health if health is not None else LinkHealth(tuple(b.name for b in config.buses))
         )
-        self.decoders = {b.name: BlockDecoder(b.dbc) for b in config.buses}
+        self.decoders: dict[str, BlockDecoder] = {b.name: b.codec() for b in config.buses}
         self.sources = self._sources()
-        widths = {s.layout.signal(COUNTER_SIGNAL).length for s in self.sources.values()}
-        if len(widths) > 1:
-            raise ConfigError("DBC", COUNTER_SIGNAL, sorted(widths), "one counter width")
+        for src in self.sources.values():
+            self.health.add_source(src.key, src.bus, *src.layout.ident)
         self.aligner = Aligner(
             [s.member for s in self.sources.values()],
-            counter_bits=widths.pop(),
+            counter_bits=[s.layout.signal(s.counter).length for s in self.sources.values()],
             horizon=horizon,
             sample_rate=config.sample_rate if arrival_hints else None,
             health=self.health,
@@ -100,7 +103,7 @@ class SampleDecoder:
         shapes: dict[tuple[object, ...], int] = {}
         self._layout_group = {
             src.key: shapes.setdefault(
-                (src.bus, src.layout.length, *src.layout.signals), len(shapes)
+                (src.bus, src.layout.length, src.counter, *src.layout.signals), len(shapes)
             )
             for src in self.sources.values()
         }
@@ -124,24 +127,33 @@ class SampleDecoder:
             raise ConfigError("rig", "can.channels", list(self.columns), "unique column names")
 
     def _layout(self, bus: str, message: str, signal: str) -> MessageLayout:
+        dbc = self.config.bus(bus).dbc
+        layout = self.decoders[bus].resolve(message, signal)
         try:
-            layout = self.decoders[bus].message(message)
             layout.signal(signal)
         except KeyError as exc:
-            raise ConfigError(self.config.bus(bus).dbc, message, signal, str(exc)) from None
+            raise ConfigError(dbc, layout.key, signal, str(exc)) from None
         return layout
 
     def _sources(self) -> dict[tuple[str, str], _Source]:
         out: dict[tuple[str, str], _Source] = {}
+        mapped: dict[tuple[str, str], dict[str, str]] = {}
         for ch in self.config.channels:
             layout = self._layout(ch.bus, ch.message, ch.signal)
-            if (ch.bus, ch.message) in out:
+            mapped.setdefault((ch.bus, layout.key), {})[ch.signal] = ch.name
+            if (ch.bus, layout.key) in out:
                 continue
-            self._layout(ch.bus, ch.message, COUNTER_SIGNAL)
-            key = f"{ch.bus}/{ch.message}"
+            bus = self.config.bus(ch.bus)
+            counter = bus.counter_signal(layout.key)
+            self._layout(ch.bus, layout.key, counter)
+            sig = layout.signal(counter)
+            if sig.is_float or not sig.is_integer:
+                raise ConfigError(bus.dbc, f"{layout.key}.{counter}", sig.unit, "a raw integer")
             flags = tuple(s.name for s in layout.signals if s.name.startswith(FLAG_PREFIXES))
-            member = Member(key, _columns(self.config, ch.bus, layout))
-            out[(ch.bus, ch.message)] = _Source(key, ch.bus, layout, member, flags)
+            member = Member(f"{ch.bus}/{layout.key}", mapped[(ch.bus, layout.key)])
+            out[(ch.bus, layout.key)] = _Source(member.key, ch.bus, layout, member, flags, counter)
+        for src in out.values():
+            _columns(mapped[(src.bus, src.layout.key)], src.layout, src.counter)
         return out
 
     def process(self, frames: Mapping[str, FrameBlock], *, flush: bool = False) -> SampleBlock:
@@ -157,13 +169,16 @@ class SampleDecoder:
 
     def _decode_bus(self, bus: str, block: FrameBlock) -> dict[str, _Arrays]:
         dec = self.decoders[bus]
-        rows_by_msg = dec.split(block)
-        self._count_unknown(block, rows_by_msg)
+        rejected: dict[tuple[str, str], int] = {}
+        rows_by_msg = dec.split(block, rejected)
+        for (key, reason), n in rejected.items():
+            self.health.count("rejected_frames", f"{key}: {reason}", n)
+        self._count_unknown(dec, block, rows_by_msg, sum(rejected.values()))
         # messages of one layout (the six bridge frames) are decoded in one batch
         groups: dict[int, list[tuple[_Source, np.ndarray]]] = {}
         every: dict[int, bool] = {}  # per length: every frame of the block has it (the norm)
         for name, rows in rows_by_msg.items():
-            layout = dec.message(name)
+            layout = dec.layouts[name]
             if layout.length not in every:
                 every[layout.length] = bool(np.all(block.dlc == layout.length))
             good = rows if every[layout.length] else rows[block.dlc[rows] == layout.length]
@@ -184,11 +199,11 @@ class SampleDecoder:
         rows = np.concatenate([r for _, r in members]) if len(members) > 1 else members[0][1]
         sigs = self._group_signals[group]
         values = np.empty((len(sigs), rows.size))  # the columns as floats, as the aligner has them
-        into = {s: v for s, v in zip(sigs, values, strict=True) if s != COUNTER_SIGNAL}
-        rest = self.decoders[first.bus].decode_rows_into(first.layout.name, block, rows, into)
-        counter, t = rest[COUNTER_SIGNAL], block.timestamp[rows]
-        if COUNTER_SIGNAL in sigs:  # the counter configured as a channel too
-            values[sigs.index(COUNTER_SIGNAL)] = counter
+        into = {s: v for s, v in zip(sigs, values, strict=True) if s != first.counter}
+        rest = self.decoders[first.bus].decode_rows_into(first.layout.key, block, rows, into)
+        counter, t = rest[first.counter], block.timestamp[rows]
+        if first.counter in sigs:  # the counter configured as a channel too
+            values[sigs.index(first.counter)] = counter
         flags = {f: values[sigs.index(f)] for f in first.flags}
         any_flag = any(np.count_nonzero(v) for v in flags.values())
         out: dict[str, _Arrays] = {}
@@ -198,7 +213,7 @@ class SampleDecoder:
             start += r.size
             for f in src.flags if any_flag else ():
                 n = int(np.count_nonzero(flags[f][part]))
-                self.health.count("flags", f"{src.layout.name}.{f}", n)
+                self.health.count("flags", f"{src.layout.key}.{f}", n)
             order = self._order[src.key]
             out[src.key] = (
                 counter[part],
@@ -207,8 +222,14 @@ class SampleDecoder:
             )
         return out
 
-    def _count_unknown(self, block: FrameBlock, rows_by_msg: Mapping[str, np.ndarray]) -> None:
-        n_known = sum(r.size for r in rows_by_msg.values())
+    def _count_unknown(
+        self,
+        dec: BlockDecoder,
+        block: FrameBlock,
+        rows_by_msg: Mapping[str, np.ndarray],
+        n_rejected: int,
+    ) -> None:
+        n_known = sum(r.size for r in rows_by_msg.values()) + n_rejected
         if n_known == len(block) - int(np.count_nonzero(block.is_error)):
             return  # every data frame belongs to a message (the rows are disjoint)
         known = np.zeros(len(block), bool)
@@ -216,6 +237,11 @@ class SampleDecoder:
             known[rows] = True
         unknown = ~known & ~block.is_error
         if unknown.any():
-            ids, counts = np.unique(block.arbitration_id[unknown], return_counts=True)
-            for i, n in zip(ids.tolist(), counts.tolist(), strict=True):
+            ids = block.arbitration_id[unknown].tolist()
+            ext = block.is_extended[unknown].tolist()
+            counts: dict[int, int] = {}
+            for ident in zip(ids, ext, strict=True):
+                if ident not in dec.compiled.by_id and ident not in dec.compiled.unsupported_ids:
+                    counts[ident[0]] = counts.get(ident[0], 0) + 1
+            for i, n in counts.items():
                 self.health.count("unknown_ids", i, n)

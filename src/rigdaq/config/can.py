@@ -2,8 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+from rigdaq.bus.codec import BlockDecoder
+
+#: The sample-counter signal of a device message whose bus names no other (``counters``).
+DEFAULT_COUNTER = "counter"
 
 
 @dataclass(frozen=True)
@@ -12,7 +17,10 @@ class BusConfig:
 
     ``interface`` and ``channel`` go to ``can.Bus`` unchanged (any interface python-can supports);
     ``bitrate`` is used for bus-load estimates and passed where the interface takes it;
-    ``dbc`` is the absolute path of the DBC file describing the frames on this bus.
+    ``dbc`` is the absolute path of the DBC file describing the frames on this bus;
+    ``counters`` names the sample-counter signal of device messages, as (message, signal)
+    pairs, where it is not ``counter`` (rig file ``framing: {MESSAGE: {counter: SIGNAL}}``);
+    ``decoder`` is the DBC loaded and compiled once by the rig loader (see :meth:`codec`).
     """
 
     name: str
@@ -21,6 +29,20 @@ class BusConfig:
     bitrate: int
     fd: bool
     dbc: Path
+    counters: tuple[tuple[str, str], ...] = ()
+    decoder: BlockDecoder | None = field(default=None, compare=False, repr=False)
+
+    def codec(self) -> BlockDecoder:
+        """The bus's compiled DBC: the one the rig loader carried, else compiled once per file."""
+        return self.decoder if self.decoder is not None else BlockDecoder.cached(self.dbc)
+
+    def counter_signal(self, message_key: str) -> str:
+        """The sample-counter signal of the message with key ``message_key``."""
+        dec = self.codec()
+        for ref, signal in self.counters:
+            if dec.resolve(ref, signal).key == message_key:
+                return signal
+        return DEFAULT_COUNTER
 
 
 @dataclass(frozen=True)
@@ -47,7 +69,8 @@ class CanConfig:
     """The whole CAN section of a rig file.
 
     ``sample_rate`` [Hz] is the amplifiers' common sample clock; every device frame carries the
-    sample counter of that clock, so channels are aligned by counter, never by arrival time.
+    sample counter of that clock (a signal of any name and width, per message: see
+    :meth:`BusConfig.counter_signal`), so channels are aligned by counter, never by arrival.
     """
 
     buses: tuple[BusConfig, ...]

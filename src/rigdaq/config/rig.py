@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.analysis.loaded_length import TABLE_2_1
+from rigdaq.bus.codec import BlockDecoder
 from rigdaq.config._reader import Node, file_hash, load_yaml
 from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
@@ -164,13 +165,26 @@ def _limits(n: Node) -> Limits:
     )
 
 
+def _framing(bus: Node) -> tuple[tuple[str, str], ...]:
+    """``framing: {MESSAGE: {counter: SIGNAL}}``: each device message's sample counter."""
+    if not bus.has("framing"):
+        return ()
+    node = bus.node("framing")
+    out = []
+    for message in node.data:
+        m = node.node(str(message))
+        m.only("counter")
+        out.append((str(message), m.text("counter")))
+    return tuple(out)
+
+
 def _can(n: Node, base: Path) -> CanConfig:
     n.only("sample_rate", "buses", "channels", "setpoint")
     buses_node = n.node("buses")
     buses = []
     for name in buses_node.data:
         b = buses_node.node(str(name))
-        b.only("interface", "channel", "bitrate", "fd", "dbc")
+        b.only("interface", "channel", "bitrate", "fd", "dbc", "framing")
         dbc = b.existing_file("dbc", base, "DBC file")
         if dbc is None:
             raise b.error("dbc", "a DBC file")
@@ -183,6 +197,8 @@ def _can(n: Node, base: Path) -> CanConfig:
                 bitrate=int(bitrate),
                 fd=b.flag("fd", False),
                 dbc=dbc,
+                counters=_framing(b),
+                decoder=BlockDecoder.cached(dbc),
             )
         )
     if not buses:
@@ -216,23 +232,26 @@ def _can(n: Node, base: Path) -> CanConfig:
 
 
 def _check_dbc_references(path: Path, can_cfg: CanConfig) -> None:
-    """Every channel and the setpoint must name a message and signal present in its bus's DBC."""
-    import cantools  # deferred: only rig loading needs it
-
-    dbs: dict[str, Any] = {b.name: cantools.database.load_file(str(b.dbc)) for b in can_cfg.buses}
+    """Every channel, counter and the setpoint must name a message and signal of its bus's DBC
+    (by name where unique, else by key, id or NODE.NAME) that rigdaq can decode."""
     refs: list[tuple[str, str, str, str | None]] = [
         (f"can.channels.{c.name}", c.bus, c.message, c.signal) for c in can_cfg.channels
     ]
+    refs += [
+        (f"can.buses.{b.name}.framing.{m}", b.name, m, sig)
+        for b in can_cfg.buses
+        for m, sig in b.counters
+    ]
     refs.append(("can.setpoint", can_cfg.setpoint.bus, can_cfg.setpoint.message, None))
     for key, bus, message, signal in refs:
+        dec = can_cfg.bus(bus).codec()
         try:
-            msg = dbs[bus].get_message_by_name(message)
-        except KeyError:
-            raise ConfigError(
-                path, f"{key}.message", message, f"a message of {bus}'s DBC"
-            ) from None
-        if signal is not None and signal not in [s.name for s in msg.signals]:
-            raise ConfigError(path, f"{key}.signal", signal, f"a signal of message {message}")
+            layout = dec.resolve(message, signal)
+        except ConfigError as exc:
+            why = f"a message of bus {bus}'s DBC rigdaq can decode ({exc})"
+            raise ConfigError(path, f"{key}.message", message, why) from None
+        if signal is not None and signal not in [s.name for s in layout.signals]:
+            raise ConfigError(path, f"{key}.signal", signal, f"a signal of message {layout.key}")
 
 
 def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig:

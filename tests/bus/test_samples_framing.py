@@ -1,0 +1,179 @@
+"""Any DBC on the receive side: per-message counters of any name and width, multiplexed and
+float amplifier frames, two messages of one name, faults injected frame by frame."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import can
+import numpy as np
+import pytest
+
+from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.codec import REASON_NO_SET, REASON_TOO_LONG, BlockDecoder, BlockEncoder, FrameBlock
+from rigdaq.bus.samples import SampleDecoder
+from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
+from rigdaq.errors import ConfigError
+
+# A multiplexed amplifier (two pages of two 24-bit cells, a 16-bit ``seq`` counter), a float
+# amplifier (two big-endian float32 in N, an 8-bit ``cnt``), two identical devices sharing one
+# message name, a message rigdaq cannot compile, and the setpoint.
+AMP_DBC = """VERSION ""
+BS_:
+BU_: HOST AMP FLT DEV
+BO_ 80 SETPOINT: 8 HOST
+ SG_ disp_cmd : 0|24@1- (1e-06,0) [0|0] "m" AMP
+BO_ 512 AMP_MUX: 8 AMP
+ SG_ page M : 0|4@1+ (1,0) [0|15] "" HOST
+ SG_ ch_1 m0 : 8|24@1- (1e-9,0) [0|0] "V/V" HOST
+ SG_ ch_2 m1 : 8|24@1- (1e-9,0) [0|0] "V/V" HOST
+ SG_ seq : 32|16@1+ (1,0) [0|65535] "" HOST
+ SG_ fault_x : 48|1@1+ (1,0) [0|1] "" HOST
+BO_ 768 FLOAT_AMP: 8 FLT
+ SG_ f_1 : 7|32@0- (1,0) [0|0] "N" HOST
+ SG_ f_2 : 39|16@0- (1,0) [0|0] "N" HOST
+ SG_ cnt : 56|8@1+ (1,0) [0|255] "" HOST
+BO_ 1024 DEV: 4 DEV
+ SG_ v : 0|16@1- (0.5,0) [0|0] "N" HOST
+ SG_ c : 16|8@1+ (1,0) [0|255] "" HOST
+BO_ 1025 DEV: 4 DEV
+ SG_ v : 0|16@1- (0.25,0) [0|0] "N" HOST
+ SG_ c : 16|8@1+ (1,0) [0|255] "" HOST
+BO_ 770 WIDE: 16 AMP
+ SG_ odd : 4|64@1+ (1,0) [0|0] "" HOST
+SIG_VALTYPE_ 768 f_1 : 1;
+"""
+
+
+@pytest.fixture(scope="module")
+def dbc(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("dbc") / "amps.dbc"
+    path.write_text(AMP_DBC)
+    return path
+
+
+def amp_config(dbc: Path, channels: dict[str, tuple[str, str]], counters=None) -> CanConfig:
+    bus = BusConfig(
+        "amp", "virtual", "x", 1_000_000, False, dbc, counters=tuple((counters or {}).items())
+    )
+    chans = tuple(ChannelSource(name, "amp", m, s) for name, (m, s) in channels.items())
+    return CanConfig((bus,), chans, SetpointConfig("amp", "SETPOINT", 500.0), 500.0)
+
+
+CHANNELS = {
+    "L1": ("AMP_MUX", "ch_1"),
+    "L2": ("AMP_MUX", "ch_2"),
+    "F1": ("FLOAT_AMP", "f_1"),
+    "F2": ("FLOAT_AMP", "f_2"),
+    "A": ("DEV@0x400", "v"),
+    "B": ("0x401", "v"),
+}
+COUNTERS = {
+    "AMP_MUX[page=0]": "seq",
+    "AMP_MUX[page=1]": "seq",
+    "FLOAT_AMP": "cnt",
+    "DEV@0x400": "c",
+    "DEV@0x401": "c",
+}
+
+
+def frames(enc: BlockEncoder, samples: np.ndarray, rng: np.random.Generator) -> tuple[list, dict]:
+    """python-can frames of every device for the given sample numbers, and the values sent."""
+    n = samples.size
+    vals = {
+        "L1": np.round(rng.uniform(-3e-3, 3e-3, n), 9),
+        "L2": np.round(rng.uniform(-3e-3, 3e-3, n), 9),
+        "F1": rng.normal(0, 1e3, n).astype(np.float32).astype(np.float64),
+        "F2": np.round(rng.uniform(-3e4, 3e4, n)),
+        "A": np.round(rng.uniform(-1e3, 1e3, n)) / 2,
+        "B": np.round(rng.uniform(-1e3, 1e3, n)) / 4,
+    }
+    data = {
+        "AMP_MUX[page=0]": enc.encode(
+            "AMP_MUX[page=0]", {"ch_1": vals["L1"], "seq": samples % 65536}
+        ),
+        "AMP_MUX[page=1]": enc.encode(
+            "AMP_MUX[page=1]", {"ch_2": vals["L2"], "seq": samples % 65536}
+        ),
+        "FLOAT_AMP": enc.encode(
+            "FLOAT_AMP", {"f_1": vals["F1"], "f_2": vals["F2"], "cnt": samples % 256}
+        ),
+        "DEV@0x400": enc.encode("DEV@0x400", {"v": vals["A"], "c": samples % 256}),
+        "DEV@0x401": enc.encode("DEV@0x401", {"v": vals["B"], "c": samples % 256}),
+    }
+    out = []
+    for i in range(n):
+        for key, d in data.items():
+            lay = enc.decoder.layouts[key]
+            out.append(
+                can.Message(
+                    timestamp=samples[i] / 500.0,
+                    arbitration_id=lay.frame_id,
+                    is_extended_id=lay.is_extended,
+                    data=d[i].tobytes(),
+                )
+            )
+    return out, vals
+
+
+def test_counters_of_any_name_and_width_align_every_device(dbc) -> None:
+    dec = SampleDecoder(amp_config(dbc, CHANNELS, COUNTERS), arrival_hints=False)
+    assert dec.aligner.member_bits == (16, 16, 8, 8, 8)
+    assert "amp/AMP_MUX[page=0].page" not in dec.columns  # the selector is no column
+    enc = BlockEncoder(dbc)
+    msgs, vals = frames(enc, np.arange(250, 900), np.random.default_rng(0))
+    s = dec.process({"amp": FrameBlock.from_messages(msgs)}, flush=True)
+    assert len(s) == 650 and s.complete.all()
+    assert s.sample.tolist() == list(range(250, 900))  # the 8-bit counters wrapped twice
+    for col, v in vals.items():
+        np.testing.assert_allclose(s[col], v, rtol=1e-12, atol=0)
+    h = dec.health.snapshot()
+    assert h["frames_lost"] == 0 and h["unknown_ids"] == {} and h["rejected_frames"] == {}
+
+
+def test_faults_counted_once_in_every_framing(dbc) -> None:
+    """Lost, duplicate, late, bad-multiplexer, over-long and unknown frames, each counted."""
+    dec = SampleDecoder(amp_config(dbc, CHANNELS, COUNTERS), horizon=8, arrival_hints=False)
+    enc = BlockEncoder(dbc)
+    msgs, _ = frames(enc, np.arange(200), np.random.default_rng(1))
+    per = 5  # frames per sample
+    lost = msgs.pop(50 * per + 2)  # FLOAT_AMP of sample 50
+    assert lost.arbitration_id == 768
+    msgs.insert(60 * per, msgs[60 * per])  # (one frame popped before) page 1 of sample 60 twice
+    late = msgs.pop(100 * per + 3)  # DEV@0x400 of sample 100 ...
+    msgs.insert(150 * per, late)  # ... arrives 50 samples late
+    bad_page = can.Message(arbitration_id=512, is_extended_id=False, data=bytes([7]) + bytes(7))
+    too_long = can.Message(arbitration_id=768, is_extended_id=False, is_fd=True, data=bytes(64))
+    unknown = can.Message(arbitration_id=0x7EE, is_extended_id=False, data=bytes(8))
+    wide = can.Message(arbitration_id=770, is_extended_id=False, data=bytes(8))
+    msgs[120 * per : 120 * per] = [bad_page, too_long, unknown, wide]
+    blocks = [
+        dec.process({"amp": FrameBlock.from_messages(msgs[i : i + 35])})
+        for i in range(0, len(msgs), 35)
+    ]
+    s = SampleBlock.concatenate([*blocks, dec.flush()], dec.columns)
+    h = dec.health.snapshot()
+    assert len(s) == 200 and int(np.count_nonzero(~s.complete)) == 2
+    assert h["missing_frames"] == {"amp/FLOAT_AMP": 1, "amp/DEV@0x400": 1}
+    assert h["duplicate_frames"] == {"amp/AMP_MUX[page=1]": 1}
+    assert h["late_frames"] == {"amp/DEV@0x400": 1}
+    assert h["unknown_ids"] == {"0x7EE": 1}
+    wide_reason = BlockDecoder(dbc).compiled.unsupported["WIDE"]
+    assert h["rejected_frames"] == {
+        f"AMP_MUX: {REASON_NO_SET}": 1,
+        f"FLOAT_AMP: {REASON_TOO_LONG}": 1,
+        f"WIDE: {wide_reason}": 1,
+    }
+    assert h["flags"] == {}
+    assert h["frames_lost"] == 2
+
+
+def test_refusals_name_the_message_and_the_reason(dbc) -> None:
+    with pytest.raises(ConfigError, match="DEV@0x400, DEV@0x401"):
+        SampleDecoder(amp_config(dbc, {"A": ("DEV", "v")}, COUNTERS))
+    with pytest.raises(ConfigError, match=r"WIDE.*spans more than 8 bytes"):
+        SampleDecoder(amp_config(dbc, {"W": ("WIDE", "odd")}))
+    with pytest.raises(ConfigError, match="counter"):  # FLOAT_AMP's counter is ``cnt``
+        SampleDecoder(amp_config(dbc, {"F1": ("FLOAT_AMP", "f_1")}))
+    with pytest.raises(ConfigError, match="raw integer"):
+        SampleDecoder(amp_config(dbc, {"F1": ("FLOAT_AMP", "f_1")}, {"FLOAT_AMP": "f_1"}))
