@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rigdaq.bus.pipeline import CellInput, converter_for
 from rigdaq.cli import main
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError
@@ -123,3 +124,72 @@ def test_malformed_dbc_is_one_line_and_exit_2(lab: Path, capsys) -> None:
     assert main(["check", str(lab)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "rigdaq.dbc" in err and "Invalid syntax at line 3" in err
+
+
+UNITS_DBC = """
+BO_ 1283 AMP_UNITS: 8 AMP_REAR
+ SG_ mv : 0|16@1- (0.0001,0) [0|0] "mV/V" RIGDAQ
+ SG_ ue : 16|16@1- (1,0) [0|0] "ue" RIGDAQ
+ SG_ kn : 32|8@1- (0.5,0) [0|0] "kN" RIGDAQ
+ SG_ raw : 40|8@1- (1,0) [0|0] "" RIGDAQ
+ SG_ counter : 48|12@1+ (1,0) [0|4095] "" RIGDAQ
+ SG_ temp : 60|4@1+ (1,0) [0|15] "degC" RIGDAQ
+BO_ 1284 ACT_MM: 8 ACTUATOR
+ SG_ displacement : 0|24@1- (0.001,0) [0|0] "mm" RIGDAQ
+ SG_ counter : 48|12@1+ (1,0) [0|4095] "" RIGDAQ
+"""
+
+
+@pytest.fixture
+def unit_lab(lab: Path) -> Path:
+    dbc = lab.parent / "rigdaq.dbc"
+    dbc.write_text(dbc.read_text().replace(EXTRA, "") + UNITS_DBC)
+    return lab
+
+
+def test_cell_units_taken_from_the_dbc(unit_lab: Path) -> None:
+    scale = {"digits": [0, 100], "value": ["0 mV/V", "0.2 mV/V"]}
+    rig = load_rig(
+        edit(
+            unit_lab,
+            lambda d: _channels(
+                d,
+                L9={"message": "AMP_UNITS", "signal": "mv"},
+                L10={"message": "AMP_UNITS", "signal": "ue"},
+                L12={"message": "AMP_UNITS", "signal": "kn"},
+                L13={"message": "AMP_UNITS", "signal": "raw", "scale": scale},
+            ),
+        )
+    )
+    inputs = {c: rig.can.channel(c).input for c in ("L1", "L9", "L10", "L12", "L13")}
+    assert inputs["L1"] == CellInput("ratio", 1.0)
+    assert inputs["L9"] == CellInput("ratio", 1e-3)
+    assert inputs["L10"] == CellInput("strain", 1e-6)
+    assert inputs["L12"] == CellInput("force", 1e3)
+    assert inputs["L13"].quantity == "ratio"
+    assert inputs["L13"].gain == pytest.approx(2e-6) and inputs["L13"].offset == 0
+    assert converter_for(rig).inputs[-1] == inputs["L13"]
+
+
+def test_unknown_or_mismatched_unit_refused(unit_lab: Path) -> None:
+    rig = edit(unit_lab, lambda d: _channels(d, L9={"message": "AMP_UNITS", "signal": "temp"}))
+    refused(rig, "can.channels.L9.signal", "AMP_UNITS.temp", "rigdaq.dbc", "'degC'", "mV/V")
+    scale = {"digits": [0, 100], "value": ["0 mV/V", "2 N"]}
+    rig = edit(
+        unit_lab,
+        lambda d: _channels(d, L9={"message": "AMP_UNITS", "signal": "raw", "scale": scale}),
+    )
+    refused(rig, "can.channels.L9.scale.value", "one quantity")
+    scale = {"digits": [0, 100], "value": ["0 mV/V", "2 mV/V"]}
+    rig = edit(
+        unit_lab,
+        lambda d: _channels(d, L9={"message": "AMP_UNITS", "signal": "mv", "scale": scale}),
+    )
+    refused(rig, "can.channels.L9.signal", "'mV/V'", "digits")
+
+    def act_mm(d: dict) -> None:
+        d["can"]["channels"]["L9"] = {"bus": "rig", "message": "BRIDGE_R2", "signal": "ch_a"}
+        _channels(d, displacement={"message": "ACT_MM"})
+
+    rig = edit(unit_lab, act_mm)
+    refused(rig, "can.channels.displacement.signal", "'mm'", "unit 'm'")

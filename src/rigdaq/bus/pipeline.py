@@ -25,7 +25,59 @@ from rigdaq.loadcell.uniaxial import cell_force
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig
 
-__all__ = ["ConvertedBlock", "Converter", "SixAxisSpec", "converter_for"]
+__all__ = [
+    "CELL_UNITS",
+    "CellInput",
+    "ConvertedBlock",
+    "Converter",
+    "SixAxisSpec",
+    "cell_input",
+    "converter_for",
+]
+
+#: Units a cell channel may have (its DBC signal's unit, or a two-point scale's): the quantity
+#: and the factor to its SI unit (V/V for a bridge ratio, m/m for a strain, N for a force).
+CELL_UNITS: Mapping[str, tuple[str, float]] = {
+    "V/V": ("ratio", 1.0),
+    "mV/V": ("ratio", 1e-3),
+    "uV/V": ("ratio", 1e-6),
+    "\u00b5V/V": ("ratio", 1e-6),
+    "m/m": ("strain", 1.0),
+    "um/m": ("strain", 1e-6),
+    "\u00b5m/m": ("strain", 1e-6),
+    "ue": ("strain", 1e-6),
+    "\u00b5e": ("strain", 1e-6),
+    "N": ("force", 1.0),
+    "kN": ("force", 1e3),
+}
+QUANTITIES = ("ratio", "strain", "force")
+
+
+@dataclass(frozen=True)
+class CellInput:
+    """What a cell's channel measures and how its decoded value becomes SI.
+
+    ``quantity`` is ``ratio`` (bridge output Vo/Vex [V/V]), ``strain`` [m/m] or ``force`` [N];
+    SI value = ``gain`` * decoded value + ``offset`` (the unit's factor, or a two-point scale
+    of amplifier digits).
+    """
+
+    quantity: str = "ratio"
+    gain: float = 1.0
+    offset: float = 0.0
+
+
+def cell_input(unit: str) -> CellInput:
+    """The input of a cell channel whose values carry ``unit`` (KeyError if not a cell unit).
+
+    Examples
+    --------
+    >>> cell_input("mV/V")
+    CellInput(quantity='ratio', gain=0.001, offset=0.0)
+    """
+    quantity, factor = CELL_UNITS[unit]
+    return CellInput(quantity, factor)
+
 
 _Six = tuple[str, str, str, str, str, str]
 
@@ -105,11 +157,15 @@ class Converter:
         Channel names of the actuator's displacement [m] and force [N].
     bridge : str
         Bridge type (:func:`rigdaq.loadcell.bridge.strain_from_ratio`), default full Poisson.
+    inputs : sequence of CellInput, optional
+        Per cell, what its channel measures (default: every cell a bridge ratio in V/V).
 
     Notes
     -----
     eps = 2 r / (GF (1 + nu)) (App. A.1); F = eps E A (Eq A.1); loads = A x (Eq A.5) with x
-    the six tared cell forces X1, X2, Y, Z1, Z2, Z3. Tare: F_tared = F - F_0 where F_0 is the
+    the six tared cell forces X1, X2, Y, Z1, Z2, Z3. A cell measured as a strain enters at
+    eps (its ratio is NaN); a cell measured as a force (a force-output amplifier) enters at F,
+    its strain being F / (E A) and its ratio NaN. Tare: F_tared = F - F_0 where F_0 is the
     mean un-zeroed force over the tare samples (the rig at rest under its own mass).
     """
 
@@ -125,9 +181,19 @@ class Converter:
         displacement: str | None = "displacement",
         spring_force: str | None = "actuator_force",
         bridge: BridgeType = "full-poisson",
+        inputs: Sequence[CellInput] | None = None,
     ) -> None:
         self.cells = tuple(cells)
         n = len(self.cells)
+        self.inputs = tuple(inputs) if inputs is not None else (CellInput(),) * n
+        if len(self.inputs) != n or any(i.quantity not in QUANTITIES for i in self.inputs):
+            raise ConfigError("rig", "cells", self.inputs, f"{n} inputs of {QUANTITIES}")
+        self._gain = np.array([i.gain for i in self.inputs])
+        self._offset = np.array([i.offset for i in self.inputs])
+        kinds = np.array([i.quantity for i in self.inputs])
+        self._is = {q: kinds == q for q in QUANTITIES}
+        self._plain = bool(self._is["ratio"].all() and np.all(self._gain == 1))
+        self._plain = self._plain and not self._offset.any()
         self.gauge_factor = _per_cell("gauge_factor", gauge_factor, n)
         self.poisson = _per_cell("poisson", poisson, n)
         self.youngs_modulus = _per_cell("youngs_modulus", youngs_modulus, n)
@@ -155,8 +221,14 @@ class Converter:
         return np.column_stack([np.asarray(cols[c], dtype=float) for c in self.cells])
 
     def forces(self, samples: Samples) -> tuple[NDArray, NDArray, NDArray]:
-        """Ratios, strains and un-zeroed cell forces, each (n, cells)."""
+        """Ratios, strains and un-zeroed cell forces, each (n, cells).
+
+        A cell measured as a strain or a force has NaN ratios (and, for a force, the strain
+        F / (E A)).
+        """
         r = self._ratios(samples)
+        if not self._plain:
+            return self._mixed(r * self._gain + self._offset)
         if self._uniform:
             strain = strain_from_ratio(r, self.gauge_factor[0], self.poisson[0], bridge=self.bridge)
         else:
@@ -167,6 +239,22 @@ class Converter:
                 )
         # Eq A.1 per cell, F = eps E A: cell_force() with every cell's E and A at once
         force = cell_force(strain, 1.0, 1.0) * self._stiffness
+        return r, strain, force
+
+    def _mixed(self, si: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
+        """:meth:`forces` for cells of several quantities: each enters the chain where its
+        quantity is (ratio -> strain -> Eq A.1 force)."""
+        ratio_cells, strain_cells, force_cells = (self._is[q] for q in QUANTITIES)
+        r = np.where(ratio_cells, si, np.nan)
+        strain = np.full_like(si, np.nan)
+        for i in np.flatnonzero(ratio_cells):
+            strain[:, i] = strain_from_ratio(
+                si[:, i], self.gauge_factor[i], self.poisson[i], bridge=self.bridge
+            )
+        strain[:, strain_cells] = si[:, strain_cells]
+        force = cell_force(strain, 1.0, 1.0) * self._stiffness
+        force[:, force_cells] = si[:, force_cells]
+        strain[:, force_cells] = si[:, force_cells] / self._stiffness[force_cells]
         return r, strain, force
 
     def tare(self, samples: Samples) -> NDArray[np.float64]:
@@ -235,4 +323,5 @@ def converter_for(rig: Rig) -> Converter:
         displacement="displacement" if "displacement" in channels else None,
         spring_force="actuator_force" if "actuator_force" in channels else None,
         bridge=cast("BridgeType", rig.amplifier.bridge),
+        inputs=[rig.can.channel(c).input for c in cells],
     )

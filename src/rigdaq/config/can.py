@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rigdaq.bus.codec import BlockDecoder
+from rigdaq.bus.pipeline import CellInput
 
 #: The sample-counter signal of a device message whose bus names no other (``counters``).
 DEFAULT_COUNTER = "counter"
@@ -45,14 +46,22 @@ class BusConfig:
         return DEFAULT_COUNTER
 
 
+_RATIO = CellInput()  # a bridge ratio in V/V, the default
+
+
 @dataclass(frozen=True)
 class ChannelSource:
-    """Where one named channel (a cell such as ``L4``, or ``displacement``) comes from."""
+    """Where one named channel (a cell such as ``L4``, or ``displacement``) comes from.
+
+    ``input`` says, for a cell, what the signal measures and its conversion to SI (from the
+    DBC signal's unit, or the rig file's two-point ``scale`` of amplifier digits).
+    """
 
     name: str
     bus: str
     message: str
     signal: str
+    input: CellInput = _RATIO
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -11,6 +13,7 @@ from numpy.typing import NDArray
 
 from rigdaq.analysis.loaded_length import TABLE_2_1
 from rigdaq.bus.codec import BlockDecoder
+from rigdaq.bus.pipeline import CELL_UNITS, CellInput, cell_input
 from rigdaq.config._reader import Node, file_hash, load_yaml
 from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
@@ -165,6 +168,43 @@ def _limits(n: Node) -> Limits:
     )
 
 
+def _cell_value(n: Node, key: str, value: Any) -> tuple[float, str]:
+    """'<number> <unit>' with a cell unit (V/V, mV/V, uV/V, m/m, um/m, ue, N, kN)."""
+    parts = str(value).split()
+    if len(parts) != 2 or parts[1] not in CELL_UNITS or not _number(parts[0]):
+        raise ConfigError(
+            n.file, key, value, f"'<number> <unit>' with unit {', '.join(CELL_UNITS)}"
+        )
+    return float(parts[0]), parts[1]
+
+
+def _number(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
+
+def _two_point(n: Node) -> CellInput:
+    """``scale: {digits: [d1, d2], value: [v1, v2]}``: amplifier digits to a cell quantity,
+    value = v1 + (d - d1) (v2 - v1) / (d2 - d1), both values in units of one quantity."""
+    n.only("digits", "value")
+    digits, values = n.raw("digits"), n.raw("value")
+    ok = isinstance(digits, list) and len(digits) == 2 and all(_number(str(d)) for d in digits)
+    if not ok or float(digits[0]) == float(digits[1]):
+        raise n.error("digits", "two different digit readings [d1, d2]")
+    if not isinstance(values, list) or len(values) != 2:
+        raise n.error("value", "two values [v1, v2] such as [0 mV/V, 2 mV/V]")
+    (v1, u1), (v2, u2) = (_cell_value(n, n.key(f"value.{i}"), v) for i, v in enumerate(values))
+    (q1, f1), (q2, f2) = CELL_UNITS[u1], CELL_UNITS[u2]
+    if q1 != q2:
+        raise n.error("value", f"two values of one quantity (got {q1} and {q2})")
+    d1, d2 = float(digits[0]), float(digits[1])
+    gain = (v2 * f2 - v1 * f1) / (d2 - d1)
+    return CellInput(q1, gain, v1 * f1 - gain * d1)
+
+
 def _framing(bus: Node) -> tuple[tuple[str, str], ...]:
     """``framing: {MESSAGE: {counter: SIGNAL}}``: each device message's sample counter."""
     if not bus.has("framing"):
@@ -208,15 +248,16 @@ def _can(n: Node, base: Path) -> CanConfig:
     channels = []
     for cname in ch_node.data:
         c = ch_node.node(str(cname))
-        c.only("bus", "message", "signal")
-        channels.append(
-            ChannelSource(
-                name=str(cname),
-                bus=c.text("bus", choices=tuple(names)),
-                message=c.text("message"),
-                signal=c.text("signal"),
-            )
+        c.only("bus", "message", "signal", "scale")
+        source = ChannelSource(
+            name=str(cname),
+            bus=c.text("bus", choices=tuple(names)),
+            message=c.text("message"),
+            signal=c.text("signal"),
         )
+        if c.has("scale"):
+            source = dataclasses.replace(source, input=_two_point(c.node("scale")))
+        channels.append(source)
     sp = n.node("setpoint")
     sp.only("bus", "message", "rate")
     return CanConfig(
@@ -231,9 +272,11 @@ def _can(n: Node, base: Path) -> CanConfig:
     )
 
 
-def _check_dbc_references(path: Path, can_cfg: CanConfig) -> None:
+def _check_dbc_references(path: Path, can_cfg: CanConfig, cells: Sequence[str] = ()) -> CanConfig:
     """Every channel, counter and the setpoint must name a message and signal of its bus's DBC
-    (by name where unique, else by key, id or NODE.NAME) that rigdaq can decode."""
+    (by name where unique, else by key, id or NODE.NAME) that rigdaq can decode, each cell's
+    signal a cell unit (or digits with a ``scale``) and the actuator's its SI unit; returns the
+    configuration with each cell's input taken from its unit."""
     refs: list[tuple[str, str, str, str | None]] = [
         (f"can.channels.{c.name}", c.bus, c.message, c.signal) for c in can_cfg.channels
     ]
@@ -243,6 +286,7 @@ def _check_dbc_references(path: Path, can_cfg: CanConfig) -> None:
         for m, sig in b.counters
     ]
     refs.append(("can.setpoint", can_cfg.setpoint.bus, can_cfg.setpoint.message, None))
+    units: dict[str, str] = {}
     for key, bus, message, signal in refs:
         dec = can_cfg.bus(bus).codec()
         try:
@@ -252,6 +296,30 @@ def _check_dbc_references(path: Path, can_cfg: CanConfig) -> None:
             raise ConfigError(path, f"{key}.message", message, why) from None
         if signal is not None and signal not in [s.name for s in layout.signals]:
             raise ConfigError(path, f"{key}.signal", signal, f"a signal of message {layout.key}")
+        if signal is not None:
+            units[key] = layout.signal(signal).unit
+    channels = []
+    for c in can_cfg.channels:
+        unit = units[f"can.channels.{c.name}"]
+        where = f"can.channels.{c.name}.signal"
+        what = f"{c.message}.{c.signal} of {can_cfg.bus(c.bus).dbc}, unit {unit!r}"
+        if c.name in cells and c.input == CellInput():
+            if unit not in CELL_UNITS:
+                units_ok = ", ".join(CELL_UNITS)
+                raise ConfigError(path, where, what, f"a cell unit ({units_ok}) or a scale")
+            c = dataclasses.replace(c, input=cell_input(unit))
+        elif c.name in cells and unit not in DIGIT_UNITS:
+            raise ConfigError(path, where, what, f"digits (unit {DIGIT_UNITS}) for a scale")
+        elif c.name in ACTUATOR_UNITS and unit != ACTUATOR_UNITS[c.name]:
+            raise ConfigError(path, where, what, f"unit {ACTUATOR_UNITS[c.name]!r}")
+        channels.append(c)
+    return dataclasses.replace(can_cfg, channels=tuple(channels))
+
+
+#: DBC units of an amplifier's raw digits, the only ones a two-point ``scale`` applies to.
+DIGIT_UNITS = ("", "digits", "digit", "counts", "-")
+#: The actuator channels pass through unconverted: their DBC unit must be the SI one.
+ACTUATOR_UNITS = {"displacement": "m", "actuator_force": "N"}
 
 
 def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig:
@@ -314,8 +382,7 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
                 matrix_path,
             )
         )
-    can_cfg = _can(n.node("can"), base)
-    _check_dbc_references(path, can_cfg)
+    can_cfg = _check_dbc_references(path, _can(n.node("can"), base), tuple(seen))
     sim = n.existing_file("simulation", base, "simulation file")
     return Rig(
         name=n.text("name"),
