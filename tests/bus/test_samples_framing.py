@@ -177,3 +177,111 @@ def test_refusals_name_the_message_and_the_reason(dbc) -> None:
         SampleDecoder(amp_config(dbc, {"F1": ("FLOAT_AMP", "f_1")}))
     with pytest.raises(ConfigError, match="raw integer"):
         SampleDecoder(amp_config(dbc, {"F1": ("FLOAT_AMP", "f_1")}, {"FLOAT_AMP": "f_1"}))
+
+
+# A counter-less amplifier (4 x int16 big-endian, mV/V), a float amplifier released by a SYNC
+# frame without data (id 0x80), and the SYNC message itself.
+CLOCK_DBC = """VERSION ""
+BS_:
+BU_: HOST AMP4 FLT
+BO_ 80 SETPOINT: 8 HOST
+ SG_ disp_cmd : 0|24@1- (1e-06,0) [0|0] "m" AMP4
+BO_ 128 SYNC: 0 HOST
+BO_ 385 AMP4: 8 AMP4
+ SG_ c1 : 7|16@0- (0.0001,0) [0|0] "mV/V" HOST
+ SG_ c2 : 23|16@0- (0.0001,0) [0|0] "mV/V" HOST
+ SG_ c3 : 39|16@0- (0.0001,0) [0|0] "mV/V" HOST
+ SG_ c4 : 55|16@0- (0.0001,0) [0|0] "mV/V" HOST
+BO_ 386 FLT_A: 8 FLT
+ SG_ f1 : 0|32@1- (1,0) [0|0] "N" HOST
+ SG_ f2 : 32|32@1- (1,0) [0|0] "N" HOST
+SIG_VALTYPE_ 386 f1 : 1;
+SIG_VALTYPE_ 386 f2 : 1;
+"""
+
+
+@pytest.fixture(scope="module")
+def clock_dbc(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("dbc") / "clock.dbc"
+    path.write_text(CLOCK_DBC)
+    return path
+
+
+def _block(msgs: list[can.Message], step: int, dec: SampleDecoder) -> SampleBlock:
+    out = [
+        dec.process({"amp": FrameBlock.from_messages(msgs[i : i + step])})
+        for i in range(0, len(msgs), step)
+    ]
+    return SampleBlock.concatenate([*out, dec.flush()], dec.columns)
+
+
+def test_sync_framing_with_faults(clock_dbc) -> None:
+    """Each sample is what arrives between two SYNC frames; a frame before the first SYNC is
+    counted, a missing frame is a gap, a repeated one a duplicate."""
+    bus = BusConfig("amp", "virtual", "x", 1_000_000, False, clock_dbc, syncs=(("FLT_A", "SYNC"),))
+    cfg = CanConfig(
+        (bus,),
+        (ChannelSource("F1", "amp", "FLT_A", "f1"), ChannelSource("F2", "amp", "FLT_A", "f2")),
+        SetpointConfig("amp", "SETPOINT", 500.0),
+        500.0,
+    )
+    dec = SampleDecoder(cfg, horizon=8)
+    assert dec.aligner.member_bits == (62,)
+    enc = BlockEncoder(clock_dbc)
+    n = 300
+    f1 = np.arange(n, dtype=np.float64) * 0.5
+    data = enc.encode("FLT_A", {"f1": f1, "f2": -f1})
+    msgs = [can.Message(arbitration_id=386, is_extended_id=False, data=data[0].tobytes())]
+    for i in range(n):
+        msgs.append(can.Message(arbitration_id=0x80, is_extended_id=False, data=b""))
+        if i != 120:  # lost
+            msgs.append(
+                can.Message(arbitration_id=386, is_extended_id=False, data=data[i].tobytes())
+            )
+        if i == 200:  # sent twice
+            msgs.append(msgs[-1])
+    s = _block(msgs, 25, dec)
+    h = dec.health.snapshot()
+    assert s.sample.tolist() == [i for i in range(n) if i != 120]
+    np.testing.assert_array_equal(s["F1"], np.delete(f1, 120))
+    np.testing.assert_array_equal(s["F2"], -np.delete(f1, 120))
+    assert h["samples_lost"] == 1 and h["missing_frames"] == {"amp/FLT_A": 1}
+    assert h["duplicate_frames"] == {"amp/FLT_A": 1}
+    assert h["rejected_frames"] == {"FLT_A: before the first SYNC": 1}
+    assert h["messages"]["SYNC"] == n and h["frames_lost"] == 1
+
+
+def test_time_framing_follows_drift_and_detects_faults(clock_dbc) -> None:
+    """A counter-less amplifier whose clock runs 80 ppm fast, with arrival jitter of a quarter
+    period: every frame is placed on its sample, the drift is estimated, and a missing, an
+    extra and a late frame are each counted."""
+    bus = BusConfig("amp", "virtual", "x", 1_000_000, False, clock_dbc, timed=("AMP4",))
+    chans = tuple(ChannelSource(f"L{i}", "amp", "AMP4", f"c{i}") for i in range(1, 5))
+    dec = SampleDecoder(
+        CanConfig((bus,), chans, SetpointConfig("amp", "SETPOINT", 500.0), 500.0), horizon=16
+    )
+    enc = BlockEncoder(clock_dbc)
+    rng = np.random.default_rng(3)
+    n = 5000  # 10 s: the drift alone moves the last frame 0.4 periods
+    raw = rng.integers(-30000, 30000, (n, 4))
+    data = enc.encode("AMP4", {f"c{i + 1}": raw[:, i] for i in range(4)}, scaling=False)
+    t = 100.0 + np.arange(n) * (1 + 80e-6) / 500.0 + rng.uniform(-0.25, 0.25, n) / 500.0
+    frames = [(t[i], data[i]) for i in range(n) if i != 2500]  # lost
+    frames.insert(3010, (t[3005] + 0.1 / 500, data[3005]))  # extra, in sample 3005's block
+    late = frames.pop(4000)  # arrives 40 samples after its time: emitted without it
+    frames.insert(4040, late)
+    msgs = [
+        can.Message(timestamp=ts, arbitration_id=385, is_extended_id=False, data=d.tobytes())
+        for ts, d in frames
+    ]
+    s = _block(msgs, 40, dec)
+    h = dec.health.snapshot()
+    # sample 4000's only frame came late: that sample is lost, the frame counted late
+    assert s.sample.tolist() == [i for i in range(n) if i not in (2500, 4000)]
+    assert s.complete.all()
+    np.testing.assert_allclose(s["L1"], np.delete(raw[:, 0], [2500, 4000]) * 1e-4, rtol=1e-12)
+    np.testing.assert_allclose(s["L4"], np.delete(raw[:, 3], [2500, 4000]) * 1e-4, rtol=1e-12)
+    assert h["missing_frames"] == {"amp/AMP4": 2} and h["samples_lost"] == 2
+    assert h["duplicate_frames"] == {"amp/AMP4": 1}
+    assert h["late_frames"] == {"amp/AMP4": 1}
+    assert h["clock_drift_ppm"]["amp/AMP4"] == pytest.approx(80, abs=5)

@@ -193,3 +193,27 @@ def test_unknown_or_mismatched_unit_refused(unit_lab: Path) -> None:
 
     rig = edit(unit_lab, act_mm)
     refused(rig, "can.channels.displacement.signal", "'mm'", "unit 'm'")
+
+
+def test_sync_and_time_framing_parsed_and_never_mixed(lab: Path) -> None:
+    from rigdaq.bus.samples import SampleDecoder
+
+    def change(d: dict) -> None:
+        _channels(d, L1={"message": "0x101"}, L2={"message": "0x101"})
+        d["can"]["buses"]["rig"]["framing"] = {
+            "BRIDGE_R1": "time",
+            "BRIDGE_R2": {"sync": "SETPOINT"},
+        }
+
+    rig = load_rig(edit(lab, change))
+    bus = rig.can.bus("rig")
+    assert bus.timed == ("BRIDGE_R1",) and bus.syncs == (("BRIDGE_R2", "SETPOINT"),)
+    assert bus.framing("BRIDGE_R2") == ("sync", "SETPOINT")
+    assert bus.framing("BRIDGE_R3") == ("counter", "counter")
+    with pytest.raises(ConfigError, match="one framing for every device"):
+        SampleDecoder(rig.can)
+
+    def bad(d: dict) -> None:
+        d["can"]["buses"]["rig"]["framing"] = {"BRIDGE_R1": "timed"}
+
+    refused(edit(lab, bad), "can.buses.rig.framing.BRIDGE_R1", "{sync: MESSAGE}")

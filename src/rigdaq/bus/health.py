@@ -140,6 +140,9 @@ class LinkHealth:
     rejected_frames : dict[str, int]
         Frames of a known id never decoded, per ``KEY: reason`` (over-long for the bus, a
         message rigdaq cannot decode, a multiplexer value of no signal set); kept raw.
+    clock_drift_ppm : dict[str, float]
+        Each time-framed device's clock period against the nominal one, estimated from its
+        frames' timestamps [ppm].
     wrong_dlc : dict[str, int]
         Frames of a known id with a length other than the DBC's (dropped, never decoded).
     flags : dict[str, int]
@@ -158,6 +161,7 @@ class LinkHealth:
         self.duplicate_frames: dict[str, int] = {}
         self.unknown_ids: dict[int, int] = {}
         self.rejected_frames: dict[str, int] = {}
+        self.clock_drift_ppm: dict[str, float] = {}
         self.sources: dict[str, tuple[str, int, bool]] = {}
         self.wrong_dlc: dict[str, int] = {}
         self.flags: dict[str, int] = {}
@@ -258,6 +262,7 @@ class LinkHealth:
                 "duplicate_frames": dict(self.duplicate_frames),
                 "unknown_ids": {f"0x{k:X}": v for k, v in self.unknown_ids.items()},
                 "rejected_frames": dict(self.rejected_frames),
+                "clock_drift_ppm": dict(self.clock_drift_ppm),
                 "wrong_dlc": dict(self.wrong_dlc),
                 "flags": dict(self.flags),
                 "samples_complete": self.samples_complete,

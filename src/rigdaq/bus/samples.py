@@ -29,6 +29,13 @@ FLAG_PREFIXES = ("overload", "fault")
 _Arrays = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
 
 
+#: Counter width given to the aligner for sync- and time-framed messages, whose sample numbers
+#: are exact (never wrap in practice).
+EXACT_BITS = 62
+#: Frames a time-framed device must have sent before its clock period is estimated.
+_MIN_FIT = 16
+
+
 @dataclass(frozen=True)
 class _Source:
     key: str
@@ -36,7 +43,47 @@ class _Source:
     layout: MessageLayout
     member: Member
     flags: tuple[str, ...]
-    counter: str
+    counter: str  # the counter signal ("" for the sync and time framings)
+    mode: str = "counter"
+    sync: str = ""
+
+
+class _Clock:
+    """A counter-less device's frames placed on the sample clock by timestamp.
+
+    Sample n = n0 + rint((t - t0 - a) / p), with the device's period p and offset a fitted by
+    least squares to every frame placed so far (nominal 1 / sample rate until ``_MIN_FIT``
+    frames): the device clock's drift is followed, and a missing or extra frame still shows
+    as a gap or a repeat of n.
+    """
+
+    def __init__(self, period: float) -> None:
+        self.nominal = period
+        self.period = period
+        self.offset = 0.0
+        self.n0: int | None = None
+        self.t0 = 0.0
+        self._sums = np.zeros(5)  # count, sum k, sum t, sum k^2, sum k t (relative to n0, t0)
+
+    def place(self, t: NDArray[np.float64], origin: float) -> NDArray[np.int64]:
+        """Sample numbers of frames at times ``t`` (origin: the time of sample 0)."""
+        if self.n0 is None:
+            self.n0, self.t0 = round((float(t[0]) - origin) / self.nominal), float(t[0])
+        rel = t - self.t0
+        k = np.rint((rel - self.offset) / self.period).astype(np.int64)
+        kf = k.astype(np.float64)
+        self._sums += (k.size, kf.sum(), rel.sum(), (kf * kf).sum(), (kf * rel).sum())
+        n, sk, st, skk, skt = self._sums
+        var = skk - sk * sk / n
+        if n >= _MIN_FIT and var > 0:
+            self.period = (skt - sk * st / n) / var
+            self.offset = (st - self.period * sk) / n
+        return k + self.n0
+
+    @property
+    def drift_ppm(self) -> float:
+        """The device clock's period against the nominal one [parts per million]."""
+        return (self.period / self.nominal - 1.0) * 1e6
 
 
 def _columns(mapped: dict[str, str], layout: MessageLayout, counter: str) -> dict[str, str]:
@@ -94,12 +141,23 @@ class SampleDecoder:
             self.health.add_source(src.key, src.bus, *src.layout.ident)
         self.aligner = Aligner(
             [s.member for s in self.sources.values()],
-            counter_bits=[s.layout.signal(s.counter).length for s in self.sources.values()],
+            counter_bits=[
+                s.layout.signal(s.counter).length if s.counter else EXACT_BITS
+                for s in self.sources.values()
+            ],
             horizon=horizon,
             sample_rate=config.sample_rate if arrival_hints else None,
             health=self.health,
         )
         self.columns = self.aligner.columns
+        self._clocks = {
+            s.key: _Clock(1.0 / config.sample_rate)
+            for s in self.sources.values()
+            if s.mode == "time"
+        }
+        self._origin: float | None = None
+        self._syncs = {(s.bus, s.sync): 0 for s in self.sources.values() if s.mode == "sync"}
+        self._sync_rows: dict[str, NDArray[np.intp]] = {}
         shapes: dict[tuple[object, ...], int] = {}
         self._layout_group = {
             src.key: shapes.setdefault(
@@ -144,16 +202,27 @@ class SampleDecoder:
             if (ch.bus, layout.key) in out:
                 continue
             bus = self.config.bus(ch.bus)
-            counter = bus.counter_signal(layout.key)
-            self._layout(ch.bus, layout.key, counter)
-            sig = layout.signal(counter)
-            if sig.is_float or not sig.is_integer:
-                raise ConfigError(bus.dbc, f"{layout.key}.{counter}", sig.unit, "a raw integer")
+            mode, arg = bus.framing(layout.key)
+            counter = arg if mode == "counter" else ""
+            if mode == "counter":
+                self._layout(ch.bus, layout.key, counter)
+                sig = layout.signal(counter)
+                if sig.is_float or not sig.is_integer:
+                    raise ConfigError(bus.dbc, f"{layout.key}.{counter}", sig.unit, "a raw integer")
             flags = tuple(s.name for s in layout.signals if s.name.startswith(FLAG_PREFIXES))
             member = Member(f"{ch.bus}/{layout.key}", mapped[(ch.bus, layout.key)])
-            out[(ch.bus, layout.key)] = _Source(member.key, ch.bus, layout, member, flags, counter)
+            sync = arg if mode == "sync" else ""
+            out[(ch.bus, layout.key)] = _Source(
+                member.key, ch.bus, layout, member, flags, counter, mode, sync
+            )
         for src in out.values():
             _columns(mapped[(src.bus, src.layout.key)], src.layout, src.counter)
+        kinds = {(s.mode, s.bus if s.mode == "sync" else "", s.sync) for s in out.values()}
+        if len(kinds) > 1:
+            found = sorted(f"{s.key}: {s.mode} {s.sync or s.counter}".strip() for s in out.values())
+            raise ConfigError(
+                "rig", "can.buses.*.framing", found, "one framing for every device of the clock"
+            )
         return out
 
     def process(self, frames: Mapping[str, FrameBlock], *, flush: bool = False) -> SampleBlock:
@@ -174,6 +243,9 @@ class SampleDecoder:
         for (key, reason), n in rejected.items():
             self.health.count("rejected_frames", f"{key}: {reason}", n)
         self._count_unknown(dec, block, rows_by_msg, sum(rejected.values()))
+        for b, sync in self._syncs:
+            if b == bus:
+                self._sync_rows[bus] = rows_by_msg.get(sync, np.empty(0, np.intp))
         # messages of one layout (the six bridge frames) are decoded in one batch
         groups: dict[int, list[tuple[_Source, np.ndarray]]] = {}
         every: dict[int, bool] = {}  # per length: every frame of the block has it (the norm)
@@ -185,12 +257,38 @@ class SampleDecoder:
             self.health.count("wrong_dlc", name, rows.size - good.size)
             self.health.count("messages", name, good.size)
             src = self.sources.get((bus, name))
+            if src is not None and src.mode == "sync":
+                good = self._after_first_sync(src, good)
             if src is not None and good.size:
                 groups.setdefault(self._layout_group[src.key], []).append((src, good))
         parts: dict[str, _Arrays] = {}
         for g, members in groups.items():
             parts.update(self._decode_group(block, g, members))
+        for b, sync in self._syncs:
+            if b == bus:
+                self._syncs[(b, sync)] += self._sync_rows[bus].size
         return parts
+
+    def _sync_samples(self, src: _Source, rows: NDArray[np.intp]) -> NDArray[np.int64]:
+        """Sample of each frame released by a SYNC: the SYNC frames before it, less one."""
+        sync_rows = self._sync_rows[src.bus]
+        base = self._syncs[(src.bus, src.sync)]
+        return base + np.searchsorted(sync_rows, rows).astype(np.int64) - 1
+
+    def _after_first_sync(self, src: _Source, rows: NDArray[np.intp]) -> NDArray[np.intp]:
+        keep = rows[self._sync_samples(src, rows) >= 0]
+        self.health.count(
+            "rejected_frames", f"{src.layout.key}: before the first SYNC", rows.size - keep.size
+        )
+        return keep
+
+    def _time_samples(self, src: _Source, t: NDArray[np.float64]) -> NDArray[np.int64]:
+        if self._origin is None:
+            self._origin = float(t[0])
+        clock = self._clocks[src.key]
+        samples = clock.place(t, self._origin)
+        self.health.clock_drift_ppm[src.key] = clock.drift_ppm
+        return samples
 
     def _decode_group(
         self, block: FrameBlock, group: int, members: list[tuple[_Source, np.ndarray]]
@@ -201,8 +299,9 @@ class SampleDecoder:
         values = np.empty((len(sigs), rows.size))  # the columns as floats, as the aligner has them
         into = {s: v for s, v in zip(sigs, values, strict=True) if s != first.counter}
         rest = self.decoders[first.bus].decode_rows_into(first.layout.key, block, rows, into)
-        counter, t = rest[first.counter], block.timestamp[rows]
-        if first.counter in sigs:  # the counter configured as a channel too
+        t = block.timestamp[rows]
+        counter = rest.get(first.counter)
+        if counter is not None and first.counter in sigs:  # the counter as a channel too
             values[sigs.index(first.counter)] = counter
         flags = {f: values[sigs.index(f)] for f in first.flags}
         any_flag = any(np.count_nonzero(v) for v in flags.values())
@@ -215,8 +314,14 @@ class SampleDecoder:
                 n = int(np.count_nonzero(flags[f][part]))
                 self.health.count("flags", f"{src.layout.key}.{f}", n)
             order = self._order[src.key]
+            if src.mode == "sync":
+                seq = self._sync_samples(src, r)
+            elif src.mode == "time":
+                seq = self._time_samples(src, t[part])
+            else:
+                seq = np.asarray(counter)[part]
             out[src.key] = (
-                counter[part],
+                seq,
                 t[part],
                 values[:, part] if order is None else values[order, part],
             )

@@ -20,7 +20,10 @@ class BusConfig:
     ``bitrate`` is used for bus-load estimates and passed where the interface takes it;
     ``dbc`` is the absolute path of the DBC file describing the frames on this bus;
     ``counters`` names the sample-counter signal of device messages, as (message, signal)
-    pairs, where it is not ``counter`` (rig file ``framing: {MESSAGE: {counter: SIGNAL}}``);
+    pairs, where it is not ``counter`` (rig file ``framing: {MESSAGE: {counter: SIGNAL}}``),
+    ``syncs`` the messages released by a SYNC frame, as (message, SYNC message) pairs
+    (``framing: {MESSAGE: {sync: SYNC}}``), ``timed`` the counter-less messages placed on the
+    sample clock by timestamp (``framing: {MESSAGE: time}``);
     ``decoder`` is the DBC loaded and compiled once by the rig loader (see :meth:`codec`).
     """
 
@@ -32,6 +35,8 @@ class BusConfig:
     dbc: Path
     counters: tuple[tuple[str, str], ...] = ()
     decoder: BlockDecoder | None = field(default=None, compare=False, repr=False)
+    syncs: tuple[tuple[str, str], ...] = ()
+    timed: tuple[str, ...] = ()
 
     def codec(self) -> BlockDecoder:
         """The bus's compiled DBC: the one the rig loader carried, else compiled once per file."""
@@ -44,6 +49,18 @@ class BusConfig:
             if dec.resolve(ref, signal).key == message_key:
                 return signal
         return DEFAULT_COUNTER
+
+    def framing(self, message_key: str) -> tuple[str, str]:
+        """How message ``message_key``'s frames find their sample: ``("counter", SIGNAL)``,
+        ``("sync", SYNC_KEY)`` (the frames after each SYNC frame) or ``("time", "")`` (by
+        timestamp on the sample clock)."""
+        dec = self.codec()
+        for ref, sync in self.syncs:
+            if dec.resolve(ref).key == message_key:
+                return "sync", dec.resolve(sync).key
+        if any(dec.resolve(ref).key == message_key for ref in self.timed):
+            return "time", ""
+        return "counter", self.counter_signal(message_key)
 
 
 _RATIO = CellInput()  # a bridge ratio in V/V, the default

@@ -205,17 +205,28 @@ def _two_point(n: Node) -> CellInput:
     return CellInput(q1, gain, v1 * f1 - gain * d1)
 
 
-def _framing(bus: Node) -> tuple[tuple[str, str], ...]:
-    """``framing: {MESSAGE: {counter: SIGNAL}}``: each device message's sample counter."""
+def _framing(bus: Node) -> tuple[list[tuple[str, str]], list[tuple[str, str]], list[str]]:
+    """``framing: {MESSAGE: {counter: SIGNAL} | {sync: SYNC_MESSAGE} | time}`` of one bus:
+    (message, counter) pairs, (message, SYNC message) pairs, timed messages."""
+    counters: list[tuple[str, str]] = []
+    syncs: list[tuple[str, str]] = []
+    timed: list[str] = []
     if not bus.has("framing"):
-        return ()
+        return counters, syncs, timed
     node = bus.node("framing")
-    out = []
     for message in node.data:
+        if node.data[message] == "time":
+            timed.append(str(message))
+            continue
+        if not isinstance(node.data[message], dict) or len(node.data[message]) != 1:
+            raise node.error(str(message), "time, {counter: SIGNAL} or {sync: MESSAGE}")
         m = node.node(str(message))
-        m.only("counter")
-        out.append((str(message), m.text("counter")))
-    return tuple(out)
+        m.only("counter", "sync")
+        if m.has("counter"):
+            counters.append((str(message), m.text("counter")))
+        else:
+            syncs.append((str(message), m.text("sync")))
+    return counters, syncs, timed
 
 
 def _can(n: Node, base: Path) -> CanConfig:
@@ -229,6 +240,7 @@ def _can(n: Node, base: Path) -> CanConfig:
         if dbc is None:
             raise b.error("dbc", "a DBC file")
         bitrate = b.quantity("bitrate", "bitrate", positive=True)
+        counters, syncs, timed = _framing(b)
         buses.append(
             BusConfig(
                 name=str(name),
@@ -237,8 +249,10 @@ def _can(n: Node, base: Path) -> CanConfig:
                 bitrate=int(bitrate),
                 fd=b.flag("fd", False),
                 dbc=dbc,
-                counters=_framing(b),
+                counters=tuple(counters),
                 decoder=BlockDecoder.cached(dbc),
+                syncs=tuple(syncs),
+                timed=tuple(timed),
             )
         )
     if not buses:
@@ -285,6 +299,13 @@ def _check_dbc_references(path: Path, can_cfg: CanConfig, cells: Sequence[str] =
         for b in can_cfg.buses
         for m, sig in b.counters
     ]
+    refs += [
+        (f"can.buses.{b.name}.framing.{m}", b.name, m, None) for b in can_cfg.buses for m in b.timed
+    ]
+    for b in can_cfg.buses:
+        for m, sync in b.syncs:
+            refs.append((f"can.buses.{b.name}.framing.{m}", b.name, m, None))
+            refs.append((f"can.buses.{b.name}.framing.{m}.sync", b.name, sync, None))
     refs.append(("can.setpoint", can_cfg.setpoint.bus, can_cfg.setpoint.message, None))
     units: dict[str, str] = {}
     for key, bus, message, signal in refs:
