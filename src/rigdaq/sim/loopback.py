@@ -27,7 +27,7 @@ from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.actuator import HOLD, RUN
 from rigdaq.sim.faults import Fault
-from rigdaq.sim.rig import TruthBlock, VirtualRig
+from rigdaq.sim.rig import TruthBlock, VirtualRig, amplifier_twin
 from rigdaq.sim.truth import SimTruth, load_truth
 
 if TYPE_CHECKING:
@@ -241,7 +241,12 @@ class SimLoop:
             rig_bus = self._open(bus_cfg, preserve_timestamps=True)
             sp_bus = self._open(bus_cfg)
             self.rig = VirtualRig(
-                truth, rig_bus, dbc=bus_cfg.dbc, sample_rate=cfg.sample_rate, faults=faults
+                truth,
+                rig_bus,
+                dbc=bus_cfg.dbc,
+                sample_rate=cfg.sample_rate,
+                faults=faults,
+                amplifiers=amplifier_twin(rig),
             )
             # stepped: frames arrive at the machine's pace, not the sample clock's
             acquisition.setdefault("arrival_hints", False)

@@ -44,6 +44,7 @@ from rigdaq.sim.hangers import hanger_loads
 from rigdaq.sim.plant import LeafSpringPlant
 from rigdaq.sim.sixclc import SixClcReading, SixClcSim
 from rigdaq.sim.truth import SimTruth, load_truth
+from rigdaq.sim.twins import MappedAmplifiers
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig
@@ -122,6 +123,9 @@ class VirtualRig:
         Real-time mode computes and sends the samples of this period [s] together (default
         10 ms: five samples at 500 Hz), since encoding costs per block more than per sample.
         Setpoints are still taken sample by sample; the watchdogs' 50 ms is far longer.
+    amplifiers : MappedAmplifiers, optional
+        The amplifier twin of a rig whose cells are not on the default BRIDGE frames
+        (:mod:`rigdaq.sim.twins`; :meth:`from_rig` chooses it from the rig file).
     """
 
     def __init__(
@@ -136,6 +140,7 @@ class VirtualRig:
         keep: int = 2048,
         own_bus: bool = False,
         block_period: float = 0.01,
+        amplifiers: MappedAmplifiers | None = None,
     ) -> None:
         if not sample_rate > 0:
             raise ValueError(f"sample_rate must be > 0 Hz, got {sample_rate}")
@@ -153,8 +158,10 @@ class VirtualRig:
         self.plant = LeafSpringPlant(self.truth.spring)
         self.front = SixClcSim(self.truth.front, self.truth.bridge, self._rng)
         self.rear = SixClcSim(self.truth.rear, self.truth.bridge, self._rng)
-        self.front_amp = BridgeAmplifier(decoder, FRONT_MESSAGES)
-        self.rear_amp = BridgeAmplifier(decoder, REAR_MESSAGES)
+        self.amplifiers = amplifiers
+        if amplifiers is None:  # the default BRIDGE frames
+            self.front_amp = BridgeAmplifier(decoder, FRONT_MESSAGES)
+            self.rear_amp = BridgeAmplifier(decoder, REAR_MESSAGES)
         names = {m.frame_id: m.name for m in decoder.layouts.values()}
         self.faults = FaultInjector(faults, names=names, seed=self.truth.seed + 1)
         self.history: collections.deque[TruthBlock] = collections.deque(maxlen=keep)
@@ -190,6 +197,7 @@ class VirtualRig:
             sample_rate=rig.can.sample_rate,
             faults=faults,
             own_bus=own,
+            amplifiers=amplifier_twin(rig),
         )
 
     @property
@@ -275,6 +283,9 @@ class VirtualRig:
 
     def _send(self, b: TruthBlock, bits: NDArray[np.int64], t: NDArray[np.float64] | None) -> None:
         fb = self.actuator.frames(b.sample, b.measured_displacement, b.measured_force, bits, t)
+        if self.amplifiers is not None:
+            self._send_frames(b, self.amplifiers.lead, fb, self._twin_frames(b, t), t)
+            return
         front = self.front_amp.frames(
             b.sample, b.front_cells.ratios, b.front_cells.overload, timestamps=t
         )
@@ -285,6 +296,31 @@ class VirtualRig:
             stamp = time.time() if t is None else float(t[i])
             frames = self.faults.apply(int(b.sample[i]), [fb[i], *front[i], *rear[i]], stamp)
             for msg in frames:
+                if t is None:
+                    msg.timestamp = stamp
+                self._send_one(msg)
+
+    def _twin_frames(self, b: TruthBlock, t: NDArray[np.float64] | None) -> list[list[can.Message]]:
+        twin = self.amplifiers
+        if twin is None:
+            return []
+        ratios = np.hstack([b.front_cells.ratios, b.rear_cells.ratios])
+        forces = np.hstack([b.front_cells.cell_forces, b.rear_cells.cell_forces])
+        return twin.frames(b.sample, ratios, forces, t)
+
+    def _send_frames(
+        self,
+        b: TruthBlock,
+        lead: int,
+        fb: list[can.Message],
+        amps: list[list[can.Message]],
+        t: NDArray[np.float64] | None,
+    ) -> None:
+        """Send each sample's frames: the twin's SYNC frames, the actuator's, the twin's rest."""
+        for i in range(len(b)):
+            stamp = time.time() if t is None else float(t[i])
+            frames = [*amps[i][:lead], fb[i], *amps[i][lead:]]
+            for msg in self.faults.apply(int(b.sample[i]), frames, stamp):
                 if t is None:
                     msg.timestamp = stamp
                 self._send_one(msg)
@@ -361,3 +397,32 @@ class VirtualRig:
         tb: TracebackType | None,
     ) -> None:
         self.close()
+
+
+def _default_amplifiers(rig: Rig) -> bool:
+    """True where every cell is on the default BRIDGE frames (ch_a/ch_b, V/V, ``counter``)."""
+    messages = dict.fromkeys((*FRONT_MESSAGES, *REAR_MESSAGES))
+    for c in rig.cells:
+        ch = rig.can.channel(c)
+        bus = rig.can.bus(ch.bus)
+        if ch.message not in messages or ch.signal not in ("ch_a", "ch_b"):
+            return False
+        if ch.input.quantity != "ratio" or ch.input.gain != 1 or ch.input.offset:
+            return False
+        if bus.framing(bus.codec().resolve(ch.message).key) != ("counter", "counter"):
+            return False
+    return True
+
+
+def amplifier_twin(rig: Rig) -> MappedAmplifiers | None:
+    """The amplifier twin of a rig file's channel map (any DBC, unit and framing), or None
+    where its cells are on the default BRIDGE frames (:class:`BridgeAmplifier` serves them)."""
+    from typing import cast
+
+    from rigdaq.loadcell.bridge import BridgeType
+
+    if _default_amplifiers(rig):
+        return None
+    amp = rig.amplifier
+    bridge = cast("BridgeType", amp.bridge)
+    return MappedAmplifiers(rig.can, rig.cells, amp.gauge_factor, amp.poisson, bridge)

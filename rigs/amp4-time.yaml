@@ -1,0 +1,55 @@
+# Example rig (docs/amplifiers.md): the multi-leaf spring-only rig with a counter-less 4 x int16 amplifier.
+# rigdaq rig file (schema rig/1; format in README 'File formats'). Units SI unless a unit is written.
+rigdaq: rig/1
+name: amp4-time
+description: "multi-leaf spring-only rig read by counter-less amplifiers: four 16-bit big-endian channels a frame (mV/V), placed on the sample clock by timestamp (docs/amplifiers.md)"
+spring: multi-leaf
+setup: spring-only
+hangers: {position: Normal}          # Table 2.1: front 510 mm, rear 478 mm from the axle; L = a + b
+simulation: sim/multileaf.sim.yaml        # truth of the virtual rig (never read by acquisition)
+calibration_dir: ../calibration
+amplifier: {gauge_factor: 2.1, poisson: 0.3, bridge: full-poisson}
+loadcells:
+  front:
+    geometry: {symmetric: {d1: 45 mm, d2: 35 mm, d3: 82.5 mm}}   # Kat (2012) App. A.2
+    cells: {X1: L1, X2: L2, Y: L3, Z1: L4, Z2: L5, Z3: L6}
+  rear:                                 # L11 has no calibrated modulus: kept spare
+    geometry: {symmetric: {d1: 45 mm, d2: 35 mm, d3: 82.5 mm}}   # Kat (2012) App. A.2
+    cells: {X1: L7, X2: L8, Y: L9, Z1: L10, Z2: L12, Z3: L13}
+limits:
+  cell_force: 5000 kgf                  # per uni-axial cell, the design load of App. A.1
+  spring_force: [-80 kN, 2 kN]          # the actuator force channel reads +-83.9 kN
+  stroke: [-80 mm, 2 mm]   # spring-only: the spring cannot be pulled into tension
+  velocity: 0.5 m/s
+  acceleration: 20 m/s^2
+  tracking_error: 5 mm                  # |setpoint - measured displacement|
+can:
+  sample_rate: 500 Hz                   # common sample clock of amplifiers and actuator
+  buses:
+    rig:
+      interface: virtual
+      channel: rigdaq
+      bitrate: 1 Mbit/s
+      fd: false
+      dbc: amp4.dbc
+      framing:                          # no sample counter: frames placed by timestamp
+        AMP4_1: time
+        AMP4_2: time
+        AMP4_3: time
+        ACTUATOR_FB: time
+  channels:                             # which DBC signal feeds which cell or channel
+    L1: {bus: rig, message: AMP4_1, signal: ch_1}
+    L2: {bus: rig, message: AMP4_1, signal: ch_2}
+    L3: {bus: rig, message: AMP4_1, signal: ch_3}
+    L4: {bus: rig, message: AMP4_1, signal: ch_4}
+    L5: {bus: rig, message: AMP4_2, signal: ch_1}
+    L6: {bus: rig, message: AMP4_2, signal: ch_2}
+    L7: {bus: rig, message: AMP4_2, signal: ch_3}
+    L8: {bus: rig, message: AMP4_2, signal: ch_4}
+    L9: {bus: rig, message: AMP4_3, signal: ch_1}
+    L10: {bus: rig, message: AMP4_3, signal: ch_2}
+    L12: {bus: rig, message: AMP4_3, signal: ch_3}
+    L13: {bus: rig, message: AMP4_3, signal: ch_4}
+    displacement: {bus: rig, message: ACTUATOR_FB, signal: displacement}
+    actuator_force: {bus: rig, message: ACTUATOR_FB, signal: force}
+  setpoint: {bus: rig, message: SETPOINT, rate: 500 Hz}

@@ -1,0 +1,128 @@
+"""Amplifier twins for any DBC: the rig file's channel map, units and framing, simulated.
+
+:class:`MappedAmplifiers` stands in for whatever amplifiers a rig file describes: every cell
+channel's DBC message and signal, its unit (a bridge ratio, a strain or a force; digits with a
+two-point scale) and its message's framing (a counter of any name and width, frames released by
+a SYNC frame, or counter-less frames placed by timestamp). It is what ``--virtual`` runs for a
+rig whose cells are not on the default BRIDGE frames, so the same characterisation runs for a
+counter-less 4 x int16 big-endian amplifier (``rigs/amp4-time.yaml``), a float32 amplifier
+released by SYNC (``rigs/ampf-sync.yaml``) or any other layout. Frames are encoded by
+:class:`rigdaq.bus.codec.BlockEncoder` straight from the DBC.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import can
+import numpy as np
+from numpy.typing import NDArray
+
+from rigdaq.bus.codec import BlockEncoder, MessageLayout
+from rigdaq.bus.samples import SampleDecoder
+from rigdaq.config.can import CanConfig
+from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
+
+__all__ = ["MappedAmplifiers"]
+
+
+@dataclass(frozen=True)
+class _Message:
+    layout: MessageLayout
+    counter: str  # "" for sync and time framing
+    cells: tuple[tuple[str, int], ...]  # (signal, index into the rig's cell order)
+
+
+class MappedAmplifiers:
+    """The amplifiers of a rig's CAN section, simulated (see the module docstring).
+
+    Parameters
+    ----------
+    config : CanConfig
+        The rig's CAN section (a cell's unit and scale live in its channel's ``input``).
+    cells : sequence of str
+        The rig's cells, front X1..Z3 then rear X1..Z3: the columns of the readings.
+    gauge_factor, poisson, bridge : float, float, str
+        The bridges' wiring, to turn a simulated ratio into the strain a strain-output
+        amplifier reports.
+    """
+
+    def __init__(
+        self,
+        config: CanConfig,
+        cells: tuple[str, ...],
+        gauge_factor: float,
+        poisson: float,
+        bridge: BridgeType = "full-poisson",
+    ) -> None:
+        decoder = SampleDecoder(config, arrival_hints=False)
+        index = {c: i for i, c in enumerate(cells)}
+        self.inputs = {c.name: c.input for c in config.channels}
+        self.gauge_factor, self.poisson, self.bridge = gauge_factor, poisson, bridge
+        self.messages: list[_Message] = []
+        syncs = set()
+        for src in decoder.sources.values():
+            mine = tuple((s, index[c]) for s, c in src.member.columns.items() if c in index)
+            if mine:
+                self.messages.append(_Message(src.layout, src.counter, mine))
+                if src.mode == "sync":
+                    syncs.add((src.bus, src.sync))
+        self.encoder = {
+            m.layout.key: BlockEncoder(config.bus(_bus(decoder, m.layout)).codec().db)
+            for m in self.messages
+        }
+        self.sync = [decoder.decoders[bus].resolve(key) for bus, key in sorted(syncs)]
+        self.cells = tuple(cells)
+
+    @property
+    def lead(self) -> int:
+        """Frames at the head of each sample that must precede the others (the SYNC frames)."""
+        return len(self.sync)
+
+    def frames(
+        self,
+        sample: NDArray[np.int64],
+        ratios: NDArray[np.float64],
+        forces: NDArray[np.float64],
+        timestamps: NDArray[np.float64] | None = None,
+    ) -> list[list[can.Message]]:
+        """Frames of a block of n samples: ``out[i]`` the frames of sample i, SYNC first.
+
+        ``ratios`` [V/V] (what the bridges give, noise included) and ``forces`` [N] (the cell
+        forces, what a force-output amplifier reports) are (n, 12) in the rig's cell order;
+        a strain-output amplifier reports the strain of the ratio.
+        """
+        strain = strain_from_ratio(ratios, self.gauge_factor, self.poisson, bridge=self.bridge)
+        si = {"ratio": ratios, "strain": strain, "force": forces}
+        per = [_empty_frames(sync, sample.size, timestamps) for sync in self.sync]
+        for m in self.messages:
+            signals: dict[str, NDArray] = {}
+            for signal, i in m.cells:
+                inp = self.inputs[self.cells[i]]
+                signals[signal] = (si[inp.quantity][:, i] - inp.offset) / inp.gain
+            if m.counter:
+                signals[m.counter] = sample % (1 << m.layout.signal(m.counter).length)
+            enc = self.encoder[m.layout.key]
+            per.append(
+                enc.encode_frames(m.layout.key, signals, timestamps=timestamps, saturate=True)
+            )
+        return [list(f) for f in zip(*per, strict=True)]
+
+
+def _bus(decoder: SampleDecoder, layout: MessageLayout) -> str:
+    return next(s.bus for s in decoder.sources.values() if s.layout is layout)
+
+
+def _empty_frames(
+    layout: MessageLayout, n: int, timestamps: NDArray[np.float64] | None
+) -> list[can.Message]:
+    ts = np.zeros(n) if timestamps is None else timestamps
+    return [
+        can.Message(
+            timestamp=float(t),
+            arbitration_id=layout.frame_id,
+            is_extended_id=layout.is_extended,
+            data=bytes(layout.length),
+        )
+        for t in ts
+    ]
