@@ -325,12 +325,18 @@ def compile_layouts(db: cantools.database.can.Database) -> Compiled:
     return Compiled(layouts, frozen, unsupported, keys_of, bad_ids)
 
 
+def _no_flags() -> NDArray[np.bool_]:
+    return np.zeros(0, np.bool_)
+
+
 @dataclass(frozen=True)
 class FrameBlock:
     """A block of received frames as arrays (the raw form every decoder and recorder takes).
 
     ``data`` is (n, width) uint8, zero-padded after each frame's ``dlc`` bytes; ``width`` is at
     least 8 (64 for CAN FD). Error frames keep their class bits in ``arbitration_id``.
+    ``is_fd``, ``brs`` and ``esi`` are the CAN FD flags of each frame (all False when not
+    given), kept so that a recording holds each frame as it was on the bus.
     """
 
     timestamp: NDArray[np.float64]
@@ -343,26 +349,43 @@ class FrameBlock:
     _words: dict[str, NDArray[np.uint64]] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
+    is_fd: NDArray[np.bool_] = field(default_factory=_no_flags, compare=False)
+    brs: NDArray[np.bool_] = field(default_factory=_no_flags, compare=False)
+    esi: NDArray[np.bool_] = field(default_factory=_no_flags, compare=False)
+
+    def __post_init__(self) -> None:
+        n = len(self)
+        for name in ("is_fd", "brs", "esi"):
+            if getattr(self, name).shape[0] != n:
+                object.__setattr__(self, name, np.zeros(n, np.bool_))
 
     def __len__(self) -> int:
         return int(self.timestamp.shape[0])
 
     @classmethod
     def from_messages(cls, messages: Sequence[can.Message], width: int = 8) -> FrameBlock:
-        """Pack python-can messages into arrays; frames longer than ``width`` are cut."""
+        """Pack python-can messages into arrays; frames longer than ``width`` are cut (their
+        ``dlc`` kept, so the decoder counts them as too long, never decodes them)."""
         n = len(messages)
         buf = bytearray(n * width)
         for i, m in enumerate(messages):
             d = m.data[:width]
             buf[i * width : i * width + len(d)] = d
+
+        def flag(attr: str) -> NDArray[np.bool_]:
+            return np.fromiter((bool(getattr(m, attr)) for m in messages), np.bool_, n)
+
         return cls(
             timestamp=np.fromiter((m.timestamp for m in messages), np.float64, n),
             arbitration_id=np.fromiter((m.arbitration_id for m in messages), np.uint32, n),
             dlc=np.fromiter((m.dlc for m in messages), np.uint8, n),
             data=np.frombuffer(bytes(buf), np.uint8).reshape(n, width),
-            is_error=np.fromiter((m.is_error_frame for m in messages), np.bool_, n),
-            is_extended=np.fromiter((m.is_extended_id for m in messages), np.bool_, n),
-            is_remote=np.fromiter((m.is_remote_frame for m in messages), np.bool_, n),
+            is_error=flag("is_error_frame"),
+            is_extended=flag("is_extended_id"),
+            is_remote=flag("is_remote_frame"),
+            is_fd=flag("is_fd"),
+            brs=flag("bitrate_switch"),
+            esi=flag("error_state_indicator"),
         )
 
     @classmethod
@@ -376,14 +399,25 @@ class FrameBlock:
         bs = list(blocks)
         if not bs:
             return cls.empty()
-        return cls(*(np.concatenate([getattr(b, f) for b in bs]) for f in _FIELDS))
+        return cls(**{f: np.concatenate([getattr(b, f) for b in bs]) for f in _FIELDS})
 
     def take(self, index: NDArray[np.intp] | NDArray[np.bool_] | slice) -> FrameBlock:
         """The frames selected by an index, mask or slice, in that order."""
-        return FrameBlock(*(getattr(self, f)[index] for f in _FIELDS))
+        return FrameBlock(**{f: getattr(self, f)[index] for f in _FIELDS})
 
 
-_FIELDS = ("timestamp", "arbitration_id", "dlc", "data", "is_error", "is_extended", "is_remote")
+_FIELDS = (
+    "timestamp",
+    "arbitration_id",
+    "dlc",
+    "data",
+    "is_error",
+    "is_extended",
+    "is_remote",
+    "is_fd",
+    "brs",
+    "esi",
+)
 
 
 _Words = dict[tuple[int, bool], NDArray[np.uint64]]

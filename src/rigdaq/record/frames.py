@@ -100,6 +100,9 @@ class Frames:
             block.is_extended.astype(np.uint8) * FLAG_EXTENDED
             | block.is_remote.astype(np.uint8) * FLAG_REMOTE
             | block.is_error.astype(np.uint8) * FLAG_ERROR
+            | block.is_fd.astype(np.uint8) * FLAG_FD
+            | block.brs.astype(np.uint8) * FLAG_BRS
+            | block.esi.astype(np.uint8) * FLAG_ESI
         ).astype(np.uint8)
         data = np.asarray(block.data, np.uint8)
         if data.shape[1] not in (8, 64):
@@ -156,6 +159,9 @@ class Frames:
             is_error=(self.flags & FLAG_ERROR) != 0,
             is_extended=(self.flags & FLAG_EXTENDED) != 0,
             is_remote=(self.flags & FLAG_REMOTE) != 0,
+            is_fd=(self.flags & FLAG_FD) != 0,
+            brs=(self.flags & FLAG_BRS) != 0,
+            esi=(self.flags & FLAG_ESI) != 0,
         )
 
     def to_messages(self, channel: str | None = None) -> list[can.Message]:
