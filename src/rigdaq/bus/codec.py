@@ -489,6 +489,9 @@ def _pad(data: NDArray[np.uint8], width: int) -> NDArray[np.uint8]:
     return out
 
 
+#: Up to this many messages, ``split`` compares every id with the block; above, it looks only
+#: for the ids a block holds.
+_SCAN_IDS = 32
 #: ``split`` reasons for frames of a known id that are counted, never decoded.
 REASON_TOO_LONG = "frame longer than the bus allows"
 REASON_NO_SET = "multiplexer value selects no signal set"
@@ -707,22 +710,23 @@ class BlockDecoder:
         raises DecodeError on those).
         """
         ok = ~block.is_error & ~block.is_remote
-        code = block.arbitration_id.astype(np.int64) | (block.is_extended.astype(np.int64) << 32)
-        code = np.where(ok, code, -1)
+        ids = block.arbitration_id
+        kinds = {False: ok & ~block.is_extended, True: ok & block.is_extended}
         too_long = block.dlc > block.data.shape[1]
+        any_long = bool(too_long.any())
         out: dict[str, NDArray[np.intp]] = {}
-        for c in np.unique(code).tolist():
-            ident = (c & 0xFFFFFFFF, bool(c >> 32))
-            keys = self.compiled.by_id.get(ident) if c >= 0 else None
-            if keys is None:
-                bad = self.compiled.unsupported_ids.get(ident) if c >= 0 else None
-                if bad is not None and rejected is not None:
-                    n = int(np.count_nonzero(code == c))
-                    _tally(rejected, bad, self.compiled.unsupported[bad], n)
+        for ident in self._idents_in(ids, kinds):
+            rows = np.flatnonzero((ids == ident[0]) & kinds[ident[1]])
+            if not rows.size:
                 continue
-            rows = np.flatnonzero(code == c)
-            long_rows = too_long[rows]
-            if long_rows.any():
+            keys = self.compiled.by_id.get(ident)
+            if keys is None:
+                bad = self.compiled.unsupported_ids.get(ident)
+                if bad is not None and rejected is not None:
+                    _tally(rejected, bad, self.compiled.unsupported[bad], rows.size)
+                continue
+            if any_long and too_long[rows].any():
+                long_rows = too_long[rows]
                 if rejected is not None:
                     base = keys[0].split("[", 1)[0]
                     _tally(rejected, base, REASON_TOO_LONG, int(np.count_nonzero(long_rows)))
@@ -733,6 +737,21 @@ class BlockDecoder:
                 continue
             self._split_sets(block, rows, keys, out, rejected)
         return out
+
+    def _idents_in(
+        self, ids: NDArray[np.uint32], kinds: dict[bool, NDArray[np.bool_]]
+    ) -> list[tuple[int, bool]]:
+        """The (id, extended) of the DBC to look for in a block: all of them for a small DBC
+        (one comparison each), else those present in the block."""
+        known = [*self.compiled.by_id, *self.compiled.unsupported_ids]
+        if len(known) <= _SCAN_IDS:
+            return known
+        present = []
+        for ext, mask in kinds.items():
+            present += [(int(i), ext) for i in np.unique(ids[mask]).tolist()]
+        return [
+            i for i in present if i in self.compiled.by_id or i in self.compiled.unsupported_ids
+        ]
 
     def _split_sets(
         self,
