@@ -160,8 +160,12 @@ class VirtualRig:
         self.rear = SixClcSim(self.truth.rear, self.truth.bridge, self._rng)
         self.amplifiers = amplifiers
         if amplifiers is None:  # the default BRIDGE frames
-            self.front_amp = BridgeAmplifier(decoder, FRONT_MESSAGES)
-            self.rear_amp = BridgeAmplifier(decoder, REAR_MESSAGES)
+            try:
+                self.front_amp = BridgeAmplifier(decoder, FRONT_MESSAGES)
+                self.rear_amp = BridgeAmplifier(decoder, REAR_MESSAGES)
+            except KeyError as exc:
+                why = "the BRIDGE frames of rigs/rigdaq.dbc, or an amplifier twin (from_rig)"
+                raise ConfigError(dbc, "", str(exc), why) from None
         names = {m.frame_id: m.name for m in decoder.layouts.values()}
         self.faults = FaultInjector(faults, names=names, seed=self.truth.seed + 1)
         self.history: collections.deque[TruthBlock] = collections.deque(maxlen=keep)
