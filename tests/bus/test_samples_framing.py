@@ -285,3 +285,55 @@ def test_time_framing_follows_drift_and_detects_faults(clock_dbc) -> None:
     assert h["duplicate_frames"] == {"amp/AMP4": 1}
     assert h["late_frames"] == {"amp/AMP4": 1}
     assert h["clock_drift_ppm"]["amp/AMP4"] == pytest.approx(80, abs=5)
+
+
+def test_rigdaq_produces_sync_at_the_sample_rate(clock_dbc) -> None:
+    """With ``produce_sync``, rigdaq sends the SYNC; a node answering each SYNC with its
+    float frame gives complete samples, numbered by the SYNC frames."""
+    import threading
+    import time
+
+    from rigdaq.bus.acquire import Acquisition
+
+    channel = "rigdaq-test-sync-producer"
+    bus = BusConfig(
+        "amp",
+        "virtual",
+        channel,
+        1_000_000,
+        False,
+        clock_dbc,
+        syncs=(("FLT_A", "SYNC"),),
+        produce_sync="SYNC",
+    )
+    chans = (ChannelSource("F1", "amp", "FLT_A", "f1"),)
+    cfg = CanConfig((bus,), chans, SetpointConfig("amp", "SETPOINT", 25.0), 25.0)
+    enc = BlockEncoder(clock_dbc)
+    stop = threading.Event()
+    answered: list[float] = []
+
+    def node() -> None:  # an amplifier releasing one frame per SYNC
+        with can.Bus(interface="virtual", channel=channel, ignore_config=True) as b:
+            while not stop.is_set():
+                msg = b.recv(0.05)
+                if msg is not None and msg.arbitration_id == 0x80:
+                    value = float(len(answered))
+                    data = enc.encode("FLT_A", {"f1": value, "f2": 0.0})[0].tobytes()
+                    b.send(can.Message(arbitration_id=386, is_extended_id=False, data=data))
+                    answered.append(value)
+
+    t = threading.Thread(target=node, daemon=True)
+    t.start()
+    time.sleep(0.1)
+    with Acquisition(cfg) as acq:  # 25 Hz: a 40 ms slot for the node's answer
+        time.sleep(1.0)
+        blocks = [acq.poll().samples]
+    stop.set()
+    t.join()
+    blocks.append(acq.poll(flush=True).samples)
+    s = SampleBlock.concatenate(blocks, acq.columns)
+    h = acq.health.snapshot()
+    assert 15 <= h["messages"]["SYNC"] <= 35  # 1 s at 25 Hz, on a shared machine
+    # every sample the node answered before the acquisition stopped, numbered by its SYNC
+    assert 10 <= len(s) <= h["messages"]["SYNC"] and s.sample[0] == 0 and s.complete.all()
+    np.testing.assert_array_equal(s["F1"], s.sample.astype(float))

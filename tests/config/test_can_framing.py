@@ -204,10 +204,12 @@ def test_sync_and_time_framing_parsed_and_never_mixed(lab: Path) -> None:
             "BRIDGE_R1": "time",
             "BRIDGE_R2": {"sync": "SETPOINT"},
         }
+        d["can"]["buses"]["rig"]["produce_sync"] = "SETPOINT"
 
     rig = load_rig(edit(lab, change))
     bus = rig.can.bus("rig")
     assert bus.timed == ("BRIDGE_R1",) and bus.syncs == (("BRIDGE_R2", "SETPOINT"),)
+    assert bus.produce_sync == "SETPOINT"
     assert bus.framing("BRIDGE_R2") == ("sync", "SETPOINT")
     assert bus.framing("BRIDGE_R3") == ("counter", "counter")
     with pytest.raises(ConfigError, match="one framing for every device"):
@@ -215,5 +217,6 @@ def test_sync_and_time_framing_parsed_and_never_mixed(lab: Path) -> None:
 
     def bad(d: dict) -> None:
         d["can"]["buses"]["rig"]["framing"] = {"BRIDGE_R1": "timed"}
+        del d["can"]["buses"]["rig"]["produce_sync"]
 
     refused(edit(lab, bad), "can.buses.rig.framing.BRIDGE_R1", "{sync: MESSAGE}")

@@ -13,6 +13,9 @@ Design around python-can's traps (docs/bus.md):
   frames (class bit CAN_ERR_BUSOFF); the bus is then shut down and opened again (up to
   ``max_reopen`` tries); if that fails the thread stops and ``BusHealth.stopped`` says why.
 - On SocketCAN the receive buffer is raised and kernel drops are read (see :mod:`.open`).
+- A bus whose rig file says ``produce_sync: SYNC`` gets SYNC frames at the sample rate from a
+  bus of their own (python-can's periodic send: the kernel's broadcast manager on SocketCAN,
+  exact timing, no data to go stale), so the receive thread sees them like any node's.
 """
 
 from __future__ import annotations
@@ -174,6 +177,37 @@ class _Receiver:
             bus.shutdown()
 
 
+class _SyncProducer:
+    """SYNC frames (the rig file's ``produce_sync`` message) at the sample rate on one bus."""
+
+    def __init__(self, cfg: BusConfig, opener: Opener, rate: float) -> None:
+        layout = cfg.codec().resolve(cfg.produce_sync)
+        self.msg = can.Message(
+            arbitration_id=layout.frame_id,
+            is_extended_id=layout.is_extended,
+            data=bytes(layout.length),
+        )
+        self.cfg, self.opener, self.period = cfg, opener, 1.0 / rate
+        self.bus: can.BusABC | None = None
+        self.task: can.broadcastmanager.CyclicSendTaskABC | None = None
+
+    def start(self) -> None:
+        self.bus = self.opener(self.cfg)
+        try:
+            self.task = self.bus.send_periodic(self.msg, self.period)
+        except can.CanError as exc:
+            self.stop()
+            raise BusError(f"cannot send SYNC on bus {self.cfg.name!r}: {exc}") from exc
+
+    def stop(self) -> None:
+        task, self.task = self.task, None
+        if task is not None:
+            task.stop()
+        bus, self.bus = self.bus, None
+        if bus is not None:
+            bus.shutdown()
+
+
 @dataclass(frozen=True)
 class AcquiredBlock:
     """What one poll returns: the raw frames of each bus (for the recorder) and the samples."""
@@ -243,6 +277,9 @@ class Acquisition:
             for b in config.buses
         }
         self._width = {b.name: 64 if b.fd else 8 for b in config.buses}
+        self._sync = [
+            _SyncProducer(b, opener, config.sample_rate) for b in config.buses if b.produce_sync
+        ]
         self._started = False
 
     @property
@@ -257,7 +294,11 @@ class Acquisition:
         try:
             for rx in self._rx.values():
                 rx.open()
+            for sync in self._sync:
+                sync.start()
         except BusError:
+            for sync in self._sync:
+                sync.stop()
             for rx in self._rx.values():
                 rx._close()
             raise
@@ -288,7 +329,9 @@ class Acquisition:
         return AcquiredBlock(frames, self.decoder.process(frames, flush=flush))
 
     def stop(self) -> None:
-        """Stop the receive threads and shut the buses down (idempotent)."""
+        """Stop the SYNC producers and receive threads, shut the buses down (idempotent)."""
+        for sync in self._sync:
+            sync.stop()
         for rx in self._rx.values():
             rx.stop_event.set()
         for rx in self._rx.values():

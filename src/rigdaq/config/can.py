@@ -23,7 +23,8 @@ class BusConfig:
     pairs, where it is not ``counter`` (rig file ``framing: {MESSAGE: {counter: SIGNAL}}``),
     ``syncs`` the messages released by a SYNC frame, as (message, SYNC message) pairs
     (``framing: {MESSAGE: {sync: SYNC}}``), ``timed`` the counter-less messages placed on the
-    sample clock by timestamp (``framing: {MESSAGE: time}``);
+    sample clock by timestamp (``framing: {MESSAGE: time}``); ``produce_sync`` the SYNC message
+    rigdaq sends at the sample rate (``produce_sync: SYNC``; empty: another node sends it);
     ``decoder`` is the DBC loaded and compiled once by the rig loader (see :meth:`codec`).
     """
 
@@ -37,6 +38,7 @@ class BusConfig:
     decoder: BlockDecoder | None = field(default=None, compare=False, repr=False)
     syncs: tuple[tuple[str, str], ...] = ()
     timed: tuple[str, ...] = ()
+    produce_sync: str = ""
 
     def codec(self) -> BlockDecoder:
         """The bus's compiled DBC: the one the rig loader carried, else compiled once per file."""

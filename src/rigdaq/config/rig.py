@@ -235,7 +235,7 @@ def _can(n: Node, base: Path) -> CanConfig:
     buses = []
     for name in buses_node.data:
         b = buses_node.node(str(name))
-        b.only("interface", "channel", "bitrate", "fd", "dbc", "framing")
+        b.only("interface", "channel", "bitrate", "fd", "dbc", "framing", "produce_sync")
         dbc = b.existing_file("dbc", base, "DBC file")
         if dbc is None:
             raise b.error("dbc", "a DBC file")
@@ -253,6 +253,7 @@ def _can(n: Node, base: Path) -> CanConfig:
                 decoder=BlockDecoder.cached(dbc),
                 syncs=tuple(syncs),
                 timed=tuple(timed),
+                produce_sync=b.text("produce_sync", default=""),
             )
         )
     if not buses:
@@ -303,6 +304,8 @@ def _check_dbc_references(path: Path, can_cfg: CanConfig, cells: Sequence[str] =
         (f"can.buses.{b.name}.framing.{m}", b.name, m, None) for b in can_cfg.buses for m in b.timed
     ]
     for b in can_cfg.buses:
+        if b.produce_sync:
+            refs.append((f"can.buses.{b.name}.produce_sync", b.name, b.produce_sync, None))
         for m, sync in b.syncs:
             refs.append((f"can.buses.{b.name}.framing.{m}", b.name, m, None))
             refs.append((f"can.buses.{b.name}.framing.{m}.sync", b.name, sync, None))
