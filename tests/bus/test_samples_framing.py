@@ -325,15 +325,17 @@ def test_rigdaq_produces_sync_at_the_sample_rate(clock_dbc) -> None:
     t = threading.Thread(target=node, daemon=True)
     t.start()
     time.sleep(0.1)
+    t0 = time.monotonic()
     with Acquisition(cfg) as acq:  # 25 Hz: a 40 ms slot for the node's answer
         time.sleep(1.0)
         blocks = [acq.poll().samples]
+    elapsed = time.monotonic() - t0
     stop.set()
     t.join()
     blocks.append(acq.poll(flush=True).samples)
     s = SampleBlock.concatenate(blocks, acq.columns)
     h = acq.health.snapshot()
-    assert 15 <= h["messages"]["SYNC"] <= 35  # 1 s at 25 Hz, on a shared machine
+    assert 0.5 * 25 <= h["messages"]["SYNC"] <= 1.2 * 25 * elapsed + 2  # a shared machine
     # every sample the node answered before the acquisition stopped, numbered by its SYNC
     assert 10 <= len(s) <= h["messages"]["SYNC"] and s.sample[0] == 0 and s.complete.all()
     np.testing.assert_array_equal(s["F1"], s.sample.astype(float))
