@@ -527,6 +527,7 @@ class BlockDecoder:
         self._width = {
             k: max([8, *(s.byte + 8 for s in m.signals)]) for k, m in self.layouts.items()
         }
+        self._keys = _message_keys(self.db)  # one per message, in the DBC's order
         self._by_name: dict[str, list[str]] = {}
         for key in (*self.compiled.keys_of, *self.compiled.unsupported):
             name = key.split("@", 1)[0].rstrip("'")
@@ -554,14 +555,14 @@ class BlockDecoder:
             ext = len(ref) > 5 or fid > 0x7FF
             return [
                 k
-                for m, k in zip(self.db.messages, _message_keys(self.db), strict=True)
+                for m, k in zip(self.db.messages, self._keys, strict=True)
                 if (m.frame_id, bool(m.is_extended_frame)) == (fid, ext)
             ]
         if "." in ref:
             node, name = ref.split(".", 1)
             return [
                 k
-                for m, k in zip(self.db.messages, _message_keys(self.db), strict=True)
+                for m, k in zip(self.db.messages, self._keys, strict=True)
                 if m.name == name and node in (m.senders or [])
             ]
         return list(self._by_name.get(ref, []))
