@@ -1,15 +1,15 @@
-"""DBC layouts compiled into vectorised block decoding and encoding of CAN frames (numpy).
+"""Vectorised block decoding and encoding of CAN frames (numpy) with a DBC's compiled layouts.
 
 cantools decodes one message at a time in Python (about 2 us a frame); a saturated bus and the
-re-processing of hour-long recordings need whole blocks at once. :class:`BlockDecoder` compiles
-every fixed layout of a DBC (integer signals, either byte order, no multiplexing) into shifts and
-masks over 64-bit words cut from the frame bytes; :class:`BlockEncoder` is its inverse, used by
-tests and the virtual rig. cantools' ``Message.decode`` is the reference both are tested against.
+re-processing of hour-long recordings need whole blocks at once. :class:`BlockDecoder` reads
+every layout :mod:`rigdaq.bus.dbc` compiles (integer and IEEE float signals, either byte order,
+multiplexed signal sets) as shifts and masks over 64-bit words cut from the frame bytes;
+:class:`BlockEncoder` is its inverse, used by tests and the virtual rig. cantools'
+``Message.decode`` is the reference both are tested against.
 """
 
 from __future__ import annotations
 
-import collections
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -21,308 +21,31 @@ import cantools
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rigdaq.bus.dbc import (
+    MessageLayout,
+    SignalLayout,
+    compile_layouts,
+    id_text,
+    load_dbc,
+    message_keys,
+)
 from rigdaq.errors import ConfigError, SignalError
 
 __all__ = [
+    "REASON_NO_SET",
+    "REASON_TOO_LONG",
     "BlockDecoder",
     "BlockEncoder",
     "FrameBlock",
     "MessageLayout",
     "SignalLayout",
     "compile_layouts",
+    "id_text",
     "load_dbc",
 ]
 
 #: Bytes of zero padding after the widest frame, so that every 8-byte window fits.
 _PAD = 8
-
-
-@dataclass(frozen=True)
-class SignalLayout:
-    """One signal as a shift and mask over a 64-bit word cut from the frame bytes.
-
-    ``byte`` is the first byte of the word, ``shift`` the position of the signal's least
-    significant bit in it; ``big_endian`` words are read most-significant byte first.
-    ``is_float`` signals (32 or 64 bits) carry IEEE 754 bits, read as float32 / float64.
-    Physical value = raw * ``scale`` + ``offset`` (the DBC's factor and offset).
-    """
-
-    name: str
-    byte: int
-    shift: int
-    length: int
-    signed: bool
-    big_endian: bool
-    scale: float
-    offset: float
-    is_float: bool = False
-    unit: str = ""
-
-    @property
-    def is_integer(self) -> bool:
-        """True where raw and physical values coincide (counters, status bits, identity floats)."""
-        return self.scale == 1 and self.offset == 0
-
-    @property
-    def raw_min(self) -> int:
-        """Smallest representable raw value."""
-        return -(1 << (self.length - 1)) if self.signed else 0
-
-    @property
-    def raw_max(self) -> int:
-        """Largest representable raw value."""
-        return (1 << (self.length - 1)) - 1 if self.signed else (1 << self.length) - 1
-
-
-@dataclass(frozen=True)
-class MessageLayout:
-    """A DBC message (or one signal set of a multiplexed message) with a fixed layout.
-
-    ``key`` names it uniquely in its DBC: the message name where that is unique, else
-    ``NAME@0x123`` (standard id, 3 hex digits) or ``NAME@0x00000123`` (extended id, 8 digits);
-    a multiplexed message has one layout per signal set, keyed ``KEY[MUX=1]`` (``[A=1,B=2]``
-    for extended multiplexing), whose ``selector`` lists the (multiplexer signal, value) pairs
-    a frame must carry to have this signal set.
-    """
-
-    frame_id: int
-    name: str
-    length: int
-    is_extended: bool
-    is_fd: bool
-    signals: tuple[SignalLayout, ...]
-    key: str = ""
-    selector: tuple[tuple[str, int], ...] = ()
-
-    @property
-    def ident(self) -> tuple[int, bool]:
-        """(frame id, extended): what identifies the message on the bus."""
-        return self.frame_id, self.is_extended
-
-    def signal(self, name: str) -> SignalLayout:
-        """The signal called ``name`` (KeyError if absent)."""
-        for s in self.signals:
-            if s.name == name:
-                return s
-        raise KeyError(f"{self.key or self.name} has no signal {name!r}")
-
-
-def id_text(frame_id: int, extended: bool) -> str:
-    """A frame id as rig files and keys write it: ``0x123`` standard, ``0x00000123`` extended.
-
-    Examples
-    --------
-    >>> id_text(0x123, False), id_text(0x123, True)
-    ('0x123', '0x00000123')
-    """
-    return f"0x{frame_id:08X}" if extended else f"0x{frame_id:03X}"
-
-
-def _one_line(text: str) -> str:
-    """cantools' whole error text on one line (its messages often span several)."""
-    return " | ".join(line.strip() for line in text.splitlines() if line.strip())
-
-
-@lru_cache(maxsize=16)
-def _load_cached(path: str, mtime_ns: int) -> cantools.database.can.Database:
-    del mtime_ns  # part of the cache key only: an edited file is read again
-    try:
-        db = cantools.database.load_file(path, strict=True)
-    except OSError as exc:
-        raise ConfigError(path, "", str(exc), "a readable DBC file") from exc
-    except _PARSE_ERRORS as exc:
-        text = _one_line(str(exc) or type(exc).__name__)
-        raise ConfigError(path, "", text, "a valid DBC file") from None
-    if not isinstance(db, cantools.database.can.Database):
-        raise ConfigError(path, "", type(db).__name__, "a CAN database (DBC)")
-    return db
-
-
-#: What cantools raises for a malformed file (its parser's errors are wrapped, its semantic
-#: checks raise ValueError/KeyError/IndexError, its bit-layout checks its own Error).
-_PARSE_ERRORS = (
-    cantools.database.UnsupportedDatabaseFormatError,
-    cantools.database.Error,
-    ValueError,
-    KeyError,
-    IndexError,
-    TypeError,
-    UnicodeDecodeError,
-)
-
-
-def load_dbc(path: str | Path) -> cantools.database.can.Database:
-    """Load a DBC file with cantools (strict), cached per path and modification time.
-
-    Raises
-    ------
-    ConfigError
-        The file is missing or not a valid CAN database (cantools' whole message, one line).
-    """
-    p = Path(path)
-    try:
-        mtime = p.stat().st_mtime_ns
-    except OSError as exc:
-        raise ConfigError(p, "", str(exc), "a readable DBC file") from exc
-    return _load_cached(str(p.resolve()), mtime)
-
-
-class _Unsupported(Exception):
-    """A message rigdaq cannot decode in blocks, with the reason (refused only when used)."""
-
-
-def _signal_layout(sig: cantools.database.can.Signal) -> SignalLayout:
-    if sig.is_float and sig.length not in (32, 64):
-        raise _Unsupported(f"float signal {sig.name} of {sig.length} bits")
-    # Signals inside the first 8 bytes all read the same word (byte 0), cut once per block.
-    if sig.byte_order == "little_endian":
-        first, shift = (0, sig.start) if sig.start + sig.length <= 64 else divmod(sig.start, 8)
-        big = False
-    else:
-        msb = 8 * (sig.start // 8) + 7 - sig.start % 8
-        lsb = msb + sig.length - 1
-        first = 0 if lsb <= 63 else msb // 8
-        shift = 63 - (lsb - 8 * first)
-        big = True
-    if (not big and shift + sig.length > 64) or (big and shift < 0):
-        raise _Unsupported(f"signal {sig.name} of {sig.length} bits spans more than 8 bytes")
-    return SignalLayout(
-        name=sig.name,
-        byte=first,
-        shift=shift,
-        length=sig.length,
-        signed=bool(sig.is_signed),
-        big_endian=big,
-        scale=float(sig.scale),
-        offset=float(sig.offset),
-        is_float=bool(sig.is_float),
-        unit=sig.unit or "",
-    )
-
-
-#: Most signal sets one multiplexed message may compile into.
-MAX_SIGNAL_SETS = 1024
-
-
-def _children(msg: cantools.database.can.Message, mux: str | None, value: int | None) -> list:
-    """The signals of cantools' codec node (parent ``mux``, multiplexer id ``value``)."""
-    return [
-        s
-        for s in msg.signals
-        if s.multiplexer_signal == mux
-        and (value is None or (s.multiplexer_ids is not None and value in s.multiplexer_ids))
-    ]
-
-
-def _mux_values(msg: cantools.database.can.Message, mux: cantools.database.can.Signal) -> list:
-    """The ids a multiplexer selects (its children's, and its named choices, as cantools)."""
-    ids: set[int] = set()
-    for s in msg.signals:
-        if s.multiplexer_signal == mux.name and s.multiplexer_ids is not None:
-            ids.update(s.multiplexer_ids)
-    if mux.conversion.choices:
-        ids.update(int(k) for k in mux.conversion.choices)
-    return sorted(ids)
-
-
-def _signal_sets(msg: cantools.database.can.Message) -> list[tuple[list, list[tuple[str, int]]]]:
-    """Every signal set a frame of ``msg`` can decode to, with its multiplexer selector.
-
-    Follows cantools' decoding: the root signals, then for each multiplexer among the signals
-    so far, one branch per id it selects (extended multiplexing nests these).
-    """
-    out: list[tuple[list, list[tuple[str, int]]]] = []
-
-    def walk(signals: list, pending: list, selector: list[tuple[str, int]]) -> None:
-        if len(out) > MAX_SIGNAL_SETS:
-            raise _Unsupported(f"more than {MAX_SIGNAL_SETS} multiplexed signal sets")
-        if not pending:
-            out.append((signals, selector))
-            return
-        mux, rest = pending[0], pending[1:]
-        if mux.is_float or mux.scale != 1 or mux.offset != 0:
-            raise _Unsupported(f"multiplexer {mux.name} is scaled or float")
-        for v in _mux_values(msg, mux):
-            kids = _children(msg, mux.name, v)
-            walk(
-                signals + kids,
-                rest + [k for k in kids if k.is_multiplexer],
-                [*selector, (mux.name, v)],
-            )
-
-    root = _children(msg, None, None)
-    walk(root, [s for s in root if s.is_multiplexer], [])
-    return out
-
-
-@dataclass(frozen=True)
-class Compiled:
-    """A DBC compiled for block decoding.
-
-    ``layouts`` maps each key to its layout; ``by_id`` each (id, extended) to the keys of its
-    signal sets (one for a plain message); ``unsupported`` each message rigdaq cannot decode in
-    blocks to the reason (refused only when a rig uses it; its frames are counted, not decoded).
-    """
-
-    layouts: dict[str, MessageLayout]
-    by_id: dict[tuple[int, bool], tuple[str, ...]]
-    unsupported: dict[str, str]
-    keys_of: dict[str, tuple[str, ...]]
-    unsupported_ids: dict[tuple[int, bool], str]
-
-
-def _message_keys(db: cantools.database.can.Database) -> list[str]:
-    names = collections.Counter(m.name for m in db.messages)
-    keys: list[str] = []
-    for m in db.messages:
-        ident = id_text(m.frame_id, bool(m.is_extended_frame))
-        key = m.name if names[m.name] == 1 else f"{m.name}@{ident}"
-        while key in keys:
-            key += "'"
-        keys.append(key)
-    return keys
-
-
-def compile_layouts(db: cantools.database.can.Database) -> Compiled:
-    """Compile every message of ``db`` (see :class:`Compiled`); never raises for a message."""
-    layouts: dict[str, MessageLayout] = {}
-    by_id: dict[tuple[int, bool], list[str]] = {}
-    unsupported: dict[str, str] = {}
-    keys_of: dict[str, tuple[str, ...]] = {}
-    owner: dict[tuple[int, bool], str] = {}
-    for key, m in zip(_message_keys(db), db.messages, strict=True):
-        ident = (m.frame_id, bool(m.is_extended_frame))
-        if ident in owner:
-            why = f"{id_text(*ident)} is also message {owner[ident]}"
-            unsupported[key] = why
-            unsupported.setdefault(owner[ident], f"{id_text(*ident)} is also message {key}")
-            continue
-        owner[ident] = key
-        try:
-            sets = _signal_sets(m)
-            compiled = [(tuple(_signal_layout(s) for s in sigs), sel) for sigs, sel in sets]
-        except _Unsupported as exc:
-            unsupported[key] = str(exc)
-            continue
-        plain = not m.is_multiplexed()
-        keys = []
-        for sigs, sel in compiled:
-            k = key if plain else key + "[" + ",".join(f"{a}={v}" for a, v in sel) + "]"
-            layouts[k] = MessageLayout(
-                m.frame_id, m.name, m.length, ident[1], bool(m.is_fd), sigs, k, tuple(sel)
-            )
-            keys.append(k)
-        keys_of[key] = tuple(keys)
-        by_id[ident] = keys
-    bad_ids: dict[tuple[int, bool], str] = {}
-    for ident, key in owner.items():
-        if key in unsupported:
-            bad_ids[ident] = key
-            by_id.pop(ident, None)
-            for k in keys_of.pop(key, ()):
-                layouts.pop(k)
-    frozen = {i: tuple(k) for i, k in by_id.items()}
-    return Compiled(layouts, frozen, unsupported, keys_of, bad_ids)
 
 
 def _no_flags() -> NDArray[np.bool_]:
@@ -527,7 +250,7 @@ class BlockDecoder:
         self._width = {
             k: max([8, *(s.byte + 8 for s in m.signals)]) for k, m in self.layouts.items()
         }
-        self._keys = _message_keys(self.db)  # one per message, in the DBC's order
+        self._keys = message_keys(self.db)  # one per message, in the DBC's order
         self._by_name: dict[str, list[str]] = {}
         for key in (*self.compiled.keys_of, *self.compiled.unsupported):
             name = key.split("@", 1)[0].rstrip("'")
