@@ -186,6 +186,11 @@ class LinkHealth:
         with self._lock:
             self.sources[key] = (bus, frame_id, extended)
 
+    def set_drift(self, key: str, ppm: float) -> None:
+        """The latest clock-drift estimate of time-framed message ``key`` [ppm]."""
+        with self._lock:
+            self.clock_drift_ppm[key] = ppm
+
     def count_ring_drop(self, bus: str, frame_id: int, extended: bool) -> None:
         """One frame of ``bus`` thrown away because its ring was full."""
         b = self.bus(bus)

@@ -287,7 +287,7 @@ class SampleDecoder:
             self._origin = float(t[0])
         clock = self._clocks[src.key]
         samples = clock.place(t, self._origin)
-        self.health.clock_drift_ppm[src.key] = clock.drift_ppm
+        self.health.set_drift(src.key, clock.drift_ppm)
         return samples
 
     def _decode_group(
