@@ -1,10 +1,11 @@
-"""DBC layouts compiled into vectorised block decoding and encoding of CAN frames (numpy).
+"""Vectorised block decoding and encoding of CAN frames (numpy) with a DBC's compiled layouts.
 
 cantools decodes one message at a time in Python (about 2 us a frame); a saturated bus and the
-re-processing of hour-long recordings need whole blocks at once. :class:`BlockDecoder` compiles
-every fixed layout of a DBC (integer signals, either byte order, no multiplexing) into shifts and
-masks over 64-bit words cut from the frame bytes; :class:`BlockEncoder` is its inverse, used by
-tests and the virtual rig. cantools' ``Message.decode`` is the reference both are tested against.
+re-processing of hour-long recordings need whole blocks at once. :class:`BlockDecoder` reads
+every layout :mod:`rigdaq.bus.dbc` compiles (integer and IEEE float signals, either byte order,
+multiplexed signal sets) as shifts and masks over 64-bit words cut from the frame bytes;
+:class:`BlockEncoder` is its inverse, used by tests and the virtual rig. cantools'
+``Message.decode`` is the reference both are tested against.
 """
 
 from __future__ import annotations
@@ -20,15 +21,26 @@ import cantools
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rigdaq.bus.dbc import (
+    MessageLayout,
+    SignalLayout,
+    compile_layouts,
+    id_text,
+    load_dbc,
+    message_keys,
+)
 from rigdaq.errors import ConfigError, SignalError
 
 __all__ = [
+    "REASON_NO_SET",
+    "REASON_TOO_LONG",
     "BlockDecoder",
     "BlockEncoder",
     "FrameBlock",
     "MessageLayout",
     "SignalLayout",
     "compile_layouts",
+    "id_text",
     "load_dbc",
 ]
 
@@ -36,135 +48,8 @@ __all__ = [
 _PAD = 8
 
 
-@dataclass(frozen=True)
-class SignalLayout:
-    """One integer signal as a shift and mask over a 64-bit word cut from the frame bytes.
-
-    ``byte`` is the first byte of the word, ``shift`` the position of the signal's least
-    significant bit in it; ``big_endian`` words are read most-significant byte first.
-    Physical value = raw * ``scale`` + ``offset`` (the DBC's factor and offset).
-    """
-
-    name: str
-    byte: int
-    shift: int
-    length: int
-    signed: bool
-    big_endian: bool
-    scale: float
-    offset: float
-
-    @property
-    def is_integer(self) -> bool:
-        """True where raw and physical values coincide (counters, status bits)."""
-        return self.scale == 1 and self.offset == 0
-
-    @property
-    def raw_min(self) -> int:
-        """Smallest representable raw value."""
-        return -(1 << (self.length - 1)) if self.signed else 0
-
-    @property
-    def raw_max(self) -> int:
-        """Largest representable raw value."""
-        return (1 << (self.length - 1)) - 1 if self.signed else (1 << self.length) - 1
-
-
-@dataclass(frozen=True)
-class MessageLayout:
-    """A DBC message with a fixed layout: id, name, length [bytes], signals."""
-
-    frame_id: int
-    name: str
-    length: int
-    is_extended: bool
-    is_fd: bool
-    signals: tuple[SignalLayout, ...]
-
-    def signal(self, name: str) -> SignalLayout:
-        """The signal called ``name`` (KeyError if absent)."""
-        for s in self.signals:
-            if s.name == name:
-                return s
-        raise KeyError(f"{self.name} has no signal {name!r}")
-
-
-@lru_cache(maxsize=16)
-def _load_cached(path: str, mtime_ns: int) -> cantools.database.can.Database:
-    del mtime_ns  # part of the cache key only: an edited file is read again
-    db = cantools.database.load_file(path, strict=True)
-    if not isinstance(db, cantools.database.can.Database):
-        raise ConfigError(path, "", type(db).__name__, "a CAN database (DBC)")
-    return db
-
-
-def load_dbc(path: str | Path) -> cantools.database.can.Database:
-    """Load a DBC file with cantools (strict), cached per path and modification time.
-
-    Raises
-    ------
-    ConfigError
-        The file is missing or not a valid CAN database.
-    """
-    p = Path(path)
-    try:
-        return _load_cached(str(p.resolve()), p.stat().st_mtime_ns)
-    except OSError as exc:
-        raise ConfigError(p, "", str(exc), "a readable DBC file") from exc
-    except (cantools.database.UnsupportedDatabaseFormatError, ValueError) as exc:
-        raise ConfigError(p, "", str(exc).splitlines()[0], "a valid DBC file") from exc
-
-
-def _signal_layout(msg_name: str, sig: cantools.database.can.Signal) -> SignalLayout:
-    where = f"{msg_name}.{sig.name}"
-    if sig.is_float:
-        raise ConfigError("DBC", where, "float signal", "an integer signal (fixed layout)")
-    if sig.multiplexer_ids or sig.is_multiplexer:
-        raise ConfigError("DBC", where, "multiplexed signal", "a fixed (non-multiplexed) layout")
-    # Signals inside the first 8 bytes all read the same word (byte 0), cut once per block.
-    if sig.byte_order == "little_endian":
-        first, shift = (0, sig.start) if sig.start + sig.length <= 64 else divmod(sig.start, 8)
-        big = False
-    else:
-        msb = 8 * (sig.start // 8) + 7 - sig.start % 8
-        lsb = msb + sig.length - 1
-        first = 0 if lsb <= 63 else msb // 8
-        shift = 63 - (lsb - 8 * first)
-        big = True
-    if (not big and shift + sig.length > 64) or (big and shift < 0):
-        raise ConfigError("DBC", where, f"{sig.length} bits", "a signal within 8 adjacent bytes")
-    return SignalLayout(
-        name=sig.name,
-        byte=first,
-        shift=shift,
-        length=sig.length,
-        signed=bool(sig.is_signed),
-        big_endian=big,
-        scale=float(sig.scale),
-        offset=float(sig.offset),
-    )
-
-
-def compile_layouts(db: cantools.database.can.Database) -> dict[int, MessageLayout]:
-    """Compile every message of ``db`` into a :class:`MessageLayout`, keyed by frame id.
-
-    Raises
-    ------
-    ConfigError
-        A message has a float or multiplexed signal (not a fixed integer layout).
-    """
-    out: dict[int, MessageLayout] = {}
-    for m in db.messages:
-        sigs = tuple(_signal_layout(m.name, s) for s in m.signals)
-        out[m.frame_id] = MessageLayout(
-            frame_id=m.frame_id,
-            name=m.name,
-            length=m.length,
-            is_extended=bool(m.is_extended_frame),
-            is_fd=bool(m.is_fd),
-            signals=sigs,
-        )
-    return out
+def _no_flags() -> NDArray[np.bool_]:
+    return np.zeros(0, np.bool_)
 
 
 @dataclass(frozen=True)
@@ -173,6 +58,8 @@ class FrameBlock:
 
     ``data`` is (n, width) uint8, zero-padded after each frame's ``dlc`` bytes; ``width`` is at
     least 8 (64 for CAN FD). Error frames keep their class bits in ``arbitration_id``.
+    ``is_fd``, ``brs`` and ``esi`` are the CAN FD flags of each frame (all False when not
+    given), kept so that a recording holds each frame as it was on the bus.
     """
 
     timestamp: NDArray[np.float64]
@@ -185,26 +72,43 @@ class FrameBlock:
     _words: dict[str, NDArray[np.uint64]] = field(
         default_factory=dict, init=False, repr=False, compare=False
     )
+    is_fd: NDArray[np.bool_] = field(default_factory=_no_flags, compare=False)
+    brs: NDArray[np.bool_] = field(default_factory=_no_flags, compare=False)
+    esi: NDArray[np.bool_] = field(default_factory=_no_flags, compare=False)
+
+    def __post_init__(self) -> None:
+        n = len(self)
+        for name in ("is_fd", "brs", "esi"):
+            if getattr(self, name).shape[0] != n:
+                object.__setattr__(self, name, np.zeros(n, np.bool_))
 
     def __len__(self) -> int:
         return int(self.timestamp.shape[0])
 
     @classmethod
     def from_messages(cls, messages: Sequence[can.Message], width: int = 8) -> FrameBlock:
-        """Pack python-can messages into arrays; frames longer than ``width`` are cut."""
+        """Pack python-can messages into arrays; frames longer than ``width`` are cut (their
+        ``dlc`` kept, so the decoder counts them as too long, never decodes them)."""
         n = len(messages)
         buf = bytearray(n * width)
         for i, m in enumerate(messages):
             d = m.data[:width]
             buf[i * width : i * width + len(d)] = d
+
+        def flag(attr: str) -> NDArray[np.bool_]:
+            return np.fromiter((bool(getattr(m, attr)) for m in messages), np.bool_, n)
+
         return cls(
             timestamp=np.fromiter((m.timestamp for m in messages), np.float64, n),
             arbitration_id=np.fromiter((m.arbitration_id for m in messages), np.uint32, n),
             dlc=np.fromiter((m.dlc for m in messages), np.uint8, n),
             data=np.frombuffer(bytes(buf), np.uint8).reshape(n, width),
-            is_error=np.fromiter((m.is_error_frame for m in messages), np.bool_, n),
-            is_extended=np.fromiter((m.is_extended_id for m in messages), np.bool_, n),
-            is_remote=np.fromiter((m.is_remote_frame for m in messages), np.bool_, n),
+            is_error=flag("is_error_frame"),
+            is_extended=flag("is_extended_id"),
+            is_remote=flag("is_remote_frame"),
+            is_fd=flag("is_fd"),
+            brs=flag("bitrate_switch"),
+            esi=flag("error_state_indicator"),
         )
 
     @classmethod
@@ -218,14 +122,25 @@ class FrameBlock:
         bs = list(blocks)
         if not bs:
             return cls.empty()
-        return cls(*(np.concatenate([getattr(b, f) for b in bs]) for f in _FIELDS))
+        return cls(**{f: np.concatenate([getattr(b, f) for b in bs]) for f in _FIELDS})
 
     def take(self, index: NDArray[np.intp] | NDArray[np.bool_] | slice) -> FrameBlock:
         """The frames selected by an index, mask or slice, in that order."""
-        return FrameBlock(*(getattr(self, f)[index] for f in _FIELDS))
+        return FrameBlock(**{f: getattr(self, f)[index] for f in _FIELDS})
 
 
-_FIELDS = ("timestamp", "arbitration_id", "dlc", "data", "is_error", "is_extended", "is_remote")
+_FIELDS = (
+    "timestamp",
+    "arbitration_id",
+    "dlc",
+    "data",
+    "is_error",
+    "is_extended",
+    "is_remote",
+    "is_fd",
+    "brs",
+    "esi",
+)
 
 
 _Words = dict[tuple[int, bool], NDArray[np.uint64]]
@@ -242,8 +157,15 @@ def _words(data: NDArray[np.uint8], sig: SignalLayout, cache: _Words) -> NDArray
 
 def _extract(
     data: NDArray[np.uint8], sig: SignalLayout, cache: _Words
-) -> NDArray[np.int64] | NDArray[np.uint64]:
+) -> NDArray[np.int64] | NDArray[np.uint64] | NDArray[np.float64]:
     word = _words(data, sig, cache)
+    if sig.is_float:
+        bits = word >> np.uint64(sig.shift)
+        if sig.length == 64:
+            return bits.view(np.float64)
+        single = (bits & np.uint64(0xFFFFFFFF)).astype(np.uint32).view(np.float32)
+        with np.errstate(invalid="ignore"):  # signalling NaN bits widen to a quiet NaN
+            return single.astype(np.float64)
     if sig.signed:
         # shift the signal's top bit to bit 63, then shift back arithmetically: sign-extended
         up = np.uint64(64 - sig.shift - sig.length)
@@ -259,7 +181,8 @@ def _physical(
 ) -> NDArray[Any]:
     """Raw integers to the decoded values; written into ``out`` (as float64) when given."""
     if not scaling or sig.is_integer:
-        value = raw if raw.dtype == np.int64 or sig.length == 64 else raw.astype(np.int64)
+        keep = raw.dtype.kind == "f" or raw.dtype == np.int64 or sig.length == 64
+        value = raw if keep else raw.astype(np.int64)
         if out is None:
             return value
         out[...] = value
@@ -267,7 +190,7 @@ def _physical(
     # float64(raw) * scale (+ offset); raw 0 gives +0.0 either way, so skipping a zero offset
     # keeps cantools' exact results
     phys = np.multiply(raw, sig.scale, dtype=np.float64, out=out)
-    if sig.offset:
+    if sig.offset or sig.is_float:  # cantools adds the offset: -0.0 + 0.0 is +0.0
         phys += sig.offset
     return phys
 
@@ -289,8 +212,16 @@ def _pad(data: NDArray[np.uint8], width: int) -> NDArray[np.uint8]:
     return out
 
 
+#: Up to this many messages, ``split`` compares every id with the block; above, it looks only
+#: for the ids a block holds.
+_SCAN_IDS = 32
+#: ``split`` reasons for frames of a known id that are counted, never decoded.
+REASON_TOO_LONG = "frame longer than the bus allows"
+REASON_NO_SET = "multiplexer value selects no signal set"
+
+
 class BlockDecoder:
-    """Vectorised decoder for the fixed layouts of a DBC.
+    """Vectorised decoder for every message of a DBC that has a fixed bit layout.
 
     Parameters
     ----------
@@ -301,25 +232,114 @@ class BlockDecoder:
     -----
     Each signal is read as a 64-bit word cut from its first byte (little- or big-endian as the
     DBC says), shifted right by the position of its least significant bit and masked to its
-    length; signed signals are sign-extended by (raw XOR 2^(L-1)) - 2^(L-1). The physical value is
-    ``float64(raw) * scale + offset``, the same floating-point operations cantools does, so
-    results are bit-identical to ``Message.decode(data, decode_choices=False)``.
+    length; signed signals are sign-extended by (raw XOR 2^(L-1)) - 2^(L-1), IEEE float signals
+    reinterpreted as float32 / float64. The physical value is ``float64(raw) * scale + offset``,
+    the same floating-point operations cantools does, so results are bit-identical to
+    ``Message.decode(data, decode_choices=False)``. Messages are identified by (id, extended);
+    a multiplexed message compiles into one fixed layout per signal set (see
+    :class:`MessageLayout`), and :meth:`split` sends each frame to the set its multiplexer
+    values select. A message that cannot be compiled is refused by :meth:`message` with the
+    reason; its frames are counted by :meth:`split`, never decoded.
     """
 
     def __init__(self, db: cantools.database.can.Database | str | Path) -> None:
+        self.path = str(db) if isinstance(db, str | Path) else "DBC"
         self.db = load_dbc(db) if isinstance(db, str | Path) else db
-        self.layouts = compile_layouts(self.db)
-        self._by_name = {m.name: m for m in self.layouts.values()}
+        self.compiled = compile_layouts(self.db)
+        self.layouts = self.compiled.layouts
         self._width = {
-            m.name: max([8, *(s.byte + 8 for s in m.signals)]) for m in self.layouts.values()
+            k: max([8, *(s.byte + 8 for s in m.signals)]) for k, m in self.layouts.items()
         }
+        self._keys = message_keys(self.db)  # one per message, in the DBC's order
+        self._by_name: dict[str, list[str]] = {}
+        for key in (*self.compiled.keys_of, *self.compiled.unsupported):
+            name = key.split("@", 1)[0].rstrip("'")
+            self._by_name.setdefault(name, []).append(key)
 
-    def message(self, name: str) -> MessageLayout:
-        """The layout of message ``name`` (KeyError if absent)."""
+    @staticmethod
+    def cached(path: str | Path) -> BlockDecoder:
+        """The decoder of a DBC file, compiled once per path and modification time."""
+        p = Path(path)
         try:
-            return self._by_name[name]
-        except KeyError:
-            raise KeyError(f"DBC has no message {name!r}") from None
+            mtime = p.stat().st_mtime_ns
+        except OSError as exc:
+            raise ConfigError(p, "", str(exc), "a readable DBC file") from exc
+        return _decoder_cached(str(p.resolve()), mtime)
+
+    def _message_keys(self, ref: str) -> list[str]:
+        """The message keys ``ref`` may mean: a key, a unique name, an id or NODE.NAME."""
+        if ref in self.compiled.keys_of or ref in self.compiled.unsupported:
+            return [ref]
+        if ref.lower().startswith("0x"):
+            try:
+                fid = int(ref, 16)
+            except ValueError:
+                return []
+            ext = len(ref) > 5 or fid > 0x7FF
+            return [
+                k
+                for m, k in zip(self.db.messages, self._keys, strict=True)
+                if (m.frame_id, bool(m.is_extended_frame)) == (fid, ext)
+            ]
+        if "." in ref:
+            node, name = ref.split(".", 1)
+            return [
+                k
+                for m, k in zip(self.db.messages, self._keys, strict=True)
+                if m.name == name and node in (m.senders or [])
+            ]
+        return list(self._by_name.get(ref, []))
+
+    def resolve(self, ref: str, signal: str | None = None) -> MessageLayout:
+        """The layout a rig file means by message ``ref`` (and, for a multiplexed message, the
+        signal set holding ``signal``).
+
+        ``ref`` is a message name where unique in the DBC, else its key (``NAME@0x123``), its id
+        (``0x123`` standard, ``0x00000123`` or any id above 0x7FF extended) or ``NODE.NAME``
+        (the sender), or a signal-set key ``KEY[MUX=1]``.
+
+        Raises
+        ------
+        ConfigError
+            No such message, an ambiguous reference, a message rigdaq cannot decode (with the
+            reason), or no / several signal sets holding ``signal``.
+        """
+        if ref in self.layouts:
+            return self.layouts[ref]
+        keys = self._message_keys(ref)
+        if not keys:
+            raise ConfigError(self.path, ref, ref, "a message of the DBC (name, key or id)")
+        if len(keys) > 1:
+            raise ConfigError(self.path, ref, ref, f"one message: name one of {', '.join(keys)}")
+        key = keys[0]
+        if key in self.compiled.unsupported:
+            why = self.compiled.unsupported[key]
+            raise ConfigError(self.path, key, why, "a message rigdaq can decode in blocks")
+        sets = [self.layouts[k] for k in self.compiled.keys_of[key]]
+        if len(sets) == 1:
+            return sets[0]
+        if signal is None:
+            choices = ", ".join(m.key for m in sets)
+            raise ConfigError(self.path, key, ref, f"one signal set of it: {choices}")
+        having = [m for m in sets if any(s.name == signal for s in m.signals)]
+        if len(having) == 1:
+            return having[0]
+        if not having:
+            raise ConfigError(self.path, key, signal, f"a signal of message {key}")
+        choices = ", ".join(m.key for m in having)
+        raise ConfigError(self.path, key, signal, f"a signal of one signal set: name {choices}")
+
+    def message(self, ref: str) -> MessageLayout:
+        """The layout of message ``ref`` (a key, a unique name or an id; see :meth:`resolve`).
+
+        Raises KeyError for a message the DBC lacks; ConfigError for one it cannot decode.
+        """
+        try:
+            return self.resolve(ref)
+        except ConfigError as exc:
+            if not self._message_keys(ref) and ref not in self.layouts:
+                raise KeyError(f"DBC has no message {ref!r}") from None
+            raise exc
 
     def decode_message(
         self, name: str, data: ArrayLike, *, scaling: bool = True
@@ -329,7 +349,7 @@ class BlockDecoder:
         Parameters
         ----------
         name : str
-            DBC message name.
+            Message key (see :meth:`resolve`).
         data : array_like
             (n, width) uint8 frame bytes (width >= the message length; shorter frames are
             zero-padded, as cantools' ``allow_truncated`` would not do: check DLC first).
@@ -340,12 +360,12 @@ class BlockDecoder:
         -------
         dict
             Signal name -> (n,) array: int64 for raw values and unscaled signals (uint64 for
-            unsigned 64-bit ones), float64 for scaled ones.
+            unsigned 64-bit ones), float64 for scaled and float ones.
         """
         layout = self.message(name)
         d = np.asarray(data, dtype=np.uint8)
-        if d.shape[1] < self._width[name]:
-            d = _pad(d, self._width[name])
+        if d.shape[1] < self._width[layout.key]:
+            d = _pad(d, self._width[layout.key])
         cache: _Words = {}
         out: dict[str, NDArray[Any]] = {}
         for sig in layout.signals:
@@ -360,9 +380,9 @@ class BlockDecoder:
         Faster than ``decode_message(name, block.data[rows])``: the block's first 8 bytes are
         read as one 64-bit word array, shared by every message of the block.
         """
-        if block.data.shape[1] != 8 or self._width[name] != 8:
-            return self.decode_message(name, block.data[rows], scaling=scaling)
         layout = self.message(name)
+        if block.data.shape[1] != 8 or self._width[layout.key] != 8:
+            return self.decode_message(layout.key, block.data[rows], scaling=scaling)
         cache = self._row_words(layout, block, rows)
         return {
             s.name: _physical(_extract(block.data, s, cache), s, scaling) for s in layout.signals
@@ -388,12 +408,12 @@ class BlockDecoder:
         Each array of ``out`` receives ``decode_rows(...)[signal]`` as float64 (the same values,
         without the intermediate array); the other signals are returned as by decode_rows.
         """
-        if block.data.shape[1] != 8 or self._width[name] != 8:
-            decoded = self.decode_rows(name, block, rows)
+        layout = self.message(name)
+        if block.data.shape[1] != 8 or self._width[layout.key] != 8:
+            decoded = self.decode_rows(layout.key, block, rows)
             for sig, dst in out.items():
                 dst[...] = decoded.pop(sig)
             return decoded
-        layout = self.message(name)
         cache = self._row_words(layout, block, rows)
         rest: dict[str, NDArray[Any]] = {}
         for s in layout.signals:
@@ -402,18 +422,97 @@ class BlockDecoder:
                 rest[s.name] = value
         return rest
 
-    def split(self, block: FrameBlock) -> dict[str, NDArray[np.intp]]:
-        """Row indices of each known message in ``block`` (data frames only, any DLC)."""
+    def split(
+        self, block: FrameBlock, rejected: dict[tuple[str, str], int] | None = None
+    ) -> dict[str, NDArray[np.intp]]:
+        """Row indices of each message key in ``block`` (data frames only, any DLC).
+
+        Frames of a known id that cannot be decoded are left out and, where ``rejected`` is
+        given, counted in it by (message key, reason): frames longer than the block's width
+        (a CAN FD frame on a classic bus: its bytes were cut), frames of a message rigdaq
+        cannot decode, and frames whose multiplexer values select no signal set (cantools
+        raises DecodeError on those).
+        """
         ok = ~block.is_error & ~block.is_remote
         ids = block.arbitration_id
-        # data frames with standard / extended ids
         kinds = {False: ok & ~block.is_extended, True: ok & block.is_extended}
+        too_long = block.dlc > block.data.shape[1]
+        any_long = bool(too_long.any())
         out: dict[str, NDArray[np.intp]] = {}
-        for fid, layout in self.layouts.items():
-            rows = np.flatnonzero((ids == fid) & kinds[layout.is_extended])
-            if rows.size:
-                out[layout.name] = rows
+        for ident in self._idents_in(ids, kinds):
+            rows = np.flatnonzero((ids == ident[0]) & kinds[ident[1]])
+            if not rows.size:
+                continue
+            keys = self.compiled.by_id.get(ident)
+            if keys is None:
+                bad = self.compiled.unsupported_ids.get(ident)
+                if bad is not None and rejected is not None:
+                    _tally(rejected, bad, self.compiled.unsupported[bad], rows.size)
+                continue
+            if any_long and too_long[rows].any():
+                long_rows = too_long[rows]
+                if rejected is not None:
+                    base = keys[0].split("[", 1)[0]
+                    _tally(rejected, base, REASON_TOO_LONG, int(np.count_nonzero(long_rows)))
+                rows = rows[~long_rows]
+            if len(keys) == 1 and not self.layouts[keys[0]].selector:
+                if rows.size:
+                    out[keys[0]] = rows
+                continue
+            self._split_sets(block, rows, keys, out, rejected)
         return out
+
+    def _idents_in(
+        self, ids: NDArray[np.uint32], kinds: dict[bool, NDArray[np.bool_]]
+    ) -> list[tuple[int, bool]]:
+        """The (id, extended) of the DBC to look for in a block: all of them for a small DBC
+        (one comparison each), else those present in the block."""
+        known = [*self.compiled.by_id, *self.compiled.unsupported_ids]
+        if len(known) <= _SCAN_IDS:
+            return known
+        present = []
+        for ext, mask in kinds.items():
+            present += [(int(i), ext) for i in np.unique(ids[mask]).tolist()]
+        return [
+            i for i in present if i in self.compiled.by_id or i in self.compiled.unsupported_ids
+        ]
+
+    def _split_sets(
+        self,
+        block: FrameBlock,
+        rows: NDArray[np.intp],
+        keys: tuple[str, ...],
+        out: dict[str, NDArray[np.intp]],
+        rejected: dict[tuple[str, str], int] | None,
+    ) -> None:
+        """Rows of a multiplexed message to the signal set their multiplexer values select."""
+        layouts = [self.layouts[k] for k in keys]
+        data = _pad(block.data[rows], max(self._width[k] for k in keys))
+        cache: _Words = {}
+        mux: dict[str, NDArray[Any]] = {}
+        taken = np.zeros(rows.size, bool)
+        for lay in layouts:
+            hit = np.ones(rows.size, bool)
+            for sig_name, value in lay.selector:
+                if sig_name not in mux:
+                    mux[sig_name] = _extract(data, lay.signal(sig_name), cache)
+                hit &= mux[sig_name] == value
+            if hit.any():
+                out[lay.key] = rows[hit]
+                taken |= hit
+        n_bad = rows.size - int(np.count_nonzero(taken))
+        if n_bad and rejected is not None:
+            _tally(rejected, keys[0].split("[", 1)[0], REASON_NO_SET, n_bad)
+
+
+@lru_cache(maxsize=16)
+def _decoder_cached(path: str, mtime_ns: int) -> BlockDecoder:
+    del mtime_ns  # part of the cache key only
+    return BlockDecoder(path)
+
+
+def _tally(counts: dict[tuple[str, str], int], key: str, reason: str, n: int) -> None:
+    counts[(key, reason)] = counts.get((key, reason), 0) + n
 
 
 def _check_range(
@@ -435,6 +534,15 @@ def _check_range(
             f"{name}.{sig.name}: raw value {v} outside [{sig.raw_min}, {sig.raw_max}]"
         )
     return raw
+
+
+def _float_bits(value: NDArray, sig: SignalLayout, scaling: bool) -> NDArray[np.uint64]:
+    """IEEE bits of a float signal: (value - offset) / scale as float32 or float64."""
+    v = np.asarray(value, np.float64)
+    raw = (v - sig.offset) / sig.scale if scaling and not sig.is_integer else v
+    if sig.length == 64:
+        return raw.view(np.uint64)
+    return raw.astype(np.float32).view(np.uint32).astype(np.uint64)
 
 
 class BlockEncoder:
@@ -465,6 +573,7 @@ class BlockEncoder:
         extra = set(signals) - known
         if extra:
             raise KeyError(f"{name} has no signal(s) {sorted(extra)}")
+        signals = {**dict(layout.selector), **signals}
         arrays = np.broadcast_arrays(*(np.asarray(v) for v in signals.values()))
         values = dict(zip(signals, arrays, strict=True))
         n = arrays[0].size if arrays else 0
@@ -484,7 +593,9 @@ class BlockEncoder:
         saturate: bool,
     ) -> None:
         v = np.asarray(value)
-        if v.dtype.kind in "iu" and (sig.is_integer or not scaling):
+        if sig.is_float:
+            raw = _float_bits(v, sig, scaling)
+        elif v.dtype.kind in "iu" and (sig.is_integer or not scaling):
             raw = _check_range(name, v, sig, saturate)
         else:
             v = v.astype(np.float64)
