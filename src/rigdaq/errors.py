@@ -42,3 +42,11 @@ class BusError(RigdaqError):
 
 class RecordingError(RigdaqError):
     """A recording cannot be written, read or recovered."""
+
+
+class CatalogError(RigdaqError):
+    """The run catalog cannot be opened, read or written, or a selection is malformed."""
+
+
+class CampaignError(RigdaqError):
+    """A campaign cannot start (no scheduler, empty selection) or some of its runs failed."""

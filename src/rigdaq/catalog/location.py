@@ -1,0 +1,47 @@
+"""Which catalog a command uses: ``--catalog URL``, else ``$RIGDAQ_CATALOG``, else SQLite beside
+the recordings (``<recordings>/catalog.sqlite``)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+from pathlib import Path
+
+from rigdaq.errors import CatalogError
+
+__all__ = ["ENV", "FILE_NAME", "add_catalog_option", "catalog_url"]
+
+ENV = "RIGDAQ_CATALOG"
+FILE_NAME = "catalog.sqlite"
+_SCHEMES = ("sqlite", "postgresql")
+
+
+def add_catalog_option(p: argparse.ArgumentParser) -> None:
+    """``--catalog URL`` for a command that reads or keeps the catalog."""
+    p.add_argument(
+        "--catalog",
+        metavar="URL",
+        help=f"catalog database: sqlite:///FILE or postgresql://USER@HOST:PORT/DB "
+        f"(default ${ENV}, else RECORDINGS/{FILE_NAME})",
+    )
+
+
+def catalog_url(option: str | None, recordings: str | Path) -> str:
+    """The SQLAlchemy URL of the catalog (``postgresql://`` is served by psycopg 3).
+
+    Raises
+    ------
+    CatalogError
+        The URL names another database than SQLite or PostgreSQL.
+    """
+    url = option or os.environ.get(ENV) or ""
+    if not url:
+        return f"sqlite:///{(Path(recordings).resolve() / FILE_NAME)}"
+    scheme, sep, rest = url.partition("://")
+    dialect = scheme.split("+", 1)[0]
+    if not sep or dialect not in _SCHEMES:
+        where = "--catalog" if option else f"${ENV}"
+        raise CatalogError(f"{where}: got {url!r}, expected sqlite:///FILE or postgresql://...")
+    if scheme == "postgresql":
+        return f"postgresql+psycopg://{rest}"
+    return url
