@@ -17,6 +17,7 @@ from rigdaq.errors import RigdaqError
 
 COMMANDS = (
     "calibrate",
+    "catalog",
     "check",
     "compare",
     "fit",

@@ -206,9 +206,7 @@ class Catalog:
             q = q.where(r.id.in_(sel.ids))
         if sel.cell or sel.calibrated_before:
             f = s.run_files.c
-            used = exists().where(
-                f.run_id == r.id, f.derived == r.current, f.kind == "calibration"
-            )
+            used = exists().where(f.run_id == r.id, f.derived == r.current, f.kind == "calibration")
             if sel.cell:
                 used = used.where(f.name == sel.cell)
             if sel.calibrated_before:
@@ -258,7 +256,8 @@ class _Transaction:
     def __enter__(self) -> Connection:
         try:
             self._ctx = self.catalog.engine.begin()
-            return self._ctx.__enter__()  # type: ignore[no-any-return]
+            conn: Connection = self._ctx.__enter__()
+            return conn
         except SQLAlchemyError as exc:
             raise _error(self.catalog.url, exc) from exc
 
@@ -305,4 +304,3 @@ def _run_row(rec: RunRecord) -> dict[str, Any]:
 
 def _file_row(run_id: str, derived: str, f: FileRecord) -> dict[str, Any]:
     return {"run_id": run_id, "derived": derived, **f.__dict__}
-

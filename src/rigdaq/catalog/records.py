@@ -21,7 +21,7 @@ from rigdaq.config.calibration import load_calibration
 from rigdaq.errors import ConfigError, RecordingError
 from rigdaq.record.mcap_reader import read_metadata
 from rigdaq.record.metadata import sha256_text
-from rigdaq.record.run import HDF5_NAME, MCAP_NAME, RunInfo, run_info
+from rigdaq.record.run import HDF5_NAME, MCAP_NAME, RunDir, RunInfo, run_info
 
 __all__ = ["Derivation", "FileRecord", "FitRecord", "RunRecord", "run_record", "run_status"]
 
@@ -124,7 +124,9 @@ def _files(meta: dict[str, dict[str, str]], tmp: Path) -> tuple[FileRecord, ...]
         kind, _, name = key.partition("/")
         if kind not in _KINDS or "sha256" not in rec:
             continue
-        values = _calibration_values(name, rec.get("yaml", ""), tmp) if kind == "calibration" else {}
+        values = (
+            _calibration_values(name, rec.get("yaml", ""), tmp) if kind == "calibration" else {}
+        )
         out.append(FileRecord(kind, name, rec.get("path", ""), rec["sha256"], **values))
     return tuple(out)
 
@@ -180,7 +182,9 @@ def _fits(run_dir: Path) -> tuple[FitRecord, ...]:
         if not isinstance(data, dict) or data.get("rigdaq") != "fit/1":
             continue
         params = {k: float(v["value"]) for k, v in (data.get("parameters") or {}).items()}
-        metrics = {k: float(v) for k, v in (data.get("metrics") or {}).items() if _number(v) is not None}
+        metrics = {
+            k: float(v) for k, v in (data.get("metrics") or {}).items() if _number(v) is not None
+        }
         samples = data.get("samples")
         out.append(
             FitRecord(
@@ -206,7 +210,7 @@ def run_record(path: str | Path) -> RunRecord:
     """
     info = run_info(path)
     rd = info.path
-    meta = read_metadata(rd / MCAP_NAME if (rd / MCAP_NAME).exists() else rd / f"{MCAP_NAME}.partial")
+    meta = read_metadata(RunDir(rd).source_mcap)
     rig: Any = yaml.safe_load(meta.get("rig", {}).get("yaml", "") or "{}") or {}
     seq: Any = yaml.safe_load(meta.get("sequence", {}).get("yaml", "") or "{}") or {}
     with tempfile.TemporaryDirectory(prefix="rigdaq-catalog-") as tmp:

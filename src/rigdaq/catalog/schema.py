@@ -63,7 +63,6 @@ runs = Table(
 )
 
 
-
 def _run_id() -> Column[str]:
     return Column("run_id", String(128), ForeignKey("runs.id"), primary_key=True)
 

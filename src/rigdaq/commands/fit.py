@@ -6,13 +6,14 @@ import argparse
 from typing import Any
 
 from rigdaq.analysis.epls import MODELS
+from rigdaq.campaign.command import add_campaign_options, is_campaign
 from rigdaq.report.fit_report import fit_run, fit_text, write_fit
 from rigdaq.report.outputs import stderr_progress
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("fit", help="fit an EPLS model to a recorded run")
-    p.add_argument("run", help="run directory (recordings/<id>) or its run.h5")
+    p.add_argument("run", nargs="?", help="run directory (recordings/<id>) or its run.h5")
     p.add_argument(
         "--model",
         default="elastic-nonlinear",
@@ -28,6 +29,7 @@ def register(sub: Any) -> None:
     )
     p.add_argument("--out", metavar="DIR", help="output directory (default RUN/analysis)")
     p.add_argument("--force", action="store_true", help="replace fit-<model>.* if they exist")
+    add_campaign_options(p)
     p.set_defaults(func=run)
 
 
@@ -43,6 +45,10 @@ def add_bootstrap_option(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if is_campaign(args):
+        from rigdaq.campaign.command import fit_campaign
+
+        return fit_campaign(args)
     progress = stderr_progress("fit")
     result = fit_run(
         args.run,
@@ -55,4 +61,7 @@ def run(args: argparse.Namespace) -> int:
     print(fit_text(result))
     for path in write_fit(result, args.out, args.force):
         print(f"wrote {path}")
+    from rigdaq.catalog.hooks import keep
+
+    keep(result.run.run_dir, args.catalog)
     return 0

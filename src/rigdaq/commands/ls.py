@@ -1,16 +1,35 @@
-"""``rigdaq ls [DIR]``: list the runs under a recordings directory."""
+"""``rigdaq ls [DIR]``: list the runs under a recordings directory; with a filter or ``--stale``,
+from the run catalog."""
 
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from rigdaq.catalog.location import add_catalog_option
+from rigdaq.catalog.options import add_selection_options, has_filter
 from rigdaq.record.run import RunInfo, list_runs
+
+if TYPE_CHECKING:
+    from rigdaq.catalog.db import CatalogRun
+    from rigdaq.catalog.stale import StaleRun
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("ls", help="list recorded runs")
     p.add_argument("dir", nargs="?", default="recordings", help="recordings directory")
+    add_selection_options(p)
+    p.add_argument(
+        "--stale",
+        action="store_true",
+        help="runs whose calibration file has changed since their current processing",
+    )
+    p.add_argument(
+        "--calibration",
+        metavar="DIR",
+        help="with --stale: compare with DIR/<CELL>.yaml (default: the files each run used)",
+    )
+    add_catalog_option(p)
     p.set_defaults(func=run)
 
 
@@ -26,7 +45,57 @@ def line(info: RunInfo) -> str:
     )
 
 
+def catalog_line(r: CatalogRun, cell: str | None = None) -> str:
+    """One line per catalogued run: id, status, rig, spring, duration, steps, lost, processing,
+    and with ``cell`` that cell's calibration in it (``L4 211.54 GPa 2012-01-01``)."""
+    dur = "?" if r.duration_s is None else f"{r.duration_s:.1f} s"
+    text = (
+        f"{r.id}  {r.status:<10} {r.rig or '?':<24} {r.spring or '?':<10} {dur:>10}  "
+        f"{r.steps} steps  {r.frames_lost} lost  {r.current}"
+    )
+    cal = r.calibrations.get(cell or "")
+    if cal is not None and cal.youngs_modulus is not None:
+        text += f"  {cal.name} {cal.youngs_modulus / 1e9:g} GPa {cal.date}"
+    return text
+
+
+def stale_line(st: StaleRun) -> str:
+    """A stale run and what changed: ``L4 211.54 -> 205 GPa (2026-12-01)``."""
+    parts = []
+    for c in st.changes:
+        old, new = c.used.youngs_modulus, c.now.youngs_modulus
+        values = "changed" if old is None or new is None else f"{old / 1e9:g} -> {new / 1e9:g} GPa"
+        parts.append(f"{c.cell} {values} ({c.now.date})")
+    return f"{catalog_line(st.run)}  stale: {', '.join(parts)}"
+
+
+def _from_catalog(args: argparse.Namespace) -> int:
+    from rigdaq.catalog.db import Catalog, Selection, find_run_dirs
+    from rigdaq.catalog.location import catalog_url
+    from rigdaq.catalog.options import selection_from
+    from rigdaq.catalog.stale import find_stale
+
+    with Catalog(catalog_url(args.catalog, args.dir)) as cat:
+        runs = cat.select(selection_from(args, args.dir))
+        if not runs and find_run_dirs(args.dir) and not cat.select(Selection(root=args.dir)):
+            print(f"the catalog {cat.url} holds no run of {args.dir}: `rigdaq catalog rebuild`")
+            return 0
+    if not args.stale:
+        for r in runs:
+            print(catalog_line(r, args.cell))
+        return 0
+    stale, missing = find_stale(runs, args.calibration)
+    for st in stale:
+        print(stale_line(st))
+    for note in missing:
+        print(f"note: {note}")
+    print(f"{len(stale)} of {len(runs)} runs stale")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
+    if args.stale or has_filter(args):
+        return _from_catalog(args)
     runs = list_runs(args.dir)
     if not runs:
         print(f"no runs in {args.dir}")

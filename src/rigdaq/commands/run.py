@@ -8,6 +8,7 @@ import time
 from pathlib import Path
 from typing import Any, TextIO
 
+from rigdaq.catalog.location import add_catalog_option
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
 from rigdaq.errors import ConfigError
@@ -30,6 +31,7 @@ def register(sub: Any) -> None:
     p.add_argument("--resume", metavar="RUN", help="continue an aborted run from its failed step")
     p.add_argument("--out", default="recordings", help="recordings directory (default recordings)")
     p.add_argument("--signals", default="rigs/signals.yaml", help="signal library file")
+    add_catalog_option(p)
     p.set_defaults(func=run)
 
 
@@ -122,4 +124,7 @@ def run(args: argparse.Namespace) -> int:
         progress.end()
         driver.close()
     print(summary(result))
+    from rigdaq.catalog.hooks import keep
+
+    keep(result.run.path, args.catalog)
     return 0 if result.status == "success" else 1

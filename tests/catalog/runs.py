@@ -1,0 +1,50 @@
+"""Short synthetic recordings for the catalog and campaign tests: real live runs (MCAP + HDF5)
+of a rig loaded with a calibration directory of the test's own, so a test can recalibrate."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from rigdaq.bus.samples import SampleDecoder
+from rigdaq.config import load_rig
+from rigdaq.record.live import LiveRecording
+from rigdaq.record.run import RunDir
+from rigdaq.record.synthetic import SyntheticFrames
+
+ROOT = Path(__file__).resolve().parents[2]
+RIGS = ROOT / "rigs"
+SEQUENCE = "rigdaq: sequence/1\nname: campaign-test\nsteps:\n  - tare: {duration: 1 s}\n"
+
+
+def calibration_copy(dest: Path) -> Path:
+    """A copy of the shipped calibration directory (the thesis values)."""
+    shutil.copytree(ROOT / "calibration", dest)
+    return dest
+
+
+def record_run(
+    root: Path,
+    calibration: Path,
+    rig: str = "multileaf-spring-only",
+    samples: int = 1500,
+    seed: int = 0,
+) -> RunDir:
+    """One finished run: a tare step, then a signal step, of synthetic frames."""
+    r = load_rig(RIGS / f"{rig}.yaml", calibration_dir=calibration)
+    dec = SampleDecoder(r.can)
+    live = LiveRecording(
+        r, dec.columns, root, sequence=SEQUENCE, recorder_options={"flush_interval": 0.2}
+    )
+    gen = SyntheticFrames(r.can, seed=seed)
+    live.step_start(0, "tare", "tare")
+    for i, (rx, tx) in enumerate(gen.blocks(samples, 100)):
+        live.add({"rig": rx}, dec.process({"rig": rx.to_block()}))
+        live.sent("rig", tx)
+        if i == 6:
+            live.tare(50, 550)
+            live.step_end(0)
+            live.step_start(1, "signal 3", "signal")
+    live.add({}, dec.flush())
+    live.step_end(1)
+    return live.finish(dec.health.snapshot())
