@@ -37,14 +37,14 @@ def record_run(
         r, dec.columns, root, sequence=SEQUENCE, recorder_options={"flush_interval": 0.2}
     )
     gen = SyntheticFrames(r.can, seed=seed)
-    live.step_start(0, "tare", "tare")
+    live.step_start(0, "tare", "tare", sample=0)
     for i, (rx, tx) in enumerate(gen.blocks(samples, 100)):
         live.add({"rig": rx}, dec.process({"rig": rx.to_block()}))
         live.sent("rig", tx)
         if i == 6:
             live.tare(50, 550)
-            live.step_end(0)
-            live.step_start(1, "signal 3", "signal")
+            live.step_end(0, sample=699)
+            live.step_start(1, "signal 3", "signal", sample=700)
     live.add({}, dec.flush())
-    live.step_end(1)
+    live.step_end(1, sample=samples - 1)
     return live.finish(dec.health.snapshot())

@@ -60,6 +60,8 @@ def _execute(cat: Catalog, tasks: list[Task], args: argparse.Namespace, what: st
     from rigdaq.campaign.runner import run_tasks
 
     def index(res: TaskResult) -> str:
+        if res.record is None:
+            return ""
         try:
             cat.index(res.record)
         except CatalogError as exc:

@@ -59,8 +59,11 @@ def run_tasks(
         run_id = futures[fut]
         if fut.status == "finished":
             res: TaskResult = fut.result()
-            note = on_result(res)
-            outcome = Outcome(run_id, True, res.summary + (f" ({note})" if note else ""))
+            if res.error:
+                outcome = Outcome(run_id, False, res.error)
+            else:
+                note = on_result(res)
+                outcome = Outcome(run_id, True, res.summary + (f" ({note})" if note else ""))
         else:
             exc = fut.exception()
             outcome = Outcome(run_id, False, f"{type(exc).__name__}: {exc}")
