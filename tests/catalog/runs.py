@@ -29,8 +29,10 @@ def record_run(
     rig: str = "multileaf-spring-only",
     samples: int = 1500,
     seed: int = 0,
+    abort: str = "",
 ) -> RunDir:
-    """One finished run: a tare step, then a signal step, of synthetic frames."""
+    """One finished run: a tare step, then a signal step, of synthetic frames (``abort``: the
+    signal step ends aborted for that reason)."""
     r = load_rig(RIGS / f"{rig}.yaml", calibration_dir=calibration)
     dec = SampleDecoder(r.can)
     live = LiveRecording(
@@ -46,5 +48,9 @@ def record_run(
             live.step_end(0, sample=699)
             live.step_start(1, "signal 3", "signal", sample=700)
     live.add({}, dec.flush())
-    live.step_end(1, sample=samples - 1)
+    if abort:
+        live.step_end(1, "aborted", abort, sample=samples - 1)
+        live.event("abort", abort, reason=abort)
+    else:
+        live.step_end(1, sample=samples - 1)
     return live.finish(dec.health.snapshot())

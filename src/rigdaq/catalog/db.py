@@ -59,6 +59,7 @@ class CatalogRun:
     sequence: str
     steps: int
     started_utc: str
+    start_ns: int | None
     duration_s: float | None
     frames_lost: int
     samples_lost: int
@@ -192,7 +193,7 @@ class Catalog:
     # --- reading
     def select(self, sel: Selection = Selection()) -> list[CatalogRun]:
         """The runs matching ``sel``, oldest first, with their current calibrations."""
-        q = select(s.runs).order_by(s.runs.c.started_utc, s.runs.c.id)
+        q = select(s.runs).order_by(s.runs.c.start_ns, s.runs.c.id)
         r = s.runs.c
         for col, value in (
             (r.root, sel.root and str(Path(sel.root).resolve())),
@@ -290,6 +291,7 @@ def _run_row(rec: RunRecord) -> dict[str, Any]:
         "sequence": rec.sequence,
         "steps": len(info.steps),
         "started_utc": info.started,
+        "start_ns": info.start_ns,
         "duration_s": info.duration_s,
         "frames_lost": int(health.get("frames_lost", 0))
         + sum(int(v) for v in info.recorder.get("frames_lost", {}).values()),

@@ -52,6 +52,7 @@ runs = Table(
     Column("sequence", String(256), nullable=False),
     Column("steps", Integer, nullable=False),
     Column("started_utc", String(32), nullable=False),
+    Column("start_ns", BigInteger),
     Column("duration_s", Float),
     Column("frames_lost", BigInteger, nullable=False),
     Column("samples_lost", BigInteger, nullable=False),
