@@ -76,7 +76,8 @@ def test_process_stale_on_a_local_cluster(tmp_path: Path, capsys) -> None:
     assert main(["ls", str(root), "--cell", "L4"]) == 0
     out = capsys.readouterr().out
     for rd in old:
-        assert any(ln.startswith(rd.id) and "L4 205 GPa 2026-12-01" in ln for ln in out.splitlines())
+        (line,) = (ln for ln in out.splitlines() if ln.startswith(rd.id))
+        assert line.endswith("L4 205 GPa 2026-12-01")
 
 
 def test_process_stale_on_a_scheduler_and_workers_with_postgresql(
@@ -106,34 +107,30 @@ def test_process_stale_on_a_scheduler_and_workers_with_postgresql(
 
 
 def test_a_worker_killed_mid_campaign(tmp_path: Path) -> None:
-    root, cal, old, _ = _lab(tmp_path, 8, None)
+    root, _, old, _ = _lab(tmp_path, 8, None)
     dask = DaskProcesses(2, tmp_path)
     cmd = [sys.executable, "-m", "rigdaq.cli", "process", "--stale", "--recordings", str(root),
            "--scheduler", dask.address]  # fmt: skip
-    lines = []
     try:
         with subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True) as proc:
-            assert proc.stdout is not None
-            for line in proc.stdout:
-                lines.append(line)
-                if line.startswith("[1/8]"):
-                    dask.kill_worker(0)
-            code = proc.wait()
+            killed, held = dask.kill_busy_worker("rigdaq-process_task-")
+            out, _ = proc.communicate(timeout=240)
     finally:
         dask.close()
-    out = "".join(lines)
-    assert code == 0, out
+    assert proc.returncode == 0, out
+    assert dask.workers[killed].returncode == -9
+    assert held  # it died holding a run's task: the scheduler ran that task elsewhere
     assert "8 done, 0 failed" in out
-    assert dask.workers[0].returncode == -9
     for rd in old:
-        assert len(list((rd.path / "processed").glob("*.h5"))) >= 1
         _check_reprocessed_any(rd)
 
 
 def _check_reprocessed_any(rd: RunDir) -> None:
     """Every finished processed file of ``rd`` carries the new L4 (a retried task may have
     left a ``.partial`` of the killed attempt beside it; never a finished wrong file)."""
-    for p in (rd.path / "processed").glob("*.h5"):
+    done = list((rd.path / "processed").glob("*.h5"))
+    assert done
+    for p in done:
         with h5py.File(p) as f:
             assert "205 GPa" in f["meta/calibration/L4"].attrs["yaml"]
 

@@ -119,7 +119,16 @@ class DaskProcesses:
         self.workers = [
             self._start(
                 f"worker{i}",
-                ["worker", self.address, "--nthreads", "1", "--no-nanny", "--no-dashboard"],
+                [
+                    "worker",
+                    self.address,
+                    "--name",
+                    f"w{i}",
+                    "--nthreads",
+                    "1",
+                    "--no-nanny",
+                    "--no-dashboard",
+                ],
             )
             for i in range(workers)
         ]
@@ -138,10 +147,23 @@ class DaskProcesses:
         with Client(self.address, timeout="30s") as c:
             c.wait_for_workers(n, timeout=timeout)
 
-    def kill_worker(self, i: int) -> None:
-        """SIGKILL one worker process."""
-        self.workers[i].send_signal(signal.SIGKILL)
-        self.workers[i].wait()
+    def kill_busy_worker(self, prefix: str, timeout: float = 60.0) -> tuple[int, list[str]]:
+        """SIGKILL the first worker seen processing a task whose key starts with ``prefix``;
+        returns its index and the keys it held."""
+        from distributed import Client
+
+        end = time.monotonic() + timeout
+        with Client(self.address, timeout="30s") as c:
+            while time.monotonic() < end:
+                for addr, keys in c.processing().items():
+                    held = [str(k) for k in keys if str(k).startswith(prefix)]
+                    if held:
+                        i = int(c.scheduler_info()["workers"][addr]["name"][1:])
+                        self.workers[i].send_signal(signal.SIGKILL)
+                        self.workers[i].wait()
+                        return i, held
+                time.sleep(0.01)
+        raise TimeoutError(f"no worker processed a {prefix}* task within {timeout} s")
 
     def close(self) -> None:
         """Stop every process (those still running)."""
