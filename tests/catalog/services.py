@@ -128,6 +128,8 @@ class DaskProcesses:
                     "1",
                     "--no-nanny",
                     "--no-dashboard",
+                    "--local-directory",
+                    str(log_dir / f"w{i}"),
                 ],
             )
             for i in range(workers)

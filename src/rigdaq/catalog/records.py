@@ -9,6 +9,7 @@ file's ``/meta`` and each ``analysis/fit-*.yaml``.
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -103,30 +104,33 @@ def run_status(info: RunInfo) -> str:
     return "success"
 
 
-def _calibration_values(cell: str, text: str, tmp: Path) -> dict[str, Any]:
-    path = tmp / f"{cell}.yaml"
-    path.write_text(text)
-    try:
-        cal = load_calibration(path)
-    except ConfigError:
-        return {}
-    return {
-        "youngs_modulus": cal.youngs_modulus,
-        "area": cal.area,
-        "date": cal.date,
-        "method": cal.method,
-    }
+@functools.lru_cache(maxsize=4096)
+def _calibration_values(cell: str, text: str) -> tuple[tuple[str, Any], ...]:
+    """E, A, date and method of an embedded calibration, validated as the file would be
+    (cached: a lab has few distinct calibrations and many runs using each)."""
+    with tempfile.TemporaryDirectory(prefix="rigdaq-catalog-") as tmp:
+        path = Path(tmp) / f"{cell}.yaml"
+        path.write_text(text)
+        try:
+            cal = load_calibration(path)
+        except ConfigError:
+            return ()
+    return (
+        ("youngs_modulus", cal.youngs_modulus),
+        ("area", cal.area),
+        ("date", cal.date),
+        ("method", cal.method),
+    )
 
 
-def _files(meta: dict[str, dict[str, str]], tmp: Path) -> tuple[FileRecord, ...]:
+def _files(meta: dict[str, dict[str, str]]) -> tuple[FileRecord, ...]:
     out = []
     for key, rec in sorted(meta.items()):
         kind, _, name = key.partition("/")
         if kind not in _KINDS or "sha256" not in rec:
             continue
-        values = (
-            _calibration_values(name, rec.get("yaml", ""), tmp) if kind == "calibration" else {}
-        )
+        cal = kind == "calibration"
+        values = dict(_calibration_values(name, rec.get("yaml", ""))) if cal else {}
         out.append(FileRecord(kind, name, rec.get("path", ""), rec["sha256"], **values))
     return tuple(out)
 
@@ -150,14 +154,14 @@ def _h5_meta(path: Path) -> dict[str, dict[str, str]]:
         raise RecordingError(f"{path}: not an HDF5 run file ({exc})") from exc
 
 
-def _derived(run_dir: Path, started: str, tmp: Path) -> list[Derivation]:
+def _derived(run_dir: Path, started: str) -> list[Derivation]:
     out: list[tuple[str, int, Derivation]] = []
     files = [run_dir / HDF5_NAME, *sorted((run_dir / "processed").glob("*.h5"))]
     for p in files:
         if not p.is_file():
             continue
         meta = _h5_meta(p)
-        fr = _files(meta, tmp)
+        fr = _files(meta)
         proc = meta.get("processing", {})
         d = Derivation(
             str(p.relative_to(run_dir)),
@@ -213,12 +217,9 @@ def run_record(path: str | Path) -> RunRecord:
     meta = read_metadata(RunDir(rd).source_mcap)
     rig: Any = yaml.safe_load(meta.get("rig", {}).get("yaml", "") or "{}") or {}
     seq: Any = yaml.safe_load(meta.get("sequence", {}).get("yaml", "") or "{}") or {}
-    with tempfile.TemporaryDirectory(prefix="rigdaq-catalog-") as tmp:
-        files = _files(meta, Path(tmp))
-        recorded = Derivation(
-            MCAP_NAME, _cal_hash(files), _calibration_dir(files), info.started, files
-        )
-        derived = _derived(rd, info.started, Path(tmp))
+    files = _files(meta)
+    recorded = Derivation(MCAP_NAME, _cal_hash(files), _calibration_dir(files), info.started, files)
+    derived = _derived(rd, info.started)
     return RunRecord(
         info=info,
         status=run_status(info),
