@@ -11,18 +11,20 @@ from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 import yaml
 
+from rigdaq.campaign.tasks import local_run_dir, process_task
 from rigdaq.catalog.db import Catalog
 from rigdaq.catalog.hooks import keep
 from rigdaq.catalog.location import catalog_url
 from rigdaq.cli import main
 from rigdaq.config._reader import file_hash
+from rigdaq.errors import CampaignError
 from rigdaq.record.run import RunDir
 
-from ..catalog.runs import calibration_copy, record_run
+from ..catalog.runs import calibration_copy, recalibrate, record_run
 from ..catalog.services import DaskProcesses, new_database
-from ..catalog.test_catalog import recalibrate
 
 RATIO = 205e9 / 211.54e9  # the test recalibration of L4
 
@@ -154,3 +156,24 @@ def test_fit_all(tmp_path: Path, virtual_run: Path, capsys) -> None:
         assert row["rms_error"] == fit["rms_error"]
     assert main(["fit", "--all", "--recordings", str(root), "--step", "1"]) == 2
     assert "--step: one run's option" in capsys.readouterr().err
+
+
+def test_tasks_take_fsspec_urls(tmp_path: Path) -> None:
+    root, cal, old, _ = _lab(tmp_path, 1, None)
+    res = process_task(f"file://{old[0].path}", str(cal))
+    assert not res.error and res.record is not None
+    assert res.record.current.calibrations["L4"].youngs_modulus == 205e9
+    _check_reprocessed(old[0], cal)
+    with pytest.raises(CampaignError, match="a 'memory' store; a campaign needs the run"):
+        local_run_dir("memory://recordings/run")
+    failed = process_task(str(root / "no-such-run"), None)
+    assert failed.error.startswith("RecordingError: ") and failed.record is None
+
+
+def test_one_run_or_a_selection(tmp_path: Path, capsys) -> None:
+    assert main(["process"]) == 2
+    assert "give a RUN directory or a selection" in capsys.readouterr().err
+    assert main(["process", str(tmp_path), "--all"]) == 2
+    assert "give one RUN or a selection" in capsys.readouterr().err
+    assert main(["process", "--all", "--recordings", str(tmp_path), "--workers", "0"]) == 0
+    assert "no runs to process" in capsys.readouterr().out

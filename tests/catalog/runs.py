@@ -8,6 +8,7 @@ from pathlib import Path
 
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import load_rig
+from rigdaq.config.calwrite import write_calibration
 from rigdaq.record.live import LiveRecording
 from rigdaq.record.run import RunDir
 from rigdaq.record.synthetic import SyntheticFrames
@@ -54,3 +55,16 @@ def record_run(
     else:
         live.step_end(1, sample=samples - 1)
     return live.finish(dec.health.snapshot())
+
+
+def recalibrate(cal: Path, cell: str = "L4", e: float = 205e9) -> None:
+    """A new calibration record of ``cell``, as ``rigdaq calibrate`` writes it."""
+    write_calibration(
+        cal / f"{cell}.yaml",
+        cell,
+        e,
+        9.604e-05,
+        method="minimax",
+        source="test recalibration",
+        date="2026-12-01",
+    )

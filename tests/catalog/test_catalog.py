@@ -13,10 +13,9 @@ from rigdaq.catalog.hooks import keep
 from rigdaq.catalog.location import ENV, catalog_url
 from rigdaq.cli import main
 from rigdaq.config._reader import file_hash
-from rigdaq.config.calwrite import write_calibration
 from rigdaq.errors import CatalogError
 
-from .runs import calibration_copy, record_run
+from .runs import calibration_copy, recalibrate, record_run
 
 
 def _url(args: list[str], root: Path) -> str:
@@ -25,19 +24,6 @@ def _url(args: list[str], root: Path) -> str:
 
 def _ids(out: str) -> list[str]:
     return [line.split()[0] for line in out.splitlines() if line[:8].isdigit()]
-
-
-def recalibrate(cal: Path, cell: str = "L4", e: float = 205e9) -> None:
-    """A new calibration record of ``cell``, as ``rigdaq calibrate`` writes it."""
-    write_calibration(
-        cal / f"{cell}.yaml",
-        cell,
-        e,
-        9.604e-05,
-        method="minimax",
-        source="test recalibration",
-        date="2026-12-01",
-    )
 
 
 @pytest.fixture
