@@ -102,9 +102,12 @@ class Catalog:
     def __init__(self, url: str) -> None:
         parsed = make_url(url)
         self.url = parsed.render_as_string(hide_password=True)
+        connect: dict[str, Any] = {}
         if parsed.get_backend_name() == "sqlite" and parsed.database:
             Path(parsed.database).parent.mkdir(parents=True, exist_ok=True)
-        self.engine = create_engine(parsed)
+        elif parsed.get_backend_name() == "postgresql":
+            connect["connect_timeout"] = 10  # a server that is down: fail in 10 s, not minutes
+        self.engine = create_engine(parsed, connect_args=connect)
         with self._begin() as conn:
             s.metadata.create_all(conn)
             version = conn.execute(
