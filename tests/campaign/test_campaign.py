@@ -7,20 +7,24 @@ from __future__ import annotations
 import shutil
 import subprocess
 import sys
+import uuid
 from pathlib import Path
 
+import fsspec
 import h5py
 import numpy as np
 import pytest
 import yaml
+from distributed import Client, LocalCluster
 
-from rigdaq.campaign.tasks import local_run_dir, process_task
-from rigdaq.catalog.db import Catalog
+from rigdaq.campaign.runner import Task, run_tasks
+from rigdaq.campaign.tasks import process_task, run_access
+from rigdaq.catalog.db import Catalog, Selection
 from rigdaq.catalog.hooks import keep
 from rigdaq.catalog.location import catalog_url
 from rigdaq.cli import main
 from rigdaq.config._reader import file_hash
-from rigdaq.errors import CampaignError
+from rigdaq.errors import RecordingError
 from rigdaq.record.run import RunDir
 
 from ..catalog.runs import calibration_copy, recalibrate, record_run
@@ -163,11 +167,49 @@ def test_tasks_take_fsspec_urls(tmp_path: Path) -> None:
     res = process_task(f"file://{old[0].path}", str(cal))
     assert not res.error and res.record is not None
     assert res.record.current.calibrations["L4"].youngs_modulus == 205e9
+    assert res.record.location == ""  # a local run is named by its path
     _check_reprocessed(old[0], cal)
-    with pytest.raises(CampaignError, match="a 'memory' store; a campaign needs the run"):
-        local_run_dir("memory://recordings/run")
     failed = process_task(str(root / "no-such-run"), None)
     assert failed.error.startswith("RecordingError: ") and failed.record is None
+
+
+def test_a_run_on_a_store_is_copied_processed_and_uploaded(tmp_path: Path) -> None:
+    """A store that is not a file system (fsspec's memory store, shared by the threads of an
+    in-process cluster): the new file is uploaded beside the old ones, the catalog names the
+    run by its URL."""
+    _, cal, old, _ = _lab(tmp_path, 2, None)
+    fs = fsspec.filesystem("memory")
+    store = f"memory://lab-{uuid.uuid4().hex[:8]}/recordings"
+    urls = []
+    for rd in old:
+        fs.put(str(rd.path), f"{store}/{rd.id}", recursive=True)
+        urls.append(f"{store}/{rd.id}")
+    before = {u: sorted(fs.find(u)) for u in urls}
+    with (
+        LocalCluster(
+            n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+        Catalog(f"sqlite:///{tmp_path}/store-catalog.sqlite") as cat,
+    ):
+        tasks = [Task(u.rsplit("/", 1)[1], process_task, (u, str(cal))) for u in urls]
+        outcomes = run_tasks(client, tasks, lambda r: cat.index(r.record) or "", lambda _: None)
+        assert all(o.ok for o in outcomes), outcomes
+        listed = cat.select(Selection(root=store))
+    assert [r.path for r in listed] == urls
+    for rd, url, entry in zip(old, urls, listed, strict=True):
+        (new,) = sorted(set(fs.find(url)) - set(before[url]))
+        assert new.endswith(".h5") and "/processed/" in new
+        assert entry.current == new.split(f"{rd.id}/", 1)[1]
+        assert entry.calibrations["L4"].youngs_modulus == 205e9
+        copy = tmp_path / "download" / rd.id
+        fs.get(url + "/", str(copy), recursive=True)
+        _check_reprocessed(RunDir(copy), cal)
+    assert not any((rd.path / "processed").exists() for rd in old)  # the local copies untouched
+    with run_access(urls[0]) as ra:
+        (done,) = (ra.local / "processed").glob("*.h5")
+        with pytest.raises(RecordingError, match="exists: a finished file is never replaced"):
+            ra.publish((done,))
 
 
 def test_one_run_or_a_selection(tmp_path: Path, capsys) -> None:

@@ -4,24 +4,31 @@ An expected failure of one run (a damaged recording, an invalid calibration, a f
 start: any RigdaqError) comes back as a TaskResult with ``error`` set, reported in one line;
 anything else is a bug, raised on the worker with its traceback.
 
-A task gets its run directory as an fsspec URL or path; it must resolve to a local (or
-mounted: NFS, SMB) directory, because the MCAP and HDF5 readers seek in files. Each task
-returns the run's new catalog record, read on the worker beside the files it wrote, so the
-client only writes it to the catalog (one writer, even for SQLite).
+A task gets its run directory as a path or an fsspec URL. On a local or mounted file system
+(NFS, SMB) the task works in the directory itself. On another store (``s3://``, ``gs://``,
+...) it copies the run directory to a temporary one (the MCAP and HDF5 readers seek in local
+files), works there, and uploads only the files it wrote, refusing a name that exists. Each
+task returns the run's new catalog record, read on the worker beside the files it wrote, so
+the client only writes it to the catalog (one writer, even for SQLite).
 """
 
 from __future__ import annotations
 
+import dataclasses
+import tempfile
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
-from pathlib import Path
+from pathlib import Path, PurePosixPath
+from typing import Any
 
 import fsspec
 from fsspec.implementations.local import LocalFileSystem
 
 from rigdaq.catalog.records import RunRecord, run_record
-from rigdaq.errors import CampaignError, RecordingError, RigdaqError
+from rigdaq.errors import RecordingError, RigdaqError
 
-__all__ = ["TaskResult", "fit_task", "local_run_dir", "process_task"]
+__all__ = ["RunAccess", "TaskResult", "fit_task", "process_task", "run_access"]
 
 
 @dataclass(frozen=True)
@@ -36,28 +43,65 @@ class TaskResult:
     error: str = ""
 
 
-def _failed(run: str, exc: RigdaqError) -> TaskResult:
-    return TaskResult(Path(run).name, error=f"{type(exc).__name__}: {exc}")
+@dataclass(frozen=True)
+class RunAccess:
+    """A run directory as a task sees it: ``local`` to read and write, and (for a store) the
+    file system and path to upload new files to."""
+
+    url: str
+    local: Path
+    fs: Any = None
+    remote: str = ""
+
+    def publish(self, files: tuple[Path, ...]) -> tuple[str, ...]:
+        """Upload new files written under ``local`` (a store); their names in the run.
+
+        Raises
+        ------
+        RecordingError
+            A file of that name exists in the store: a finished file is never replaced.
+        """
+        names = tuple(f.relative_to(self.local).as_posix() for f in files)
+        if self.fs is None:
+            return names
+        for f, name in zip(files, names, strict=True):
+            target = f"{self.remote}/{name}"
+            if self.fs.exists(target):
+                raise RecordingError(f"{self.url}/{name} exists: a finished file is never replaced")
+            self.fs.makedirs(str(PurePosixPath(target).parent), exist_ok=True)
+            self.fs.put_file(str(f), target)
+        return names
+
+    def record(self) -> RunRecord:
+        """The run's catalog rows, named by its URL when read from a copy."""
+        rec = run_record(self.local)
+        return rec if self.fs is None else dataclasses.replace(rec, location=self.url)
 
 
-def local_run_dir(url: str) -> Path:
-    """The local directory of a run URL (``file://``, a plain path, or a mounted store).
+@contextmanager
+def run_access(url: str) -> Iterator[RunAccess]:
+    """The run directory at ``url``, local or copied from its store for the ``with`` block.
 
     Raises
     ------
-    CampaignError
-        The URL names a store that is not a local file system (object stores are refused:
-        the readers need seekable local files).
+    RecordingError
+        No such directory.
     """
     fs, path = fsspec.core.url_to_fs(url)
-    if not isinstance(fs, LocalFileSystem):
-        raise CampaignError(
-            f"{url}: a {fs.protocol!r} store; a campaign needs the run directories on a local "
-            "or mounted file system"
-        )
     if not fs.isdir(path):
         raise RecordingError(f"{url}: no such run directory")
-    return Path(path)
+    if isinstance(fs, LocalFileSystem):
+        yield RunAccess(url, Path(path))
+        return
+    path = path.rstrip("/")
+    with tempfile.TemporaryDirectory(prefix="rigdaq-run-") as tmp:
+        local = Path(tmp) / PurePosixPath(path).name
+        fs.get(path + "/", str(local), recursive=True)
+        yield RunAccess(url.rstrip("/"), local, fs, path)
+
+
+def _failed(run: str, exc: RigdaqError) -> TaskResult:
+    return TaskResult(PurePosixPath(run.rstrip("/")).name, error=f"{type(exc).__name__}: {exc}")
 
 
 def process_task(run: str, calibration_dir: str | None) -> TaskResult:
@@ -66,16 +110,17 @@ def process_task(run: str, calibration_dir: str | None) -> TaskResult:
     from rigdaq.record.process import process_run
 
     try:
-        rd = local_run_dir(run)
-        res = process_run(rd, calibration_dir)
-        record = run_record(rd)
+        with run_access(run) as ra:
+            res = process_run(ra.local, calibration_dir)
+            (name,) = ra.publish((res.path,))
+            record = ra.record()
     except RigdaqError as exc:
         return _failed(run, exc)
     lost = res.link_health.get("frames_lost", 0)
     return TaskResult(
-        rd.name,
-        (str(res.path),),
-        f"wrote {res.path.relative_to(rd)}: {res.rows} samples, {lost} frames lost",
+        ra.local.name,
+        (name,),
+        f"wrote {name}: {res.rows} samples, {lost} frames lost",
         record,
     )
 
@@ -85,20 +130,20 @@ def fit_task(run: str, model: str, bootstrap: int) -> TaskResult:
     from rigdaq.report.fit_report import fit_run, write_fit
 
     try:
-        rd = local_run_dir(run)
-        current = run_record(rd).current.path
-        if not current.endswith(".h5"):
-            raise RecordingError(f"{rd}: no HDF5 run file; derive it with `rigdaq process {rd}`")
-        fit = fit_run(rd / current, model, bootstrap=bootstrap)
-        paths = write_fit(fit, rd / "analysis")
-        record = run_record(rd)
+        with run_access(run) as ra:
+            current = run_record(ra.local).current.path
+            if not current.endswith(".h5"):
+                raise RecordingError(f"{run}: no HDF5 run file; derive it with `rigdaq process`")
+            fit = fit_run(ra.local / current, model, bootstrap=bootstrap)
+            names = ra.publish(write_fit(fit, ra.local / "analysis"))
+            record = ra.record()
     except RigdaqError as exc:
         return _failed(run, exc)
     k = fit.fit.params.get("k")
     stiff = f", k = {k / 1e3:.4g} kN/m" if k is not None else ""
     return TaskResult(
-        rd.name,
-        tuple(str(p) for p in paths),
+        ra.local.name,
+        names,
         f"fitted {model} to {current}{stiff}, rms {fit.fit.rms:.4g} N",
         record,
     )

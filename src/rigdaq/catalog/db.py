@@ -18,6 +18,7 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import SQLAlchemyError
 
 from rigdaq.catalog import schema as s
+from rigdaq.catalog.location import root_key
 from rigdaq.catalog.records import FileRecord, RunRecord, now_utc, run_record
 from rigdaq.errors import CatalogError, RecordingError
 from rigdaq.record.run import MCAP_NAME, PARTIAL
@@ -171,7 +172,7 @@ class Catalog:
         Returns the number indexed and one line per run that could not be read (those keep
         no rows: the recordings are the source of truth).
         """
-        base = str(Path(root).resolve())
+        base = root_key(root)
         failed: list[str] = []
         seen: list[str] = []
         for p in find_run_dirs(root):
@@ -199,7 +200,7 @@ class Catalog:
         q = select(s.runs).order_by(s.runs.c.start_ns, s.runs.c.id)
         r = s.runs.c
         for col, value in (
-            (r.root, sel.root and str(Path(sel.root).resolve())),
+            (r.root, sel.root and root_key(sel.root)),
             (r.rig, sel.rig),
             (r.spring, sel.spring),
             (r.status, sel.status),
@@ -284,8 +285,8 @@ def _run_row(rec: RunRecord) -> dict[str, Any]:
     health = info.link_health
     return {
         "id": info.id,
-        "path": str(info.path.resolve()),
-        "root": str(info.path.resolve().parent),
+        "path": rec.location or str(info.path.resolve()),
+        "root": rec.location.rsplit("/", 1)[0] if rec.location else str(info.path.resolve().parent),
         "state": info.state,
         "status": rec.status,
         "rig": info.rig,

@@ -9,7 +9,7 @@ from pathlib import Path
 
 from rigdaq.errors import CatalogError
 
-__all__ = ["ENV", "FILE_NAME", "add_catalog_option", "catalog_url"]
+__all__ = ["ENV", "FILE_NAME", "add_catalog_option", "catalog_url", "root_key"]
 
 ENV = "RIGDAQ_CATALOG"
 FILE_NAME = "catalog.sqlite"
@@ -35,6 +35,10 @@ def catalog_url(option: str | None, recordings: str | Path) -> str:
         The URL names another database than SQLite or PostgreSQL.
     """
     url = option or os.environ.get(ENV) or ""
+    if not url and "://" in str(recordings):
+        raise CatalogError(
+            f"{recordings}: recordings on a store need a catalog: --catalog URL or ${ENV}"
+        )
     if not url:
         return f"sqlite:///{(Path(recordings).resolve() / FILE_NAME)}"
     scheme, sep, rest = url.partition("://")
@@ -45,3 +49,9 @@ def catalog_url(option: str | None, recordings: str | Path) -> str:
     if scheme == "postgresql":
         return f"postgresql+psycopg://{rest}"
     return url
+
+
+def root_key(root: str | Path) -> str:
+    """How the catalog names a recordings directory: its absolute path, or a store's URL."""
+    text = str(root)
+    return text.rstrip("/") if "://" in text else str(Path(text).resolve())

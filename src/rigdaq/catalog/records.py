@@ -85,6 +85,7 @@ class RunRecord:
     rig_sha256: str
     derivations: tuple[Derivation, ...]
     fits: tuple[FitRecord, ...] = field(default=())
+    location: str = ""  # the run directory's URL, when these rows were read from a copy
 
     @property
     def current(self) -> Derivation:
