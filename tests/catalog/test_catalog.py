@@ -10,7 +10,7 @@ import pytest
 
 from rigdaq.catalog.db import Catalog, Selection
 from rigdaq.catalog.hooks import keep
-from rigdaq.catalog.location import ENV, catalog_url
+from rigdaq.catalog.location import ENV, catalog_url, root_key
 from rigdaq.cli import main
 from rigdaq.config._reader import file_hash
 from rigdaq.errors import CatalogError
@@ -143,6 +143,11 @@ def test_catalog_location(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> No
     monkeypatch.setenv(ENV, "postgresql://lab@db.example:5432/rigdaq")
     assert catalog_url(None, tmp_path) == "postgresql+psycopg://lab@db.example:5432/rigdaq"
     assert catalog_url("sqlite:////x/c.db", tmp_path) == "sqlite:////x/c.db"
+    monkeypatch.delenv(ENV)
+    with pytest.raises(CatalogError, match="recordings on a store need a catalog"):
+        catalog_url(None, "s3://lab/recordings")
+    assert root_key("s3://lab/recordings/") == "s3://lab/recordings"
+    assert root_key(tmp_path / "x" / "..") == str(tmp_path.resolve())
     with pytest.raises(CatalogError, match=r"\$RIGDAQ_CATALOG: got 'mysql://x'"):
         monkeypatch.setenv(ENV, "mysql://x")
         catalog_url(None, tmp_path)
