@@ -217,5 +217,7 @@ def test_one_run_or_a_selection(tmp_path: Path, capsys) -> None:
     assert "give a RUN directory or a selection" in capsys.readouterr().err
     assert main(["process", str(tmp_path), "--all"]) == 2
     assert "give one RUN or a selection" in capsys.readouterr().err
+    assert main(["process", str(tmp_path), "--workers", "2"]) == 2
+    assert "--scheduler and --workers run a campaign" in capsys.readouterr().err
     assert main(["process", "--all", "--recordings", str(tmp_path), "--workers", "0"]) == 0
     assert "no runs to process" in capsys.readouterr().out

@@ -41,13 +41,15 @@ def is_campaign(args: argparse.Namespace) -> bool:
     Raises
     ------
     CampaignError
-        Both a RUN and a selection, or neither.
+        Both a RUN and a selection, or neither; cluster options without a selection.
     """
     many = bool(args.all or getattr(args, "stale", False) or has_filter(args))
     if many and args.run:
         raise CampaignError(f"{args.run}: give one RUN or a selection (--all, --stale, ...)")
     if not many and not args.run:
         raise CampaignError("give a RUN directory or a selection (--all, --stale, --rig ...)")
+    if not many and (args.scheduler or args.workers is not None):
+        raise CampaignError("--scheduler and --workers run a campaign: add --all or a selection")
     return many
 
 
