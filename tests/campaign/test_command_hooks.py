@@ -36,3 +36,10 @@ def test_fit_is_catalogued(tmp_path: Path, virtual_run: Path, capsys) -> None:
     (fit,) = entry.fits
     assert (fit["path"], fit["model"]) == ("analysis/fit-elastic-linear.yaml", "elastic-linear")
     assert fit["parameters"]["k"] > fit["parameters"]["kL"] > 0
+    capsys.readouterr()
+    assert main(["ls", str(run.parent), "--fits"]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0].startswith(entry.id)
+    k = fit["parameters"]["k"]
+    assert out[1].startswith(f"    fit elastic-linear: k {k:.6g}, kL ")
+    assert out[1].endswith(" N (analysis/fit-elastic-linear.yaml)")

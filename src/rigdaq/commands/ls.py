@@ -29,6 +29,9 @@ def register(sub: Any) -> None:
         metavar="DIR",
         help="with --stale: compare with DIR/<CELL>.yaml (default: the files each run used)",
     )
+    p.add_argument(
+        "--fits", action="store_true", help="with a filter: each run's catalogued fits too"
+    )
     add_catalog_option(p)
     p.set_defaults(func=run)
 
@@ -59,6 +62,16 @@ def catalog_line(r: CatalogRun, cell: str | None = None) -> str:
     return text
 
 
+def fit_lines(r: CatalogRun) -> list[str]:
+    """One indented line per catalogued fit: model, parameters, rms error, file."""
+    out = []
+    for f in r.fits:
+        params = ", ".join(f"{k} {v:.6g}" for k, v in f["parameters"].items())
+        rms = "" if f["rms_error"] is None else f", rms {f['rms_error']:.4g} N"
+        out.append(f"    fit {f['model']}: {params}{rms} ({f['path']})")
+    return out
+
+
 def stale_line(st: StaleRun) -> str:
     """A stale run and what changed: ``L4 211.54 -> 205 GPa (2026-12-01)``."""
     parts = []
@@ -83,6 +96,8 @@ def _from_catalog(args: argparse.Namespace) -> int:
     if not args.stale:
         for r in runs:
             print(catalog_line(r, args.cell))
+            if args.fits:
+                print("\n".join(fit_lines(r)) if r.fits else "    no fits")
         return 0
     stale, missing = find_stale(runs, args.calibration)
     for st in stale:
@@ -94,7 +109,7 @@ def _from_catalog(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
-    if args.stale or has_filter(args):
+    if args.stale or args.fits or has_filter(args):
         return _from_catalog(args)
     runs = list_runs(args.dir)
     if not runs:
