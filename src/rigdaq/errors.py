@@ -1,5 +1,16 @@
 """The one exception hierarchy of rigdaq, rooted at RigdaqError."""
 
+MAX_SHOWN = 80
+"""Characters of a value an error message shows: a file's whole contents never reach the line."""
+
+
+def shown(value: object, limit: int = MAX_SHOWN) -> str:
+    """``repr(value)`` cut to ``limit`` characters (with the full length) for one-line errors."""
+    text = repr(value)
+    if len(text) <= limit:
+        return text
+    return f"{text[: limit - 3]}... ({len(text)} characters)"
+
 
 class RigdaqError(Exception):
     """Base of every error rigdaq raises on purpose; the CLI prints its message and exits 2."""
@@ -17,7 +28,7 @@ class ConfigError(RigdaqError, ValueError):
         self.value = value
         self.expected = expected
         where = f"{self.file}: {key}" if key else self.file
-        super().__init__(f"{where}: got {value!r}, expected {expected}")
+        super().__init__(f"{where}: got {shown(value)}, expected {expected}")
 
 
 class GeometryError(RigdaqError, ValueError):

@@ -7,12 +7,18 @@ from typing import Any
 
 from rigdaq.bus.busload import MAX_LOAD, check_bus_load
 from rigdaq.config import Rig, load_rig
+from rigdaq.config.sequence import load_sequence
+from rigdaq.config.validate import validate_rig, validate_sequence
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("check", help="validate a rig file and its calibrations; print a summary")
     p.add_argument("rig", help="rig file, e.g. rigs/multileaf-spring-only.yaml")
     p.add_argument("--calibration", metavar="DIR", help="calibration directory to use instead")
+    p.add_argument("--sequence", metavar="SEQ", help="also check a sequence file against the rig")
+    p.add_argument(
+        "--force", action="store_true", help="accept values outside their usual range (warned)"
+    )
     p.set_defaults(func=run)
 
 
@@ -62,6 +68,11 @@ def summary(rig: Rig) -> str:
 
 def run(args: argparse.Namespace) -> int:
     rig = load_rig(args.rig, args.calibration)
+    warnings = validate_rig(rig, force=args.force)
+    if args.sequence:
+        validate_sequence(load_sequence(args.sequence), rig)
     print(summary(rig))
+    for w in warnings:
+        print(w)
     print("ok")
     return 0

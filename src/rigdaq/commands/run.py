@@ -10,6 +10,7 @@ from typing import Any, TextIO
 
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
+from rigdaq.config.validate import validate_rig, validate_sequence
 from rigdaq.errors import ConfigError
 from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
 from rigdaq.sequence.runner import Progress, Runner, RunResult
@@ -30,6 +31,9 @@ def register(sub: Any) -> None:
     p.add_argument("--resume", metavar="RUN", help="continue an aborted run from its failed step")
     p.add_argument("--out", default="recordings", help="recordings directory (default recordings)")
     p.add_argument("--signals", default="rigs/signals.yaml", help="signal library file")
+    p.add_argument(
+        "--force", action="store_true", help="accept values outside their usual range (warned)"
+    )
     p.set_defaults(func=run)
 
 
@@ -94,7 +98,10 @@ def summary(r: RunResult) -> str:
 
 def run(args: argparse.Namespace) -> int:
     rig = load_rig(args.rig)
+    for warning in validate_rig(rig, force=args.force):
+        print(warning)
     seq = load_sequence(args.sequence)
+    validate_sequence(seq, rig)
     library, lib_path = _library(args.signals)
     if args.realtime and not args.virtual:
         raise ConfigError(

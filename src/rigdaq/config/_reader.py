@@ -4,13 +4,16 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
+import re
+import stat
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from rigdaq.errors import ConfigError
+from rigdaq.errors import ConfigError, shown
 
 # unit -> (dimension, factor to SI)
 UNITS: dict[str, tuple[str, float]] = {
@@ -42,19 +45,99 @@ UNITS: dict[str, tuple[str, float]] = {
 }
 SI_UNIT = {dim: u for u, (dim, f) in UNITS.items() if f == 1.0}
 
+MAX_FILE_BYTES = 1 << 20
+"""Largest configuration file read (YAML or DBC); the shipped ones are under 20 kB."""
+MAX_NESTING = 32
+"""Deepest YAML nesting accepted (the shipped files nest 5 levels)."""
 
-def load_yaml(path: Path) -> Any:
-    """Read a YAML file with ``yaml.safe_load``; a missing or malformed file is a ConfigError."""
+NAME = re.compile(r"[A-Za-z][A-Za-z0-9_-]{0,63}")
+"""Names of cells, buses and channels: they become file names and HDF5 groups, so no path
+separators, no dots, no leading digit or dash, at most 64 characters."""
+
+
+def check_name(file: object, key: str, value: object, what: str = "name") -> str:
+    """``value`` if it is a :data:`NAME`, else a ConfigError naming ``key``."""
+    if not isinstance(value, str) or not NAME.fullmatch(value):
+        raise ConfigError(
+            file, key, value, f"a {what}: a letter, then letters, digits, '_' or '-' (<= 64)"
+        )
+    return value
+
+
+def read_bytes(path: Path, limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes (ConfigError otherwise).
+
+    A FIFO, a device or a symlink to one is refused before it is opened, so nothing blocks or
+    reads without end.
+    """
     try:
-        text = path.read_text(encoding="utf-8")
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode):
+            raise ConfigError(path, "", "not a regular file", "a regular file")
+        if st.st_size > limit:
+            raise ConfigError(path, "", f"{st.st_size} bytes", f"a file of at most {limit} bytes")
+        with open(path, "rb") as f:
+            data = f.read(limit + 1)
     except FileNotFoundError:
         raise ConfigError(path, "", "missing file", "an existing file") from None
     except OSError as exc:
         raise ConfigError(path, "", exc.strerror, "a readable file") from None
+    if len(data) > limit:
+        raise ConfigError(path, "", f"over {limit} bytes", f"a file of at most {limit} bytes")
+    return data
+
+
+def read_text(path: Path, limit: int = MAX_FILE_BYTES) -> str:
+    """The UTF-8 text of a regular file of at most ``limit`` bytes (ConfigError otherwise)."""
+    data = read_bytes(path, limit)
     try:
-        return yaml.safe_load(text)
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(path, "", f"byte {exc.start} not UTF-8", "a UTF-8 text file") from None
+
+
+class _StrictLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` that refuses duplicate keys and nesting deeper than MAX_NESTING."""
+
+    def compose_node(self, parent: Any, index: Any) -> Any:
+        self._depth = getattr(self, "_depth", 0) + 1
+        try:
+            if self._depth > MAX_NESTING:
+                raise yaml.YAMLError(f"nesting deeper than {MAX_NESTING} levels")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            key = self.construct_object(key_node, deep=True)
+            try:
+                hash(key)
+            except TypeError:
+                raise yaml.YAMLError(f"a key that is not a scalar {key_node.start_mark}") from None
+            if key in seen:
+                raise yaml.YAMLError(
+                    f"duplicate key {shown(key)} {key_node.start_mark} (first {seen[key]})"
+                )
+            seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep)
+
+
+def parse_yaml(path: Path, text: str) -> Any:
+    """YAML text read strictly (safe types only, no duplicate keys, bounded nesting)."""
+    try:
+        return yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
-        raise ConfigError(path, "", str(exc).splitlines()[0], "valid YAML") from None
+        raise ConfigError(path, "", str(exc).splitlines()[0].strip(), "valid YAML") from None
+    except (ValueError, OverflowError, RecursionError) as exc:  # impossible dates, e.g. Feb 30
+        raise ConfigError(path, "", str(exc).splitlines()[0], "valid YAML values") from None
+
+
+def load_yaml(path: Path) -> Any:
+    """Read a YAML file strictly; a missing, irregular, oversized or malformed file is a
+    ConfigError naming it."""
+    return parse_yaml(path, read_text(path))
 
 
 def _is_float(text: str) -> bool:
@@ -67,7 +150,7 @@ def _is_float(text: str) -> bool:
 
 def file_hash(path: Path) -> str:
     """sha256 of a file's bytes, as ``sha256:<hex>`` (recorded with every run)."""
-    return "sha256:" + hashlib.sha256(path.read_bytes()).hexdigest()
+    return "sha256:" + hashlib.sha256(read_bytes(path)).hexdigest()
 
 
 class Node:
@@ -117,6 +200,10 @@ class Node:
             raise self.error(name, f"one of {', '.join(choices)}")
         return v
 
+    def name(self, name: str) -> str:
+        """The value of key ``name``, which must be a :data:`NAME`."""
+        return check_name(self.file, self.key(name), self.raw(name))
+
     def existing_file(self, name: str, base: Path, what: str) -> Path | None:
         """The existing file named by key ``name`` (relative to ``base``); None if absent."""
         if not self.has(name):
@@ -124,6 +211,8 @@ class Node:
         path = (base / self.text(name)).resolve()
         if not path.is_file():
             raise self.error(name, f"an existing {what} (looked for {path})")
+        if path.stat().st_size > MAX_FILE_BYTES:
+            raise self.error(name, f"a {what} of at most {MAX_FILE_BYTES} bytes")
         return path
 
     def flag(self, name: str, default: bool | None = None) -> bool:
@@ -163,8 +252,12 @@ class Node:
         number: float
         if isinstance(value, bool):
             raise ConfigError(self.file, k, value, expected)
+        if isinstance(value, int) and abs(value) > 10**30:
+            raise ConfigError(self.file, k, value, f"a finite {dimension}")
         if isinstance(value, int | float):
             number = float(value)
+        elif isinstance(value, str) and len(value) > 64:
+            raise ConfigError(self.file, k, value, expected)
         elif isinstance(value, str) and _is_float(value):
             number = float(value)  # YAML 1.1 reads 207e9 (no dot, no sign) as a string
         elif isinstance(value, str):

@@ -8,11 +8,12 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rigdaq.config._reader import Node, file_hash, load_yaml
+from rigdaq.config._reader import NAME, Node, file_hash, load_yaml
 from rigdaq.errors import ConfigError
 
 SCHEMA = "calibration/1"
-CELL_NAME = re.compile(r"^[A-Za-z][A-Za-z0-9_-]*$")
+CELL_NAME = re.compile(rf"^{NAME.pattern}$")
+METHODS = ("minimax", "lstsq", "none")
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,7 @@ def _history(node: Node) -> tuple[HistoryEntry, ...]:
                 date=_date(h, "date"),
                 youngs_modulus=_modulus(h, "youngs_modulus"),
                 area=h.quantity("area", "area", positive=True),
-                method=h.text("method"),
+                method=h.text("method", choices=METHODS),
                 source=h.text("source"),
             )
         )
@@ -130,7 +131,7 @@ def parse_calibration(path: Path, data: Any) -> CellCalibration:
             n.quantity("dimensions", "length", value=raw[0], key="dimensions[0]", positive=True),
             n.quantity("dimensions", "length", value=raw[1], key="dimensions[1]", positive=True),
         )
-    method = n.text("method")
+    method = n.text("method", choices=METHODS)
     return CellCalibration(
         cell=cell,
         youngs_modulus=_modulus(n, "youngs_modulus"),

@@ -10,9 +10,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.analysis.loaded_length import TABLE_2_1
-from rigdaq.config._reader import Node, file_hash, load_yaml
+from rigdaq.config._reader import Node, check_name, file_hash, load_yaml
 from rigdaq.config.calibration import CellCalibration, load_calibration
-from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
+from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig, load_dbc
 from rigdaq.config.matrix import load_matrix
 from rigdaq.errors import ConfigError, GeometryError
 from rigdaq.loadcell.bridge import BRIDGE_TYPES
@@ -169,6 +169,7 @@ def _can(n: Node, base: Path) -> CanConfig:
     buses_node = n.node("buses")
     buses = []
     for name in buses_node.data:
+        check_name(n.file, buses_node.key(str(name)), name, "bus name")
         b = buses_node.node(str(name))
         b.only("interface", "channel", "bitrate", "fd", "dbc")
         dbc = b.existing_file("dbc", base, "DBC file")
@@ -178,7 +179,7 @@ def _can(n: Node, base: Path) -> CanConfig:
         buses.append(
             BusConfig(
                 name=str(name),
-                interface=b.text("interface"),
+                interface=b.text("interface", choices=_interfaces()),
                 channel=str(b.raw("channel")),
                 bitrate=int(bitrate),
                 fd=b.flag("fd", False),
@@ -191,6 +192,7 @@ def _can(n: Node, base: Path) -> CanConfig:
     ch_node = n.node("channels")
     channels = []
     for cname in ch_node.data:
+        check_name(n.file, ch_node.key(str(cname)), cname, "channel name")
         c = ch_node.node(str(cname))
         c.only("bus", "message", "signal")
         channels.append(
@@ -215,11 +217,18 @@ def _can(n: Node, base: Path) -> CanConfig:
     )
 
 
+def _interfaces() -> tuple[str, ...]:
+    """python-can's interface names (``can.interfaces.VALID_INTERFACES``)."""
+    from can.interfaces import VALID_INTERFACES
+
+    return tuple(sorted(VALID_INTERFACES))
+
+
 def _check_dbc_references(path: Path, can_cfg: CanConfig) -> None:
     """Every channel and the setpoint must name a message and signal present in its bus's DBC."""
-    import cantools  # deferred: only rig loading needs it
-
-    dbs: dict[str, Any] = {b.name: cantools.database.load_file(str(b.dbc)) for b in can_cfg.buses}
+    dbs: dict[str, Any] = {
+        b.name: load_dbc(b.dbc, path, f"can.buses.{b.name}.dbc") for b in can_cfg.buses
+    }
     refs: list[tuple[str, str, str, str | None]] = [
         (f"can.channels.{c.name}", c.bus, c.message, c.signal) for c in can_cfg.channels
     ]
@@ -267,14 +276,17 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
         lc.only("geometry", "cells", "matrix")
         cells_node = lc.node("cells")
         cells_node.only(*CELL_ORDER)
-        cells = tuple(cells_node.text(pos) for pos in CELL_ORDER)
+        cells = tuple(cells_node.name(pos) for pos in CELL_ORDER)
         for pos, cell in zip(CELL_ORDER, cells, strict=True):
             key = f"loadcells.{lname}.cells.{pos}"
-            if cell in seen:
+            if cell.casefold() in seen:  # L2 and l2 are one file on a case-blind file system
                 raise ConfigError(
-                    path, key, cell, f"a cell not already assigned (used at {seen[cell]})"
+                    path,
+                    key,
+                    cell,
+                    f"a cell not already assigned (used at {seen[cell.casefold()]})",
                 )
-            seen[cell] = key
+            seen[cell.casefold()] = key
             cal = load_calibration(cal_dir / f"{cell}.yaml")
             if not cal.usable:
                 raise ConfigError(

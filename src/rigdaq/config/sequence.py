@@ -6,11 +6,16 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rigdaq.config._reader import Node, file_hash, load_yaml
+from rigdaq.config._reader import Node, file_hash, parse_yaml, read_text
 from rigdaq.errors import ConfigError
 
 SCHEMA = "sequence/1"
 KINDS = ("tare", "signal", "dwell", "ramp", "hold")
+MAX_DURATION = 86400.0
+"""[s] longest step (24 h): setpoint histories are built whole before motion, so no step may
+size an allocation from an unchecked number."""
+MAX_REPEAT = 1000
+MAX_SEED = 2**32 - 1
 
 
 @dataclass(frozen=True)
@@ -48,6 +53,20 @@ class SequenceConfig:
     text: str
 
 
+def _duration(n: Node, name: str, default: float | None = None) -> float:
+    value = n.quantity(name, "time", default=default, positive=True)
+    if value > MAX_DURATION:
+        raise n.error(name, f"a duration of at most {MAX_DURATION:g} s (24 h)")
+    return value
+
+
+def _signal_name(n: Node) -> str:
+    value = n.raw("name")  # `name: 1` (a YAML integer) names signal 1
+    if isinstance(value, bool) or not isinstance(value, str | int) or len(str(value)) > 64:
+        raise n.error("name", "a signal name of the library, such as 1m or 3")
+    return str(value)
+
+
 def _step(n: Node) -> StepConfig:
     kinds = [k for k in n.data if k in KINDS]
     if len(n.data) != 1 or len(kinds) != 1:
@@ -58,30 +77,32 @@ def _step(n: Node) -> StepConfig:
     body = n.node(kind) if n.data[kind] is not None else Node(n.file, {}, n.key(kind))
     if kind in ("tare", "dwell"):
         body.only("duration")
-        return StepConfig(kind, duration=body.quantity("duration", "time", positive=True))
+        return StepConfig(kind, duration=_duration(body, "duration"))
     if kind == "ramp":
         body.only("position", "duration")
         return StepConfig(
             kind,
-            duration=body.quantity("duration", "time", positive=True),
+            duration=_duration(body, "duration"),
             position=body.quantity("position", "length"),
         )
     if kind == "hold":
         body.only("position", "duration", "ramp")
         return StepConfig(
             kind,
-            duration=body.quantity("duration", "time", positive=True),
+            duration=_duration(body, "duration"),
             position=body.quantity("position", "length"),
-            ramp=body.quantity("ramp", "time", default=2.0, positive=True),
+            ramp=_duration(body, "ramp", 2.0),
         )
     body.only("name", "scale", "offset", "repeat", "seed")
     repeat = body.integer("repeat", default=1)
-    if repeat < 1:
-        raise body.error("repeat", "an integer >= 1")
+    if not 1 <= repeat <= MAX_REPEAT:
+        raise body.error("repeat", f"an integer in [1, {MAX_REPEAT}]")
     seed = body.integer("seed") if body.has("seed") else None
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise body.error("seed", f"an integer in [0, {MAX_SEED}]")
     return StepConfig(
         kind,
-        signal=str(body.raw("name")),
+        signal=_signal_name(body),
         scale=body.quantity("scale", "dimensionless", default=1.0),
         offset=body.quantity("offset", "length", default=0.0),
         repeat=repeat,
@@ -105,11 +126,11 @@ def parse_sequence(path: Path, data: Any) -> SequenceConfig:
         steps=steps,
         path=path.resolve(),
         sha256=file_hash(path),
-        text=path.read_text(encoding="utf-8"),
+        text=read_text(path),
     )
 
 
 def load_sequence(path: str | Path) -> SequenceConfig:
     """Read and validate a sequence file."""
     p = Path(path)
-    return parse_sequence(p, load_yaml(p))
+    return parse_sequence(p, parse_yaml(p, read_text(p)))
