@@ -5,12 +5,16 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from rigdaq.record.losses import DATA_LOST
 from rigdaq.record.run import RunInfo, run_info
 
 
 def register(sub: Any) -> None:
     p = sub.add_parser("info", help="summarise a recorded run")
     p.add_argument("run", help="run directory")
+    p.add_argument(
+        "--quick", action="store_true", help="read the metadata only (chunks are not checked)"
+    )
     p.set_defaults(func=run)
 
 
@@ -28,22 +32,33 @@ def summary(info: RunInfo) -> str:
         )
     for a in info.aborts:
         lines.append(f"  abort: {a}")
-    lh = info.link_health
-    if lh:
+    if info.link_health:
         lines.append(
-            f"link health: {lh.get('frames_lost', 0)} frames lost, "
-            f"{lh.get('samples_lost', 0)} samples lost, "
-            f"{lh.get('samples_incomplete', 0)} incomplete"
+            f"link health: {info.count('link_health', 'frames_lost')} frames lost, "
+            f"{info.count('link_health', 'samples_lost')} samples lost, "
+            f"{info.count('link_health', 'samples_incomplete')} incomplete"
         )
-    rec = info.recorder
-    if rec:
+    if info.recorder:
         lines.append(
-            f"recorder: {sum(rec.get('frames_written', {}).values())} frames written, "
-            f"{sum(rec.get('frames_lost', {}).values())} refused, {rec.get('chunks', 0)} chunks"
+            f"recorder: {info.count('recorder', 'frames_written')} frames written, "
+            f"{info.count('recorder', 'frames_lost')} refused, "
+            f"{info.count('recorder', 'chunks')} chunks"
         )
+    losses = info.losses
+    if losses is not None and losses:
+        lines.append(
+            f"DATA LOST in the recording: {losses.frames_lost} frames over "
+            f"{losses.seconds_lost:.3f} s (every intact chunk is kept)"
+        )
+        lines += losses.lines()
+    elif losses is not None:
+        lines.append("recording verified: every chunk intact, frame sequences contiguous")
+    else:
+        lines += [f"  damaged: {d.describe()}" for d in info.damage]
     return "\n".join(lines)
 
 
 def run(args: argparse.Namespace) -> int:
-    print(summary(run_info(args.run)))
-    return 0
+    info = run_info(args.run, verify=not args.quick)
+    print(summary(info))
+    return DATA_LOST if info.damage or info.losses else 0

@@ -17,9 +17,7 @@ def register(sub: Any) -> None:
 def line(info: RunInfo) -> str:
     """One line per run: id, state, rig, duration, steps, aborts, frames lost."""
     dur = "?" if info.duration_s is None else f"{info.duration_s:.1f} s"
-    lost = sum(info.recorder.get("frames_lost", {}).values()) + int(
-        info.link_health.get("frames_lost", 0)
-    )
+    lost = info.count("recorder", "frames_lost") + info.count("link_health", "frames_lost")
     return (
         f"{info.id}  {info.state:<10} {info.rig or '?':<24} {dur:>10}  "
         f"{len(info.steps)} steps  {len(info.aborts)} aborts  {lost} lost"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from rigdaq.record.losses import DATA_LOST
 from rigdaq.record.process import process_run
 
 
@@ -21,4 +22,11 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {res.path}: {res.rows} samples from {res.frames} frames, {lost} frames lost")
     if res.truncated_source:
         print("note: the MCAP is unfinished (crashed run); run `rigdaq recover` first to keep it")
-    return 0
+    if not res.losses:
+        return 0
+    print(
+        f"DATA LOST reading the MCAP: {res.losses.frames_lost} frames over "
+        f"{res.losses.seconds_lost:.3f} s (recorded in {res.path.name}:/damage)"
+    )
+    print("\n".join(res.losses.lines()))
+    return DATA_LOST

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from rigdaq.record.losses import DATA_LOST
 from rigdaq.record.recover import recover_run
 
 
@@ -18,4 +19,4 @@ def run(args: argparse.Namespace) -> int:
     report, h5 = recover_run(args.run)
     print(report.summary())
     print(f"wrote {report.target}" + (f" and {h5}" if h5 else ""))
-    return 0 if report.contiguous and not report.corrupt else 3
+    return DATA_LOST if report.losses else 0

@@ -366,17 +366,32 @@ class RunFile:
                 g.attrs[k] = int(health[k])
         g.create_dataset("json", data=json.dumps(health, sort_keys=True), dtype=_STR)
 
+    def _damage(self, losses: Mapping[str, Any]) -> None:
+        g = self.f.create_group("damage")
+        g.attrs["frames_lost"] = int(losses.get("frames_lost", 0))
+        g.attrs["seconds_lost"] = float(losses.get("seconds_lost", 0.0))
+        regions = [
+            [d["offset"], d["length"], d.get("start_ns") or -1, d.get("end_ns") or -1]
+            for d in losses.get("damage", [])
+        ]
+        d = g.create_dataset("regions", data=np.array(regions, np.int64).reshape(-1, 4))
+        d.attrs["columns"] = "offset, length [bytes]; start_ns, end_ns [ns] (-1: unknown)"
+        g.create_dataset("json", data=json.dumps(losses, sort_keys=True), dtype=_STR)
+
     def close(
         self,
         *,
         events: Sequence[Mapping[str, Any]] = (),
         tares: Sequence[Mapping[str, Any]] = (),
         link_health: Mapping[str, Any] | None = None,
+        losses: Mapping[str, Any] | None = None,
         fsync: bool = True,
     ) -> None:
-        """Write the remaining rows, the step, tare and link-health tables; close (and fsync).
+        """Write the remaining rows, the step, tare, link-health and damage tables; close.
 
         ``tares``: {sample_start, sample_stop, applies_from, offsets} per tare, in order.
+        ``losses``: what reading the MCAP lost (``Losses.as_dict``: frames_lost,
+        seconds_lost, gaps, damage), written to ``/damage`` (absent: nothing was lost).
         """
         err: BaseException | None = None
         try:
@@ -385,6 +400,7 @@ class RunFile:
             self._zero_drift(events)
             self._tare(tares)
             self._link_health(link_health or {})
+            self._damage(losses or {})
             self.f.attrs["rows"] = self.rows
             self.f.flush()
             if fsync:
@@ -413,6 +429,24 @@ class RunFile:
                 "re-derive it with `rigdaq process` once space is free"
             )
         return RecordingError(f"cannot write {self.path}: {text.splitlines()[0]}")
+
+
+def damaged(path: str | Path, name: str, exc: BaseException) -> RecordingError:
+    """The one-line error for a run file that cannot be read (``name``: the dataset)."""
+    first = (str(exc).splitlines() or [type(exc).__name__])[0][:120]
+    what = f"{path}:/{name.lstrip('/')} is damaged" if name else f"{path} is not an HDF5 run file"
+    return RecordingError(
+        f"{what} ({first}); `rigdaq process` rebuilds the run file from the run's MCAP"
+    )
+
+
+def read_dataset(f: h5py.File, name: str) -> NDArray[Any]:
+    """The whole dataset ``name`` of an open run file; a damaged one is a RecordingError
+    naming it (a failed filter, a broken chunk or a bad object header)."""
+    try:
+        return np.asarray(f[name][()])
+    except (OSError, KeyError, ValueError, RuntimeError) as exc:
+        raise damaged(f.filename, name, exc) from None
 
 
 def read_run_file(path: str | Path) -> dict[str, NDArray[Any]]:

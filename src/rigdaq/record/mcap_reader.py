@@ -6,6 +6,13 @@ message at a time. :class:`McapRunReader` walks the records in file order, decom
 chunk, cuts runs of same-length message records with numpy and parses frame payloads by
 position (:mod:`rigdaq.record.canjson`). A file that ends early (kill -9) is read up to its last
 complete record and ``truncated`` says so; nothing is ever loaded whole.
+
+Damage is read past, never stopped at: a chunk whose CRC, compression, sizes or records are
+wrong is skipped and listed in ``damage`` (its byte range and, where its header survived, its
+time span); a record whose opcode or length field is wrong is skipped by searching forward for
+the next record whose fields agree with each other (:func:`_consistent`). Every intact chunk
+is kept; no length read from the file sizes an allocation before it is checked against the
+file's size.
 """
 
 from __future__ import annotations
@@ -23,6 +30,7 @@ import lz4.frame  # type: ignore[import-untyped]
 import numpy as np
 import zstandard
 from mcap.data_stream import ReadDataStream
+from mcap.exceptions import EndOfFile
 from mcap.records import Channel, Metadata, Schema
 from numpy.typing import NDArray
 
@@ -31,11 +39,87 @@ from rigdaq.record.canjson import decode_frames
 from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_format import MAGIC, OP_MESSAGE
 
-__all__ = ["FrameRun", "McapRunReader", "MessageRun", "read_events", "read_metadata"]
+__all__ = ["Damage", "FrameRun", "McapRunReader", "MessageRun", "read_events", "read_metadata"]
 
 # MCAP opcodes (https://mcap.dev/spec)
 _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_CHUNK = 0x02, 0x03, 0x04, 0x06
-_MESSAGE_INDEX, _OP_METADATA = 0x07, 0x0C
+_MESSAGE_INDEX, _OP_METADATA, _OP_DATA_END = 0x07, 0x0C, 0x0F
+_KNOWN_OPS = frozenset(range(0x01, 0x11))
+_RESYNC_OPS = np.array(
+    [_OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_CHUNK, _MESSAGE_INDEX, _OP_METADATA, _OP_DATA_END],
+    np.uint8,
+)
+_PREFIX = 4096  # bytes of a record's body read to check its fields agree
+_WINDOW = 1 << 20  # bytes searched at a time for the next record after damage
+MAX_CHUNK_BYTES = 1 << 28
+"""Largest uncompressed chunk read (256 MiB; rigdaq writes 1 MiB): a larger size is damage."""
+
+
+@dataclass(frozen=True)
+class Damage:
+    """A damaged region of a recording that was skipped.
+
+    ``offset`` and ``length`` [bytes] locate it; ``start_ns`` / ``end_ns`` are the message
+    time span of the chunk lost where its header survived (else None); ``reason`` says what
+    was wrong.
+    """
+
+    offset: int
+    length: int
+    reason: str
+    start_ns: int | None = None
+    end_ns: int | None = None
+
+    def describe(self) -> str:
+        """One line: where, how much and, if known, which time span."""
+        span = ""
+        if self.start_ns is not None and self.end_ns is not None:
+            span = f", messages {self.start_ns / 1e9:.3f}-{self.end_ns / 1e9:.3f} s"
+        return f"bytes {self.offset}-{self.offset + self.length}: {self.reason}{span}"
+
+
+class _Bad(Exception):
+    """A record that cannot be read (internal: becomes a Damage entry)."""
+
+
+def _consistent(op: int, b: bytes, length: int) -> bool:
+    """Whether a record's own length fields agree with its ``length`` (``b``: its first bytes).
+
+    This is what makes a record found after damage trustworthy: in compressed data such an
+    agreement of several fields occurs by chance about once in 2^60 positions.
+    """
+    u32 = struct.Struct("<I").unpack_from
+    try:
+        if op == _OP_CHUNK:
+            (clen,) = u32(b, 28)
+            if b[32 : 32 + clen] not in (b"", b"zstd", b"lz4", b"none"):
+                return False
+            (dlen,) = struct.unpack_from("<Q", b, 32 + clen)
+            return bool(40 + clen + dlen == length)
+        if op == _MESSAGE_INDEX:
+            (r,) = u32(b, 2)
+            return bool(6 + r == length and r % 16 == 0)
+        if op == _OP_METADATA:
+            (n,) = u32(b, 0)
+            (m,) = u32(b, 4 + n)
+            return bool(8 + n + m == length)
+        if op == _OP_SCHEMA:
+            (n,) = u32(b, 2)
+            (e,) = u32(b, 6 + n)
+            (d,) = u32(b, 10 + n + e)
+            return bool(14 + n + e + d == length)
+        if op == _OP_CHANNEL:
+            (t,) = u32(b, 4)
+            (e,) = u32(b, 8 + t)
+            (m,) = u32(b, 12 + t + e)
+            return bool(16 + t + e + m == length)
+    except struct.error:
+        return False
+    if op == _OP_DATA_END:
+        return length == 4
+    if op == _OP_FOOTER:
+        return length == 20
+    return True
 
 
 @dataclass(frozen=True)
@@ -66,21 +150,29 @@ class FrameRun:
 
 
 def _decompress(kind: str, data: bytes, size: int) -> bytes:
-    if kind in ("", "none"):
-        return data
-    if kind == "zstd":
-        return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-    if kind == "lz4":
-        return bytes(lz4.frame.decompress(data))
-    raise RecordingError(f"unsupported MCAP chunk compression {kind!r}")
+    if size > MAX_CHUNK_BYTES:
+        raise _Bad(f"chunk claims {size} bytes uncompressed (at most {MAX_CHUNK_BYTES} read)")
+    try:
+        if kind in ("", "none"):
+            return data
+        if kind == "zstd":
+            claimed = zstandard.frame_content_size(data)
+            if claimed > MAX_CHUNK_BYTES:
+                raise _Bad(f"zstd frame claims {claimed} bytes")
+            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
+        if kind == "lz4":
+            return bytes(lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=size))
+    except (zstandard.ZstdError, RuntimeError, ValueError) as exc:
+        raise _Bad(f"{kind} decompression failed ({str(exc)[:80]})") from None
+    raise _Bad(f"unknown chunk compression {kind[:16]!r}")
 
 
 class McapRunReader:
-    """Read a (possibly truncated) MCAP file record by record.
+    """Read a (possibly truncated or damaged) MCAP file record by record.
 
     After a full pass, ``truncated`` is True if the file ended before its footer,
-    ``valid_bytes`` is the offset just past the last complete record, ``corrupt`` names a
-    chunk whose CRC failed (reading stops there).
+    ``valid_bytes`` is the offset just past the last complete record, ``damage`` lists the
+    regions skipped (:class:`Damage`); ``corrupt`` is their one-line summary (None if none).
     """
 
     def __init__(self, path: str | Path) -> None:
@@ -90,58 +182,119 @@ class McapRunReader:
         self.truncated = False
         self.finished = False
         self.valid_bytes = 0
-        self.corrupt: str | None = None
+        self.damage: list[Damage] = []
+        self._size = 0
+        self._where = 0  # offset of the record being read (damage found later points there)
+
+    @property
+    def corrupt(self) -> str | None:
+        """The damaged regions in one line, or None."""
+        if not self.damage:
+            return None
+        return "; ".join(d.describe() for d in self.damage)
+
+    def _damaged(self, offset: int, length: int, reason: str, head: bytes = b"") -> None:
+        start = end = None
+        if len(head) >= 16:  # a chunk header: its message time span survives a payload error
+            start, end = struct.unpack_from("<QQ", head, 0)
+            if not 0 <= start <= end < 1 << 62:
+                start = end = None
+        self.damage.append(Damage(offset, length, reason, start, end))
 
     # --- top level
-    def _top(self, f: BinaryIO, skip_chunks: bool) -> Iterator[tuple[int, bytes | None, int]]:
+    def _plausible_at(self, f: BinaryIO, pos: int) -> bool:
+        f.seek(pos)
+        head = f.read(9 + _PREFIX)
+        if len(head) < 9:
+            return False
+        op, length = struct.unpack_from("<BQ", head)
+        if length > self._size - pos - 9:
+            return False
+        return _consistent(op, head[9:], length)
+
+    def _resync(self, f: BinaryIO, start: int) -> int | None:
+        """Offset of the next record at or after ``start`` whose fields agree, or None."""
+        pos = start
+        while pos < self._size:
+            f.seek(pos)
+            buf = f.read(_WINDOW + 9)
+            if len(buf) < 9:
+                return None
+            a = np.frombuffer(buf, np.uint8)
+            idx = np.flatnonzero(np.isin(a[: len(buf) - 8], _RESYNC_OPS))
+            idx = idx[(a[idx + 5] | a[idx + 6] | a[idx + 7] | a[idx + 8]) == 0]  # length < 4 GiB
+            for i in idx[idx < _WINDOW].tolist():
+                if self._plausible_at(f, pos + i):
+                    return pos + i
+            pos += _WINDOW
+        return None
+
+    def _top(self, f: BinaryIO, skip_chunks: bool) -> Iterator[tuple[int, bytes, bool]]:
+        """(opcode, body or its first bytes, whole) of each top-level record, past damage."""
         if f.read(len(MAGIC)) != MAGIC:
             raise RecordingError(f"{self.path} is not an MCAP file (bad magic)")
-        self.valid_bytes = len(MAGIC)
+        pos = self.valid_bytes = len(MAGIC)
         while True:
+            f.seek(pos)
             head = f.read(9)
             if len(head) < 9:
                 self.truncated = True
                 return
             op, length = struct.unpack("<BQ", head)
-            if op == _OP_FOOTER:
-                self.finished = True
-                self.valid_bytes += 9 + length
-                return
-            if skip_chunks and op in (_OP_CHUNK, _MESSAGE_INDEX):
-                start = f.tell()
-                f.seek(length, io.SEEK_CUR)
-                if f.tell() - start < length or f.tell() > self._size:
+            prefix = f.read(min(length, _PREFIX)) if length <= self._size - pos - 9 else b""
+            if (
+                op not in _KNOWN_OPS
+                or (not prefix and length)
+                or not _consistent(op, prefix, length)
+            ):
+                nxt = self._resync(f, pos + 1)
+                if nxt is None:  # a torn last record (a crash), or damage up to the end
                     self.truncated = True
                     return
-                self.valid_bytes += 9 + length
-                yield op, None, self.valid_bytes
+                self._damaged(pos, nxt - pos, f"record with opcode {op} and length {length}")
+                pos = nxt
                 continue
-            body = f.read(length)
-            if len(body) < length:
-                self.truncated = True
+            self._where = pos
+            if op == _OP_FOOTER:
+                self.finished = True
+                self.valid_bytes = pos + 9 + length
                 return
-            self.valid_bytes += 9 + length
-            yield op, body, self.valid_bytes
+            whole = len(prefix) == length
+            if not whole and not (skip_chunks and op in (_OP_CHUNK, _MESSAGE_INDEX)):
+                prefix += f.read(length - len(prefix))
+                whole = True
+            pos += 9 + length
+            self.valid_bytes = pos
+            yield op, prefix, whole
 
     def records(self, *, skip_chunks: bool = False) -> Iterator[Any]:
-        """Schemas, Channels, Metadata and MessageRuns in file order."""
+        """Schemas, Channels, Metadata and MessageRuns in file order, past damaged records.
+
+        ``skip_chunks``: chunks are neither decompressed nor checked (only their headers).
+        """
         with open(self.path, "rb") as f:
             self._size = f.seek(0, io.SEEK_END)
             f.seek(0)
-            for op, body, _ in self._top(f, skip_chunks):
-                if body is None:
+            for op, body, whole in self._top(f, skip_chunks):
+                if op == _OP_CHUNK and (skip_chunks or not whole):
                     continue
-                if op == _OP_CHUNK:
-                    runs = self._chunk(body)
-                    if runs is None:
-                        return
-                    yield from runs
-                elif op in (_OP_SCHEMA, _OP_CHANNEL):
-                    yield self._schema_or_channel(op, body)
-                elif op == _OP_METADATA:
-                    yield Metadata.read(ReadDataStream(io.BytesIO(body)))
-                elif op == OP_MESSAGE:
-                    yield self._single(body)
+                try:
+                    items = self._parse(op, body)
+                except (_Bad, struct.error, ValueError, UnicodeDecodeError, EndOfFile) as exc:
+                    self._damaged(self._where, 9 + len(body), str(exc)[:120], body)
+                    continue
+                yield from items
+
+    def _parse(self, op: int, body: bytes) -> list[Any]:
+        if op == _OP_CHUNK:
+            return self._chunk(body)
+        if op in (_OP_SCHEMA, _OP_CHANNEL):
+            return [self._schema_or_channel(op, body)]
+        if op == _OP_METADATA:
+            return [Metadata.read(ReadDataStream(io.BytesIO(body)))]
+        if op == OP_MESSAGE:
+            return [self._single(body)]
+        return []
 
     def _schema_or_channel(self, op: int, body: bytes) -> Schema | Channel:
         s = ReadDataStream(io.BytesIO(body))
@@ -153,20 +306,16 @@ class McapRunReader:
         self.channels[channel.id] = channel
         return channel
 
-    def _chunk(self, body: bytes) -> list[Any] | None:
+    def _chunk(self, body: bytes) -> list[Any]:
         _, _, size, crc = struct.unpack_from("<QQQI", body, 0)
         (clen,) = struct.unpack_from("<I", body, 28)
         kind = body[32 : 32 + clen].decode()
         (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
-        data = body[40 + clen : 40 + clen + dlen]
-        try:
-            raw = _decompress(kind, data, size)
-        except (zstandard.ZstdError, RuntimeError) as exc:
-            self.corrupt = f"chunk ending at byte {self.valid_bytes}: {exc}"
-            return None
+        raw = _decompress(kind, body[40 + clen : 40 + clen + dlen], size)
+        if len(raw) != size:
+            raise _Bad(f"chunk holds {len(raw)} bytes, its header says {size}")
         if crc and zlib.crc32(raw) != crc:
-            self.corrupt = f"chunk ending at byte {self.valid_bytes}: CRC mismatch"
-            return None
+            raise _Bad("CRC mismatch")
         return list(self._inner(raw))
 
     def _inner(self, raw: bytes) -> Iterator[Any]:
@@ -174,6 +323,8 @@ class McapRunReader:
         pos, size = 0, len(raw)
         while pos < size:
             op, length = struct.unpack_from("<BQ", raw, pos)
+            if length > size - pos - 9 or (op == OP_MESSAGE and length < 22):
+                raise _Bad(f"record of length {length} at byte {pos} inside the chunk")
             if op == OP_MESSAGE:
                 run, pos = self._run(arr, pos, 9 + length)
                 yield run
@@ -215,7 +366,7 @@ class McapRunReader:
         t = np.ascontiguousarray(v[:, 15:23]).view("<u8")[:, 0].astype(np.int64)
         channel = self.channels.get(cid)
         if channel is None:
-            raise RecordingError(f"{self.path}: message on unknown channel {cid}")
+            raise _Bad(f"{v.shape[0]} messages on channel {cid}, which has no channel record")
         return MessageRun(channel, seq, t, v[:, 31:])
 
     # --- convenience
@@ -223,16 +374,19 @@ class McapRunReader:
         """Every run of recorded frames (``/can/<bus>/<rx|tx>`` channels), in file order."""
         for rec in self.records():
             if isinstance(rec, MessageRun) and rec.channel.topic.startswith("/can/"):
+                parts = rec.channel.topic.split("/")
                 md = rec.channel.metadata
-                direction = md.get("direction", rec.channel.topic.split("/")[-1])
-                if direction not in directions:
+                direction = md.get("direction", parts[-1])
+                if direction not in directions or len(parts) < 4:
+                    continue
+                try:
+                    frames = decode_frames(np.ascontiguousarray(rec.payload))
+                except RecordingError as exc:
+                    reason = f"{len(rec)} messages on {rec.channel.topic[:40]}: {exc}"
+                    self._damaged(self._where, 0, reason[:160])
                     continue
                 yield FrameRun(
-                    rec.channel.topic,
-                    md.get("bus", rec.channel.topic.split("/")[2]),
-                    direction,
-                    rec.sequence,
-                    decode_frames(np.ascontiguousarray(rec.payload)),
+                    rec.channel.topic, md.get("bus", parts[2]), direction, rec.sequence, frames
                 )
 
     def metadata(self) -> list[Metadata]:
@@ -249,10 +403,38 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
     return out
 
 
+def event_of(m: Metadata) -> dict[str, Any] | None:
+    """The event a ``rigdaq.event`` metadata record holds, or None if it is not a whole one
+    (a damaged record: {kind: str, t_ns: int, data: mapping} is required)."""
+    try:
+        e = json.loads(m.metadata.get("json", ""))
+    except (ValueError, RecursionError):
+        return None
+    ok = (
+        isinstance(e, dict)
+        and isinstance(e.get("kind"), str)
+        and isinstance(e.get("t_ns"), int)
+        and isinstance(e.setdefault("data", {}), dict)
+    )
+    return e if ok else None
+
+
+def json_field(m: Metadata, key: str) -> dict[str, Any]:
+    """A JSON object stored under ``key`` of a metadata record ({} if absent or damaged)."""
+    try:
+        value = json.loads(m.metadata.get(key, "{}"))
+    except (ValueError, RecursionError):
+        return {}
+    return value if isinstance(value, dict) else {}
+
+
 def read_events(path: str | Path) -> list[dict[str, Any]]:
-    """The run's events (``/rigdaq/events``), from their metadata copies, in order."""
+    """The run's events (``/rigdaq/events``), from their metadata copies, in order (damaged
+    event records are skipped)."""
     out = []
     for m in McapRunReader(path).metadata():
         if m.name == "rigdaq.event":
-            out.append(json.loads(m.metadata["json"]))
+            e = event_of(m)
+            if e is not None:
+                out.append(e)
     return out

@@ -18,8 +18,9 @@ import yaml
 
 from rigdaq import __version__
 from rigdaq.config import Rig
+from rigdaq.config._reader import NAME, parse_yaml
 from rigdaq.config.rig import parse_rig
-from rigdaq.errors import RecordingError
+from rigdaq.errors import ConfigError, RecordingError, shown
 
 __all__ = ["Metadata", "rebuild_rig", "run_metadata", "sha256_text"]
 
@@ -104,45 +105,85 @@ def run_metadata(
     return out
 
 
+def _record_text(meta: Mapping[str, Mapping[str, str]], name: str, key: str) -> str:
+    rec = meta.get(name)
+    if not isinstance(rec, Mapping) or not isinstance(rec.get(key), str):
+        raise RecordingError(f"the run's metadata has no {shown(name)} record with its {key}")
+    return rec[key]
+
+
+def _safe_name(name: object, what: str) -> str:
+    """A name from a recording, fit to become a file name (every name in a recording is data)."""
+    if not isinstance(name, str) or not NAME.fullmatch(name):
+        raise RecordingError(
+            f"the run's metadata names a {what} {shown(name)}: not a name "
+            "(a letter, then letters, digits, '_' or '-'); refused, nothing written"
+        )
+    return name
+
+
+def _write_inside(base: Path, name: str, text: str) -> None:
+    """Write ``base/name`` (a new file), refusing any path that leaves ``base``."""
+    path = base / name
+    if path.resolve().parent != base.resolve():
+        raise RecordingError(f"refused to write {shown(name)} outside {base}")
+    with open(path, "x", encoding="utf-8") as f:
+        f.write(text)
+
+
+def _mapping(value: Any, what: str) -> dict[str, Any]:
+    if not isinstance(value, dict):
+        raise RecordingError(f"the run's recorded rig has no {what} mapping")
+    return value
+
+
 def rebuild_rig(
     meta: Mapping[str, Mapping[str, str]], workdir: Path, calibration_dir: Path | None = None
 ) -> Rig:
     """The rig a run was recorded with, from its embedded metadata.
 
-    The rig YAML, its DBC files and (unless ``calibration_dir`` is given) its calibrations are
-    written under ``workdir`` (which must outlive the returned rig: its DBC paths point there)
-    and loaded from there; the virtual-rig simulation file is not needed and dropped.
+    The rig YAML, its DBC files and (unless ``calibration_dir`` is given) the calibrations of
+    the cells it assigns are written under ``workdir`` (which must outlive the returned rig:
+    its DBC paths point there) and loaded from there; the virtual-rig simulation file is not
+    needed and dropped. Every bus, 6clc and cell name taken from the recording must be a
+    :data:`~rigdaq.config._reader.NAME`, so no file is written outside ``workdir``.
 
     Raises
     ------
     RecordingError
-        The metadata lacks the rig or a DBC or calibration record.
+        The metadata lacks the rig or a DBC or calibration record, or names something that is
+        not a name.
     """
-    if "rig" not in meta:
-        raise RecordingError("the run's metadata has no rig record")
-    data: Any = yaml.safe_load(meta["rig"]["yaml"])
+    try:
+        data: Any = parse_yaml(Path("(recorded rig)"), _record_text(meta, "rig", "yaml"))
+    except ConfigError as exc:
+        raise RecordingError(f"the run's recorded rig is unreadable: {exc}") from None
+    data = _mapping(data, "top-level")
     data.pop("simulation", None)
     base = Path(workdir)
-    for name, bus in data.get("can", {}).get("buses", {}).items():
-        rec = meta.get(f"dbc/{name}")
-        if rec is None:
-            raise RecordingError(f"the run's metadata has no dbc/{name} record")
-        (base / f"{name}.dbc").write_text(rec["text"])
-        bus["dbc"] = f"{name}.dbc"
+    for name, bus in _mapping(_mapping(data.get("can"), "can").get("buses"), "buses").items():
+        _safe_name(name, "bus")
+        _write_inside(base, f"{name}.dbc", _record_text(meta, f"dbc/{name}", "text"))
+        _mapping(bus, f"can.buses.{name}")["dbc"] = f"{name}.dbc"
+    loadcells = _mapping(data.get("loadcells"), "loadcells")
     cal_dir = calibration_dir
     if cal_dir is None:
         cal_dir = base / "calibration"
-        cal_dir.mkdir(exist_ok=True)
-        for key, rec in meta.items():
-            if key.startswith("calibration/"):
-                (cal_dir / f"{key.split('/', 1)[1]}.yaml").write_text(rec["yaml"])
-    for name, lc in data.get("loadcells", {}).items():
+        cal_dir.mkdir()
+        for lc in loadcells.values():
+            for cell in _mapping(_mapping(lc, "6clc").get("cells"), "cells").values():
+                _safe_name(cell, "cell")
+                text = _record_text(meta, f"calibration/{cell}", "yaml")
+                if not (cal_dir / f"{cell}.yaml").exists():
+                    _write_inside(cal_dir, f"{cell}.yaml", text)
+    for name, lc in loadcells.items():
         if "matrix" in lc:  # a fitted 6clc matrix: the one recorded, not today's file
-            rec = meta.get(f"matrix/{name}")
-            if rec is None:
-                raise RecordingError(f"the run's metadata has no matrix/{name} record")
-            (base / f"matrix-{name}.yaml").write_text(rec["yaml"])
+            _safe_name(name, "6clc")
+            _write_inside(base, f"matrix-{name}.yaml", _record_text(meta, f"matrix/{name}", "yaml"))
             lc["matrix"] = f"matrix-{name}.yaml"
     rig_path = base / "rig.yaml"
-    rig_path.write_text(yaml.safe_dump(data))
-    return parse_rig(rig_path, data, cal_dir)
+    _write_inside(base, "rig.yaml", yaml.safe_dump(data))
+    try:
+        return parse_rig(rig_path, data, cal_dir)
+    except ConfigError as exc:
+        raise RecordingError(f"the run's recorded rig is refused: {exc}") from None

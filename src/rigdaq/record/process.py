@@ -14,7 +14,7 @@ from __future__ import annotations
 import datetime as dt
 import tempfile
 from collections.abc import Iterator, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -24,9 +24,11 @@ from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.pipeline import ConvertedBlock, Converter, converter_for
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import Rig
+from rigdaq.config._reader import read_text
 from rigdaq.errors import RecordingError
 from rigdaq.record.frames import Frames
 from rigdaq.record.hdf5 import RunFile
+from rigdaq.record.losses import Losses
 from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
 from rigdaq.record.metadata import rebuild_rig, sha256_text
 from rigdaq.record.run import HDF5_NAME, PARTIAL, finish_file, open_run
@@ -152,23 +154,26 @@ class Conversion:
 
 @dataclass(frozen=True)
 class ProcessResult:
-    """What :func:`process_run` wrote: the file, rows, frames read and the link health."""
+    """What :func:`process_run` wrote: the file, rows, frames read, the link health and what
+    reading the MCAP lost (damaged chunks skipped, frame sequence gaps)."""
 
     path: Path
     rows: int
     frames: int
     truncated_source: bool
     link_health: dict[str, Any]
+    losses: Losses
 
 
 def _blocks(
-    reader: McapRunReader, bus_names: Sequence[str], size: int
+    reader: McapRunReader, bus_names: Sequence[str], size: int, losses: Losses
 ) -> Iterator[dict[str, Frames]]:
     pend: dict[str, list[Frames]] = {b: [] for b in bus_names}
     count = 0
     for run in reader.frame_runs(directions=("rx",)):
         if run.bus not in pend:
             continue
+        losses.add(run.topic, run.sequence, run.frames.t_ns)
         pend[run.bus].append(run.frames)
         count += len(run.frames)
         if count >= size:
@@ -184,7 +189,8 @@ def _output(run_dir: Path, meta_cal: str) -> Path:
     if not default.exists() and not (run_dir / (HDF5_NAME + PARTIAL)).exists():
         return default.with_name(HDF5_NAME + PARTIAL)
     out = run_dir / "processed"
-    out.mkdir(exist_ok=True)
+    if out.is_symlink() or (out.exists() and not out.is_dir()):
+        raise RecordingError(f"{out} is not a directory of the run: refused to write there")
     stamp = dt.datetime.now(dt.UTC).strftime("%Y%m%d-%H%M%S")
     for k in range(100):
         p = out / f"{stamp}-{meta_cal[7:15]}{f'-{k}' if k else ''}.h5{PARTIAL}"
@@ -194,7 +200,7 @@ def _output(run_dir: Path, meta_cal: str) -> Path:
 
 
 def _metadata(
-    meta: dict[str, dict[str, str]], rig: Rig, source: Path, calibration: Path | None
+    meta: dict[str, dict[str, str]], rig: Rig, source_name: str, calibration: Path | None
 ) -> dict[str, dict[str, str]]:
     out = {k: v for k, v in meta.items() if not (calibration and k.startswith("calibration/"))}
     if calibration is not None:
@@ -202,18 +208,81 @@ def _metadata(
             out[f"calibration/{cell}"] = {
                 "path": str(cal.path),
                 "sha256": cal.sha256,
-                "yaml": cal.path.read_text(),
+                "yaml": read_text(cal.path),
             }
     cal_hash = sha256_text(
-        "".join(v["sha256"] for k, v in sorted(out.items()) if k.startswith("calibration/"))
+        "".join(
+            str(v.get("sha256", "")) for k, v in sorted(out.items()) if k.startswith("calibration/")
+        )
     )
     out["processing"] = {
-        "source": source.name,
+        "source": source_name,
         "calibration_dir": str(calibration or "recorded"),
         "calibration_sha256": cal_hash,
         "processed_utc": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     }
     return out
+
+
+def _convert(
+    src: Path, rig: Rig, rf: RunFile, events: list[dict[str, Any]], block_frames: int
+) -> ProcessResult:
+    decoder = SampleDecoder(rig.can)
+    tares = [e["data"] for e in events if e["kind"] == "tare"]
+    conv = Conversion(converter_for(rig), decoder.columns, rf, tares=tares)
+    reader = McapRunReader(src)
+    losses = Losses()
+    frames = 0
+    try:
+        for block in _blocks(reader, [b.name for b in rig.can.buses], block_frames, losses):
+            frames += sum(len(f) for f in block.values())
+            conv.push(decoder.process({b: f.to_block() for b, f in block.items()}))
+        conv.push(decoder.flush())
+    finally:
+        losses.damage = list(reader.damage)
+        health = decoder.health.snapshot()
+        rf.close(events=events, tares=conv.tares, link_health=health, losses=losses.as_dict())
+    return ProcessResult(rf.path, rf.rows, frames, reader.truncated, health, losses)
+
+
+def process_mcap(
+    src: Path,
+    run_dir: Path,
+    target: Path | None,
+    *,
+    calibration_dir: str | Path | None = None,
+    source_name: str | None = None,
+    block_frames: int = 1 << 17,
+) -> ProcessResult:
+    """Derive an HDF5 run file from the MCAP ``src`` into the new file ``target``.
+
+    ``target`` None picks a free name in ``run_dir`` (:func:`process_run`'s rule). On any
+    failure the half-written target is removed, so the run is left as it was.
+    """
+    meta = read_metadata(src)
+    events = read_events(src)
+    cal = Path(calibration_dir).resolve() if calibration_dir else None
+    with tempfile.TemporaryDirectory(prefix="rigdaq-process-") as tmp:
+        rig = rebuild_rig(meta, Path(tmp), cal)
+        out_meta = _metadata(meta, rig, source_name or src.name, cal)
+        if target is None:
+            target = _output(run_dir, out_meta["processing"]["calibration_sha256"])
+        made_dir = not target.parent.exists()
+        target.parent.mkdir(exist_ok=True)
+        try:
+            rf = RunFile(
+                target,
+                cells=rig.cells,
+                loadcells=[lc.name for lc in rig.loadcells],
+                sample_rate=rig.can.sample_rate,
+                metadata=out_meta,
+            )
+            return _convert(src, rig, rf, events, block_frames)
+        except BaseException:
+            target.unlink(missing_ok=True)
+            if made_dir:
+                target.parent.rmdir()
+            raise
 
 
 def process_run(
@@ -225,9 +294,11 @@ def process_run(
     """Re-derive a run's HDF5 file from its MCAP, streaming.
 
     Output: ``run.h5`` if the run has none (after recovery), else
-    ``processed/<UTC time>-<calibration hash>.h5``; never an existing file. With
-    ``calibration_dir`` the cells' calibrations are read from there instead of the recorded
-    ones (the rig, DBC and sequence always come from the recording).
+    ``processed/<UTC time>-<calibration hash>.h5``; never an existing file. It is written as
+    ``*.partial`` and renamed when complete; a failure removes the partial file, leaving the
+    run as it was. With ``calibration_dir`` the cells' calibrations are read from there instead
+    of the recorded ones (the rig, DBC and sequence always come from the recording). Damaged
+    chunks of the MCAP are skipped and reported in ``losses`` and the file's ``/damage``.
 
     Raises
     ------
@@ -235,33 +306,12 @@ def process_run(
         The run or its metadata is unreadable, or the output cannot be written.
     """
     rd = open_run(run)
-    src = rd.source_mcap
-    meta = read_metadata(src)
-    events = read_events(src)
-    cal = Path(calibration_dir).resolve() if calibration_dir else None
-    with tempfile.TemporaryDirectory(prefix="rigdaq-process-") as tmp:
-        rig = rebuild_rig(meta, Path(tmp), cal)
-        out_meta = _metadata(meta, rig, src, cal)
-        target = _output(rd.path, out_meta["processing"]["calibration_sha256"])
-        decoder = SampleDecoder(rig.can)
-        rf = RunFile(
-            target,
-            cells=rig.cells,
-            loadcells=[lc.name for lc in rig.loadcells],
-            sample_rate=rig.can.sample_rate,
-            metadata=out_meta,
-        )
-        tares = [e["data"] for e in events if e["kind"] == "tare"]
-        conv = Conversion(converter_for(rig), decoder.columns, rf, tares=tares)
-        reader = McapRunReader(src)
-        frames = 0
-        try:
-            for block in _blocks(reader, [b.name for b in rig.can.buses], block_frames):
-                frames += sum(len(f) for f in block.values())
-                conv.push(decoder.process({b: f.to_block() for b, f in block.items()}))
-            conv.push(decoder.flush())
-        finally:
-            health = decoder.health.snapshot()
-            rf.close(events=events, tares=conv.tares, link_health=health)
-    final = finish_file(target)
-    return ProcessResult(final, rf.rows, frames, reader.truncated, health)
+    res = process_mcap(
+        rd.source_mcap, rd.path, None, calibration_dir=calibration_dir, block_frames=block_frames
+    )
+    try:
+        final = finish_file(res.path)
+    except RecordingError:
+        res.path.unlink(missing_ok=True)
+        raise
+    return replace(res, path=final)

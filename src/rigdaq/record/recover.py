@@ -12,14 +12,14 @@ from __future__ import annotations
 
 import json
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from mcap.records import Channel, Metadata, Schema
 
 from rigdaq.errors import RecordingError
+from rigdaq.record.losses import Losses
 from rigdaq.record.mcap_file import McapFile
 from rigdaq.record.mcap_reader import McapRunReader, MessageRun
 
@@ -30,9 +30,9 @@ __all__ = ["RecoveryReport", "recover_mcap", "recover_run"]
 class RecoveryReport:
     """What recovery kept and lost.
 
-    ``frames`` and ``messages`` per topic; ``gaps`` lists (topic, after sequence, missing
-    count) where a frame channel's sequence jumps; ``first_ns``/``last_ns`` the time span kept;
-    ``trailing_bytes`` what followed the last complete record (the torn write, if any);
+    ``frames`` and ``messages`` per topic; ``losses`` the frame channels' sequence gaps (with
+    their time spans) and the damaged regions skipped; ``first_ns``/``last_ns`` the time span
+    kept; ``trailing_bytes`` what followed the last complete record (the torn write, if any);
     ``file_mtime_ns`` the last time the crashed file was written, so ``unflushed_s`` =
     mtime - last frame bounds the span lost after the last flush.
     """
@@ -43,17 +43,21 @@ class RecoveryReport:
     frames: dict[str, int] = field(default_factory=dict)
     messages: int = 0
     metadata: int = 0
-    gaps: list[tuple[str, int, int]] = field(default_factory=list)
+    losses: Losses = field(default_factory=Losses)
     first_ns: int | None = None
     last_ns: int | None = None
     trailing_bytes: int = 0
     file_mtime_ns: int = 0
-    corrupt: str | None = None
 
     @property
     def contiguous(self) -> bool:
         """True when no frame channel has a sequence gap."""
-        return not self.gaps
+        return not self.losses.gaps
+
+    @property
+    def corrupt(self) -> str | None:
+        """The damaged regions skipped, in one line (None if none)."""
+        return "; ".join(d.describe() for d in self.losses.damage) or None
 
     @property
     def unflushed_s(self) -> float:
@@ -72,17 +76,21 @@ class RecoveryReport:
             f"  torn tail: {self.trailing_bytes} bytes discarded; file last written "
             f"{self.unflushed_s:.3f} s after the last frame kept (frames received after the "
             "last flush are lost)",
-            "  sequence counters contiguous"
-            if self.contiguous
-            else f"  sequence gaps: {self.gaps}",
         ]
-        if self.corrupt:
-            lines.append(f"  stopped at a corrupt chunk: {self.corrupt}")
+        if self.losses:
+            lines.append(
+                f"  DATA LOST: {self.losses.frames_lost} frames over "
+                f"{self.losses.seconds_lost:.3f} s; every intact chunk was kept"
+            )
+            lines += self.losses.lines()
+        else:
+            lines.append("  sequence counters contiguous, no damaged chunk")
         return "\n".join(lines)
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-able copy."""
-        d = asdict(self)
+        d = {k: v for k, v in vars(self).items() if k != "losses"}
+        d.update(self.losses.as_dict())
         d["contiguous"] = self.contiguous
         d["unflushed_s"] = self.unflushed_s
         return d
@@ -91,10 +99,9 @@ class RecoveryReport:
 def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
     ids: dict[int, int] = {}
     schema_ids: dict[int, int] = {0: 0}
-    next_seq: dict[str, int] = {}
     for rec in reader.records():
         if isinstance(rec, Schema) and rec.id not in schema_ids:
-            schema_ids[rec.id] = out.register_schema(rec.name, json.loads(rec.data or b"{}"))
+            schema_ids[rec.id] = out.register_schema(rec.name, _schema(rec))
         elif isinstance(rec, Channel) and rec.id not in ids:
             ids[rec.id] = out.register_channel(
                 rec.topic, schema_ids.get(rec.schema_id, 0), rec.metadata
@@ -103,37 +110,44 @@ def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
             out.add_metadata(rec.name, rec.metadata)
             report.metadata += 1
         elif isinstance(rec, MessageRun):
-            _copy_run(rec, ids, out, report, next_seq)
+            _copy_run(rec, ids, out, report)
 
 
-def _copy_run(
-    run: MessageRun,
-    ids: dict[int, int],
-    out: McapFile,
-    report: RecoveryReport,
-    next_seq: dict[str, int],
-) -> None:
+def _schema(rec: Schema) -> Any:
+    try:
+        return json.loads(rec.data or b"{}")
+    except ValueError:
+        return {}
+
+
+def _copy_run(run: MessageRun, ids: dict[int, int], out: McapFile, report: RecoveryReport) -> None:
     topic = run.channel.topic
     out.add_messages(ids[run.channel.id], run.log_time, run.payload, run.sequence)
     report.messages += len(run)
     if not topic.startswith("/can/"):
         return
     report.frames[topic] = report.frames.get(topic, 0) + len(run)
-    expect = next_seq.get(topic, 0)
-    seq = np.concatenate([[expect - 1], run.sequence])
-    for j in np.flatnonzero(np.diff(seq) != 1).tolist():
-        report.gaps.append((topic, int(seq[j]), int(seq[j + 1] - seq[j] - 1)))
-    next_seq[topic] = int(run.sequence[-1]) + 1
+    report.losses.add(topic, run.sequence, run.log_time)
     lo, hi = int(run.log_time.min()), int(run.log_time.max())
     report.first_ns = lo if report.first_ns is None else min(report.first_ns, lo)
     report.last_ns = hi if report.last_ns is None else max(report.last_ns, hi)
 
 
-def recover_mcap(source: str | Path, target: str | Path) -> RecoveryReport:
-    """Rewrite the complete records of ``source`` into a new, valid MCAP ``target``.
+def _create(path: Path) -> int:
+    try:
+        return os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    except FileExistsError:
+        raise RecordingError(f"{path} exists: recovery never overwrites a file") from None
+    except OSError as exc:
+        raise RecordingError(f"cannot create {path}: {exc.strerror}") from None
 
-    ``target`` must not exist (it is created exclusively); ``source`` is left untouched.
-    A ``rigdaq.recovery`` metadata record in the target holds the report.
+
+def recover_mcap(source: str | Path, target: str | Path) -> RecoveryReport:
+    """Rewrite the complete, undamaged records of ``source`` into a new, valid MCAP ``target``.
+
+    ``target`` must not exist (it is created exclusively; on a failure it is removed again);
+    ``source`` is left untouched. A ``rigdaq.recovery`` metadata record in the target holds
+    the report.
 
     Raises
     ------
@@ -144,33 +158,37 @@ def recover_mcap(source: str | Path, target: str | Path) -> RecoveryReport:
     reader = McapRunReader(src)
     report = RecoveryReport(str(src), str(dst), was_finished=False)
     report.file_mtime_ns = src.stat().st_mtime_ns
-    try:
-        fd = os.open(dst, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
-    except FileExistsError:
-        raise RecordingError(f"{dst} exists: recovery never overwrites a file") from None
+    fd = _create(dst)
     try:
         with os.fdopen(fd, "wb", buffering=0) as f:
             out = McapFile(f)
             out.start()
             _copy(reader, out, report)
             report.was_finished = reader.finished
-            report.trailing_bytes = src.stat().st_size - reader.valid_bytes
-            report.corrupt = reader.corrupt
-            if reader.finished:
-                report.trailing_bytes = 0
+            report.trailing_bytes = (
+                0 if reader.finished else src.stat().st_size - reader.valid_bytes
+            )
+            report.losses.damage = list(reader.damage)
             out.add_metadata("rigdaq.recovery", {"report": json.dumps(report.as_dict())})
             out.finish()
     except OSError as exc:
-        raise RecordingError(f"cannot write {dst}: {exc}") from exc
+        dst.unlink(missing_ok=True)
+        raise RecordingError(f"cannot write {dst}: {exc.strerror or exc}") from exc
+    except BaseException:
+        dst.unlink(missing_ok=True)
+        raise
     return report
 
 
 def recover_run(run: str | Path) -> tuple[RecoveryReport, Path | None]:
     """Recover a crashed run: a valid ``run.mcap`` from ``run.mcap.partial``, then its HDF5.
 
-    The partial MCAP is kept untouched; the report is written to ``recovery.json``; a crashed
-    live ``run.h5.partial`` (unopenable after kill -9, derived data only) is renamed to
-    ``run.h5.crashed`` and ``run.h5`` is re-derived from the recovered MCAP.
+    Everything is built under temporary names (``*.recovering``) and renamed only when all of
+    it is complete, ``run.mcap`` last: a failed attempt (a full disk, a kill) leaves the run as
+    it was and can simply be retried. The partial MCAP is kept untouched; the report goes to
+    ``recovery.json``; a crashed live ``run.h5.partial`` (unopenable after kill -9, derived
+    data only) is renamed to ``run.h5.crashed`` and ``run.h5`` is re-derived from the
+    recovered MCAP.
 
     Returns
     -------
@@ -182,17 +200,70 @@ def recover_run(run: str | Path) -> tuple[RecoveryReport, Path | None]:
     RecordingError
         The run is finished already, or recovery cannot write.
     """
-    from rigdaq.record.process import process_run
+    from rigdaq.record.process import process_mcap
     from rigdaq.record.run import REPORT_NAME, open_run
 
     rd = open_run(run)
     if rd.mcap.exists():
         raise RecordingError(f"{rd.path} has a finished {rd.mcap.name}: nothing to recover")
-    report = recover_mcap(rd.mcap_partial, rd.mcap)
-    (rd.path / REPORT_NAME).write_text(json.dumps(report.as_dict(), indent=2))
-    if rd.hdf5_partial.exists():
-        os.replace(rd.hdf5_partial, rd.path / "run.h5.crashed")
-    h5 = None
-    if sum(report.frames.values()):
-        h5 = process_run(rd.path).path
+    tmp_mcap = rd.path / (rd.mcap.name + RECOVERING)
+    tmp_h5 = rd.path / (rd.hdf5.name + RECOVERING)
+    tmp_report = rd.path / (REPORT_NAME + RECOVERING)
+    for stale in (tmp_mcap, tmp_h5, tmp_report):  # an earlier attempt's, never finished
+        stale.unlink(missing_ok=True)
+    try:
+        report = recover_mcap(rd.mcap_partial, tmp_mcap)
+        h5 = None
+        if sum(report.frames.values()):
+            process_mcap(tmp_mcap, rd.path, tmp_h5, source_name=rd.mcap.name)
+            h5 = rd.hdf5
+        _write_new(tmp_report, json.dumps(report.as_dict(), indent=2))
+        moves = [(tmp_h5, rd.hdf5)] if h5 is not None else []
+        if rd.hdf5_partial.exists():
+            moves.append((rd.hdf5_partial, rd.path / "run.h5.crashed"))
+        moves += [(tmp_report, rd.path / REPORT_NAME), (tmp_mcap, rd.mcap)]  # run.mcap: last
+        _commit(moves)
+    except OSError as exc:
+        _undo(tmp_mcap, tmp_h5, tmp_report)
+        raise RecordingError(f"cannot recover {rd.path}: {exc.strerror or exc}") from exc
+    except BaseException:
+        _undo(tmp_mcap, tmp_h5, tmp_report)
+        raise
+    report.target = str(rd.mcap)
     return report, h5
+
+
+RECOVERING = ".recovering"
+"""Suffix of the files a recovery builds before they are renamed into place together."""
+
+
+def _commit(moves: list[tuple[Path, Path]]) -> None:
+    """Rename each (src, dst), never replacing a dst; all of them or, on a failure, none."""
+    done: list[tuple[Path, Path]] = []
+    try:
+        for src, dst in moves:
+            os.link(src, dst)
+            os.unlink(src)
+            done.append((src, dst))
+    except OSError:
+        for src, dst in reversed(done):
+            os.link(dst, src)
+            os.unlink(dst)
+        raise
+    fd = os.open(moves[-1][1].parent, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _write_new(path: Path, text: str) -> None:
+    with open(path, "x", encoding="utf-8") as f:
+        f.write(text)
+        f.flush()
+        os.fsync(f.fileno())
+
+
+def _undo(*paths: Path) -> None:
+    for p in paths:
+        p.unlink(missing_ok=True)

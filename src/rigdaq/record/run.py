@@ -11,7 +11,7 @@ Run id: ``YYYYMMDD-HHMMSS-xxxxxx`` (UTC start time, six random hex digits).
 from __future__ import annotations
 
 import datetime as dt
-import json
+import math
 import os
 import secrets
 from dataclasses import dataclass, field
@@ -19,6 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from rigdaq.errors import RecordingError
+from rigdaq.record.losses import Losses
+from rigdaq.record.mcap_reader import Damage, McapRunReader, MessageRun, event_of, json_field
 
 __all__ = [
     "HDF5_NAME",
@@ -149,6 +151,17 @@ class RunInfo:
     link_health: dict[str, Any] = field(default_factory=dict)
     recorder: dict[str, Any] = field(default_factory=dict)
     files: dict[str, int] = field(default_factory=dict)
+    losses: Losses | None = None
+    """What a verifying read lost (``run_info(verify=True)``), else None."""
+    damage: list[Damage] = field(default_factory=list)
+    """Damaged records met reading the metadata (chunks are checked only when verifying)."""
+
+    def count(self, record: str, key: str) -> int:
+        """The sum of the per-bus counts ``recorder[key]`` or the count ``link_health[key]``
+        (0 where absent or not numbers: the values come from a recording)."""
+        value = (self.recorder if record == "recorder" else self.link_health).get(key, 0)
+        values = value.values() if isinstance(value, dict) else [value]
+        return sum(int(v) for v in values if isinstance(v, int | float) and math.isfinite(v))
 
     @property
     def started(self) -> str:
@@ -170,7 +183,9 @@ def _steps(events: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[str
     steps: dict[int, dict[str, Any]] = {}
     aborts = []
     for e in events:
-        d = e.get("data", {})
+        d = e["data"]
+        if not isinstance(d.get("index", 0), int):  # a damaged or foreign event
+            continue
         if e["kind"] == "step_start":
             steps[d.get("index", len(steps))] = {
                 **d,
@@ -187,27 +202,43 @@ def _steps(events: list[dict[str, Any]]) -> tuple[list[dict[str, Any]], list[str
     return [steps[k] for k in sorted(steps)], aborts
 
 
-def run_info(path: str | Path) -> RunInfo:
-    """Summarise a run from its MCAP metadata and events (chunks are not read)."""
-    from rigdaq.record.mcap_reader import McapRunReader
+def _verify(reader: McapRunReader) -> Losses:
+    """Read every chunk (CRC checked; frames not decoded) and gather what is lost."""
+    losses = Losses()
+    for rec in reader.records():
+        if isinstance(rec, MessageRun) and rec.channel.topic.startswith("/can/"):
+            losses.add(rec.channel.topic, rec.sequence, rec.log_time)
+    losses.damage = list(reader.damage)
+    return losses
 
+
+def run_info(path: str | Path, *, verify: bool = False) -> RunInfo:
+    """Summarise a run from its MCAP metadata and events; with ``verify`` every chunk is read
+    and checked too (``losses``: damaged chunks, frame sequence gaps)."""
     rd = open_run(path)
     info = RunInfo(rd.id, rd.path, _state(rd))
     info.files = {p.name: p.stat().st_size for p in sorted(rd.path.iterdir()) if p.is_file()}
     events: list[dict[str, Any]] = []
-    for m in McapRunReader(rd.source_mcap).metadata():
+    reader = McapRunReader(rd.source_mcap)
+    for m in reader.metadata():
         if m.name == "rigdaq.event":
-            events.append(json.loads(m.metadata["json"]))
+            e = event_of(m)
+            if e is not None:
+                events.append(e)
         elif m.name == "rig":
-            info.rig = m.metadata.get("name", "")
+            info.rig = m.metadata.get("name", "")[:64]
         elif m.name == "run":
-            info.start_ns = int(m.metadata.get("start_ns", 0)) or None
+            start = m.metadata.get("start_ns", "0")
+            info.start_ns = int(start) if start.isdigit() and 0 < len(start) < 20 else None
         elif m.name == "link_health":
-            info.link_health = json.loads(m.metadata.get("json", "{}"))
+            info.link_health = json_field(m, "json")
         elif m.name == "rigdaq.recorder":
-            info.recorder = json.loads(m.metadata.get("stats", "{}"))
+            info.recorder = json_field(m, "stats")
+    info.damage = list(reader.damage)
+    if verify:
+        info.losses = _verify(McapRunReader(rd.source_mcap))
     info.steps, info.aborts = _steps(events)
-    times = [e["t_ns"] for e in events]
+    times = [int(e["t_ns"]) for e in events]
     if info.start_ns is None and times:
         info.start_ns = min(times)
     if info.start_ns is not None and times:

@@ -21,6 +21,7 @@ import yaml
 from numpy.typing import NDArray
 
 from rigdaq.errors import RecordingError, SignalError
+from rigdaq.record.hdf5 import damaged, read_dataset
 from rigdaq.sim.truth import SpringTruth, load_truth
 
 __all__ = ["RunData", "StepWindow", "load_run", "resolve_run_file", "signal_window"]
@@ -130,9 +131,9 @@ def _table_windows(f: h5py.File, t: FloatArray) -> list[StepWindow]:
     """Windows from the step table: its sample numbers where known, else its times."""
     if "steps" not in f:
         return []
-    rows = f["steps"][()]
+    rows = read_dataset(f, "steps")
     names = rows.dtype.names or ()
-    sample = f["sample"][()] if "sample_start" in names and "sample" in f else None
+    sample = read_dataset(f, "sample") if "sample_start" in names and "sample" in f else None
     out = []
     for r in rows:
         end = float(r["end"]) if np.isfinite(r["end"]) else float(t[-1]) + 1.0
@@ -211,17 +212,22 @@ def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
     try:
         f = h5py.File(path, "r")
     except OSError as exc:
-        raise RecordingError(f"{path}: not an HDF5 run file ({exc})") from exc
+        raise damaged(path, "", exc) from exc
     with f:
         if "displacement" not in f or "actuator_force" not in f:
             raise RecordingError(f"{path}: not a rigdaq run file (no /displacement)")
-        meta = _meta(f)
-        t = f["time"][()]
+        try:
+            meta = _meta(f)
+        except (OSError, ValueError, UnicodeDecodeError) as exc:
+            raise damaged(path, "meta", exc) from None
+        t = read_dataset(f, "time")
         rate = float(f.attrs.get("sample_rate", 1.0 / np.median(np.diff(t))))
         steps = _table_windows(f, t)
-        health_json = f["link_health/json"].asstr()[()] if "link_health/json" in f else "{}"
+        health_json = "{}"
+        if "link_health/json" in f:
+            health_json = _text(read_dataset(f, "link_health/json").item())
         data = {
-            k: f[k][()]
+            k: read_dataset(f, k)
             for k in ("displacement", "actuator_force", "spring_force", "loads/front",
                       "loads/rear", "hangers")
         }  # fmt: skip
