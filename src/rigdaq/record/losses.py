@@ -9,6 +9,8 @@ both for ``info``, ``process`` and ``recover``, and their exit status 3.
 
 from __future__ import annotations
 
+import json
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -17,7 +19,7 @@ from numpy.typing import NDArray
 
 from rigdaq.record.mcap_reader import Damage
 
-__all__ = ["DATA_LOST", "Gap", "Losses"]
+__all__ = ["DATA_LOST", "Gap", "Losses", "recovered_damage"]
 
 DATA_LOST = 3
 """Exit status of a command that finished but could not read everything recorded."""
@@ -87,3 +89,22 @@ class Losses:
             "gaps": [asdict(g) for g in self.gaps],
             "damage": [asdict(d) for d in self.damage],
         }
+
+
+def recovered_damage(meta: Mapping[str, Mapping[str, str]]) -> list[Damage]:
+    """The damaged regions a recovery skipped, from its ``rigdaq.recovery`` record (a
+    recovered MCAP no longer holds them, but what they cost stays on record)."""
+    try:
+        report = json.loads(meta.get("rigdaq.recovery", {}).get("report", "{}"))
+        return [
+            Damage(
+                int(d["offset"]),
+                int(d["length"]),
+                str(d["reason"])[:160],
+                None if d.get("start_ns") is None else int(d["start_ns"]),
+                None if d.get("end_ns") is None else int(d["end_ns"]),
+            )
+            for d in report.get("damage", [])
+        ]
+    except (ValueError, TypeError, KeyError, AttributeError, RecursionError):
+        return [Damage(0, 0, "the rigdaq.recovery record is damaged")]

@@ -28,7 +28,7 @@ from rigdaq.config._reader import read_text
 from rigdaq.errors import RecordingError
 from rigdaq.record.frames import Frames
 from rigdaq.record.hdf5 import RunFile
-from rigdaq.record.losses import Losses
+from rigdaq.record.losses import Losses, recovered_damage
 from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
 from rigdaq.record.metadata import rebuild_rig, sha256_text
 from rigdaq.record.run import HDF5_NAME, PARTIAL, finish_file, open_run
@@ -225,7 +225,12 @@ def _metadata(
 
 
 def _convert(
-    src: Path, rig: Rig, rf: RunFile, events: list[dict[str, Any]], block_frames: int
+    src: Path,
+    rig: Rig,
+    rf: RunFile,
+    meta: dict[str, dict[str, str]],
+    events: list[dict[str, Any]],
+    block_frames: int,
 ) -> ProcessResult:
     decoder = SampleDecoder(rig.can)
     tares = [e["data"] for e in events if e["kind"] == "tare"]
@@ -239,7 +244,7 @@ def _convert(
             conv.push(decoder.process({b: f.to_block() for b, f in block.items()}))
         conv.push(decoder.flush())
     finally:
-        losses.damage = list(reader.damage)
+        losses.damage = recovered_damage(meta) + reader.damage
         health = decoder.health.snapshot()
         rf.close(events=events, tares=conv.tares, link_health=health, losses=losses.as_dict())
     return ProcessResult(rf.path, rf.rows, frames, reader.truncated, health, losses)
@@ -277,7 +282,7 @@ def process_mcap(
                 sample_rate=rig.can.sample_rate,
                 metadata=out_meta,
             )
-            return _convert(src, rig, rf, events, block_frames)
+            return _convert(src, rig, rf, meta, events, block_frames)
         except BaseException:
             target.unlink(missing_ok=True)
             if made_dir:
