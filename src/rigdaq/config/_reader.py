@@ -109,18 +109,19 @@ class _StrictLoader(yaml.SafeLoader):
             self._depth -= 1
 
     def construct_mapping(self, node: Any, deep: bool = False) -> Any:
-        seen: dict[Any, Any] = {}
+        seen: dict[Any, int] = {}
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=True)
+            line = key_node.start_mark.line + 1
             try:
                 hash(key)
             except TypeError:
-                raise yaml.YAMLError(f"a key that is not a scalar {key_node.start_mark}") from None
+                raise yaml.YAMLError(f"a key that is not a scalar at line {line}") from None
             if key in seen:
                 raise yaml.YAMLError(
-                    f"duplicate key {shown(key)} {key_node.start_mark} (first {seen[key]})"
+                    f"duplicate key {shown(key, 40)} at line {line} (first at line {seen[key]})"
                 )
-            seen[key] = key_node.start_mark
+            seen[key] = line
         return super().construct_mapping(node, deep)
 
 
@@ -129,7 +130,8 @@ def parse_yaml(path: Path, text: str) -> Any:
     try:
         return yaml.load(text, Loader=_StrictLoader)  # a SafeLoader subclass
     except yaml.YAMLError as exc:
-        raise ConfigError(path, "", str(exc).splitlines()[0].strip(), "valid YAML") from None
+        text = " ".join(str(exc).split())  # PyYAML's multi-line message on one line
+        raise ConfigError(path, "", text[:160], "valid YAML") from None
     except (ValueError, OverflowError, RecursionError) as exc:  # impossible dates, e.g. Feb 30
         raise ConfigError(path, "", str(exc).splitlines()[0], "valid YAML values") from None
 
