@@ -165,6 +165,8 @@ def _check_text(capsys: pytest.CaptureFixture[str], path: Path, words: str) -> s
         ({"dwell": {"duration": "1e9 s"}}, "at most 86400 s"),
         ({"signal": {"name": "1m", "repeat": 10**400}}, "repeat"),
         ({"signal": {"name": "1m", "seed": -1}}, "seed"),
+        ({"signal": {"name": "no-such-signal"}}, "no-such-signal"),
+        ({"ramp": {"position": "-500 mm", "duration": "5 s"}}, "stroke"),
     ],
 )
 def test_sequence_refusals(

@@ -8,7 +8,7 @@ from typing import Any
 from rigdaq.bus.busload import MAX_LOAD, check_bus_load
 from rigdaq.config import Rig, load_rig
 from rigdaq.config.sequence import load_sequence
-from rigdaq.config.validate import validate_rig, validate_sequence
+from rigdaq.config.validate import signal_library, validate_rig, validate_sequence
 
 
 def register(sub: Any) -> None:
@@ -16,6 +16,7 @@ def register(sub: Any) -> None:
     p.add_argument("rig", help="rig file, e.g. rigs/multileaf-spring-only.yaml")
     p.add_argument("--calibration", metavar="DIR", help="calibration directory to use instead")
     p.add_argument("--sequence", metavar="SEQ", help="also check a sequence file against the rig")
+    p.add_argument("--signals", default="rigs/signals.yaml", help="signal library of --sequence")
     p.add_argument(
         "--force", action="store_true", help="accept values outside their usual range (warned)"
     )
@@ -70,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
     rig = load_rig(args.rig, args.calibration)
     warnings = validate_rig(rig, force=args.force)
     if args.sequence:
-        validate_sequence(load_sequence(args.sequence), rig)
+        validate_sequence(load_sequence(args.sequence), rig, signal_library(args.signals)[0])
     print(summary(rig))
     for w in warnings:
         print(w)

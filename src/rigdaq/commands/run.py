@@ -5,16 +5,14 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 from typing import Any, TextIO
 
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
-from rigdaq.config.validate import validate_rig, validate_sequence
+from rigdaq.config.validate import signal_library, validate_rig, validate_sequence
 from rigdaq.errors import ConfigError
 from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
 from rigdaq.sequence.runner import Progress, Runner, RunResult
-from rigdaq.signals import parse_library
 
 
 def register(sub: Any) -> None:
@@ -68,15 +66,6 @@ class ProgressLine:
             self.out.write("\n")
 
 
-def _library(path: str) -> tuple[Any, Path | None]:
-    p = Path(path)
-    if not p.is_file():
-        return None, None  # the built-in library (identical to rigs/signals.yaml)
-    from rigdaq.config._reader import load_yaml
-
-    return parse_library(load_yaml(p), str(p)), p
-
-
 def summary(r: RunResult) -> str:
     lines = [
         f"run {r.run.id}: {r.status}" + (f" ({r.reason})" if r.reason else ""),
@@ -101,8 +90,8 @@ def run(args: argparse.Namespace) -> int:
     for warning in validate_rig(rig, force=args.force):
         print(warning)
     seq = load_sequence(args.sequence)
-    validate_sequence(seq, rig)
-    library, lib_path = _library(args.signals)
+    library, lib_path = signal_library(args.signals)
+    validate_sequence(seq, rig, library)
     if args.realtime and not args.virtual:
         raise ConfigError(
             args.rig, "--realtime", True, "--virtual (hardware always runs in real time)"

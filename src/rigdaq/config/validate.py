@@ -15,11 +15,13 @@ from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
+from rigdaq.config._reader import load_yaml
 from rigdaq.config.rig import Rig
 from rigdaq.config.sequence import SequenceConfig
 from rigdaq.errors import ConfigError
+from rigdaq.signals import SignalLibrary, parse_library
 
-__all__ = ["RANGES", "Range", "validate_rig", "validate_sequence"]
+__all__ = ["RANGES", "Range", "signal_library", "validate_rig", "validate_sequence"]
 
 
 @dataclass(frozen=True)
@@ -143,8 +145,21 @@ def validate_rig(rig: Rig, *, force: bool = False) -> list[str]:
     return [f"warning: {w}" for w in warnings]
 
 
-def validate_sequence(seq: SequenceConfig, rig: Rig) -> None:
-    """Refuse a sequence whose fixed-length steps would plan more than MAX_SETPOINTS."""
+def signal_library(path: str | Path) -> tuple[SignalLibrary | None, Path | None]:
+    """The signal library file ``path`` parsed, or (None, None) for the built-in library
+    (identical to ``rigs/signals.yaml``) where no such file exists."""
+    p = Path(path)
+    if not p.is_file():
+        return None, None
+    return parse_library(load_yaml(p), str(p)), p
+
+
+def validate_sequence(seq: SequenceConfig, rig: Rig, library: SignalLibrary | None = None) -> None:
+    """Refuse a sequence ``run`` would refuse: more than MAX_SETPOINTS in its fixed-length
+    steps, an unknown signal, or a setpoint history leaving the rig's stroke, velocity or
+    acceleration (the plan is built and checked as the runner builds it)."""
+    from rigdaq.sequence.plan import build_plan, check_plan  # the planner sits above config
+
     seconds = sum(s.duration + s.ramp for s in seq.steps)
     planned = seconds * rig.can.setpoint.rate
     if planned > MAX_SETPOINTS:
@@ -155,3 +170,4 @@ def validate_sequence(seq: SequenceConfig, rig: Rig) -> None:
             f"at most {MAX_SETPOINTS / rig.can.setpoint.rate:g} s at "
             f"{rig.can.setpoint.rate:g} Hz ({MAX_SETPOINTS} setpoints)",
         )
+    check_plan(build_plan(seq, rig.can.setpoint.rate, library), rig.limits)
