@@ -146,7 +146,7 @@ def test_bytes_size_and_irregular_files(lab: Path, capsys: pytest.CaptureFixture
     assert "not a regular file" in _check(capsys, str(fifo))[1]  # and it did not block
     (lab / "rigs" / "zero.dbc").symlink_to("/dev/zero")
     _edit(rig, _set("can", "buses", "rig", "dbc", value="zero.dbc"))
-    assert "existing DBC file (looked for /dev/zero)" in _check(capsys, str(rig))[1]
+    assert "existing DBC file (looked for '/dev/zero')" in _check(capsys, str(rig))[1]
     _edit(rig, _set("can", "buses", "rig", "dbc", value="signals.yaml"))
     status, out = _check(capsys, str(rig))
     assert status == 2 and "a DBC file cantools reads" in out

@@ -210,9 +210,13 @@ class Node:
         """The existing file named by key ``name`` (relative to ``base``); None if absent."""
         if not self.has(name):
             return None
-        path = (base / self.text(name)).resolve()
-        if not path.is_file():
-            raise self.error(name, f"an existing {what} (looked for {path})")
+        try:
+            path = (base / self.text(name)).resolve()
+            found = path.is_file()
+        except (OSError, ValueError):  # a name too long, a NUL byte, a symlink loop
+            raise self.error(name, f"a path to an existing {what}") from None
+        if not found:
+            raise self.error(name, f"an existing {what} (looked for {shown(str(path))})")
         if path.stat().st_size > MAX_FILE_BYTES:
             raise self.error(name, f"a {what} of at most {MAX_FILE_BYTES} bytes")
         return path

@@ -185,6 +185,7 @@ class McapRunReader:
         self.damage: list[Damage] = []
         self._size = 0
         self._where = 0  # offset of the record being read (damage found later points there)
+        self._orphans: dict[int, int] = {}  # messages per channel id without a channel record
 
     @property
     def corrupt(self) -> str | None:
@@ -284,6 +285,8 @@ class McapRunReader:
                     self._damaged(self._where, 9 + len(body), str(exc)[:120], body)
                     continue
                 yield from items
+        for cid, n in sorted(self._orphans.items()):
+            self._damaged(0, 0, f"{n} messages on channel {cid}, whose channel record is lost")
 
     def _parse(self, op: int, body: bytes) -> list[Any]:
         if op == _OP_CHUNK:
@@ -293,7 +296,8 @@ class McapRunReader:
         if op == _OP_METADATA:
             return [Metadata.read(ReadDataStream(io.BytesIO(body)))]
         if op == OP_MESSAGE:
-            return [self._single(body)]
+            run = self._single(body)
+            return [] if run is None else [run]
         return []
 
     def _schema_or_channel(self, op: int, body: bytes) -> Schema | Channel:
@@ -327,14 +331,15 @@ class McapRunReader:
                 raise _Bad(f"record of length {length} at byte {pos} inside the chunk")
             if op == OP_MESSAGE:
                 run, pos = self._run(arr, pos, 9 + length)
-                yield run
+                if run is not None:
+                    yield run
                 continue
             body = raw[pos + 9 : pos + 9 + length]
             if op in (_OP_SCHEMA, _OP_CHANNEL):
                 yield self._schema_or_channel(op, body)
             pos += 9 + length
 
-    def _run(self, arr: NDArray[np.uint8], pos: int, reclen: int) -> tuple[MessageRun, int]:
+    def _run(self, arr: NDArray[np.uint8], pos: int, reclen: int) -> tuple[MessageRun | None, int]:
         """The longest run of records like the one at ``pos`` (same length and channel).
 
         Candidates are checked in growing windows, so a chunk of many short runs costs no more
@@ -354,19 +359,20 @@ class McapRunReader:
             window *= 2
         return self._make_run(view[:k]), pos + k * reclen
 
-    def _single(self, body: bytes) -> MessageRun:
+    def _single(self, body: bytes) -> MessageRun | None:
         rec = np.zeros(9 + len(body), np.uint8)
         rec[0] = OP_MESSAGE
         rec[9:] = np.frombuffer(body, np.uint8)
         return self._make_run(rec.reshape(1, -1))
 
-    def _make_run(self, v: NDArray[np.uint8]) -> MessageRun:
+    def _make_run(self, v: NDArray[np.uint8]) -> MessageRun | None:
         cid = int(v[0, 9]) | int(v[0, 10]) << 8
         seq = np.ascontiguousarray(v[:, 11:15]).view("<u4")[:, 0].astype(np.int64)
         t = np.ascontiguousarray(v[:, 15:23]).view("<u8")[:, 0].astype(np.int64)
         channel = self.channels.get(cid)
-        if channel is None:
-            raise _Bad(f"{v.shape[0]} messages on channel {cid}, which has no channel record")
+        if channel is None:  # its channel record was damaged: these messages cannot be placed
+            self._orphans[cid] = self._orphans.get(cid, 0) + int(v.shape[0])
+            return None
         return MessageRun(channel, seq, t, v[:, 31:])
 
     # --- convenience
