@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import Any
 
+from rigdaq.errors import RecordingError
 from rigdaq.record.run import RunInfo, list_runs
 
 
@@ -25,6 +27,8 @@ def line(info: RunInfo) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    if Path(args.dir).exists() and not Path(args.dir).is_dir():
+        raise RecordingError(f"{args.dir} is not a recordings directory")
     runs = list_runs(args.dir)
     if not runs:
         print(f"no runs in {args.dir}")

@@ -247,12 +247,16 @@ def run_info(path: str | Path, *, verify: bool = False) -> RunInfo:
 
 
 def list_runs(root: str | Path = "recordings") -> list[RunInfo]:
-    """Every run under ``root``, oldest first (directories without a run are skipped)."""
+    """Every run under ``root``, oldest first (directories without a run are skipped; a run
+    whose MCAP cannot be read at all is listed as ``unreadable``, its error in ``damage``)."""
     base = Path(root)
     if not base.is_dir():
         return []
     out = []
     for p in sorted(base.iterdir()):
         if p.is_dir() and ((p / MCAP_NAME).exists() or (p / (MCAP_NAME + PARTIAL)).exists()):
-            out.append(run_info(p))
+            try:
+                out.append(run_info(p))
+            except RecordingError as exc:
+                out.append(RunInfo(p.name, p, "unreadable", damage=[Damage(0, 0, str(exc))]))
     return out
