@@ -14,6 +14,7 @@ import struct
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -51,25 +52,32 @@ def clean(tmp_path_factory: pytest.TempPathFactory) -> Clean:
     return Clean(data, top_records(data), chunk_keys(data), read_keys(run.mcap)[0])
 
 
-@st.composite
-def corruptions(draw: st.DrawFn, size: int, records: list[tuple[int, int, int]]) -> tuple:
-    """(kind, lo, hi, args): a damage of bytes [lo, hi) of a file of ``size`` bytes."""
-    kind = draw(st.sampled_from(["truncate", "flip", "zero", "random", "length"]))
+KINDS = ("truncate", "flip", "zero", "random", "length")
+
+
+@dataclass(frozen=True)
+class Corruption:
+    """Damage of bytes [lo, hi): ``kind`` with its argument (a bit, a length, a fill)."""
+
+    kind: str
+    lo: int
+    hi: int
+    arg: Any
+
+
+def _corruption(clean: Clean, kind: str, where: float, extent: int, arg: Any) -> Corruption:
+    """Place a drawn damage in the file (drawn as fractions, so draws depend on nothing)."""
+    size = len(clean.data)
     if kind == "length":
-        _, start, _ = draw(st.sampled_from(records[1:]))
-        value = draw(st.one_of(st.integers(0, 2**64 - 1), st.integers(0, 1 << 21)))
-        return kind, start, start + 9, value
-    lo = draw(st.integers(8, size - 1))
-    if kind == "truncate":
-        return kind, lo, size, None
-    if kind == "flip":
-        return kind, lo, lo + 1, draw(st.integers(0, 7))
-    hi = min(size, lo + draw(st.integers(1, 70_000)))
-    return kind, lo, hi, draw(st.binary(min_size=16, max_size=16))
+        _, start, _ = clean.records[1 + int(where * (len(clean.records) - 1))]
+        return Corruption(kind, start, start + 9, arg[0])
+    lo = 8 + int(where * (size - 8))
+    hi = {"truncate": size, "flip": lo + 1}.get(kind, min(size, lo + extent))
+    return Corruption(kind, lo, hi, arg[1] if kind == "flip" else arg[2])
 
 
-def _apply(data: bytes, c: tuple) -> bytes:  # type: ignore[type-arg]
-    kind, lo, hi, arg = c
+def _apply(data: bytes, c: Corruption) -> bytes:
+    kind, lo, hi, arg = c.kind, c.lo, c.hi, c.arg
     if kind == "truncate":
         return data[:lo]
     if kind == "flip":
@@ -89,15 +97,24 @@ def _mcap_messages(path: Path) -> int:
 
 
 @settings(max_examples=60, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(data=st.data())
+@given(
+    kind=st.sampled_from(KINDS),
+    where=st.floats(0.0, 1.0, exclude_max=True),
+    extent=st.integers(1, 70_000),
+    arg=st.tuples(
+        st.one_of(st.integers(0, 2**64 - 1), st.integers(0, 1 << 21)),
+        st.integers(0, 7),
+        st.binary(min_size=16, max_size=16),
+    ),
+)
 def test_corrupted_recording_keeps_every_intact_chunk(
-    clean: Clean, tmp_path: Path, data: st.DataObject
+    clean: Clean, tmp_path: Path, kind: str, where: float, extent: int, arg: Any
 ) -> None:
-    c = data.draw(corruptions(len(clean.data), clean.records))
+    c = _corruption(clean, kind, where, extent, arg)
     work = Path(tempfile.mkdtemp(dir=tmp_path))
     damaged = work / "run.mcap.partial"
     damaged.write_bytes(_apply(clean.data, c))
-    _, lo, hi, _ = c
+    lo, hi = c.lo, c.hi
     with no_hang(10.0):
         keys, reader = read_keys(damaged)
         report = recover_mcap(damaged, work / "recovered.mcap")
