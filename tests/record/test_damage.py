@@ -8,6 +8,7 @@ from the undamaged chunks.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import struct
@@ -189,3 +190,23 @@ def test_truncated_inside_a_chunk_keeps_the_chunks_before(live_run: RunDir, tmp_
     keys, reader = read_keys(mcap)
     assert keys == kept_at_least(clean, a, len(clean))
     assert reader.truncated and not reader.damage
+
+
+def test_recover_killed_while_renaming_is_completed_by_the_next(
+    live_run: RunDir, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    run = _copy(live_run, tmp_path, crashed=True)
+    assert main(["recover", str(run)]) == 0
+    done = snapshot(run)
+    # the state a kill -9 leaves after the first rename and the second link (recover_run's
+    # journal lists the renames before the first one)
+    moves = [["run.h5.recovering", "run.h5"], ["recovery.json.recovering", "recovery.json"],
+             ["run.mcap.recovering", "run.mcap"]]  # fmt: skip
+    (run / "recovery.commit").write_text(json.dumps(moves))
+    os.link(run / "recovery.json", run / "recovery.json.recovering")
+    (run / "run.mcap").rename(run / "run.mcap.recovering")
+    assert main(["info", "--quick", str(run)]) == 0
+    assert "(unfinished)" in capsys.readouterr().out
+    assert main(["recover", str(run)]) == 0
+    assert "recovered" in capsys.readouterr().out
+    assert snapshot(run) == done

@@ -19,9 +19,9 @@ from typing import Any
 from mcap.records import Channel, Metadata, Schema
 
 from rigdaq.errors import RecordingError
-from rigdaq.record.losses import Losses
+from rigdaq.record.losses import Gap, Losses
 from rigdaq.record.mcap_file import McapFile
-from rigdaq.record.mcap_reader import McapRunReader, MessageRun
+from rigdaq.record.mcap_reader import Damage, McapRunReader, MessageRun
 
 __all__ = ["RecoveryReport", "recover_mcap", "recover_run"]
 
@@ -86,6 +86,18 @@ class RecoveryReport:
         else:
             lines.append("  sequence counters contiguous, no damaged chunk")
         return "\n".join(lines)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RecoveryReport:
+        """The report :meth:`as_dict` wrote (``recovery.json``)."""
+        names = ("source", "target", "was_finished", "frames", "messages", "metadata")
+        report = cls(**{k: d[k] for k in names})
+        report.first_ns, report.last_ns = d["first_ns"], d["last_ns"]
+        report.trailing_bytes, report.file_mtime_ns = d["trailing_bytes"], d["file_mtime_ns"]
+        report.losses = Losses(
+            gaps=[Gap(**g) for g in d["gaps"]], damage=[Damage(**x) for x in d["damage"]]
+        )
+        return report
 
     def as_dict(self) -> dict[str, Any]:
         """JSON-able copy."""
@@ -204,6 +216,10 @@ def recover_run(run: str | Path) -> tuple[RecoveryReport, Path | None]:
     from rigdaq.record.run import REPORT_NAME, open_run
 
     rd = open_run(run)
+    journal = rd.path / JOURNAL
+    if _finish_commit(rd.path, journal):  # an earlier recovery was killed while renaming
+        report = RecoveryReport.from_dict(json.loads((rd.path / REPORT_NAME).read_text()))
+        return report, rd.hdf5 if rd.hdf5.exists() else None
     if rd.mcap.exists():
         raise RecordingError(f"{rd.path} has a finished {rd.mcap.name}: nothing to recover")
     tmp_mcap = rd.path / (rd.mcap.name + RECOVERING)
@@ -222,7 +238,7 @@ def recover_run(run: str | Path) -> tuple[RecoveryReport, Path | None]:
         if rd.hdf5_partial.exists():
             moves.append((rd.hdf5_partial, rd.path / "run.h5.crashed"))
         moves += [(tmp_report, rd.path / REPORT_NAME), (tmp_mcap, rd.mcap)]  # run.mcap: last
-        _commit(moves)
+        _commit(moves, journal)
     except OSError as exc:
         _undo(tmp_mcap, tmp_h5, tmp_report)
         raise RecordingError(f"cannot recover {rd.path}: {exc.strerror or exc}") from exc
@@ -235,10 +251,26 @@ def recover_run(run: str | Path) -> tuple[RecoveryReport, Path | None]:
 
 RECOVERING = ".recovering"
 """Suffix of the files a recovery builds before they are renamed into place together."""
+JOURNAL = "recovery.commit"
+"""The renames of a recovery being committed (exists only while it renames)."""
 
 
-def _commit(moves: list[tuple[Path, Path]]) -> None:
-    """Rename each (src, dst), never replacing a dst; all of them or, on a failure, none."""
+def _fsync_dir(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _commit(moves: list[tuple[Path, Path]], journal: Path) -> None:
+    """Rename each (src, dst), never replacing a dst: all of them or, on an error, none.
+
+    The renames are listed in ``journal`` first, so a recovery killed half-way through them
+    is completed by the next ``recover`` (:func:`_finish_commit`).
+    """
+    _write_new(journal, json.dumps([[s.name, d.name] for s, d in moves]))
+    _fsync_dir(journal.parent)
     done: list[tuple[Path, Path]] = []
     try:
         for src, dst in moves:
@@ -249,12 +281,33 @@ def _commit(moves: list[tuple[Path, Path]]) -> None:
         for src, dst in reversed(done):
             os.link(dst, src)
             os.unlink(dst)
+        journal.unlink()
         raise
-    fd = os.open(moves[-1][1].parent, os.O_RDONLY)
+    _fsync_dir(journal.parent)
+    journal.unlink()
+
+
+def _finish_commit(run_dir: Path, journal: Path) -> bool:
+    """Complete the renames a killed recovery listed; False if there is nothing to complete
+    (no journal, or a torn one: then no rename had started)."""
+    if not journal.exists():
+        return False
     try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+        moves = [(run_dir / Path(s).name, run_dir / Path(d).name) for s, d in json.loads(
+            journal.read_text()
+        )]  # fmt: skip
+    except (ValueError, TypeError):
+        journal.unlink()
+        return False
+    for src, dst in moves:
+        if src.exists() and dst.exists():  # linked, not yet unlinked
+            src.unlink()
+        elif src.exists():
+            os.link(src, dst)
+            os.unlink(src)
+    _fsync_dir(run_dir)
+    journal.unlink()
+    return True
 
 
 def _write_new(path: Path, text: str) -> None:
