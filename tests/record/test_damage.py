@@ -124,11 +124,13 @@ def test_damaged_metadata_records_are_skipped(
     data = mcap.read_bytes()
     events = [a for op, a, b in top_records(data) if op == 0x0C and b"rigdaq.event" in data[a:b]]
     _damage(mcap, events[0] + 9 + 4, b"\xff\xfe")  # the name: not UTF-8
-    _damage(mcap, events[1] + 9 + 4 + 12 + 4 + 4 + 4 + 4, b"{{{{")  # the JSON text
+    _damage(mcap, data.index(b'{"t_ns"', events[1]), b"{{{{")  # the event's JSON text
     _damage(mcap, events[2] + 1, struct.pack("<Q", 10**15))  # its length field
     assert main(["info", str(run)]) == DATA_LOST
     out = capsys.readouterr().out
     assert "damaged: bytes" in out and "step 1" in out
+    assert main(["process", str(run)]) == DATA_LOST  # a lost event may be a tare: never silent
+    assert "event records unreadable" in capsys.readouterr().out
 
 
 def test_damaged_hdf5_is_one_line_naming_the_dataset(

@@ -39,7 +39,15 @@ from rigdaq.record.canjson import decode_frames
 from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_format import MAGIC, OP_MESSAGE
 
-__all__ = ["Damage", "FrameRun", "McapRunReader", "MessageRun", "read_events", "read_metadata"]
+__all__ = [
+    "Damage",
+    "FrameRun",
+    "McapRunReader",
+    "MessageRun",
+    "read_events",
+    "read_events_counted",
+    "read_metadata",
+]
 
 # MCAP opcodes (https://mcap.dev/spec)
 _OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_CHUNK = 0x02, 0x03, 0x04, 0x06
@@ -409,9 +417,37 @@ def read_metadata(path: str | Path) -> dict[str, dict[str, str]]:
     return out
 
 
+_NUMBER = (int, float)
+_STEP = {"index": int, "sample": int, "name": str, "type": str, "status": str}
+_EVENT_FIELDS: dict[str, tuple[dict[str, Any], dict[str, Any]]] = {
+    # kind: (required fields, optional fields) of the data its readers use, with their types
+    "step_start": ({}, _STEP),
+    "step_end": ({}, _STEP),
+    "tare": (
+        {"sample_start": int, "sample_stop": int, "applies_from": int},
+        {"offsets": list, "cells": list},
+    ),
+    "zero_drift": ({"signal": (str, int), "drift": dict, "max_abs": _NUMBER}, {}),
+}
+
+
+def _fields_ok(data: dict[str, Any], kind: str) -> bool:
+    required, optional = _EVENT_FIELDS.get(kind, ({}, {}))
+    for key, kind_of in required.items():
+        v = data.get(key)
+        if isinstance(v, bool) or not isinstance(v, kind_of):
+            return False
+    return all(
+        not isinstance(data[k], bool) and isinstance(data[k], t)
+        for k, t in optional.items()
+        if k in data
+    )
+
+
 def event_of(m: Metadata) -> dict[str, Any] | None:
     """The event a ``rigdaq.event`` metadata record holds, or None if it is not a whole one
-    (a damaged record: {kind: str, t_ns: int, data: mapping} is required)."""
+    (a damaged record: {kind: str, t_ns: int, data: mapping} with the fields its kind's
+    readers use, of their types, is required)."""
     try:
         e = json.loads(m.metadata.get("json", ""))
     except (ValueError, RecursionError):
@@ -421,6 +457,7 @@ def event_of(m: Metadata) -> dict[str, Any] | None:
         and isinstance(e.get("kind"), str)
         and isinstance(e.get("t_ns"), int)
         and isinstance(e.setdefault("data", {}), dict)
+        and _fields_ok(e["data"], e["kind"])
     )
     return e if ok else None
 
@@ -437,10 +474,17 @@ def json_field(m: Metadata, key: str) -> dict[str, Any]:
 def read_events(path: str | Path) -> list[dict[str, Any]]:
     """The run's events (``/rigdaq/events``), from their metadata copies, in order (damaged
     event records are skipped)."""
-    out = []
+    return read_events_counted(path)[0]
+
+
+def read_events_counted(path: str | Path) -> tuple[list[dict[str, Any]], int]:
+    """The run's events and how many event records were skipped as damaged."""
+    out, skipped = [], 0
     for m in McapRunReader(path).metadata():
         if m.name == "rigdaq.event":
             e = event_of(m)
-            if e is not None:
+            if e is None:
+                skipped += 1
+            else:
                 out.append(e)
-    return out
+    return out, skipped

@@ -29,7 +29,7 @@ from rigdaq.errors import RecordingError
 from rigdaq.record.frames import Frames
 from rigdaq.record.hdf5 import RunFile
 from rigdaq.record.losses import Losses, recovered_damage
-from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
+from rigdaq.record.mcap_reader import Damage, McapRunReader, read_events_counted, read_metadata
 from rigdaq.record.metadata import rebuild_rig, sha256_text
 from rigdaq.record.run import HDF5_NAME, PARTIAL, finish_file, open_run
 
@@ -228,10 +228,12 @@ def _convert(
     src: Path,
     rig: Rig,
     rf: RunFile,
-    meta: dict[str, dict[str, str]],
     events: list[dict[str, Any]],
+    known: list[Damage],
     block_frames: int,
 ) -> ProcessResult:
+    """Stream the MCAP's frames through decoder and conversion into ``rf``; ``known``: damage
+    found before (a recovery's, unreadable events)."""
     decoder = SampleDecoder(rig.can)
     tares = [e["data"] for e in events if e["kind"] == "tare"]
     conv = Conversion(converter_for(rig), decoder.columns, rf, tares=tares)
@@ -244,7 +246,7 @@ def _convert(
             conv.push(decoder.process({b: f.to_block() for b, f in block.items()}))
         conv.push(decoder.flush())
     finally:
-        losses.damage = recovered_damage(meta) + reader.damage
+        losses.damage = known + reader.damage
         health = decoder.health.snapshot()
         rf.close(events=events, tares=conv.tares, link_health=health, losses=losses.as_dict())
     return ProcessResult(rf.path, rf.rows, frames, reader.truncated, health, losses)
@@ -265,7 +267,10 @@ def process_mcap(
     failure the half-written target is removed, so the run is left as it was.
     """
     meta = read_metadata(src)
-    events = read_events(src)
+    events, skipped = read_events_counted(src)
+    lost = recovered_damage(meta)
+    if skipped:  # a damaged tare or step event changes what is derived: never silently
+        lost.append(Damage(0, 0, f"{skipped} event records unreadable, skipped"))
     cal = Path(calibration_dir).resolve() if calibration_dir else None
     with tempfile.TemporaryDirectory(prefix="rigdaq-process-") as tmp:
         rig = rebuild_rig(meta, Path(tmp), cal)
@@ -282,7 +287,7 @@ def process_mcap(
                 sample_rate=rig.can.sample_rate,
                 metadata=out_meta,
             )
-            return _convert(src, rig, rf, meta, events, block_frames)
+            return _convert(src, rig, rf, events, lost, block_frames)
         except BaseException:
             target.unlink(missing_ok=True)
             if made_dir:
