@@ -120,8 +120,7 @@ def test_corrupted_recording_keeps_every_intact_chunk(
         report = recover_mcap(damaged, work / "recovered.mcap")
         run_info(work, verify=True)
     assert keys <= clean.keys  # nothing invented
-    if lo >= clean.chunks[0][0]:  # past the schemas and channels, which precede every chunk
-        assert keys >= clean.kept(lo, hi), (c, reader.damage)
+    assert keys >= clean.kept(lo, hi), (c, reader.damage)  # channels: the summary's copy
     assert report.messages == len(keys) == _mcap_messages(work / "recovered.mcap")
 
 

@@ -212,3 +212,23 @@ def test_recover_killed_while_renaming_is_completed_by_the_next(
     assert main(["recover", str(run)]) == 0
     assert "recovered" in capsys.readouterr().out
     assert snapshot(run) == done
+
+
+@pytest.mark.parametrize("kind", ["topic", "length"])
+def test_damaged_channel_record_costs_nothing_in_a_finished_file(
+    live_run: RunDir, tmp_path: Path, kind: str
+) -> None:
+    """The summary's copy of the channels (its CRC checked) stands in for a damaged one."""
+    run = _copy(live_run, tmp_path)
+    mcap = run / "run.mcap"
+    clean = mcap.read_bytes()
+    first_chunk = _chunk(mcap, 0)[0]
+    (a, _) = next((a, b) for op, a, b in top_records(clean)
+                  if op == 0x04 and a < first_chunk and b"/can/rig/rx" in clean[a:b])  # fmt: skip
+    if kind == "topic":
+        at = clean.index(b"/can/rig/rx", a) + 9
+        _damage(mcap, at, b"z")
+    else:
+        _damage(mcap, a + 1, struct.pack("<Q", 3))
+    keys, _ = read_keys(mcap)
+    assert keys == read_keys(live_run.mcap)[0]

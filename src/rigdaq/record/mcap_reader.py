@@ -17,6 +17,7 @@ file's size.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import json
 import struct
@@ -194,6 +195,7 @@ class McapRunReader:
         self._size = 0
         self._where = 0  # offset of the record being read (damage found later points there)
         self._orphans: dict[int, int] = {}  # messages per channel id without a channel record
+        self._trusted: set[int] = set()  # channel ids read from a summary whose CRC matched
 
     @property
     def corrupt(self) -> str | None:
@@ -283,6 +285,7 @@ class McapRunReader:
         """
         with open(self.path, "rb") as f:
             self._size = f.seek(0, io.SEEK_END)
+            self._summary_channels(f)
             f.seek(0)
             for op, body, whole in self._top(f, skip_chunks):
                 if op == _OP_CHUNK and (skip_chunks or not whole):
@@ -295,6 +298,32 @@ class McapRunReader:
                 yield from items
         for cid, n in sorted(self._orphans.items()):
             self._damaged(0, 0, f"{n} messages on channel {cid}, whose channel record is lost")
+
+    def _summary_channels(self, f: BinaryIO) -> None:
+        """Schemas and channels from a finished file's summary section (their second copy), so
+        that a damaged channel record at the start of the file costs no messages."""
+        if self._size < 2 * len(MAGIC) + 29:
+            return
+        f.seek(self._size - len(MAGIC) - 29)
+        tail = f.read(29 + len(MAGIC))
+        op, length, start, _, crc = struct.unpack_from("<BQQQI", tail)
+        if tail[29:] != MAGIC or op != _OP_FOOTER or length != 20:
+            return
+        end = self._size - len(MAGIC) - 29
+        if not len(MAGIC) <= start < end or end - start > MAX_CHUNK_BYTES:
+            return
+        f.seek(start)
+        summary, pos = f.read(end - start), 0
+        intact = crc != 0 and zlib.crc32(tail[:25], zlib.crc32(summary)) == crc
+        while pos + 9 <= len(summary):
+            op, length = struct.unpack_from("<BQ", summary, pos)
+            body = summary[pos + 9 : pos + 9 + length]
+            if op in (_OP_SCHEMA, _OP_CHANNEL) and _consistent(op, body, len(body)):
+                with contextlib.suppress(struct.error, ValueError, UnicodeDecodeError, EndOfFile):
+                    rec = self._schema_or_channel(op, body)
+                    if intact and isinstance(rec, Channel):  # the CRC vouches for this copy
+                        self._trusted.add(rec.id)
+            pos += 9 + length
 
     def _parse(self, op: int, body: bytes) -> list[Any]:
         if op == _OP_CHUNK:
@@ -315,6 +344,8 @@ class McapRunReader:
             self.schemas[schema.id] = schema
             return schema
         channel = Channel.read(s)
+        if channel.id in self._trusted:  # the summary's checked copy wins over an unchecked one
+            return self.channels[channel.id]
         self.channels[channel.id] = channel
         return channel
 

@@ -122,6 +122,15 @@ def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
             out.add_metadata(rec.name, rec.metadata)
             report.metadata += 1
         elif isinstance(rec, MessageRun):
+            if rec.channel.id not in ids:  # its record was damaged; known from the summary
+                schema = reader.schemas.get(rec.channel.schema_id)
+                if schema is not None and schema.id not in schema_ids:
+                    schema_ids[schema.id] = out.register_schema(schema.name, _schema(schema))
+                ids[rec.channel.id] = out.register_channel(
+                    rec.channel.topic,
+                    schema_ids.get(rec.channel.schema_id, 0),
+                    rec.channel.metadata,
+                )
             _copy_run(rec, ids, out, report)
 
 
