@@ -94,8 +94,9 @@ class _Bad(Exception):
 def _consistent(op: int, b: bytes, length: int) -> bool:
     """Whether a record's own length fields agree with its ``length`` (``b``: its first bytes).
 
-    This is what makes a record found after damage trustworthy: in compressed data such an
-    agreement of several fields occurs by chance about once in 2^60 positions.
+    This is what makes a record found after damage trustworthy: a random position of
+    compressed data passes the search's pre-filter (one of 7 opcodes, a length under 4 GiB)
+    about once in 2^37 bytes, and must then match its inner length fields exactly as well.
     """
     u32 = struct.Struct("<I").unpack_from
     try:
