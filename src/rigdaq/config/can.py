@@ -6,19 +6,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from rigdaq.config._reader import read_bytes
+from rigdaq.config._reader import read_text
 from rigdaq.errors import ConfigError
 
 
 def load_dbc(dbc: Path, file: object, key: str) -> Any:
     """A DBC file parsed by cantools; any file cantools cannot read is a ConfigError.
 
-    The file is read through :func:`~rigdaq.config._reader.read_bytes` first (a regular file,
-    size-limited), then parsed from that text, so a FIFO or a device never reaches cantools.
+    The file is read through :func:`~rigdaq.config._reader.read_text` first (a regular UTF-8
+    file, size-limited: the text a run embeds in its recording), then parsed from that text,
+    so a FIFO or a device never reaches cantools.
     """
     import cantools  # deferred: only rig loading needs it
 
-    text = read_bytes(dbc).decode("cp1252")  # cantools' own default encoding for DBC files
+    text = read_text(dbc)
     try:
         return cantools.database.load_string(text, database_format="dbc")
     except (cantools.database.UnsupportedDatabaseFormatError, ValueError, KeyError) as exc:

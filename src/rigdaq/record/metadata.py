@@ -18,7 +18,7 @@ import yaml
 
 from rigdaq import __version__
 from rigdaq.config import Rig
-from rigdaq.config._reader import NAME, parse_yaml
+from rigdaq.config._reader import NAME, parse_yaml, read_text
 from rigdaq.config.rig import parse_rig
 from rigdaq.errors import ConfigError, RecordingError, shown
 
@@ -34,7 +34,7 @@ def sha256_text(text: str | bytes) -> str:
 
 
 def _file_record(path: Path, key: str = "text") -> dict[str, str]:
-    text = path.read_text()
+    text = read_text(path)
     return {"path": str(path), "sha256": sha256_text(text), key: text}
 
 
