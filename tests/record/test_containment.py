@@ -181,3 +181,20 @@ def test_errors_never_print_a_whole_file(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as exc:
         load_truth(secret)
     assert len(str(exc.value)) < 300 and "characters)" in str(exc.value)
+
+
+def test_truth_file_named_by_a_recording_stays_beside_its_rig(tmp_path: Path) -> None:
+    from rigdaq.report.run_data import _truth_file
+
+    (tmp_path / "rigs" / "sim").mkdir(parents=True)
+    (tmp_path / "rigs" / "sim" / "x.sim.yaml").write_text("x: 1")
+    (tmp_path / "secret.yaml").write_text("x: 1")
+    rig = str(tmp_path / "rigs" / "rig.yaml")
+
+    def meta(sim: object) -> Meta:
+        return {"rig": {"path": rig, "yaml": yaml.safe_dump({"simulation": sim})}}
+
+    assert _truth_file(meta("sim/x.sim.yaml")) == tmp_path / "rigs" / "sim" / "x.sim.yaml"
+    assert _truth_file(meta("../secret.yaml")) is None
+    assert _truth_file(meta(str(tmp_path / "secret.yaml"))) is None
+    assert _truth_file(meta(["not", "a", "path"])) is None

@@ -182,14 +182,19 @@ def _metres(value: Any) -> float | None:
 
 
 def _truth_file(meta: dict[str, dict[str, str]]) -> Path | None:
-    """The simulation file the run's rig names, if it still exists."""
+    """The simulation file the run's rig names, if it still exists inside the rig file's
+    directory (a path from a recording is data: it never leads elsewhere)."""
     rec = meta.get("rig", {})
-    rig = yaml.safe_load(rec.get("yaml", "") or "{}") or {}
-    sim = rig.get("simulation")
-    if not sim:
+    try:
+        rig = yaml.safe_load(rec.get("yaml", "") or "{}") or {}
+    except yaml.YAMLError:
         return None
-    path = (Path(rec.get("path", ".")).parent / str(sim)).resolve()
-    return path if path.is_file() else None
+    sim = rig.get("simulation") if isinstance(rig, dict) else None
+    if not isinstance(sim, str) or not sim:
+        return None
+    base = Path(rec.get("path", ".")).parent.resolve()
+    path = (base / sim).resolve()
+    return path if path.is_relative_to(base) and path.is_file() else None
 
 
 def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
