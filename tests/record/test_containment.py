@@ -7,6 +7,7 @@ records, with the names in their metadata changed as an attacker would.
 
 from __future__ import annotations
 
+import os
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -198,3 +199,17 @@ def test_truth_file_named_by_a_recording_stays_beside_its_rig(tmp_path: Path) ->
     assert _truth_file(meta("../secret.yaml")) is None
     assert _truth_file(meta(str(tmp_path / "secret.yaml"))) is None
     assert _truth_file(meta(["not", "a", "path"])) is None
+
+
+def test_a_fifo_or_device_as_run_mcap_is_refused_without_blocking(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    fifo, dev = tmp_path / "fifo-run", tmp_path / "dev-run"
+    fifo.mkdir()
+    dev.mkdir()
+    os.mkfifo(fifo / "run.mcap")
+    (dev / "run.mcap.partial").symlink_to("/dev/zero")
+    for run in (fifo, dev):
+        for command in ("info", "process", "recover"):
+            assert main([command, str(run)]) == 2
+            assert "not a regular file" in capsys.readouterr().err

@@ -14,6 +14,7 @@ import datetime as dt
 import math
 import os
 import secrets
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -112,11 +113,14 @@ def new_run(root: str | Path = "recordings", *, now: dt.datetime | None = None) 
 
 
 def open_run(path: str | Path) -> RunDir:
-    """An existing run directory (RecordingError if it holds no run)."""
+    """An existing run directory (RecordingError if it holds no run, or if its MCAP is not a
+    regular file: a FIFO or a device in a copied run must not block or read without end)."""
     p = Path(path)
     rd = RunDir(p)
     if not p.is_dir() or not (rd.mcap.exists() or rd.mcap_partial.exists()):
         raise RecordingError(f"{p} is not a run directory (no {MCAP_NAME} or {MCAP_NAME}{PARTIAL})")
+    if not stat.S_ISREG(os.stat(rd.source_mcap).st_mode):
+        raise RecordingError(f"{rd.source_mcap} is not a regular file: refused to read it")
     return rd
 
 
