@@ -119,10 +119,13 @@ def _one_line(text: str) -> str:
 @lru_cache(maxsize=16)
 def _load_cached(path: str, mtime_ns: int) -> cantools.database.can.Database:
     del mtime_ns  # part of the cache key only: an edited file is read again
+    # Deferred: rigdaq.config imports this module. read_text takes regular UTF-8 files of a
+    # bounded size only, so a FIFO or a device never reaches cantools.
+    from rigdaq.config._reader import read_text
+
+    text = read_text(Path(path))
     try:
-        db = cantools.database.load_file(path, strict=True)
-    except OSError as exc:
-        raise ConfigError(path, "", str(exc), "a readable DBC file") from exc
+        db = cantools.database.load_string(text, database_format="dbc", strict=True)
     except _PARSE_ERRORS as exc:
         text = _one_line(str(exc) or type(exc).__name__)
         raise ConfigError(path, "", text, "a valid DBC file") from None

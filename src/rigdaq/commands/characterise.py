@@ -59,12 +59,12 @@ def _prompt(args: argparse.Namespace) -> Any:
 
 
 def _run_one(args: argparse.Namespace, rig: Any, out: Path) -> Any:
-    from rigdaq.commands.run import _library
+    from rigdaq.config.validate import signal_library
     from rigdaq.errors import RigdaqError
     from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
     from rigdaq.sequence.runner import Runner
 
-    library, lib_path = _library(args.signals)
+    library, lib_path = signal_library(args.signals)
 
     def one(prun: Any) -> Path:
         driver: Driver = SteppedDriver(rig) if args.virtual else RealtimeDriver(rig, virtual=False)

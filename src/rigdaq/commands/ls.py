@@ -4,10 +4,12 @@ from the run catalog."""
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from rigdaq.catalog.location import add_catalog_option
 from rigdaq.catalog.options import add_selection_options, has_filter
+from rigdaq.errors import RecordingError
 from rigdaq.record.run import RunInfo, list_runs
 
 if TYPE_CHECKING:
@@ -39,9 +41,7 @@ def register(sub: Any) -> None:
 def line(info: RunInfo) -> str:
     """One line per run: id, state, rig, duration, steps, aborts, frames lost."""
     dur = "?" if info.duration_s is None else f"{info.duration_s:.1f} s"
-    lost = sum(info.recorder.get("frames_lost", {}).values()) + int(
-        info.link_health.get("frames_lost", 0)
-    )
+    lost = info.count("recorder", "frames_lost") + info.count("link_health", "frames_lost")
     return (
         f"{info.id}  {info.state:<10} {info.rig or '?':<24} {dur:>10}  "
         f"{len(info.steps)} steps  {len(info.aborts)} aborts  {lost} lost"
@@ -109,6 +109,8 @@ def _from_catalog(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    if Path(args.dir).exists() and not Path(args.dir).is_dir():
+        raise RecordingError(f"{args.dir} is not a recordings directory")
     if args.stale or args.fits or has_filter(args):
         return _from_catalog(args)
     runs = list_runs(args.dir)

@@ -7,6 +7,7 @@ import argparse
 from typing import Any
 
 from rigdaq.campaign.command import add_campaign_options, is_campaign
+from rigdaq.record.losses import DATA_LOST
 from rigdaq.record.process import process_run
 
 
@@ -31,4 +32,11 @@ def run(args: argparse.Namespace) -> int:
     from rigdaq.catalog.hooks import keep
 
     keep(res.path, args.catalog)
-    return 0
+    if not res.losses:
+        return 0
+    print(
+        f"DATA LOST reading the MCAP: {res.losses.frames_lost} frames over "
+        f"{res.losses.seconds_lost:.3f} s (recorded in {res.path.name}:/damage)"
+    )
+    print("\n".join(res.losses.lines()))
+    return DATA_LOST

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from rigdaq.analysis.loaded_length import TABLE_2_1
 from rigdaq.bus.codec import BlockDecoder
 from rigdaq.bus.pipeline import CELL_UNITS, CellInput, cell_input
-from rigdaq.config._reader import Node, file_hash, load_yaml
+from rigdaq.config._reader import Node, check_name, file_hash, load_yaml
 from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
 from rigdaq.config.matrix import load_matrix
@@ -234,6 +234,7 @@ def _can(n: Node, base: Path) -> CanConfig:
     buses_node = n.node("buses")
     buses = []
     for name in buses_node.data:
+        check_name(n.file, buses_node.key(str(name)), name, "bus name")
         b = buses_node.node(str(name))
         b.only("interface", "channel", "bitrate", "fd", "dbc", "framing", "produce_sync")
         dbc = b.existing_file("dbc", base, "DBC file")
@@ -244,7 +245,7 @@ def _can(n: Node, base: Path) -> CanConfig:
         buses.append(
             BusConfig(
                 name=str(name),
-                interface=b.text("interface"),
+                interface=b.text("interface", choices=_interfaces()),
                 channel=str(b.raw("channel")),
                 bitrate=int(bitrate),
                 fd=b.flag("fd", False),
@@ -262,6 +263,7 @@ def _can(n: Node, base: Path) -> CanConfig:
     ch_node = n.node("channels")
     channels = []
     for cname in ch_node.data:
+        check_name(n.file, ch_node.key(str(cname)), cname, "channel name")
         c = ch_node.node(str(cname))
         c.only("bus", "message", "signal", "scale")
         source = ChannelSource(
@@ -285,6 +287,13 @@ def _can(n: Node, base: Path) -> CanConfig:
         ),
         sample_rate=n.quantity("sample_rate", "frequency", positive=True),
     )
+
+
+def _interfaces() -> tuple[str, ...]:
+    """python-can's interface names (``can.interfaces.VALID_INTERFACES``)."""
+    from can.interfaces import VALID_INTERFACES
+
+    return tuple(sorted(VALID_INTERFACES))
 
 
 def _check_dbc_references(path: Path, can_cfg: CanConfig, cells: Sequence[str] = ()) -> CanConfig:
@@ -378,14 +387,17 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
         lc.only("geometry", "cells", "matrix")
         cells_node = lc.node("cells")
         cells_node.only(*CELL_ORDER)
-        cells = tuple(cells_node.text(pos) for pos in CELL_ORDER)
+        cells = tuple(cells_node.name(pos) for pos in CELL_ORDER)
         for pos, cell in zip(CELL_ORDER, cells, strict=True):
             key = f"loadcells.{lname}.cells.{pos}"
-            if cell in seen:
+            if cell.casefold() in seen:  # L2 and l2 are one file on a case-blind file system
                 raise ConfigError(
-                    path, key, cell, f"a cell not already assigned (used at {seen[cell]})"
+                    path,
+                    key,
+                    cell,
+                    f"a cell not already assigned (used at {seen[cell.casefold()]})",
                 )
-            seen[cell] = key
+            seen[cell.casefold()] = key
             cal = load_calibration(cal_dir / f"{cell}.yaml")
             if not cal.usable:
                 raise ConfigError(
