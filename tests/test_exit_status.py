@@ -15,6 +15,8 @@ RIG = str(ROOT / "rigs" / "multileaf-spring-only.yaml")
 
 REFUSED = {
     "calibrate": ["L4", "--rig", "{missing}", "--virtual"],
+    "catalog": ["rebuild", "{file}"],
+    "characterise": ["multi-leaf", "--rig", "{missing}", "--virtual"],
     "check": ["{missing}"],
     "compare": ["{missing}"],
     "fit": ["{missing}"],
@@ -62,7 +64,7 @@ def test_aborted_run_exits_1(tmp_path: Path, capsys: pytest.CaptureFixture[str])
     out = tmp_path / "recordings"
     assert main(["run", seq, "--rig", str(rig), "--virtual", "--out", str(out)]) == 1
     assert "abort" in capsys.readouterr().out
-    (run,) = out.iterdir()
+    (run,) = [p for p in out.iterdir() if p.is_dir()]  # beside it: the run catalog
     assert main(["info", str(run)]) == 0  # an aborted run is recorded whole
 
 

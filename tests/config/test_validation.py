@@ -149,7 +149,7 @@ def test_bytes_size_and_irregular_files(lab: Path, capsys: pytest.CaptureFixture
     assert "existing DBC file (looked for '/dev/zero')" in _check(capsys, str(rig))[1]
     _edit(rig, _set("can", "buses", "rig", "dbc", value="signals.yaml"))
     status, out = _check(capsys, str(rig))
-    assert status == 2 and "a DBC file cantools reads" in out
+    assert status == 2 and "a valid DBC file" in out
 
 
 def _check_text(capsys: pytest.CaptureFixture[str], path: Path, words: str) -> str:

@@ -119,7 +119,8 @@ def test_crafted_recording_writes_only_inside_its_run(
     err = capsys.readouterr().err
     after = snapshot(tmp_path)
     new = set(after) - set(before)
-    assert all(p.startswith("a/b/run/") for p in new), new
+    # the run's own directory, and the recordings directory's run catalog (a fixed name)
+    assert all(p.startswith("a/b/run/") or p == "a/b/catalog.sqlite" for p in new), new
     assert not any("escaped" in p for p in after)
     if status:
         assert "not a name" in err and len(err.splitlines()) == 1 and not new

@@ -18,9 +18,14 @@ def register(sub: Any) -> None:
 
 
 def rebuild(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
     from rigdaq.catalog.db import Catalog
     from rigdaq.catalog.location import catalog_url
+    from rigdaq.errors import RecordingError
 
+    if not Path(args.dir).is_dir():
+        raise RecordingError(f"{args.dir} is not a recordings directory")
     with Catalog(catalog_url(args.catalog, args.dir)) as cat:
         n, failed = cat.rebuild(args.dir)
         print(f"catalog {cat.url}: {n} runs of {args.dir} indexed")

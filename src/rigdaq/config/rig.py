@@ -335,7 +335,7 @@ def _check_dbc_references(path: Path, can_cfg: CanConfig, cells: Sequence[str] =
     for c in can_cfg.channels:
         unit = units[f"can.channels.{c.name}"]
         where = f"can.channels.{c.name}.signal"
-        what = f"{c.message}.{c.signal} of {can_cfg.bus(c.bus).dbc}, unit {unit!r}"
+        what = f"{c.message}.{c.signal} of {can_cfg.bus(c.bus).dbc.name}, unit {unit!r}"
         if c.name in cells and c.input == CellInput():
             if unit not in CELL_UNITS:
                 units_ok = ", ".join(CELL_UNITS)
@@ -418,7 +418,7 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
                 matrix_path,
             )
         )
-    can_cfg = _check_dbc_references(path, _can(n.node("can"), base), tuple(seen))
+    can_cfg = _check_dbc_references(path, _can(n.node("can"), base), tuple(calibrations))
     sim = n.existing_file("simulation", base, "simulation file")
     return Rig(
         name=n.text("name"),
