@@ -2,7 +2,11 @@
 
 Each module in ``rigdaq.commands`` listed in ``COMMANDS`` defines ``register(subparsers)``, which
 adds its parser and sets ``func`` to a callable taking the parsed namespace and returning an exit
-code. A RigdaqError prints as one line and exits 2; ``--debug`` shows the traceback instead.
+code. A command module imports only light things (argparse, the standard library,
+``rigdaq.errors``) at its top; numpy, scipy, numba, matplotlib, python-can and the rest are
+imported inside its handlers, so ``rigdaq --help`` and ``--version`` start at once and a broken
+optional dependency breaks only the commands that use it (one line, exit 2). A RigdaqError
+prints as one line and exits 2; ``--debug`` shows the traceback instead.
 """
 
 from __future__ import annotations
@@ -42,6 +46,14 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _missing(exc: ImportError) -> str:
+    package = (exc.name or "?").split(".")[0]
+    return (
+        f"this command needs the Python package {package!r}, which cannot be imported ({exc}); "
+        "reinstall rigdaq with its extras: pip install 'rigdaq[interchange]'"
+    )
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -54,6 +66,11 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.debug:
             raise
         print(f"rigdaq {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+    except ImportError as exc:
+        if args.debug:
+            raise
+        print(f"rigdaq {args.command}: error: {_missing(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print(f"rigdaq {args.command}: interrupted", file=sys.stderr)

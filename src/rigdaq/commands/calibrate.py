@@ -7,11 +7,12 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rigdaq.calibrate.cell import CellOutcome, calibrate_cell
-from rigdaq.config.calrig import load_calibration_rig
 from rigdaq.errors import CalibrationError, ConfigError
+
+if TYPE_CHECKING:
+    from rigdaq.calibrate.cell import CellOutcome
 
 DEFAULT_CELLS_RIG = "rigs/multileaf-spring-only.yaml"
 
@@ -83,6 +84,9 @@ def run(args: argparse.Namespace) -> int:
         from rigdaq.calibrate.sixclc import run_command
 
         return run_command(args)
+    from rigdaq.calibrate.cell import calibrate_cell
+    from rigdaq.config.calrig import load_calibration_rig
+
     calrig = load_calibration_rig(args.rig)
     cells = _cells(args)
     if not args.virtual and args.from_run is None:

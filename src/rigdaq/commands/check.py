@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rigdaq.bus.busload import MAX_LOAD, check_bus_load
-from rigdaq.config import Rig, load_rig
+if TYPE_CHECKING:
+    from rigdaq.config import Rig
 
 
 def register(sub: Any) -> None:
@@ -18,6 +18,8 @@ def register(sub: Any) -> None:
 
 def summary(rig: Rig) -> str:
     """The text ``rigdaq check`` prints."""
+    from rigdaq.bus.busload import MAX_LOAD, check_bus_load
+
     lines = [
         f"rig {rig.name}: {rig.spring} spring, {rig.setup} ({rig.path.name}, {rig.sha256[:19]})",
         f"hangers {rig.hangers.position}: front {rig.hangers.front * 1e3:.0f} mm, "
@@ -61,6 +63,8 @@ def summary(rig: Rig) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.config import load_rig
+
     rig = load_rig(args.rig, args.calibration)
     print(summary(rig))
     print("ok")

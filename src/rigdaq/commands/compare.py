@@ -5,9 +5,6 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rigdaq.report.comparison import compare_run, comparison_markdown, write_comparison
-from rigdaq.report.outputs import stderr_progress
-
 
 def register(sub: Any) -> None:
     p = sub.add_parser("compare", help="compare EPLS models and NN emulators on a run")
@@ -23,6 +20,9 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.report.comparison import compare_run, comparison_markdown, write_comparison
+    from rigdaq.report.outputs import stderr_progress
+
     result = compare_run(
         args.run,
         step=args.step,

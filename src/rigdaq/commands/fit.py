@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rigdaq.analysis.epls import MODELS
-from rigdaq.report.fit_report import fit_run, fit_text, write_fit
-from rigdaq.report.outputs import stderr_progress
+#: The EPLS formulations a command can fit, named as ``rigdaq.analysis.epls.MODELS`` names them
+#: (spelled out so that building the parser imports no numerical code; a test pins the two).
+MODEL_NAMES = ("elastic-linear", "elastic-nonlinear", "smooth")
 
 
 def register(sub: Any) -> None:
@@ -16,7 +16,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--model",
         default="elastic-nonlinear",
-        choices=tuple(MODELS),
+        choices=MODEL_NAMES,
         help="EPLS formulation (default elastic-nonlinear)",
     )
     add_bootstrap_option(p)
@@ -43,6 +43,9 @@ def add_bootstrap_option(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.report.fit_report import fit_run, fit_text, write_fit
+    from rigdaq.report.outputs import stderr_progress
+
     progress = stderr_progress("fit")
     result = fit_run(
         args.run,

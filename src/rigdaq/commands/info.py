@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rigdaq.record.run import RunInfo, run_info
+if TYPE_CHECKING:
+    from rigdaq.record.run import RunInfo
 
 
 def register(sub: Any) -> None:
@@ -45,5 +46,7 @@ def summary(info: RunInfo) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.record.run import run_info
+
     print(summary(run_info(args.run)))
     return 0

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rigdaq.record.run import RunInfo, list_runs
+if TYPE_CHECKING:
+    from rigdaq.record.run import RunInfo
 
 
 def register(sub: Any) -> None:
@@ -27,6 +28,8 @@ def line(info: RunInfo) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.record.run import list_runs
+
     runs = list_runs(args.dir)
     if not runs:
         print(f"no runs in {args.dir}")

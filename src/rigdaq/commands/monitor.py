@@ -21,19 +21,16 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TextIO
 
-import numpy as np
-
-from rigdaq.bus.acquire import Acquisition
-from rigdaq.bus.busload import frame_bits
-from rigdaq.bus.codec import BlockEncoder
-from rigdaq.bus.open import open_bus
-from rigdaq.bus.pipeline import ConvertedBlock
-from rigdaq.bus.setpoint import MODE_HOLD, SetpointStream
-from rigdaq.config.can import CanConfig
-from rigdaq.config.rig import Rig, load_rig
 from rigdaq.errors import ConfigError, RigdaqError
 
 if TYPE_CHECKING:
+    import numpy as np
+
+    from rigdaq.bus.acquire import Acquisition
+    from rigdaq.bus.pipeline import ConvertedBlock
+    from rigdaq.bus.setpoint import SetpointStream
+    from rigdaq.config.can import CanConfig
+    from rigdaq.config.rig import Rig
     from rigdaq.sim.actuator import Servo
 
 TARE_S = 0.5
@@ -72,6 +69,8 @@ class Stats:
     tripped: int = 0
 
     def add(self, c: ConvertedBlock, tripped: np.ndarray | None) -> None:
+        import numpy as np
+
         if len(c) == 0:
             return
         self.samples += len(c)
@@ -138,6 +137,8 @@ def _cells_line(c: ConvertedBlock) -> list[str]:
 
 
 def _rates(acq: Acquisition, prev: dict[str, int], dt: float) -> tuple[str, float]:
+    from rigdaq.bus.busload import frame_bits
+
     now = dict(acq.health.messages)
     rates = {m: (n - prev.get(m, 0)) / dt for m, n in now.items()}
     prev.clear()
@@ -226,6 +227,7 @@ class _Session:
     """Buses, virtual rig, acquisition and setpoint stream of one monitor run."""
 
     def __init__(self, rig: Rig, args: argparse.Namespace) -> None:
+        from rigdaq.bus.acquire import Acquisition
         from rigdaq.bus.pipeline import converter_for
         from rigdaq.sim.loopback import on_channel
 
@@ -241,6 +243,7 @@ class _Session:
 
     def start(self) -> None:
         if self.args.virtual:
+            from rigdaq.bus.open import open_bus
             from rigdaq.sim.rig import VirtualRig
 
             if self.rig.simulation is None:
@@ -259,6 +262,10 @@ class _Session:
         self.acq.start()
 
     def drive(self) -> None:
+        from rigdaq.bus.codec import BlockEncoder
+        from rigdaq.bus.open import open_bus
+        from rigdaq.bus.setpoint import SetpointStream
+
         a = self.args
         sp = self.cfg.setpoint
         bus_cfg = self.cfg.bus(sp.bus)
@@ -276,6 +283,8 @@ class _Session:
     def hold_when_done(self) -> None:
         """Once the sine is exhausted its counter freezes: switch to hold before the actuator's
         counter watchdog (100 ms) trips it."""
+        from rigdaq.bus.setpoint import MODE_HOLD
+
         if self.stream is not None and self.stream.exhausted and self.stream.mode != MODE_HOLD:
             self.stream.mode = MODE_HOLD
 
@@ -289,6 +298,8 @@ class _Session:
 
 def _try_tare(session: _Session, parts: list[dict[str, np.ndarray]], started: float) -> bool:
     """Tare on the samples at rest once ``TARE_S`` has passed, then start the drive."""
+    import numpy as np
+
     n = sum(len(p[session.rig.cells[0]]) for p in parts)
     if time.monotonic() - started < TARE_S or n == 0:
         return False
@@ -299,6 +310,8 @@ def _try_tare(session: _Session, parts: list[dict[str, np.ndarray]], started: fl
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.config.rig import load_rig
+
     rig = load_rig(args.rig)
     session = _Session(rig, args)
     out = sys.stdout

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rigdaq.record.process import process_run
-
 
 def register(sub: Any) -> None:
     p = sub.add_parser("process", help="re-derive a run's HDF5 file from its MCAP")
@@ -16,6 +14,8 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.record.process import process_run
+
     res = process_run(args.run, args.calibration)
     lost = res.link_health.get("frames_lost", 0)
     print(f"wrote {res.path}: {res.rows} samples from {res.frames} frames, {lost} frames lost")

@@ -5,8 +5,6 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rigdaq.record.recover import recover_run
-
 
 def register(sub: Any) -> None:
     p = sub.add_parser("recover", help="recover an unfinished run (valid MCAP + HDF5)")
@@ -15,6 +13,8 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.record.recover import recover_run
+
     report, h5 = recover_run(args.run)
     print(report.summary())
     print(f"wrote {report.target}" + (f" and {h5}" if h5 else ""))

@@ -5,10 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rigdaq.analysis.epls import MODELS
-from rigdaq.commands.fit import add_bootstrap_option
-from rigdaq.report.outputs import stderr_progress
-from rigdaq.report.run_report import write_report
+from rigdaq.commands.fit import MODEL_NAMES, add_bootstrap_option
 
 
 def register(sub: Any) -> None:
@@ -17,7 +14,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--model",
         default="elastic-nonlinear",
-        choices=tuple(MODELS),
+        choices=MODEL_NAMES,
         help="EPLS formulation to fit and overlay (default elastic-nonlinear)",
     )
     add_bootstrap_option(p)
@@ -28,6 +25,9 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.report.outputs import stderr_progress
+    from rigdaq.report.run_report import write_report
+
     report = write_report(
         args.run,
         model=args.model,

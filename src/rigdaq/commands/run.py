@@ -6,14 +6,13 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
-from rigdaq.config import load_rig
-from rigdaq.config.sequence import load_sequence
 from rigdaq.errors import ConfigError
-from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
-from rigdaq.sequence.runner import Progress, Runner, RunResult
-from rigdaq.signals import parse_library
+
+if TYPE_CHECKING:
+    from rigdaq.sequence.drivers import Driver
+    from rigdaq.sequence.runner import Progress, RunResult
 
 
 def register(sub: Any) -> None:
@@ -69,6 +68,7 @@ def _library(path: str) -> tuple[Any, Path | None]:
     if not p.is_file():
         return None, None  # the built-in library (identical to rigs/signals.yaml)
     from rigdaq.config._reader import load_yaml
+    from rigdaq.signals import parse_library
 
     return parse_library(load_yaml(p), str(p)), p
 
@@ -93,6 +93,11 @@ def summary(r: RunResult) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.config import load_rig
+    from rigdaq.config.sequence import load_sequence
+    from rigdaq.sequence.drivers import RealtimeDriver, SteppedDriver
+    from rigdaq.sequence.runner import Runner
+
     rig = load_rig(args.rig)
     seq = load_sequence(args.sequence)
     library, lib_path = _library(args.signals)

@@ -9,22 +9,16 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
-
-import numpy as np
-import yaml
-from numpy.typing import NDArray
+from typing import TYPE_CHECKING, Any
 
 from rigdaq import __version__
 from rigdaq.errors import ConfigError, RigdaqError
-from rigdaq.signals import (
-    DEFAULT_LIBRARY,
-    UNITS,
-    SignalDefinition,
-    SignalLibrary,
-    default_library,
-    parse_library,
-)
+
+if TYPE_CHECKING:
+    import numpy as np
+    from numpy.typing import NDArray
+
+    from rigdaq.signals import SignalDefinition, SignalLibrary
 
 DEFAULT_PATH = Path("rigs") / "signals.yaml"
 BUILT_IN = "<built-in signal library>"
@@ -58,6 +52,10 @@ def register(sub: Any) -> None:
 
 def load_library(path: str | None) -> tuple[SignalLibrary, dict[str, Any], str]:
     """The parsed library, its plain dict and where it came from."""
+    import yaml
+
+    from rigdaq.signals import DEFAULT_LIBRARY, default_library, parse_library
+
     if path is None and not DEFAULT_PATH.is_file():
         return default_library(), DEFAULT_LIBRARY, BUILT_IN
     source = Path(path) if path is not None else DEFAULT_PATH
@@ -115,6 +113,8 @@ def run_export(args: argparse.Namespace) -> int:
     else:
         attrs = _attributes(definition, data, source, rate, args.seed)
         _write_hdf5(out, definition, t, y, attrs, args.force)
+    from rigdaq.signals import UNITS
+
     unit = UNITS[definition.quantity]
     print(
         f"wrote {out}: signal {args.name}, {t.size} samples at {rate:g} Hz, {t[-1]:g} s,"
@@ -148,6 +148,8 @@ def _plot_png(
 def _csv_bytes(
     definition: SignalDefinition, t: NDArray[np.float64], y: NDArray[np.float64]
 ) -> bytes:
+    from rigdaq.signals import UNITS
+
     header = f"time_s,{definition.quantity}_{UNITS[definition.quantity]}\n"
     rows = "".join(f"{a:.10g},{b:.10g}\n" for a, b in zip(t.tolist(), y.tolist(), strict=True))
     return (header + rows).encode()
@@ -193,6 +195,8 @@ def _write_hdf5(
     force: bool,
 ) -> None:
     import h5py
+
+    from rigdaq.signals import UNITS
 
     if out.exists() and not force:
         raise RigdaqError(f"{out} exists; refusing to overwrite it (use --force)")

@@ -11,18 +11,12 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rigdaq.analysis.beam import (
-    FULL_LENGTH,
-    REGIMES,
-    combine_sae,
-    layered_second_moment,
-    sae_layered_stiffness,
-    stack_stiffness,
-)
-from rigdaq.config._reader import Node, load_yaml
 from rigdaq.errors import ConfigError
+
+if TYPE_CHECKING:
+    from rigdaq.config._reader import Node
 
 SCHEMA = "spring/1"
 CLAMPINGS = ("ideal", "none", "intermediate")
@@ -73,12 +67,16 @@ class SpringStack:
 
 
 def _reach(node: Node, name: str) -> float:
+    from rigdaq.analysis.beam import FULL_LENGTH
+
     if node.raw(name) == "full":
         return FULL_LENGTH
     return node.quantity(name, "length", positive=True)
 
 
 def _blades(top: Node) -> tuple[BladeGroup, ...]:
+    from rigdaq.config._reader import Node
+
     items = top.raw("blades")
     if not isinstance(items, list) or not items:
         raise top.error("blades", "a non-empty list of {count, front, rear} blade groups")
@@ -95,6 +93,8 @@ def _blades(top: Node) -> tuple[BladeGroup, ...]:
 
 def parse_spring(path: Path, data: Any) -> SpringStack:
     """Validate the YAML content of a spring file; every refusal is a ConfigError."""
+    from rigdaq.config._reader import Node
+
     top = Node(path, data)
     top.only("rigdaq", "name", "description", "youngs_modulus", "blade", "hangers", "clamp",
              "stiffening_factor", "blades")  # fmt: skip
@@ -140,6 +140,8 @@ def _check_geometry(spring: SpringStack, top: Node, clamp: Node) -> None:
 
 def load_spring(path: str | Path) -> SpringStack:
     """Read (``yaml.safe_load``) and validate a spring file."""
+    from rigdaq.config._reader import load_yaml
+
     p = Path(path)
     return parse_spring(p, load_yaml(p))
 
@@ -158,6 +160,8 @@ class StiffnessRow:
 
 def stiffness_rows(spring: SpringStack) -> list[StiffnessRow]:
     """Front, rear and Eq B.5 stiffness for every clamping assumption and regime."""
+    from rigdaq.analysis.beam import REGIMES, combine_sae, stack_stiffness
+
     rows = []
     for clamping in CLAMPINGS:
         clamp = spring.clamp(clamping)
@@ -174,6 +178,8 @@ def stiffness_rows(spring: SpringStack) -> list[StiffnessRow]:
 
 def sae_estimate(spring: SpringStack, clamping: str) -> float:
     """SAE Eq B.3 per half (sum of all blades' I at the clamp), combined by Eq B.5 [N/m]."""
+    from rigdaq.analysis.beam import combine_sae, layered_second_moment, sae_layered_stiffness
+
     clamp = spring.clamp(clamping)
     i_total = layered_second_moment(spring.width, spring.thickness, spring.blade_count)
     ka, kb = (

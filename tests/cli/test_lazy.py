@@ -1,0 +1,106 @@
+"""The CLI starts without its heavy dependencies: ``python -m rigdaq``, lazy imports, and a
+broken dependency that breaks only the commands that use it."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rigdaq import __version__
+from rigdaq.cli import COMMANDS
+
+ROOT = Path(__file__).resolve().parents[2]
+RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
+#: Packages no command may import before its handler runs.
+HEAVY = (
+    "numpy",
+    "scipy",
+    "numba",
+    "matplotlib",
+    "can",
+    "cantools",
+    "h5py",
+    "mcap",
+    "yaml",
+    "asammdf",
+    "pyarrow",
+    "foxglove",
+    "websockets",
+)
+
+
+def python(code: str, *args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", code, *args],
+        capture_output=True,
+        text=True,
+        check=False,
+        cwd=ROOT,
+    )
+
+
+def blocked(packages: tuple[str, ...], argv: list[str]) -> subprocess.CompletedProcess[str]:
+    """``rigdaq ARGV`` in a process where ``packages`` cannot be imported (as if broken)."""
+    code = (
+        "import sys\n"
+        f"for name in {list(packages)!r}:\n"
+        "    sys.modules[name] = None\n"
+        "from rigdaq.cli import main\n"
+        f"sys.exit(main({argv!r}))\n"
+    )
+    return python(code)
+
+
+def test_python_dash_m_rigdaq_prints_the_version():
+    proc = subprocess.run(
+        [sys.executable, "-m", "rigdaq", "--version"], capture_output=True, text=True, check=True
+    )
+    assert proc.stdout.strip() == f"rigdaq {__version__}"
+
+
+def test_building_the_parser_imports_no_heavy_package():
+    code = (
+        "import sys\n"
+        "from rigdaq.cli import build_parser\n"
+        "build_parser()\n"
+        f"print(' '.join(m for m in {HEAVY!r} if m in sys.modules))\n"
+    )
+    proc = python(code)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == ""
+
+
+@pytest.mark.parametrize("command", COMMANDS)
+def test_help_of_every_command_works_without_heavy_packages(command):
+    proc = blocked(HEAVY, [command, "--help"])
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.startswith(f"usage: rigdaq {command}")
+
+
+def test_a_broken_dependency_breaks_only_its_command(tmp_path):
+    ok = blocked(("matplotlib",), ["check", str(RIG)])
+    assert ok.returncode == 0, ok.stderr
+    assert ok.stdout.strip().endswith("ok")
+    broken = blocked(("matplotlib",), ["signals", "plot", "1", "--out", str(tmp_path / "1.png")])
+    assert broken.returncode == 2
+    assert "Traceback" not in broken.stderr
+    assert broken.stderr.count("\n") == 1
+    assert broken.stderr.startswith(
+        "rigdaq signals: error: this command needs the Python package 'matplotlib'"
+    )
+    assert not (tmp_path / "1.png").exists()
+
+
+def test_debug_shows_the_import_error_traceback(tmp_path):
+    out = str(tmp_path / "1.png")
+    proc = blocked(("matplotlib",), ["--debug", "signals", "plot", "1", "--out", out])
+    assert proc.returncode == 1
+    assert "Traceback" in proc.stderr and "ModuleNotFoundError" in proc.stderr
+
+
+def test_model_names_match_the_fitting_code():
+    from rigdaq.analysis.epls import MODELS
+    from rigdaq.commands.fit import MODEL_NAMES
+
+    assert MODEL_NAMES == tuple(MODELS)
