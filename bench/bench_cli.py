@@ -21,15 +21,15 @@ CASES = {
 }
 
 
+def _run(argv: list[str]) -> None:
+    subprocess.run(argv, capture_output=True, check=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=7, help="runs per command (best is kept)")
     args = ap.parse_args()
-    times = {
-        name: best(lambda argv=argv: subprocess.run(argv, capture_output=True, check=True),
-                   args.repeat)  # fmt: skip
-        for name, argv in CASES.items()
-    }
+    times = {name: best(lambda argv=argv: _run(argv), args.repeat) for name, argv in CASES.items()}
     base = times["python -c pass"]
     for name, t in times.items():
         print(f"{name:<22} {t * 1e3:7.1f} ms  {t / base:5.1f} x python -c pass")

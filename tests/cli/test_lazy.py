@@ -103,4 +103,4 @@ def test_model_names_match_the_fitting_code():
     from rigdaq.analysis.epls import MODELS
     from rigdaq.commands.fit import MODEL_NAMES
 
-    assert MODEL_NAMES == tuple(MODELS)
+    assert tuple(MODELS) == MODEL_NAMES
