@@ -23,6 +23,7 @@ COMMANDS = (
     "calibrate",
     "check",
     "compare",
+    "export",
     "fit",
     "info",
     "ls",
