@@ -25,6 +25,7 @@ COMMANDS = (
     "compare",
     "export",
     "fit",
+    "importlog",
     "info",
     "ls",
     "monitor",

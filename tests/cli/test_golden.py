@@ -6,19 +6,28 @@ rewrite them with ``RIGDAQ_UPDATE_GOLDEN=1 pytest tests/cli`` and review the dif
 added to ``COMMANDS`` needs its ``help-<name>.txt`` made the same way.
 """
 
+import argparse
 import os
 import re
 from pathlib import Path
 
 import pytest
 
-from rigdaq.cli import COMMANDS, main
+from rigdaq.cli import build_parser, main
 
 ROOT = Path(__file__).resolve().parents[2]
 GOLDEN = Path(__file__).resolve().parent / "golden"
 UPDATE = os.environ.get("RIGDAQ_UPDATE_GOLDEN") == "1"
+
+
+def command_names() -> list[str]:
+    """The subcommands as the parser names them (a module's name may differ: importlog)."""
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    return list(sub.choices)
+
+
 #: Help pages: each command, and each action of a command that has actions.
-PAGES = [(c,) for c in COMMANDS] + [("signals", a) for a in ("list", "plot", "export")]
+PAGES = [(c,) for c in command_names()] + [("signals", a) for a in ("list", "plot", "export")]
 
 
 def matches_golden(name: str, text: str) -> None:

@@ -1,6 +1,7 @@
 """The CLI starts without its heavy dependencies: ``python -m rigdaq``, lazy imports, and a
 broken dependency that breaks only the commands that use it."""
 
+import argparse
 import subprocess
 import sys
 from pathlib import Path
@@ -8,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from rigdaq import __version__
-from rigdaq.cli import COMMANDS
+from rigdaq.cli import build_parser
 
 ROOT = Path(__file__).resolve().parents[2]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
@@ -28,6 +29,12 @@ HEAVY = (
     "foxglove",
     "websockets",
 )
+
+
+def command_names() -> list[str]:
+    """The subcommands as the parser names them (a module's name may differ: importlog)."""
+    (sub,) = [a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction)]
+    return list(sub.choices)
 
 
 def python(code: str, *args: str) -> subprocess.CompletedProcess[str]:
@@ -71,7 +78,7 @@ def test_building_the_parser_imports_no_heavy_package():
     assert proc.stdout.strip() == ""
 
 
-@pytest.mark.parametrize("command", COMMANDS)
+@pytest.mark.parametrize("command", command_names())
 def test_help_of_every_command_works_without_heavy_packages(command):
     proc = blocked(HEAVY, [command, "--help"])
     assert proc.returncode == 0, proc.stderr

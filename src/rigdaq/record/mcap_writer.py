@@ -289,6 +289,22 @@ class FrameRecorder:
         """Queue a metadata record (written at once, outside chunks)."""
         return self._offer(("metadata", name, dict(data)), 0, None)
 
+    def wait_room(self, frames: int) -> None:
+        """Block until ``frames`` more fit in the queue (for offline writers such as an import,
+        which must not outrun the writer; the live paths never call it).
+
+        Raises
+        ------
+        RecordingError
+            The writer has stopped on an error.
+        """
+        with self._cond:
+            while (
+                self._error is None and self._queued and self._queued + frames > self.queue_frames
+            ):
+                self._cond.wait(0.1)
+        self.check()
+
     def check(self) -> None:
         """Raise the writer's :class:`RecordingError` if it has stopped on an error."""
         if self._error is not None:
@@ -340,6 +356,7 @@ class FrameRecorder:
                         if self._error is not None and k >= self._pos:
                             lost = self._stats.frames_lost
                             lost[item[1]] = lost.get(item[1], 0) + len(item[2])
+                self._cond.notify_all()
             if stop:
                 return
 
