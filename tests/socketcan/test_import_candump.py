@@ -4,7 +4,6 @@ frames written by python-can's BLF writer (the host suite proves BLF imports equ
 
 from __future__ import annotations
 
-import signal
 import subprocess
 from pathlib import Path
 
@@ -45,7 +44,7 @@ def test_candump_log_imports_like_the_same_frames_in_blf(
     sent = frames.to_messages(channel=vcan_channel)
     before = raw_receivers(vcan_channel)
     with subprocess.Popen(
-        [can_utils["candump"], "-l", vcan_channel],
+        [can_utils["candump"], "-l", "-n", str(len(sent)), vcan_channel],
         cwd=tmp_path,
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
@@ -55,9 +54,7 @@ def test_candump_log_imports_like_the_same_frames_in_blf(
             wait_for_receivers(vcan_channel, before, candump)
             for msg in sent:
                 vcan_bus.send(msg, timeout=LIMIT)
-            # candump reads its socket buffer (8 MiB in the VM) empty before it sees SIGINT
-            candump.send_signal(signal.SIGINT)
-            out, _ = candump.communicate(timeout=LIMIT)
+            out, _ = candump.communicate(timeout=LIMIT)  # -n: it exits after the last frame
         finally:
             candump.kill()
     (log,) = tmp_path.glob("candump-*.log")
