@@ -90,7 +90,8 @@ def test_python_mcap_reader_in_a_separate_process(
     for topic, frames in sent.items():
         assert res["counts"][topic] == len(frames)
         rows = res["frames"][topic]
-        assert [r[0] for r in rows] == frames.t_ns.tolist() == [r[1] for r in rows]
+        assert [r[0] for r in rows] == frames.t_ns.tolist()
+        assert all(r[1] <= r[0] for r in rows)  # a block's log time: its first frame's
         assert [r[2] for r in rows] == list(range(len(frames)))
         assert [r[3] for r in rows] == frames.id.tolist()
         assert [r[5] for r in rows] == [
@@ -134,11 +135,12 @@ def test_typescript_mcap_reader(recorded: tuple[Path, dict[str, Frames]]) -> Non
     total = sum(res["perTopic"].values())
     assert res["indexed"] == {"messages": total, "chunks": res["indexed"]["chunks"]}
     for topic, frames in sent.items():
-        assert res["perTopic"][topic] == len(frames)
+        assert res["frames"][topic] == len(frames)  # frames in block messages (protobufjs)
         first = res["first"][topic]
         assert first["sequence"] == 0 and int(first["logTime"]) == frames.t_ns[0]
-        assert first["json"]["data"] == frames.data[0, : frames.dlc[0]].tolist()
-        assert first["json"]["timestamp"]["nsec"] == frames.t_ns[0] % 10**9
+        block = first["block"]
+        assert int(block["t0"]) == frames.t_ns[0] and block["id"] == frames.id[0]
+        assert block["data"] == frames.data[0, : frames.dlc[0]].tolist()
 
 
 def test_python_can_messages_are_recorded(tmp_path: Path) -> None:
@@ -159,8 +161,8 @@ def test_python_can_messages_are_recorded(tmp_path: Path) -> None:
     path = tmp_path / "m.mcap"
     with FrameRecorder(path) as rec:
         rec.put_sent("rig", msgs)
-    (run,) = McapRunReader(path).frame_runs()
-    back = run.frames.to_messages()
+    runs = list(McapRunReader(path).frame_runs())
+    back = Frames.concatenate(r.frames for r in runs).to_messages()
     for a, b in zip(msgs, back, strict=True):
         assert a.equals(b, timestamp_delta=1e-9)
 

@@ -140,24 +140,32 @@ class McapFile:
         self._write(MAGIC)
         self._write(self._record(Header(profile=PROFILE, library=LIBRARY)))
 
-    def register_schema(self, name: str, schema: Mapping[str, Any]) -> int:
-        """A JSON schema (encoding ``jsonschema``); returns its id."""
+    def register_schema(
+        self, name: str, schema: Mapping[str, Any] | bytes, encoding: str = "jsonschema"
+    ) -> int:
+        """A schema: a JSON schema (a mapping), or ``schema`` bytes as they are (a protobuf
+        FileDescriptorSet with ``encoding="protobuf"``, say); returns its id."""
         sid = len(self.schemas) + 1
-        s = Schema(id=sid, name=name, encoding="jsonschema", data=json.dumps(schema).encode())
+        data = schema if isinstance(schema, bytes) else json.dumps(schema).encode()
+        s = Schema(id=sid, name=name, encoding=encoding, data=data)
         self.schemas[sid] = s
         self.stats.schema_count += 1
         self._write(self._record(s))
         return sid
 
     def register_channel(
-        self, topic: str, schema_id: int, metadata: Mapping[str, str] | None = None
+        self,
+        topic: str,
+        schema_id: int,
+        metadata: Mapping[str, str] | None = None,
+        message_encoding: str = "json",
     ) -> int:
-        """A JSON-encoded channel; returns its id."""
+        """A channel (JSON-encoded unless ``message_encoding`` says otherwise); returns its id."""
         cid = len(self.channels) + 1
         c = Channel(
             id=cid,
             topic=topic,
-            message_encoding="json",
+            message_encoding=message_encoding,
             schema_id=schema_id,
             metadata=dict(metadata or {}),
         )

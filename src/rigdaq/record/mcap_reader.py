@@ -3,9 +3,11 @@
 rigdaq reads its files with its own record parser rather than the ``mcap`` readers: the
 standard ``make_reader`` refuses a truncated file, and the non-seeking reader decodes one
 message at a time. :class:`McapRunReader` walks the records in file order, decompresses each
-chunk, cuts runs of same-length message records with numpy and parses frame payloads by
-position (:mod:`rigdaq.record.canjson`). A file that ends early (kill -9) is read up to its last
-complete record and ``truncated`` says so; nothing is ever loaded whole.
+chunk, cuts runs of same-length message records with numpy and parses frame payloads: blocks of
+frames (:mod:`rigdaq.record.canblock`, protobuf) or, in recordings made before it, one JSON
+frame per message parsed by position (:mod:`rigdaq.record.canjson`). A file that ends early
+(kill -9) is read up to its last complete record and ``truncated`` says so; nothing is ever
+loaded whole.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from mcap.records import Channel, Metadata, Schema
 from numpy.typing import NDArray
 
 from rigdaq.errors import RecordingError
+from rigdaq.record import canblock
 from rigdaq.record.canjson import decode_frames
 from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_format import MAGIC, OP_MESSAGE
@@ -52,6 +55,22 @@ class MessageRun:
 
     def __len__(self) -> int:
         return int(self.payload.shape[0])
+
+    def frame_counts(self) -> NDArray[np.int64]:
+        """CAN frames in each message: one in the JSON encoding, a block in ``CanFrameBlock``."""
+        if self.channel.message_encoding != canblock.MESSAGE_ENCODING:
+            return np.ones(len(self), np.int64)
+        counts = [canblock.block_frame_count(row.tobytes()) for row in self.payload]
+        return np.array(counts, np.int64)
+
+    def frames(self) -> tuple[NDArray[np.int64], Frames]:
+        """The frames of a frame channel's messages, with their sequence numbers (frames are
+        numbered per channel; a block message's sequence is that of its first frame)."""
+        if self.channel.message_encoding != canblock.MESSAGE_ENCODING:
+            return self.sequence, decode_frames(np.ascontiguousarray(self.payload))
+        blocks = [canblock.decode_block(row.tobytes()) for row in self.payload]
+        seq = [s + np.arange(len(b)) for s, b in zip(self.sequence.tolist(), blocks, strict=True)]
+        return np.concatenate(seq), Frames.concatenate(blocks)
 
 
 @dataclass(frozen=True)
@@ -231,8 +250,7 @@ class McapRunReader:
                     rec.channel.topic,
                     md.get("bus", rec.channel.topic.split("/")[2]),
                     direction,
-                    rec.sequence,
-                    decode_frames(np.ascontiguousarray(rec.payload)),
+                    *rec.frames(),
                 )
 
     def metadata(self) -> list[Metadata]:

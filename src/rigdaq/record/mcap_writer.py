@@ -10,11 +10,15 @@ fsyncs the file, so a kill -9 or a power loss costs at most the frames of the la
 writer; ``check()`` then raises :class:`~rigdaq.errors.RecordingError` in the caller, and
 everything written before stays readable.
 
-Channels (all JSON, with a JSON schema, so Foxglove opens them):
+Channels (each with its schema embedded, so Foxglove opens them):
 
 - ``/can/<bus>/rx`` and ``/can/<bus>/tx``: every received and sent frame, one channel per bus
-  and direction (schema ``rigdaq.CanFrame``); the MCAP ``sequence`` counts the frames of each
-  channel 0, 1, 2, ... with no gap, which recovery checks.
+  and direction; each block of frames handed to the recorder is one protobuf message
+  (schema ``rigdaq.CanFrameBlock``, columnar, :mod:`rigdaq.record.canblock`); a message's MCAP
+  ``sequence`` is the number of frames of its channel before it, so the frames are numbered
+  0, 1, 2, ... with no gap, which recovery checks. (Recordings made before this encoding have
+  one JSON message per frame, schema ``rigdaq.CanFrame``; the reader reads both.)
+- the other channels are JSON with a JSON schema:
 - ``/decoded/<name>``: decoded samples decimated to ``display_rate`` (schema
   ``rigdaq.Samples``).
 - ``/rigdaq/events``: run events (step start/end, tare, abort, recorder loss; schema
@@ -42,7 +46,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rigdaq.bus.codec import FrameBlock
 from rigdaq.errors import RecordingError
-from rigdaq.record.canjson import FRAME_SCHEMA, encode_frames
+from rigdaq.record import canblock
 from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_file import McapFile
 
@@ -217,14 +221,19 @@ class FrameRecorder:
     def _begin(self, metadata: Mapping[str, Mapping[str, str]]) -> None:
         f = self._file
         f.start()
-        self._frame_schema = f.register_schema("rigdaq.CanFrame", FRAME_SCHEMA)
+        self._frame_schema = f.register_schema(
+            canblock.SCHEMA_NAME, canblock.file_descriptor_set(), canblock.SCHEMA_ENCODING
+        )
         self._samples_schema = f.register_schema("rigdaq.Samples", SAMPLES_SCHEMA)
         event_schema = f.register_schema("rigdaq.Event", EVENT_SCHEMA)
         for bus in self.buses:
             for d in DIRECTIONS:
                 topic = frame_topic(bus, d)
                 self._channels[topic] = f.register_channel(
-                    topic, self._frame_schema, {"bus": bus, "direction": d}
+                    topic,
+                    self._frame_schema,
+                    {"bus": bus, "direction": d},
+                    canblock.MESSAGE_ENCODING,
                 )
         self._channels[EVENTS_TOPIC] = f.register_channel(EVENTS_TOPIC, event_schema)
         for name, data in metadata.items():
@@ -394,9 +403,14 @@ class FrameRecorder:
             self._stats.frames_synced = dict(self._stats.frames_written)
 
     def _write_frames(self, topic: str, frames: Frames) -> None:
-        self._file.add_messages(self._channels[topic], frames.t_ns, encode_frames(frames))
+        cid = self._channels[topic]
         w = self._stats.frames_written
-        w[topic] = w.get(topic, 0) + len(frames)
+        for block in canblock.split_blocks(frames):
+            payload = np.frombuffer(canblock.encode_block(block), np.uint8)[None, :]
+            first = np.array([w.get(topic, 0)], np.int64)
+            t0 = np.array([block.t_ns.min()], np.int64)  # the block's t0_ns
+            self._file.add_messages(cid, t0, payload, first)
+            w[topic] = w.get(topic, 0) + len(block)
 
     def _samples_channel(self, topic: str) -> int:
         if topic not in self._channels:

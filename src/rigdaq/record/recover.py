@@ -94,10 +94,10 @@ def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
     next_seq: dict[str, int] = {}
     for rec in reader.records():
         if isinstance(rec, Schema) and rec.id not in schema_ids:
-            schema_ids[rec.id] = out.register_schema(rec.name, json.loads(rec.data or b"{}"))
+            schema_ids[rec.id] = out.register_schema(rec.name, bytes(rec.data), rec.encoding)
         elif isinstance(rec, Channel) and rec.id not in ids:
             ids[rec.id] = out.register_channel(
-                rec.topic, schema_ids.get(rec.schema_id, 0), rec.metadata
+                rec.topic, schema_ids.get(rec.schema_id, 0), rec.metadata, rec.message_encoding
             )
         elif isinstance(rec, Metadata):
             out.add_metadata(rec.name, rec.metadata)
@@ -118,12 +118,13 @@ def _copy_run(
     report.messages += len(run)
     if not topic.startswith("/can/"):
         return
-    report.frames[topic] = report.frames.get(topic, 0) + len(run)
-    expect = next_seq.get(topic, 0)
-    seq = np.concatenate([[expect - 1], run.sequence])
-    for j in np.flatnonzero(np.diff(seq) != 1).tolist():
-        report.gaps.append((topic, int(seq[j]), int(seq[j + 1] - seq[j] - 1)))
-    next_seq[topic] = int(run.sequence[-1]) + 1
+    counts = run.frame_counts()  # a message holds one frame (JSON) or a block of them
+    report.frames[topic] = report.frames.get(topic, 0) + int(counts.sum())
+    ends = run.sequence + counts  # the sequence each message's successor must have
+    expected = np.concatenate([[next_seq.get(topic, 0)], ends[:-1]])
+    for j in np.flatnonzero(run.sequence != expected).tolist():
+        report.gaps.append((topic, int(expected[j] - 1), int(run.sequence[j] - expected[j])))
+    next_seq[topic] = int(ends[-1])
     lo, hi = int(run.log_time.min()), int(run.log_time.max())
     report.first_ns = lo if report.first_ns is None else min(report.first_ns, lo)
     report.last_ns = hi if report.last_ns is None else max(report.last_ns, hi)
