@@ -79,6 +79,9 @@ SAMPLES_SCHEMA: dict[str, Any] = {
     "additionalProperties": {"type": ["number", "null"]},
 }
 DIRECTIONS = ("rx", "tx")
+#: Queued frames that wake the writer at once; fewer wait for it (a quarter of the flush
+#: interval at most), so it writes in batches and holds the GIL in few, longer turns.
+WAKE_FRAMES = 4096
 FrameInput = Frames | FrameBlock | Sequence[can.Message]
 
 
@@ -207,7 +210,8 @@ class FrameRecorder:
         self._next_tick: dict[str, int] = {}
         self._reported_lost: dict[str, int] = {}
         self._chunk_opened: float | None = None
-        self._pos = 0
+        self._written: set[int] = set()
+        self._queued_since = 0.0
         self._closed = False
         self._thread = threading.Thread(target=self._run, name="rigdaq-recorder", daemon=True)
         try:
@@ -248,10 +252,13 @@ class FrameRecorder:
                     lost = self._stats.frames_lost
                     lost[topic] = lost.get(topic, 0) + frames
                 return False
+            if not self._queue:
+                self._queued_since = time.monotonic()
             self._queue.append(item)
             self._queued += frames
             self._stats.queue_high_water = max(self._stats.queue_high_water, self._queued)
-            self._cond.notify()
+            if item[0] in ("event", "metadata") or self._queued >= WAKE_FRAMES:
+                self._cond.notify()
             return True
 
     def put_frames(self, bus: str, frames: FrameInput, direction: str = "rx") -> bool:
@@ -344,49 +351,65 @@ class FrameRecorder:
     def _run(self) -> None:
         while True:
             with self._cond:
-                if not self._queue and not self._stop:
+                if not self._stop and not self._urgent():
                     self._cond.wait(self._wait_time())
                 items = list(self._queue)
                 self._queue.clear()
                 stop = self._stop
-            self._pos = 0
+            self._written = set()
             if self._error is None:
                 try:
                     self._write_items(items)
                     self._maybe_flush(stop)
                 except (OSError, RecordingError) as exc:
                     self._fail(exc)
-            else:
-                self._pos = 0
             with self._cond:
                 for k, item in enumerate(items):
                     if item[0] == "frames":
                         self._queued -= len(item[2])
-                        if self._error is not None and k >= self._pos:
+                        if self._error is not None and k not in self._written:
                             lost = self._stats.frames_lost
                             lost[item[1]] = lost.get(item[1], 0) + len(item[2])
                 self._cond.notify_all()
             if stop:
                 return
 
+    def _urgent(self) -> bool:
+        """Work the writer must do now: an event or metadata, or WAKE_FRAMES frames queued."""
+        return self._queued >= WAKE_FRAMES or any(
+            i[0] in ("event", "metadata") for i in self._queue
+        )
+
     def _wait_time(self) -> float:
-        if self._chunk_opened is None:
-            return self.flush_interval
-        return max(0.0, self._chunk_opened + self.flush_interval - time.monotonic())
+        """Until the open chunk is due, or the oldest queued item has waited a quarter of the
+        flush interval (so nothing waits longer than the documented bound)."""
+        now = time.monotonic()
+        due = [self.flush_interval]
+        if self._chunk_opened is not None:
+            due.append(self._chunk_opened + self.flush_interval - now)
+        if self._queue:
+            due.append(self._queued_since + self.flush_interval / 4 - now)
+        return max(0.0, min(due))
 
     def _write_items(self, items: list[tuple[Any, ...]]) -> None:
+        """Write a batch; the frames of each channel go out as one run of blocks (items of
+        other channels in between do not split them: every channel keeps its own order)."""
+        frames: dict[str, list[int]] = {}
         for k, item in enumerate(items):
-            self._pos = k
             kind = item[0]
             if kind == "frames":
-                self._write_frames(item[1], item[2])
-            elif kind == "samples":
+                frames.setdefault(item[1], []).append(k)
+                continue
+            self._written.add(k)
+            if kind == "samples":
                 self._write_samples(item[1], item[2], item[3])
             elif kind == "event":
                 self._write_event(*item[1:])
             else:
                 self._file.add_metadata(item[1], item[2])
-        self._pos = len(items)
+        for topic, ks in frames.items():
+            self._write_frames(topic, Frames.concatenate(items[k][2] for k in ks))
+            self._written.update(ks)
         self._report_loss()
         if self._file.chunk_pending and self._chunk_opened is None:
             self._chunk_opened = time.monotonic()
