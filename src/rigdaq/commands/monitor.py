@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TextIO
 
+from rigdaq.commands._live import add_foxglove_option, start_foxglove
 from rigdaq.errors import ConfigError, RigdaqError
 
 if TYPE_CHECKING:
@@ -45,6 +46,7 @@ def register(sub: Any) -> None:
     p.add_argument("--amplitude", type=float, default=16.0, metavar="MM", help="sine [mm]")
     p.add_argument("--period", type=float, default=10.0, metavar="S", help="sine period [s]")
     p.add_argument("--refresh", type=float, default=4.0, metavar="HZ", help="display rate")
+    add_foxglove_option(p)
     p.set_defaults(func=run)
 
 
@@ -321,6 +323,7 @@ def run(args: argparse.Namespace) -> int:
     prev: dict[str, int] = {}
     last_draw = time.monotonic()
     tare_parts: list[dict[str, np.ndarray]] = []
+    fox = start_foxglove(rig, args)
     try:
         session.start()
         while args.duration is None or time.monotonic() - stats.started < args.duration:
@@ -331,16 +334,23 @@ def run(args: argparse.Namespace) -> int:
                 tared = _try_tare(session, tare_parts, stats.started)
                 continue
             session.hold_when_done()
-            stats.add(session.converter.convert(s), s.values.get("ACTUATOR_FB.tripped"))
+            conv = session.converter.convert(s)
+            stats.add(conv, s.values.get("ACTUATOR_FB.tripped"))
+            if fox is not None and len(conv):
+                fox.publish(conv, (s.arrival * 1e9).astype("int64"))
             now = time.monotonic()
             if now - last_draw >= 1.0 / args.refresh:
                 rates, bits = _rates(session.acq, prev, now - last_draw)
                 bitrate = session.cfg.bus(session.cfg.setpoint.bus).bitrate
                 last_draw = now
                 display.offer(render(rig, session.acq, stats, rates, bits / bitrate))
+                if fox is not None:
+                    fox.link(session.acq.health.snapshot())
     finally:
         session.stop()
         display.close()
+        if fox is not None:
+            fox.close()
     trip = trip_note(session.virtual.servo) if session.virtual is not None else None
     print(summary(rig, session.acq, stats, display, trip))
     return 0

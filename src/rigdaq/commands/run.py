@@ -8,9 +8,11 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TextIO
 
+from rigdaq.commands._live import add_foxglove_option, start_foxglove
 from rigdaq.errors import ConfigError
 
 if TYPE_CHECKING:
+    from rigdaq.interchange.foxglove_live import FoxgloveLive
     from rigdaq.sequence.drivers import Driver
     from rigdaq.sequence.runner import Progress, RunResult
 
@@ -29,6 +31,7 @@ def register(sub: Any) -> None:
     p.add_argument("--resume", metavar="RUN", help="continue an aborted run from its failed step")
     p.add_argument("--out", default="recordings", help="recordings directory (default recordings)")
     p.add_argument("--signals", default="rigs/signals.yaml", help="signal library file")
+    add_foxglove_option(p)
     p.set_defaults(func=run)
 
 
@@ -63,6 +66,30 @@ class ProgressLine:
             self.out.write("\n")
 
 
+class FoxgloveTap:
+    """A run's LiveRecording that also publishes to Foxglove: every converted block it returns
+    and every event it has kept since; everything else goes to the recording unchanged."""
+
+    def __init__(self, recording: Any, live: FoxgloveLive) -> None:
+        self._recording, self._live, self._events = recording, live, 0
+
+    def add(self, frames: Any, samples: Any) -> Any:
+        out = self._recording.add(frames, samples)
+        at = 0
+        for block in out:
+            t = (samples.arrival[at : at + len(block)] * 1e9).astype("int64")
+            self._live.publish(block, t)
+            at += len(block)
+        events = self._recording.events
+        for e in events[self._events :]:
+            self._live.event(e)
+        self._events = len(events)
+        return out
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._recording, name)
+
+
 def _library(path: str) -> tuple[Any, Path | None]:
     p = Path(path)
     if not p.is_file():
@@ -71,6 +98,16 @@ def _library(path: str) -> tuple[Any, Path | None]:
     from rigdaq.signals import parse_library
 
     return parse_library(load_yaml(p), str(p)), p
+
+
+def _limits_too(progress: ProgressLine, fox: FoxgloveLive) -> Any:
+    """The progress display, and the limit state on Foxglove."""
+
+    def show(p: Progress) -> None:
+        progress(p)
+        fox.limits(p.action.name.lower(), p.reason, p.step.label, p.run_time)
+
+    return show
 
 
 def summary(r: RunResult) -> str:
@@ -111,6 +148,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         driver = RealtimeDriver(rig, virtual=args.virtual)
     progress = ProgressLine(sys.stdout)
+    fox = start_foxglove(rig, args)
     try:
         runner = Runner(
             rig,
@@ -119,12 +157,16 @@ def run(args: argparse.Namespace) -> int:
             root=args.out,
             library=library,
             signals_file=lib_path,
-            progress=progress,
+            progress=progress if fox is None else _limits_too(progress, fox),
             resume=args.resume,
         )
+        if fox is not None:
+            runner.recording = FoxgloveTap(runner.recording, fox)  # type: ignore[assignment]
         result = runner.run()
     finally:
         progress.end()
         driver.close()
+        if fox is not None:
+            fox.close()
     print(summary(result))
     return 0 if result.status == "success" else 1
