@@ -18,6 +18,7 @@ CASES = {
     "python -c pass": [sys.executable, "-c", "pass"],
     "rigdaq --version": [sys.executable, "-m", "rigdaq", "--version"],
     "rigdaq --help": [sys.executable, "-m", "rigdaq", "--help"],
+    "rigdaq export --help": [sys.executable, "-m", "rigdaq", "export", "--help"],
 }
 
 
