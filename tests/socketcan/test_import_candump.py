@@ -20,7 +20,7 @@ from .test_vcan_interop import LIMIT, raw_receivers, wait_for_receivers
 
 ROOT = Path(__file__).resolve().parents[2]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
-SAMPLES = 600
+SAMPLES = 300  # 2,100 frames: the VM sends them within the 4.1 s the aligner tolerates
 
 
 def series(path: Path) -> dict[str, np.ndarray]:
