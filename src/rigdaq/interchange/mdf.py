@@ -111,17 +111,22 @@ class _Groups:
         self.mdf.append(signals, acq_name=name, comment=name)
 
 
-def _bus_numbers(meta: Mapping[str, Mapping[str, str]]) -> dict[str, int]:
+def _rig_buses(meta: Mapping[str, Mapping[str, str]]) -> tuple[dict[str, int], set[str]]:
+    """Each bus's number (its position in the rig file, from 1) and the CAN FD buses."""
     rig = yaml.safe_load(meta["rig"]["yaml"]) if "rig" in meta else {}
-    buses = list(rig.get("can", {}).get("buses", {}))
-    return {name: i + 1 for i, name in enumerate(buses)}
+    buses = rig.get("can", {}).get("buses", {})
+    fd = {name for name, b in buses.items() if b.get("fd")}
+    return {name: i + 1 for i, name in enumerate(buses)}, fd
 
 
 class _FrameGroups:
     """One channel group per frame kind, bus and direction, filled in file order."""
 
-    def __init__(self, groups: _Groups, t0: int, attachment: Any, block: int = 1 << 16) -> None:
+    def __init__(
+        self, groups: _Groups, t0: int, attachment: Any, fd: set[str], block: int = 1 << 16
+    ) -> None:
         self.groups, self.t0, self.attachment, self.block = groups, t0, attachment, block
+        self.fd = fd  # buses whose groups hold 64 data bytes a frame from the first block on
         self.pending: dict[tuple[str, str, int, bool], list[Frames]] = {}
         self.count: dict[tuple[str, str, int, bool], int] = {}
 
@@ -141,6 +146,8 @@ class _FrameGroups:
         kind, bus, number, tx = key
         frames = Frames.concatenate(self.pending.pop(key))
         self.count[key] = 0
+        if bus in self.fd and frames.width < 64:
+            frames = Frames.concatenate([frames, Frames.empty(64)])
         t = (frames.t_ns - self.t0) / 1e9
         n = len(frames)
         rec = _records(kind, frames, np.full(n, number, np.uint8), np.full(n, tx, np.uint8))
@@ -157,9 +164,10 @@ class _FrameGroups:
 
 
 def _write_frames(
-    groups: _Groups, reader: McapRunReader, buses: dict[str, int], t0: int, attachment: Any
+    groups: _Groups, reader: McapRunReader, meta: Mapping[str, Mapping[str, str]], t0: int
 ) -> int:
-    out = _FrameGroups(groups, t0, attachment)
+    buses, fd = _rig_buses(meta)
+    out = _FrameGroups(groups, t0, _attachment(meta), fd)
     n = 0
     for run in reader.frame_runs():
         number = buses.setdefault(run.bus, len(buses) + 1)
@@ -213,7 +221,7 @@ def export_mdf(mcap: Path, h5: Path, target: Path) -> tuple[Path, int, int]:
     mdf.header.comment = f"rigdaq run {meta.get('run', {}).get('id', mcap.parent.name)}"
     groups = _Groups(mdf)
     try:
-        frames = _write_frames(groups, reader, _bus_numbers(meta), t0, _attachment(meta))
+        frames = _write_frames(groups, reader, meta, t0)
         rows = _write_processed(groups, h5, t0)
         with new_file(target) as partial, partial.open("xb") as out:
             mdf.save(out, compression=2)  # a file object: asammdf renames no path
