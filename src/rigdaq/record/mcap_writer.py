@@ -6,7 +6,9 @@ block and counts the frames as lost (``stats().frames_lost``, an event in the fi
 ``recorder`` metadata record at the end). The writer thread closes a chunk whenever it holds
 ``chunk_size`` uncompressed bytes or has been open ``flush_interval`` seconds, writes it and
 fsyncs the file, so a kill -9 or a power loss costs at most the frames of the last
-``flush_interval`` (plus what waited in the queue). A write error (a full disk) stops the
+``flush_interval`` (plus what waited in the queue: the writer takes the queue in batches, when
+``WAKE_FRAMES`` frames or an event are queued or the oldest item has waited a quarter of
+``flush_interval``, so under 1.25 ``flush_interval`` in all). A write error (a full disk) stops the
 writer; ``check()`` then raises :class:`~rigdaq.errors.RecordingError` in the caller, and
 everything written before stays readable.
 
