@@ -127,3 +127,23 @@ def test_export_never_replaces_a_file(demo_run, tmp_path, capsys):
 def test_export_of_a_directory_without_a_run_is_one_line(tmp_path, capsys):
     assert main(["export", str(tmp_path), "--format", "mdf4"]) == 2
     assert "is not a run directory" in capsys.readouterr().err
+
+
+def test_a_missing_asammdf_breaks_only_the_mdf4_export(demo_run, tmp_path):
+    def export_without_asammdf(fmt: str, out: Path) -> subprocess.CompletedProcess[str]:
+        code = (
+            "import sys\n"
+            "sys.modules['asammdf'] = None\n"
+            "from rigdaq.cli import main\n"
+            f"sys.exit(main(['export', {str(demo_run)!r}, '--format', {fmt!r}, "
+            f"'--out', {str(out)!r}]))\n"
+        )
+        return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+
+    mdf = export_without_asammdf("mdf4", tmp_path / "run.mf4")
+    assert mdf.returncode == 2 and mdf.stderr.count("\n") == 1
+    assert "needs the Python package 'asammdf'" in mdf.stderr
+    assert not (tmp_path / "run.mf4").exists()
+    parquet = export_without_asammdf("parquet", tmp_path / "run.parquet")
+    assert parquet.returncode == 0, parquet.stderr
+    assert (tmp_path / "run.parquet").is_file()
