@@ -3,12 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rigdaq.bus.busload import MAX_LOAD, check_bus_load
-from rigdaq.config import Rig, load_rig
-from rigdaq.config.sequence import load_sequence
-from rigdaq.config.validate import signal_library, validate_rig, validate_sequence
+if TYPE_CHECKING:
+    from rigdaq.config import Rig
 
 
 def register(sub: Any) -> None:
@@ -25,6 +23,8 @@ def register(sub: Any) -> None:
 
 def summary(rig: Rig) -> str:
     """The text ``rigdaq check`` prints."""
+    from rigdaq.bus.busload import MAX_LOAD, check_bus_load
+
     lines = [
         f"rig {rig.name}: {rig.spring} spring, {rig.setup} ({rig.path.name}, {rig.sha256[:19]})",
         f"hangers {rig.hangers.position}: front {rig.hangers.front * 1e3:.0f} mm, "
@@ -68,6 +68,10 @@ def summary(rig: Rig) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.config import load_rig
+    from rigdaq.config.sequence import load_sequence
+    from rigdaq.config.validate import signal_library, validate_rig, validate_sequence
+
     rig = load_rig(args.rig, args.calibration)
     warnings = validate_rig(rig, force=args.force)
     if args.sequence:

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from rigdaq.record.losses import DATA_LOST
-from rigdaq.record.run import RunInfo, run_info
+if TYPE_CHECKING:
+    from rigdaq.record.run import RunInfo
 
 
 def register(sub: Any) -> None:
@@ -59,6 +59,9 @@ def summary(info: RunInfo) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.record.losses import DATA_LOST
+    from rigdaq.record.run import run_info
+
     info = run_info(args.run, verify=not args.quick)
     print(summary(info))
     return DATA_LOST if info.damage or info.losses else 0

@@ -10,7 +10,9 @@ from typing import TYPE_CHECKING, Any
 from rigdaq.catalog.location import add_catalog_option
 from rigdaq.catalog.options import add_selection_options, has_filter
 from rigdaq.errors import RecordingError
-from rigdaq.record.run import RunInfo, list_runs
+
+if TYPE_CHECKING:
+    from rigdaq.record.run import RunInfo
 
 if TYPE_CHECKING:
     from rigdaq.catalog.db import CatalogRun
@@ -109,6 +111,8 @@ def _from_catalog(args: argparse.Namespace) -> int:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.record.run import list_runs
+
     if Path(args.dir).exists() and not Path(args.dir).is_dir():
         raise RecordingError(f"{args.dir} is not a recordings directory")
     if args.stale or args.fits or has_filter(args):

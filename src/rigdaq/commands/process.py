@@ -7,8 +7,6 @@ import argparse
 from typing import Any
 
 from rigdaq.campaign.command import add_campaign_options, is_campaign
-from rigdaq.record.losses import DATA_LOST
-from rigdaq.record.process import process_run
 
 
 def register(sub: Any) -> None:
@@ -24,6 +22,9 @@ def run(args: argparse.Namespace) -> int:
         from rigdaq.campaign.command import process_campaign
 
         return process_campaign(args)
+    from rigdaq.record.losses import DATA_LOST
+    from rigdaq.record.process import process_run
+
     res = process_run(args.run, args.calibration)
     lost = res.link_health.get("frames_lost", 0)
     print(f"wrote {res.path}: {res.rows} samples from {res.frames} frames, {lost} frames lost")

@@ -5,15 +5,16 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from typing import Any, TextIO
+from typing import TYPE_CHECKING, Any, TextIO
 
 from rigdaq.catalog.location import add_catalog_option
-from rigdaq.config import load_rig
-from rigdaq.config.sequence import load_sequence
-from rigdaq.config.validate import signal_library, validate_rig, validate_sequence
+from rigdaq.commands._live import add_foxglove_option, start_foxglove
 from rigdaq.errors import ConfigError
-from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
-from rigdaq.sequence.runner import Progress, Runner, RunResult
+
+if TYPE_CHECKING:
+    from rigdaq.interchange.foxglove_live import FoxgloveLive
+    from rigdaq.sequence.drivers import Driver
+    from rigdaq.sequence.runner import Progress, RunResult
 
 
 def register(sub: Any) -> None:
@@ -34,6 +35,7 @@ def register(sub: Any) -> None:
     p.add_argument(
         "--force", action="store_true", help="accept values outside their usual range (warned)"
     )
+    add_foxglove_option(p)
     p.set_defaults(func=run)
 
 
@@ -68,6 +70,40 @@ class ProgressLine:
             self.out.write("\n")
 
 
+class FoxgloveTap:
+    """A run's LiveRecording that also publishes to Foxglove: every converted block it returns
+    and every event it has kept since; everything else goes to the recording unchanged."""
+
+    def __init__(self, recording: Any, live: FoxgloveLive) -> None:
+        self._recording, self._live, self._events = recording, live, 0
+
+    def add(self, frames: Any, samples: Any) -> Any:
+        out = self._recording.add(frames, samples)
+        at = 0
+        for block in out:
+            t = (samples.arrival[at : at + len(block)] * 1e9).astype("int64")
+            self._live.publish(block, t)
+            at += len(block)
+        events = self._recording.events
+        for e in events[self._events :]:
+            self._live.event(e)
+        self._events = len(events)
+        return out
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._recording, name)
+
+
+def _limits_too(progress: ProgressLine, fox: FoxgloveLive) -> Any:
+    """The progress display, and the limit state on Foxglove."""
+
+    def show(p: Progress) -> None:
+        progress(p)
+        fox.limits(p.action.name.lower(), p.reason, p.step.label, p.run_time)
+
+    return show
+
+
 def summary(r: RunResult) -> str:
     lines = [
         f"run {r.run.id}: {r.status}" + (f" ({r.reason})" if r.reason else ""),
@@ -88,6 +124,12 @@ def summary(r: RunResult) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.config import load_rig
+    from rigdaq.config.sequence import load_sequence
+    from rigdaq.config.validate import signal_library, validate_rig, validate_sequence
+    from rigdaq.sequence.drivers import RealtimeDriver, SteppedDriver
+    from rigdaq.sequence.runner import Runner
+
     rig = load_rig(args.rig)
     for warning in validate_rig(rig, force=args.force):
         print(warning)
@@ -104,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         driver = RealtimeDriver(rig, virtual=args.virtual)
     progress = ProgressLine(sys.stdout)
+    fox = start_foxglove(rig, args)
     try:
         runner = Runner(
             rig,
@@ -112,13 +155,17 @@ def run(args: argparse.Namespace) -> int:
             root=args.out,
             library=library,
             signals_file=lib_path,
-            progress=progress,
+            progress=progress if fox is None else _limits_too(progress, fox),
             resume=args.resume,
         )
+        if fox is not None:
+            runner.recording = FoxgloveTap(runner.recording, fox)  # type: ignore[assignment]
         result = runner.run()
     finally:
         progress.end()
         driver.close()
+        if fox is not None:
+            fox.close()
     print(summary(result))
     from rigdaq.catalog.hooks import keep
 

@@ -3,9 +3,11 @@
 rigdaq reads its files with its own record parser rather than the ``mcap`` readers: the
 standard ``make_reader`` refuses a truncated file, and the non-seeking reader decodes one
 message at a time. :class:`McapRunReader` walks the records in file order, decompresses each
-chunk, cuts runs of same-length message records with numpy and parses frame payloads by
-position (:mod:`rigdaq.record.canjson`). A file that ends early (kill -9) is read up to its last
-complete record and ``truncated`` says so; nothing is ever loaded whole.
+chunk, cuts runs of same-length message records with numpy and parses frame payloads: blocks of
+frames (:mod:`rigdaq.record.canblock`, protobuf) or, in recordings made before it, one JSON
+frame per message parsed by position (:mod:`rigdaq.record.canjson`). A file that ends early
+(kill -9) is read up to its last complete record and ``truncated`` says so; nothing is ever
+loaded whole.
 
 Damage is read past, never stopped at: a chunk whose CRC, compression, sizes or records are
 wrong is skipped and listed in ``damage`` (its byte range and, where its header survived, its
@@ -36,6 +38,7 @@ from mcap.records import Channel, Metadata, Schema
 from numpy.typing import NDArray
 
 from rigdaq.errors import RecordingError
+from rigdaq.record import canblock
 from rigdaq.record.canjson import decode_frames
 from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_format import MAGIC, OP_MESSAGE
@@ -146,6 +149,22 @@ class MessageRun:
 
     def __len__(self) -> int:
         return int(self.payload.shape[0])
+
+    def frame_counts(self) -> NDArray[np.int64]:
+        """CAN frames in each message: one in the JSON encoding, a block in ``CanFrameBlock``."""
+        if self.channel.message_encoding != canblock.MESSAGE_ENCODING:
+            return np.ones(len(self), np.int64)
+        counts = [canblock.block_frame_count(row.tobytes()) for row in self.payload]
+        return np.array(counts, np.int64)
+
+    def frames(self) -> tuple[NDArray[np.int64], Frames]:
+        """The frames of a frame channel's messages, with their sequence numbers (frames are
+        numbered per channel; a block message's sequence is that of its first frame)."""
+        if self.channel.message_encoding != canblock.MESSAGE_ENCODING:
+            return self.sequence, decode_frames(np.ascontiguousarray(self.payload))
+        blocks = [canblock.decode_block(row.tobytes()) for row in self.payload]
+        seq = [s + np.arange(len(b)) for s, b in zip(self.sequence.tolist(), blocks, strict=True)]
+        return np.concatenate(seq), Frames.concatenate(blocks)
 
 
 @dataclass(frozen=True)
@@ -426,13 +445,13 @@ class McapRunReader:
                 if direction not in directions or len(parts) < 4:
                     continue
                 try:
-                    frames = decode_frames(np.ascontiguousarray(rec.payload))
+                    sequence, frames = rec.frames()
                 except RecordingError as exc:
                     reason = f"{len(rec)} messages on {rec.channel.topic[:40]}: {exc}"
                     self._damaged(self._where, 0, reason[:160])
                     continue
                 yield FrameRun(
-                    rec.channel.topic, md.get("bus", parts[2]), direction, rec.sequence, frames
+                    rec.channel.topic, md.get("bus", parts[2]), direction, sequence, frames
                 )
 
     def metadata(self) -> list[Metadata]:

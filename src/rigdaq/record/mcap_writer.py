@@ -6,15 +6,21 @@ block and counts the frames as lost (``stats().frames_lost``, an event in the fi
 ``recorder`` metadata record at the end). The writer thread closes a chunk whenever it holds
 ``chunk_size`` uncompressed bytes or has been open ``flush_interval`` seconds, writes it and
 fsyncs the file, so a kill -9 or a power loss costs at most the frames of the last
-``flush_interval`` (plus what waited in the queue). A write error (a full disk) stops the
+``flush_interval`` (plus what waited in the queue: the writer takes the queue in batches, when
+``WAKE_FRAMES`` frames or an event are queued or the oldest item has waited a quarter of
+``flush_interval``, so under 1.25 ``flush_interval`` in all). A write error (a full disk) stops the
 writer; ``check()`` then raises :class:`~rigdaq.errors.RecordingError` in the caller, and
 everything written before stays readable.
 
-Channels (all JSON, with a JSON schema, so Foxglove opens them):
+Channels (each with its schema embedded, so Foxglove opens them):
 
 - ``/can/<bus>/rx`` and ``/can/<bus>/tx``: every received and sent frame, one channel per bus
-  and direction (schema ``rigdaq.CanFrame``); the MCAP ``sequence`` counts the frames of each
-  channel 0, 1, 2, ... with no gap, which recovery checks.
+  and direction; each block of frames handed to the recorder is one protobuf message
+  (schema ``rigdaq.CanFrameBlock``, columnar, :mod:`rigdaq.record.canblock`); a message's MCAP
+  ``sequence`` is the number of frames of its channel before it, so the frames are numbered
+  0, 1, 2, ... with no gap, which recovery checks. (Recordings made before this encoding have
+  one JSON message per frame, schema ``rigdaq.CanFrame``; the reader reads both.)
+- the other channels are JSON with a JSON schema:
 - ``/decoded/<name>``: decoded samples decimated to ``display_rate`` (schema
   ``rigdaq.Samples``).
 - ``/rigdaq/events``: run events (step start/end, tare, abort, recorder loss; schema
@@ -42,7 +48,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from rigdaq.bus.codec import FrameBlock
 from rigdaq.errors import RecordingError
-from rigdaq.record.canjson import FRAME_SCHEMA, encode_frames
+from rigdaq.record import canblock
 from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_file import McapFile
 
@@ -75,6 +81,9 @@ SAMPLES_SCHEMA: dict[str, Any] = {
     "additionalProperties": {"type": ["number", "null"]},
 }
 DIRECTIONS = ("rx", "tx")
+#: Queued frames that wake the writer at once; fewer wait for it (a quarter of the flush
+#: interval at most), so it writes in batches and holds the GIL in few, longer turns.
+WAKE_FRAMES = 4096
 FrameInput = Frames | FrameBlock | Sequence[can.Message]
 
 
@@ -203,7 +212,8 @@ class FrameRecorder:
         self._next_tick: dict[str, int] = {}
         self._reported_lost: dict[str, int] = {}
         self._chunk_opened: float | None = None
-        self._pos = 0
+        self._written: set[int] = set()
+        self._queued_since = 0.0
         self._closed = False
         self._thread = threading.Thread(target=self._run, name="rigdaq-recorder", daemon=True)
         try:
@@ -217,14 +227,19 @@ class FrameRecorder:
     def _begin(self, metadata: Mapping[str, Mapping[str, str]]) -> None:
         f = self._file
         f.start()
-        self._frame_schema = f.register_schema("rigdaq.CanFrame", FRAME_SCHEMA)
+        self._frame_schema = f.register_schema(
+            canblock.SCHEMA_NAME, canblock.file_descriptor_set(), canblock.SCHEMA_ENCODING
+        )
         self._samples_schema = f.register_schema("rigdaq.Samples", SAMPLES_SCHEMA)
         event_schema = f.register_schema("rigdaq.Event", EVENT_SCHEMA)
         for bus in self.buses:
             for d in DIRECTIONS:
                 topic = frame_topic(bus, d)
                 self._channels[topic] = f.register_channel(
-                    topic, self._frame_schema, {"bus": bus, "direction": d}
+                    topic,
+                    self._frame_schema,
+                    {"bus": bus, "direction": d},
+                    canblock.MESSAGE_ENCODING,
                 )
         self._channels[EVENTS_TOPIC] = f.register_channel(EVENTS_TOPIC, event_schema)
         for name, data in metadata.items():
@@ -239,10 +254,13 @@ class FrameRecorder:
                     lost = self._stats.frames_lost
                     lost[topic] = lost.get(topic, 0) + frames
                 return False
+            if not self._queue:
+                self._queued_since = time.monotonic()
             self._queue.append(item)
             self._queued += frames
             self._stats.queue_high_water = max(self._stats.queue_high_water, self._queued)
-            self._cond.notify()
+            if item[0] in ("event", "metadata") or self._queued >= WAKE_FRAMES:
+                self._cond.notify()
             return True
 
     def put_frames(self, bus: str, frames: FrameInput, direction: str = "rx") -> bool:
@@ -289,6 +307,22 @@ class FrameRecorder:
         """Queue a metadata record (written at once, outside chunks)."""
         return self._offer(("metadata", name, dict(data)), 0, None)
 
+    def wait_room(self, frames: int) -> None:
+        """Block until ``frames`` more fit in the queue (for offline writers such as an import,
+        which must not outrun the writer; the live paths never call it).
+
+        Raises
+        ------
+        RecordingError
+            The writer has stopped on an error.
+        """
+        with self._cond:
+            while (
+                self._error is None and self._queued and self._queued + frames > self.queue_frames
+            ):
+                self._cond.wait(0.1)
+        self.check()
+
     def check(self) -> None:
         """Raise the writer's :class:`RecordingError` if it has stopped on an error."""
         if self._error is not None:
@@ -319,48 +353,65 @@ class FrameRecorder:
     def _run(self) -> None:
         while True:
             with self._cond:
-                if not self._queue and not self._stop:
+                if not self._stop and not self._urgent():
                     self._cond.wait(self._wait_time())
                 items = list(self._queue)
                 self._queue.clear()
                 stop = self._stop
-            self._pos = 0
+            self._written = set()
             if self._error is None:
                 try:
                     self._write_items(items)
                     self._maybe_flush(stop)
                 except (OSError, RecordingError) as exc:
                     self._fail(exc)
-            else:
-                self._pos = 0
             with self._cond:
                 for k, item in enumerate(items):
                     if item[0] == "frames":
                         self._queued -= len(item[2])
-                        if self._error is not None and k >= self._pos:
+                        if self._error is not None and k not in self._written:
                             lost = self._stats.frames_lost
                             lost[item[1]] = lost.get(item[1], 0) + len(item[2])
+                self._cond.notify_all()
             if stop:
                 return
 
+    def _urgent(self) -> bool:
+        """Work the writer must do now: an event or metadata, or WAKE_FRAMES frames queued."""
+        return self._queued >= WAKE_FRAMES or any(
+            i[0] in ("event", "metadata") for i in self._queue
+        )
+
     def _wait_time(self) -> float:
-        if self._chunk_opened is None:
-            return self.flush_interval
-        return max(0.0, self._chunk_opened + self.flush_interval - time.monotonic())
+        """Until the open chunk is due, or the oldest queued item has waited a quarter of the
+        flush interval (so nothing waits longer than the documented bound)."""
+        now = time.monotonic()
+        due = [self.flush_interval]
+        if self._chunk_opened is not None:
+            due.append(self._chunk_opened + self.flush_interval - now)
+        if self._queue:
+            due.append(self._queued_since + self.flush_interval / 4 - now)
+        return max(0.0, min(due))
 
     def _write_items(self, items: list[tuple[Any, ...]]) -> None:
+        """Write a batch; the frames of each channel go out as one run of blocks (items of
+        other channels in between do not split them: every channel keeps its own order)."""
+        frames: dict[str, list[int]] = {}
         for k, item in enumerate(items):
-            self._pos = k
             kind = item[0]
             if kind == "frames":
-                self._write_frames(item[1], item[2])
-            elif kind == "samples":
+                frames.setdefault(item[1], []).append(k)
+                continue
+            self._written.add(k)
+            if kind == "samples":
                 self._write_samples(item[1], item[2], item[3])
             elif kind == "event":
                 self._write_event(*item[1:])
             else:
                 self._file.add_metadata(item[1], item[2])
-        self._pos = len(items)
+        for topic, ks in frames.items():
+            self._write_frames(topic, Frames.concatenate(items[k][2] for k in ks))
+            self._written.update(ks)
         self._report_loss()
         if self._file.chunk_pending and self._chunk_opened is None:
             self._chunk_opened = time.monotonic()
@@ -377,9 +428,14 @@ class FrameRecorder:
             self._stats.frames_synced = dict(self._stats.frames_written)
 
     def _write_frames(self, topic: str, frames: Frames) -> None:
-        self._file.add_messages(self._channels[topic], frames.t_ns, encode_frames(frames))
+        cid = self._channels[topic]
         w = self._stats.frames_written
-        w[topic] = w.get(topic, 0) + len(frames)
+        for block in canblock.split_blocks(frames):
+            payload = np.frombuffer(canblock.encode_block(block), np.uint8)[None, :]
+            first = np.array([w.get(topic, 0)], np.int64)
+            t0 = np.array([block.t_ns.min()], np.int64)  # the block's t0_ns
+            self._file.add_messages(cid, t0, payload, first)
+            w[topic] = w.get(topic, 0) + len(block)
 
     def _samples_channel(self, topic: str) -> int:
         if topic not in self._channels:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from mcap.records import Channel, Metadata, Schema
 
 from rigdaq.errors import RecordingError
@@ -113,10 +114,10 @@ def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
     schema_ids: dict[int, int] = {0: 0}
     for rec in reader.records():
         if isinstance(rec, Schema) and rec.id not in schema_ids:
-            schema_ids[rec.id] = out.register_schema(rec.name, _schema(rec))
+            schema_ids[rec.id] = out.register_schema(rec.name, bytes(rec.data), rec.encoding)
         elif isinstance(rec, Channel) and rec.id not in ids:
             ids[rec.id] = out.register_channel(
-                rec.topic, schema_ids.get(rec.schema_id, 0), rec.metadata
+                rec.topic, schema_ids.get(rec.schema_id, 0), rec.metadata, rec.message_encoding
             )
         elif isinstance(rec, Metadata):
             out.add_metadata(rec.name, rec.metadata)
@@ -125,20 +126,16 @@ def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
             if rec.channel.id not in ids:  # its record was damaged; known from the summary
                 schema = reader.schemas.get(rec.channel.schema_id)
                 if schema is not None and schema.id not in schema_ids:
-                    schema_ids[schema.id] = out.register_schema(schema.name, _schema(schema))
+                    schema_ids[schema.id] = out.register_schema(
+                        schema.name, bytes(schema.data), schema.encoding
+                    )
                 ids[rec.channel.id] = out.register_channel(
                     rec.channel.topic,
                     schema_ids.get(rec.channel.schema_id, 0),
                     rec.channel.metadata,
+                    rec.channel.message_encoding,
                 )
             _copy_run(rec, ids, out, report)
-
-
-def _schema(rec: Schema) -> Any:
-    try:
-        return json.loads(rec.data or b"{}")
-    except ValueError:
-        return {}
 
 
 def _copy_run(run: MessageRun, ids: dict[int, int], out: McapFile, report: RecoveryReport) -> None:
@@ -147,8 +144,13 @@ def _copy_run(run: MessageRun, ids: dict[int, int], out: McapFile, report: Recov
     report.messages += len(run)
     if not topic.startswith("/can/"):
         return
-    report.frames[topic] = report.frames.get(topic, 0) + len(run)
-    report.losses.add(topic, run.sequence, run.log_time)
+    counts = run.frame_counts()  # a message holds one frame (JSON) or a block of them
+    total = int(counts.sum())
+    report.frames[topic] = report.frames.get(topic, 0) + total
+    # frames are numbered per channel; a block message's sequence is its first frame's
+    starts = np.cumsum(counts) - counts
+    frame_seq = np.repeat(run.sequence - starts, counts) + np.arange(total, dtype=np.int64)
+    report.losses.add(topic, frame_seq, np.repeat(run.log_time, counts))
     lo, hi = int(run.log_time.min()), int(run.log_time.max())
     report.first_ns = lo if report.first_ns is None else min(report.first_ns, lo)
     report.last_ns = hi if report.last_ns is None else max(report.last_ns, hi)
