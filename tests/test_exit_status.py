@@ -3,12 +3,13 @@ lost (the damaged-recording cases of 3 are in tests/record/test_damage.py)."""
 
 from __future__ import annotations
 
+import argparse
 import shutil
 from pathlib import Path
 
 import pytest
 
-from rigdaq.cli import COMMANDS, main
+from rigdaq.cli import COMMANDS, build_parser, main
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = str(ROOT / "rigs" / "multileaf-spring-only.yaml")
@@ -19,6 +20,8 @@ REFUSED = {
     "characterise": ["multi-leaf", "--rig", "{missing}", "--virtual"],
     "check": ["{missing}"],
     "compare": ["{missing}"],
+    "export": ["{missing}", "--format", "csv"],
+    "import": ["{missing}", "--rig", RIG],
     "fit": ["{missing}"],
     "info": ["{missing}"],
     "ls": ["{file}"],
@@ -33,7 +36,8 @@ REFUSED = {
 
 
 def test_every_command_is_in_the_contract() -> None:
-    assert set(REFUSED) == set(COMMANDS)
+    sub = next(a for a in build_parser()._actions if isinstance(a, argparse._SubParsersAction))
+    assert set(REFUSED) == set(sub.choices) and len(sub.choices) == len(COMMANDS)
 
 
 @pytest.mark.parametrize("command", sorted(REFUSED))

@@ -157,6 +157,16 @@ class MessageRun:
         counts = [canblock.block_frame_count(row.tobytes()) for row in self.payload]
         return np.array(counts, np.int64)
 
+    def frame_numbers(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+        """The sequence number and message log time [ns] of every frame in these messages,
+        without decoding them (frames are numbered per channel; a block message's sequence is
+        that of its first frame)."""
+        counts = self.frame_counts()
+        total = int(counts.sum())
+        starts = np.cumsum(counts) - counts
+        seq = np.repeat(self.sequence - starts, counts) + np.arange(total, dtype=np.int64)
+        return seq, np.repeat(self.log_time, counts)
+
     def frames(self) -> tuple[NDArray[np.int64], Frames]:
         """The frames of a frame channel's messages, with their sequence numbers (frames are
         numbered per channel; a block message's sequence is that of its first frame)."""

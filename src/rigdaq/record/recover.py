@@ -16,7 +16,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 from mcap.records import Channel, Metadata, Schema
 
 from rigdaq.errors import RecordingError
@@ -144,13 +143,9 @@ def _copy_run(run: MessageRun, ids: dict[int, int], out: McapFile, report: Recov
     report.messages += len(run)
     if not topic.startswith("/can/"):
         return
-    counts = run.frame_counts()  # a message holds one frame (JSON) or a block of them
-    total = int(counts.sum())
-    report.frames[topic] = report.frames.get(topic, 0) + total
-    # frames are numbered per channel; a block message's sequence is its first frame's
-    starts = np.cumsum(counts) - counts
-    frame_seq = np.repeat(run.sequence - starts, counts) + np.arange(total, dtype=np.int64)
-    report.losses.add(topic, frame_seq, np.repeat(run.log_time, counts))
+    seq, t_ns = run.frame_numbers()  # a message holds one frame (JSON) or a block of them
+    report.frames[topic] = report.frames.get(topic, 0) + len(seq)
+    report.losses.add(topic, seq, t_ns)
     lo, hi = int(run.log_time.min()), int(run.log_time.max())
     report.first_ns = lo if report.first_ns is None else min(report.first_ns, lo)
     report.last_ns = hi if report.last_ns is None else max(report.last_ns, hi)

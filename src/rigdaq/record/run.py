@@ -211,7 +211,7 @@ def _verify(reader: McapRunReader) -> Losses:
     losses = Losses()
     for rec in reader.records():
         if isinstance(rec, MessageRun) and rec.channel.topic.startswith("/can/"):
-            losses.add(rec.channel.topic, rec.sequence, rec.log_time)
+            losses.add(rec.channel.topic, *rec.frame_numbers())
     losses.damage = list(reader.damage)
     return losses
 
