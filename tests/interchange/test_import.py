@@ -72,7 +72,7 @@ def assert_same_run(imported: Path, original: Path, exact: bool) -> None:
     series = sorted(k for k in b if not k.startswith(("meta/", *FROM_EVENTS)))
     assert series == sorted(k for k in a if not k.startswith(("meta/", *FROM_EVENTS)))
     for name in series:
-        if name == "link_health/json":
+        if name in ("link_health/json", "damage/json"):
             assert json.loads(a[name]) == json.loads(b[name]) or not exact
         elif exact or a[name].dtype.kind != "f":
             np.testing.assert_array_equal(a[name], b[name], err_msg=name)

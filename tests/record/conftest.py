@@ -22,11 +22,17 @@ def rig() -> Rig:
 
 
 def record_live(
-    rig: Rig, root: Path, samples: int = 3000, per_block: int = 37, tare_block: int = 20
+    rig: Rig,
+    root: Path,
+    samples: int = 3000,
+    per_block: int = 37,
+    tare_block: int = 20,
+    chunk_size: int = 1 << 20,
 ) -> RunDir:
     """A finished live run of synthetic frames: a tare step, then a signal step."""
     dec = SampleDecoder(rig.can)
-    live = LiveRecording(rig, dec.columns, root, recorder_options={"flush_interval": 0.2})
+    options = {"flush_interval": 0.2, "chunk_size": chunk_size}
+    live = LiveRecording(rig, dec.columns, root, recorder_options=options)
     gen = SyntheticFrames(rig.can)
     live.step_start(0, "tare", "tare")
     for i, (rx, tx) in enumerate(gen.blocks(samples, per_block)):

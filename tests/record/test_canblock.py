@@ -156,4 +156,5 @@ def test_recovery_counts_frames_in_blocks_and_finds_a_lost_block(tmp_path: Path)
         out.finish()
     report = recover_mcap(path, tmp_path / "recovered.mcap")
     assert report.frames == {"/can/rig/rx": 2500}
-    assert report.gaps == [("/can/rig/rx", 1999, 500)]
+    gaps = [(g.topic, g.after, g.missing) for g in report.losses.gaps]
+    assert gaps == [("/can/rig/rx", 1999, 500)]

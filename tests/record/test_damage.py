@@ -21,10 +21,18 @@ import pytest
 from mcap.reader import make_reader
 
 from rigdaq.cli import main
+from rigdaq.config import Rig
 from rigdaq.record.losses import DATA_LOST
 from rigdaq.record.run import RunDir
 
+from .conftest import record_live
 from .damage_tools import OP_CHUNK, chunk_keys, kept_at_least, read_keys, snapshot, top_records
+
+
+@pytest.fixture(scope="module")
+def live_run(rig: Rig, tmp_path_factory: pytest.TempPathFactory) -> RunDir:
+    """A live run in small chunks (frame blocks compress well: 1 MiB chunks would be few)."""
+    return record_live(rig, tmp_path_factory.mktemp("recordings"), chunk_size=16 << 10)
 
 
 def _copy(run: RunDir, tmp_path: Path, *, crashed: bool = False) -> Path:
@@ -84,9 +92,11 @@ def test_process_info_and_recover_say_what_was_lost(
     run = _copy(live_run, tmp_path, crashed=True)
     mcap = run / "run.mcap.partial"
     clean = mcap.read_bytes()
-    a, b = _chunk(mcap, 3)
+    # the second chunk that holds frames: frames before and after it bound the time lost
+    k = [i for i, (_, _, keys) in enumerate(chunk_keys(clean)) if "/can/rig/rx" in dict(keys)][1]
+    a, b = _chunk(mcap, k)
     _damage(mcap, a + 500, b"\xff" * 8)
-    lost = len(chunk_keys(clean)[3][2])
+    lost = len(chunk_keys(clean)[k][2])
     assert main(["info", str(run)]) == DATA_LOST
     out = capsys.readouterr().out
     assert "DATA LOST" in out and f"bytes {a}-{b}" in out

@@ -224,10 +224,13 @@ def _blocks(
 ) -> Iterator[dict[str, Frames]]:
     pend: dict[str, list[Frames]] = {b: [] for b in bus_names}
     count = 0
-    for run in reader.frame_runs(directions=("rx",)):
+    # The sent frames (tx) are checked for gaps too: a damaged chunk may hold only those.
+    for run in reader.frame_runs(directions=("rx", "tx")):
         if run.bus not in pend:
             continue
         losses.add(run.topic, run.sequence, run.frames.t_ns)
+        if run.direction != "rx":
+            continue
         pend[run.bus].append(run.frames)
         count += len(run.frames)
         if count >= size:
