@@ -105,15 +105,20 @@ def test_frozen_counter_is_fine_in_hold_and_stop_modes():
         assert not servo.tripped
 
 
-def test_hold_keeps_position_and_rearm_needs_hold():
+def test_hold_keeps_position_silence_in_hold_releases_and_rearm_needs_hold():
     servo = Servo(P, RATE)
     run(servo, [-0.01] * 200)
     here = servo.position
     x = run(servo, [-0.05] * 100, mode=HOLD, start=200)
     assert x == pytest.approx(here, abs=1e-9)
-    for k in range(300, 400):  # heartbeat lost
+    for k in range(300, 400):  # the link falls silent in hold: released, not tripped
         servo.step(k * DT)
-    assert servo.tripped
+    assert not servo.tripped and servo.released and servo.position == pytest.approx(here)
+    run(servo, [-0.01] * 10, mode=RUN, start=400)  # the next frame re-arms the watchdogs
+    assert not servo.released
+    for k in range(410, 500):  # heartbeat lost while following: a trip
+        servo.step(k * DT)
+    assert servo.tripped and servo.trip_reason == "heartbeat"
     run(servo, [-0.05] * 20, mode=RUN, start=400)  # run frames do not re-arm
     assert servo.tripped
     run(servo, [-0.05] * 2, mode=HOLD, start=420)

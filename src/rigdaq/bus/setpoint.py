@@ -33,18 +33,29 @@ import sys
 import threading
 import time
 from collections.abc import Iterable
+from enum import IntEnum
+from pathlib import Path
 from types import TracebackType
-from typing import Any, cast
+from typing import Any, NamedTuple, cast
 
 import can
 import numpy as np
 
-from rigdaq.bus.codec import BlockEncoder
+from rigdaq.bus.codec import BlockDecoder, BlockEncoder
 from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError, RigdaqError
 
-__all__ = ["MODE_HOLD", "MODE_RUN", "MODE_STOP", "REALTIME_PRIORITY", "SetpointStream"]
+__all__ = [
+    "MODE_HOLD",
+    "MODE_RUN",
+    "MODE_STOP",
+    "REALTIME_PRIORITY",
+    "Mode",
+    "Setpoint",
+    "SetpointCodec",
+    "SetpointStream",
+]
 
 SWITCH_INTERVAL = 0.001
 """[s] thread switch interval while a stream runs (see :meth:`SetpointStream.start`)."""
@@ -52,10 +63,92 @@ REALTIME_PRIORITY = 20
 """Default ``SCHED_FIFO`` priority of the sender thread (1-99; see :class:`SetpointStream`)."""
 MIN_SLEEP = 2e-4
 """[s] the sender sleeps at least this long per frame, even when behind schedule."""
-MODE_HOLD, MODE_RUN, MODE_STOP = 0, 1, 2
+
+
+class Mode(IntEnum):
+    """The SETPOINT frame's ``mode`` (docs/bus.md): the one set of mode constants."""
+
+    HOLD = 0
+    """The actuator keeps its position on its own loop and ignores ``disp_cmd``."""
+    RUN = 1
+    """Follow ``disp_cmd``; the counter watchdog is armed."""
+    STOP = 2
+    """Follow the ramp-down rigdaq sends; the counter watchdog is off."""
+
+
+MODE_HOLD, MODE_RUN, MODE_STOP = Mode.HOLD, Mode.RUN, Mode.STOP
 _COUNTER_MOD = 1 << 16
 _HEARTBEAT_MOD = 1 << 8
 _END = object()
+
+
+class Setpoint(NamedTuple):
+    """One decoded SETPOINT frame: command [m], counter, heartbeat, mode (docs/bus.md)."""
+
+    displacement: float
+    counter: int
+    heartbeat: int
+    mode: int
+
+
+class SetpointCodec:
+    """The SETPOINT message of a DBC: id, extended flag, length and layout all from the DBC.
+
+    The one place SETPOINT frames are made and read (the stream, the stepped sender, the
+    actuator and the emulator all use it). ``dbc`` is a path, a decoder or an encoder.
+    """
+
+    def __init__(
+        self, dbc: str | Path | BlockDecoder | BlockEncoder, message: str = "SETPOINT"
+    ) -> None:
+        if isinstance(dbc, BlockEncoder):
+            self.encoder = dbc
+        else:
+            self.encoder = BlockEncoder(dbc.db if isinstance(dbc, BlockDecoder) else dbc)
+        self.layout = self.encoder.decoder.message(message)
+
+    def frame(
+        self, value: float, counter: int, heartbeat: int, mode: int, timestamp: float = 0.0
+    ) -> can.Message:
+        """One SETPOINT frame (``disp_cmd`` saturates at the layout's range)."""
+        data = self.encoder.encode(
+            self.layout.name,
+            {
+                "disp_cmd": np.array([value]),
+                "counter": counter % _COUNTER_MOD,
+                "heartbeat": heartbeat % _HEARTBEAT_MOD,
+                "mode": int(mode),
+            },
+            saturate=True,
+        )
+        return can.Message(
+            timestamp=timestamp,
+            arbitration_id=self.layout.frame_id,
+            is_extended_id=self.layout.is_extended,
+            is_fd=self.layout.is_fd,
+            data=data[0].tobytes(),
+        )
+
+    def matches(self, msg: can.Message) -> bool:
+        """A well-formed SETPOINT data frame (id, id kind and length as in the DBC)."""
+        return (
+            not msg.is_error_frame
+            and not msg.is_remote_frame
+            and msg.arbitration_id == self.layout.frame_id
+            and msg.is_extended_id == self.layout.is_extended
+            and len(msg.data) == self.layout.length
+        )
+
+    def decode(self, msg: can.Message) -> Setpoint:
+        """Decode one SETPOINT frame."""
+        data = np.frombuffer(bytes(msg.data), dtype=np.uint8)[None, :]
+        v = self.encoder.decoder.decode_message(self.layout.name, data)
+        return Setpoint(
+            displacement=float(v["disp_cmd"][0]),
+            counter=int(v["counter"][0]),
+            heartbeat=int(v["heartbeat"][0]),
+            mode=int(v["mode"][0]),
+        )
 
 
 class SetpointStream:
@@ -67,9 +160,10 @@ class SetpointStream:
         Where SETPOINT frames are sent (the stream does not shut it down unless ``own_bus``).
     encoder : BlockEncoder
         Encoder of the DBC holding ``message``.
-    source : iterable of float
+    source : iterable of float or of (float, mode) pairs
         Displacement commands [m]; a generator is fine. It is read by a producer thread a few
-        values ahead (``lookahead``), so a slow or blocking producer never delays a frame.
+        values ahead (``lookahead``), so a slow or blocking producer never delays a frame. A
+        ``(value, mode)`` pair also sets the mode with the value it travels with.
     rate : float
         Frames per second (default 500 Hz).
     message : str
@@ -98,6 +192,9 @@ class SetpointStream:
         The source has ended (or failed: ``producer_error`` says how; the counter freezes).
     record_times : bool
         Append each send time (``time.perf_counter``) to ``send_times`` (benchmarks only).
+    keep_sent : bool
+        Keep every frame sent (stamped with its send time) until :meth:`take_sent` (the
+        recorder's ``tx`` channel); off, nothing accumulates (a live view).
     """
 
     def __init__(
@@ -114,11 +211,16 @@ class SetpointStream:
         max_consecutive_errors: int = 50,
         own_bus: bool = False,
         priority: int | None = REALTIME_PRIORITY,
+        keep_sent: bool = False,
     ) -> None:
         if not (math.isfinite(rate) and rate > 0):
             raise ValueError(f"rate must be a positive number of Hz, got {rate}")
         self.bus, self.encoder, self.message = bus, encoder, message
-        self.frame_id = encoder.decoder.message(message).frame_id
+        self.codec = SetpointCodec(encoder, message)
+        self.frame_id = self.codec.layout.frame_id
+        self.keep_sent = keep_sent
+        self._sent: list[can.Message] = []
+        self._sent_lock = threading.Lock()
         self.period = 1.0 / rate
         self.mode = mode
         self.value = float(initial)
@@ -205,19 +307,21 @@ class SetpointStream:
                 return
 
     def _next_item(self) -> object:
-        """The source's next value as a float, or _END (exhausted, failed or non-finite)."""
+        """The source's next (value, mode or None), or _END (exhausted, failed, non-finite)."""
         try:
             item = next(self._source, _END)
             if item is _END:
                 return _END
-            value = float(cast(float, item))
+            value, mode = item if isinstance(item, tuple) else (item, None)
+            value = float(cast(float, value))
+            mode = None if mode is None else Mode(mode)
         except (RigdaqError, ValueError, TypeError, ArithmeticError, LookupError) as exc:
             self.producer_error = f"{type(exc).__name__}: {exc}"
             return _END
         if not math.isfinite(value):
             self.producer_error = f"non-finite setpoint {value!r}"
             return _END
-        return value
+        return value, mode
 
     def _next_value(self) -> bool:
         try:
@@ -227,32 +331,21 @@ class SetpointStream:
         if item is _END:
             self.exhausted = True
             return False
-        self.value = float(cast(float, item))
+        value, mode = cast(tuple[float, Mode | None], item)
+        self.value = value
+        if mode is not None:
+            self.mode = mode
         self.counter = (self.counter + 1) % _COUNTER_MOD
         self.new_setpoints += 1
         return True
-
-    def _frame(self) -> can.Message:
-        data = self.encoder.encode(
-            self.message,
-            {
-                "disp_cmd": np.array([self.value]),
-                "counter": self.counter,
-                "heartbeat": self.heartbeat,
-                "mode": self.mode,
-            },
-            saturate=True,
-        )
-        return can.Message(
-            arbitration_id=self.frame_id, is_extended_id=False, data=data[0].tobytes()
-        )
 
     def _send_one(self) -> None:
         if self.exhausted or not self._next_value():
             self.stale_frames += 1
         self.heartbeat = (self.heartbeat + 1) % _HEARTBEAT_MOD
+        msg = self.codec.frame(self.value, self.counter, self.heartbeat, self.mode, time.time())
         try:
-            self.bus.send(self._frame())
+            self.bus.send(msg)
         except (can.CanError, OSError) as exc:
             self.send_errors += 1
             self._consecutive += 1
@@ -260,8 +353,17 @@ class SetpointStream:
             return
         self._consecutive = 0
         self.frames_sent += 1
+        if self.keep_sent:
+            with self._sent_lock:
+                self._sent.append(msg)
         if self.record_times:
             self.send_times.append(time.perf_counter())
+
+    def take_sent(self) -> list[can.Message]:
+        """The frames sent since the last call (``keep_sent``), oldest first."""
+        with self._sent_lock:
+            out, self._sent = self._sent, []
+        return out
 
     def _run(self) -> None:
         if self.priority is not None:

@@ -20,6 +20,12 @@ def summary(info: RunInfo) -> str:
     lines = [
         f"run {info.id} ({info.state}) rig {info.rig or '?'}",
         f"started {info.started}, duration {dur}",
+        "exit status: "
+        + (
+            "? (no stop record: the run did not finish; see rigdaq recover)"
+            if info.exit_status is None
+            else info.exit_status + (f" ({info.stop_reason})" if info.stop_reason else "")
+        ),
         "files: " + ", ".join(f"{k} {v / 1e6:.2f} MB" for k, v in info.files.items()),
     ]
     for s in info.steps:

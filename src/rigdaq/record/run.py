@@ -149,6 +149,8 @@ class RunInfo:
     link_health: dict[str, Any] = field(default_factory=dict)
     recorder: dict[str, Any] = field(default_factory=dict)
     files: dict[str, int] = field(default_factory=dict)
+    exit_status: str | None = None
+    stop_reason: str = ""
 
     @property
     def started(self) -> str:
@@ -207,6 +209,10 @@ def run_info(path: str | Path) -> RunInfo:
         elif m.name == "rigdaq.recorder":
             info.recorder = json.loads(m.metadata.get("stats", "{}"))
     info.steps, info.aborts = _steps(events)
+    for e in events:
+        if e["kind"] == "stop":
+            info.exit_status = str(e["data"].get("exit_status"))
+            info.stop_reason = str(e["data"].get("reason", ""))
     times = [e["t_ns"] for e in events]
     if info.start_ns is None and times:
         info.start_ns = min(times)

@@ -22,8 +22,9 @@ from numpy.typing import NDArray
 from rigdaq.bus.acquire import AcquiredBlock, Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus
+from rigdaq.bus.setpoint import MODE_HOLD as HOLD
 from rigdaq.bus.setpoint import MODE_RUN as RUN
-from rigdaq.bus.setpoint import SetpointStream
+from rigdaq.bus.setpoint import Mode, SetpointStream
 from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig
 from rigdaq.errors import BusError, ConfigError
@@ -31,6 +32,11 @@ from rigdaq.sim.faults import Fault
 from rigdaq.sim.loopback import SimLoop, on_channel, wait_received
 from rigdaq.sim.rig import VirtualRig
 from rigdaq.sim.truth import SimTruth, load_truth
+
+LOOKAHEAD = 4
+"""Values the setpoint stream reads ahead of the sender (part of the driver's buffer)."""
+HOLD_FRAMES = 5
+"""Hold frames sent when a real-time driver closes, before the stream stops."""
 
 
 class Driver(Protocol):
@@ -153,7 +159,13 @@ class RealtimeDriver:
     virtual rig on its own sample clock. Works the same against hardware (``virtual=False``).
 
     ``advance`` feeds the stream through a bounded queue, so it returns as the stream consumes
-    the values: the runner is paced by the stream, never the other way round.
+    the values: the runner is paced by the stream, never the other way round. Each value
+    travels with its mode. Only the runner's values advance the counter: when the runner
+    stalls the queue runs dry within ``buffer`` seconds (at most ``buffer`` of values are ever
+    waiting, the stream's look-ahead included), the counter freezes while the heartbeat goes
+    on, and an actuator in run mode trips on its counter watchdog. Every frame sent is
+    returned by :meth:`sent` (recorded as ``tx``). :meth:`close` switches the actuator to hold
+    before the stream stops, so the link ends in hold, not in a heartbeat trip.
     """
 
     def __init__(
@@ -170,12 +182,10 @@ class RealtimeDriver:
         self.config = private_channel(rig.can, interface, channel)
         sp = self.config.setpoint
         self.rate = sp.rate
-        self._queue: queue.Queue[float] = queue.Queue(maxsize=max(2, int(buffer * sp.rate)))
+        size = max(2, round(buffer * sp.rate) - LOOKAHEAD)
+        self._queue: queue.Queue[tuple[float, Mode]] = queue.Queue(maxsize=size)
         self._closed = threading.Event()
-        self._sent_lock = threading.Lock()
-        self._sent: list[can.Message] = []
         self._history: list[tuple[float, float]] = []
-        self._value = 0.0
         self.sim: VirtualRig | None = None
         self.stream: SetpointStream | None = None
         self.acquisition: Acquisition | None = None
@@ -192,31 +202,43 @@ class RealtimeDriver:
                 )
                 self.sim.start()
             self.acquisition = Acquisition(self.config).start()
-            self.stream = SetpointStream.from_config(self.config, self._values())
+            self.stream = SetpointStream.from_config(
+                self.config, self._values(), lookahead=LOOKAHEAD, keep_sent=True, mode=HOLD
+            )
             self.stream.start()
         except BaseException:
             self.close()
             raise
         self.columns = self.acquisition.columns
 
-    def _values(self) -> Iterator[float]:
+    def _values(self) -> Iterator[tuple[float, Mode]]:
+        """The runner's values as they come, and nothing while it stalls (the counter freezes)."""
         while not self._closed.is_set():
             try:
-                v = self._queue.get(timeout=0.05)
+                item = self._queue.get(timeout=0.05)
             except queue.Empty:
-                yield self._value  # keep the counter advancing: the runner is alive
                 continue
-            self._value = v
-            yield v
+            yield item
+
+    def _stream(self) -> SetpointStream:
+        stream = self.stream
+        if stream is None or not stream.running:
+            error = stream.error if stream is not None else None
+            raise BusError(f"setpoint stream stopped: {error or 'closed'}")
+        return stream
 
     def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None:
-        stream = self.stream
-        if stream is None or stream.error is not None:
-            raise BusError(f"setpoint stream stopped: {stream.error if stream else 'closed'}")
-        stream.mode = mode
+        m = Mode(mode)
         for v in np.asarray(setpoints, dtype=float):
-            self._queue.put(float(v))
-            self._history.append((time.time() + self._queue.qsize() / self.rate, float(v)))
+            while True:
+                self._stream()
+                try:
+                    self._queue.put((float(v), m), timeout=0.05)
+                    break
+                except queue.Full:
+                    continue
+            lag = (self._queue.qsize() + LOOKAHEAD) / self.rate
+            self._history.append((time.time() + lag, float(v)))
         del self._history[: max(0, len(self._history) - (1 << 16))]
 
     def poll(self) -> AcquiredBlock:
@@ -236,10 +258,27 @@ class RealtimeDriver:
         return out
 
     def sent(self) -> list[can.Message]:
-        return []  # the stream's frames reach the acquisition's bus and are recorded as rx
+        return [] if self.stream is None else self.stream.take_sent()
+
+    def _hold(self) -> None:
+        """End the link in hold: the waiting values are dropped, then hold frames go out for
+        ``HOLD_FRAMES`` periods (the actuator is released, not tripped, when they stop)."""
+        stream = self.stream
+        self._closed.set()
+        while not self._queue.empty():
+            self._queue.get_nowait()
+        if stream is None or not stream.running:
+            return
+        deadline = time.monotonic() + 1.0
+        while not stream.exhausted and time.monotonic() < deadline:
+            time.sleep(stream.period)
+        stream.mode = HOLD
+        target = stream.frames_sent + HOLD_FRAMES
+        while stream.frames_sent < target and stream.running and time.monotonic() < deadline:
+            time.sleep(stream.period)
 
     def close(self) -> None:
-        self._closed.set()
+        self._hold()
         for part in (self.stream, self.acquisition, self.sim):
             if part is not None:
                 part.stop()

@@ -148,6 +148,7 @@ class Runner:
         self._lost_before = 0
         self._bus_off_before = 0
         self._last_sample: int | None = None
+        self._step: PlannedStep | None = None
 
     # --- one chunk
     def _channels(self, block: SampleBlock, conv: list[ConvertedBlock]) -> dict[str, NDArray]:
@@ -308,10 +309,55 @@ class Runner:
             self._record()
         self.position = target
 
+    def _hold_at_end(self) -> None:
+        """A short hold at the last position: every run leaves the actuator in hold."""
+        c = max(1, round(CHUNK * self.rate))
+        self.driver.advance(np.full(c, self.position), HOLD)
+        self._record()
+
+    def _stop_safely(self, status: str, reason: str) -> str:
+        """Ramp down (after anything but success), then hold; what failed is added to the
+        reason, and a second Ctrl-C only cuts the ramp short."""
+        notes = []
+        if status != "success":
+            try:
+                self._ramp_down(reason)
+            except (BusError, RecordingError) as exc:
+                notes.append(f"ramp-down failed: {exc}")
+            except KeyboardInterrupt:
+                notes.append("ramp-down interrupted (Ctrl-C)")
+        try:
+            self._hold_at_end()
+        except (BusError, RecordingError) as exc:
+            notes.append(f"final hold failed: {exc}")
+        except KeyboardInterrupt:
+            notes.append("final hold interrupted (Ctrl-C)")
+        return "; ".join([reason, *notes]) if notes else reason
+
+    def _steps(self, done: list[int]) -> None:
+        rec = self.recording
+        for step in self.plan[self.first :]:
+            nxt = None if self._last_sample is None else self._last_sample + 1
+            rec.step_start(step.index, step.label, step.kind, sample=nxt)
+            self._step = step
+            self._run_step(step)
+            self._after_step(step)
+            rec.step_end(step.index, "done", "", sample=self._last_sample)
+            rec.event("cycles", "", index=step.index, cycles_total=self.cycles)
+            done.append(step.index)
+            self._step = None
+
     # --- the run
     def run(self) -> RunResult:
+        """Run the plan; whatever is raised, stop safely, write the stop record, finish files.
+
+        Exit status ``success``; ``abort`` (a limit, Ctrl-C, a recording fault, any other
+        rigdaq error); ``fail`` (the bus was lost, or an unexpected exception, which is raised
+        again once the files are finished).
+        """
         status, reason, done = "success", "", []
         rec = self.recording
+        unexpected: Exception | None = None
         if self.resumed_from:
             rec.event(
                 "resume",
@@ -320,17 +366,8 @@ class Runner:
                 step=self.first,
                 cycles=self.cycles,
             )
-        step: PlannedStep | None = None
         try:
-            for step in self.plan[self.first :]:
-                nxt = None if self._last_sample is None else self._last_sample + 1
-                rec.step_start(step.index, step.label, step.kind, sample=nxt)
-                self._run_step(step)
-                self._after_step(step)
-                rec.step_end(step.index, "done", "", sample=self._last_sample)
-                rec.event("cycles", "", index=step.index, cycles_total=self.cycles)
-                done.append(step.index)
-                step = None
+            self._steps(done)
         except _Stop as stop:
             status, reason = "abort", str(stop)
         except KeyboardInterrupt:
@@ -339,6 +376,11 @@ class Runner:
             status, reason = "abort", f"recording failed: {exc}"
         except BusError as exc:
             status, reason = "fail", f"bus lost: {exc}"
+        except RigdaqError as exc:
+            status, reason = "abort", f"{type(exc).__name__}: {exc}"
+        except Exception as exc:  # the guaranteed stop: re-raised below, after the files
+            status, reason, unexpected = "fail", f"{type(exc).__name__}: {exc}", exc
+        step = self._step
         if step is not None:
             with contextlib.suppress(RecordingError):
                 rec.step_end(
@@ -348,10 +390,13 @@ class Runner:
                     sample=self._last_sample,
                 )
         if status == "abort":
-            with contextlib.suppress(BusError, RecordingError):
-                self._ramp_down(reason)
             with contextlib.suppress(RecordingError):
                 rec.event("abort", reason, reason=reason)
+        reason = self._stop_safely(status, reason)
+        with contextlib.suppress(RecordingError):
+            rec.event(
+                "stop", f"run {status}", exit_status=status, reason=reason, steps_done=len(done)
+            )
         health = self._health()
         health["recorder"] = rec.stats().as_dict()
         run = rec.run
@@ -360,6 +405,8 @@ class Runner:
         except RecordingError as exc:
             reason = f"{reason}; {exc}" if reason else str(exc)
             status = "abort" if status == "success" else status
+        if unexpected is not None:
+            raise unexpected
         return RunResult(
             run=run,
             status=status,

@@ -9,8 +9,12 @@ Servo behaviour, as a servo-hydraulic controller (the thesis's Schenck Hydropuls
 - **mode** (from the SETPOINT frame): 0 hold (keep the current position, ignore the command),
   1 run (follow ``disp_cmd``), 2 stop/ramp-down (follow ``disp_cmd``, which rigdaq ramps to rest;
   the counter watchdog is off so a finished ramp may stop producing new setpoints).
-- **heartbeat watchdog**: armed by the first SETPOINT frame; if the heartbeat byte has not changed
-  for ``heartbeat_timeout`` (50 ms) the servo trips. This catches a dead rigdaq process.
+- **heartbeat watchdog**: armed by the first SETPOINT frame; while the servo follows rigdaq (run
+  or stop mode), if the heartbeat byte has not changed for ``heartbeat_timeout`` (50 ms) the
+  servo trips. This catches a dead rigdaq process. In hold the servo holds its position on its
+  own loop and follows nothing, so a link that falls silent after a hold frame *releases* the
+  servo (``released``; the watchdogs disarm, the next frame re-arms them) instead of tripping:
+  that is how a run ends (rigdaq sends hold, then stops sending).
 - **counter watchdog**: in run mode, if the setpoint counter has not advanced for
   ``counter_timeout`` the servo trips. This catches a hung control loop whose frames keep being
   repeated (the kernel broadcast manager repeats the last frame, heartbeat included).
@@ -25,27 +29,20 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import NamedTuple
 
 import can
 import numpy as np
 from numpy.typing import ArrayLike
 
 from rigdaq.bus.codec import BlockDecoder, BlockEncoder
+from rigdaq.bus.setpoint import Mode, Setpoint, SetpointCodec
 from rigdaq.sim.truth import ActuatorTruth
 
-HOLD, RUN, STOP = 0, 1, 2
-SERVO_MODES = (HOLD, RUN, STOP)
+__all__ = ["HOLD", "RUN", "STOP", "ActuatorNode", "Servo", "ServoStatus", "Setpoint"]
+
+HOLD, RUN, STOP = Mode.HOLD, Mode.RUN, Mode.STOP
+SERVO_MODES = tuple(Mode)
 _EPS = 1e-9  # sample times are k / rate; keep "later than 50 ms" from flickering on rounding
-
-
-class Setpoint(NamedTuple):
-    """One decoded SETPOINT frame: command [m], counter, heartbeat, mode (frames.md)."""
-
-    displacement: float
-    counter: int
-    heartbeat: int
-    mode: int
 
 
 @dataclass
@@ -94,6 +91,7 @@ class Servo:
         self.trips = 0
         self.last_trip_reason: str | None = None  # kept after a re-arm
         self.interlock_open = False
+        self.releases = 0
         self._armed = False
         self._heartbeat = -1
         self._counter = -1
@@ -161,11 +159,20 @@ class Servo:
             self._t_counter = t
         self.mode = mode
 
+    @property
+    def released(self) -> bool:
+        """The link fell silent in hold: the watchdogs are disarmed until the next frame."""
+        return self.releases > 0 and not self._armed
+
     def _watch(self, t: float) -> None:
         if not self._armed or self.tripped:
             return
         if t - self._t_heartbeat > self.params.heartbeat_timeout + _EPS:
-            self._trip("heartbeat")
+            if self.mode == HOLD:
+                self._armed = False
+                self.releases += 1
+            else:
+                self._trip("heartbeat")
         elif self.mode == RUN and t - self._t_counter > self.params.counter_timeout + _EPS:
             self._trip("counter")
 
@@ -200,29 +207,17 @@ class ActuatorNode:
     ) -> None:
         self.decoder = dbc if isinstance(dbc, BlockDecoder) else BlockDecoder(dbc)
         self.encoder = BlockEncoder(self.decoder.db)
-        self.setpoint = self.decoder.message(setpoint_message)
+        self.codec = SetpointCodec(self.encoder, setpoint_message)
+        self.setpoint = self.codec.layout
         self.feedback = self.decoder.message(feedback_message)
 
     def is_setpoint(self, msg: can.Message) -> bool:
         """A well-formed SETPOINT data frame (others are not the actuator's business)."""
-        return (
-            not msg.is_error_frame
-            and not msg.is_remote_frame
-            and msg.arbitration_id == self.setpoint.frame_id
-            and msg.is_extended_id == self.setpoint.is_extended
-            and len(msg.data) == self.setpoint.length
-        )
+        return self.codec.matches(msg)
 
     def decode(self, msg: can.Message) -> Setpoint:
         """Decode one SETPOINT frame."""
-        data = np.frombuffer(bytes(msg.data), dtype=np.uint8)[None, :]
-        v = self.decoder.decode_message(self.setpoint.name, data)
-        return Setpoint(
-            displacement=float(v["disp_cmd"][0]),
-            counter=int(v["counter"][0]),
-            heartbeat=int(v["heartbeat"][0]),
-            mode=int(v["mode"][0]),
-        )
+        return self.codec.decode(msg)
 
     def frames(
         self,

@@ -16,13 +16,13 @@ from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import can
-import numpy as np
 
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.bus.pipeline import converter_for
+from rigdaq.bus.setpoint import SetpointCodec
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.actuator import HOLD, RUN
@@ -72,7 +72,8 @@ class LockstepSetpoints:
         self.discarded_frames = 0
         self._discard = send_only and not receive_nothing(bus)
         self.message = message
-        self.frame_id = encoder.decoder.message(message).frame_id
+        self.codec = SetpointCodec(encoder, message)
+        self.frame_id = self.codec.layout.frame_id
         self.counter = 0
         self.heartbeat = 0
         self.sent = 0
@@ -93,24 +94,9 @@ class LockstepSetpoints:
         if advance:
             self.counter = (self.counter + 1) % 65536
         self.heartbeat = (self.heartbeat + 1) % 256
-        data = self.encoder.encode(
-            self.message,
-            {
-                "disp_cmd": np.array([value]),
-                "counter": self.counter,
-                "heartbeat": self.heartbeat,
-                "mode": mode,
-            },
-            saturate=True,
-        )
         if timestamp is None:
             timestamp = self.rig.start_time + self.rig.sample / self.rig.sample_rate
-        msg = can.Message(
-            timestamp=timestamp,
-            arbitration_id=self.frame_id,
-            is_extended_id=False,
-            data=data[0].tobytes(),
-        )
+        msg = self.codec.frame(value, self.counter, self.heartbeat, mode, timestamp)
         self.bus.send(msg)
         self.sent += 1
         if self._discard:
