@@ -177,12 +177,13 @@ class RealtimeDriver:
         faults: Iterable[Fault] = (),
         interface: str | None = None,
         channel: str | None = None,
-        buffer: float = 0.1,
+        buffer: float = 0.08,
     ) -> None:
         self.config = private_channel(rig.can, interface, channel)
         sp = self.config.setpoint
         self.rate = sp.rate
-        size = max(2, round(buffer * sp.rate) - LOOKAHEAD)
+        # the stream's look-ahead and the value its producer holds count as waiting too
+        size = max(2, round(buffer * sp.rate) - LOOKAHEAD - 1)
         self._queue: queue.Queue[tuple[float, Mode]] = queue.Queue(maxsize=size)
         self._closed = threading.Event()
         self._history: list[tuple[float, float]] = []

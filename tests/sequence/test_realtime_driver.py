@@ -1,0 +1,136 @@
+"""The real-time driver on the virtual bus: a stalled runner freezes the counter and the actuator
+trips; runs end in hold, every setpoint is recorded as tx; whatever is raised, a stop record."""
+
+import itertools
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN, SetpointCodec
+from rigdaq.config import load_rig
+from rigdaq.config.sequence import load_sequence
+from rigdaq.record.frames import Frames
+from rigdaq.record.mcap_reader import McapRunReader
+from rigdaq.record.run import run_info
+from rigdaq.sequence.drivers import RealtimeDriver, SteppedDriver
+from rigdaq.sequence.runner import Runner
+
+ROOT = Path(__file__).resolve().parents[2]
+_channels = itertools.count()
+STEPS = [
+    {"tare": {"duration": "0.5 s"}},
+    {"ramp": {"position": "-10 mm", "duration": "1 s"}},
+    {"ramp": {"position": "0 mm", "duration": "1 s"}},
+]
+
+
+@pytest.fixture
+def rig():
+    return load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml")
+
+
+def sequence(tmp_path, steps=STEPS):
+    p = tmp_path / "seq.yaml"
+    p.write_text(yaml.safe_dump({"rigdaq": "sequence/1", "name": "rt", "steps": steps}))
+    return load_sequence(p)
+
+
+def realtime(rig):
+    return RealtimeDriver(rig, virtual=True, channel=f"test-rt-{next(_channels)}")
+
+
+def decode(codec, frames):
+    sp = [codec.decode(m) for m in frames]
+    return np.array([m.timestamp for m in frames]), np.array([s.counter for s in sp]), sp
+
+
+def test_a_stalled_runner_freezes_the_counter_and_the_actuator_trips(rig):
+    driver = realtime(rig)
+    try:
+        codec = SetpointCodec(driver.config.bus(driver.config.setpoint.bus).dbc)
+        sent = []
+        for _ in range(10):  # 1 s of run-mode values, as the runner sends them
+            driver.advance(np.full(50, -0.001), MODE_RUN)
+            sent += driver.sent()
+        stalled_at = time.time()
+        time.sleep(0.6)  # the runner stalls
+        sent += driver.sent()
+        servo = driver.sim.servo
+        assert servo.tripped and servo.trip_reason == "counter"
+    finally:
+        driver.close()
+    t, counter, sp = decode(codec, sent)
+    new = np.flatnonzero(np.diff(counter) != 0) + 1
+    last_new = t[new[-1]]
+    assert last_new - stalled_at < 0.1  # frozen within 100 ms of the stall
+    after = t > last_new
+    assert after.sum() > 100  # frames (a live heartbeat) go on with the counter frozen
+    beats = np.array([s.heartbeat for s in sp])[after]
+    assert np.all(np.diff(beats) % 256 == 1)
+
+
+def test_a_run_ends_in_hold_with_every_setpoint_recorded_as_tx(rig, tmp_path):
+    driver = realtime(rig)
+    try:
+        r = Runner(rig, sequence(tmp_path), driver, root=tmp_path / "rec").run()
+        servo = driver.sim.servo
+    finally:
+        driver.close()
+    assert r.status == "success", r.reason
+    assert servo.trips == 0 and servo.mode == MODE_HOLD
+    reader = McapRunReader(r.run.mcap)
+    tx = Frames.concatenate(f.frames for f in reader.frame_runs(("tx",)))
+    rx = Frames.concatenate(f.frames for f in reader.frame_runs(("rx",)))
+    assert np.all(tx.id == 0x050)
+    # the whole run went out at 500 Hz and every frame the acquisition saw was recorded as tx
+    assert len(tx) > 0.9 * 2.5 * 500
+    sp_rx = rx.t_ns[rx.id == 0x050]
+    assert len(tx) >= len(sp_rx) - 10  # the last hold frames may follow the final poll
+    info = run_info(r.run.path)
+    assert info.exit_status == "success"
+
+
+def test_ctrl_c_ramps_down_and_ends_in_hold_without_a_trip(rig, tmp_path):
+    def interrupt(p):
+        if p.step.kind == "ramp" and p.step_time > 0.5:
+            raise KeyboardInterrupt
+
+    driver = realtime(rig)
+    try:
+        r = Runner(rig, sequence(tmp_path), driver, root=tmp_path / "rec", progress=interrupt)
+        result = r.run()
+        servo = driver.sim.servo
+        position = servo.position
+    finally:
+        driver.close()
+    assert result.status == "abort" and result.reason == "interrupted (Ctrl-C)"
+    assert servo.trips == 0 and servo.mode == MODE_HOLD
+    assert abs(position) < 1e-3  # ramped back to the start position
+    info = run_info(result.run.path)
+    assert info.exit_status == "abort" and "Ctrl-C" in info.stop_reason
+
+
+def test_an_unexpected_exception_still_ramps_down_writes_the_stop_record_and_finishes(
+    rig, tmp_path
+):
+    def broken(p):
+        if p.step.kind == "ramp" and p.step_time > 0.5:
+            raise ZeroDivisionError("a bug in a progress display")
+
+    driver = SteppedDriver(rig, channel=f"test-rt-{next(_channels)}")
+    try:
+        runner = Runner(rig, sequence(tmp_path), driver, root=tmp_path / "rec", progress=broken)
+        with pytest.raises(ZeroDivisionError):
+            runner.run()
+        position = driver.sim.servo.position
+    finally:
+        driver.close()
+    (run,) = (tmp_path / "rec").iterdir()
+    assert (run / "run.mcap").is_file() and (run / "run.h5").is_file()
+    info = run_info(run)
+    assert info.exit_status == "fail" and "ZeroDivisionError" in info.stop_reason
+    assert abs(position) < 1e-3
+    assert [s["status"] for s in info.steps] == ["done", "failed"]
