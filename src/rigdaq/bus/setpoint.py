@@ -51,6 +51,7 @@ __all__ = [
     "MODE_RUN",
     "MODE_STOP",
     "REALTIME_PRIORITY",
+    "Command",
     "Mode",
     "Setpoint",
     "SetpointCodec",
@@ -77,6 +78,8 @@ class Mode(IntEnum):
 
 
 MODE_HOLD, MODE_RUN, MODE_STOP = Mode.HOLD, Mode.RUN, Mode.STOP
+Command = float | tuple[float, int]
+"""What a stream's source yields: a displacement [m], or a (displacement, mode) pair."""
 _COUNTER_MOD = 1 << 16
 _HEARTBEAT_MOD = 1 << 8
 _END = object()
@@ -201,7 +204,7 @@ class SetpointStream:
         self,
         bus: can.BusABC,
         encoder: BlockEncoder,
-        source: Iterable[float],
+        source: Iterable[Command],
         *,
         rate: float = 500.0,
         message: str = "SETPOINT",
@@ -255,7 +258,7 @@ class SetpointStream:
 
     @classmethod
     def from_config(
-        cls, config: CanConfig, source: Iterable[float], **kwargs: Any
+        cls, config: CanConfig, source: Iterable[Command], **kwargs: Any
     ) -> SetpointStream:
         """A stream on its own bus, opened from the rig's ``setpoint`` section.
 

@@ -6,7 +6,10 @@ thread at most ``--refresh`` times a second. A slow terminal only makes the disp
 miss snapshots (counted as dropped updates): it never holds up the poll, so it never costs a
 sample. With ``--virtual`` the rig file's simulation truth runs as a real-time virtual rig on a
 private virtual bus; ``--drive sine`` streams a slow sine to the actuator through the setpoint
-stream (``--amplitude``, ``--period``; the sine starts and ends at rest).
+stream (``--amplitude``, ``--period``; the sine starts and ends at rest, then the stream
+switches to hold). The drive is checked against the rig's stroke, velocity and acceleration
+limits before anything moves, and it is refused without ``--virtual``: on a real rig only
+``rigdaq run`` moves the actuator (plan check, live limits, ramp-down, recording).
 """
 
 from __future__ import annotations
@@ -28,7 +31,7 @@ from rigdaq.bus.busload import frame_bits
 from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.pipeline import ConvertedBlock
-from rigdaq.bus.setpoint import MODE_HOLD, SetpointStream
+from rigdaq.bus.setpoint import MODE_HOLD, Command, SetpointStream
 from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig, load_rig
 from rigdaq.errors import ConfigError, RigdaqError
@@ -56,6 +59,44 @@ def sine(amplitude: float, period: float, rate: float, cycles: float) -> Iterato
     n = round(cycles * period * rate)
     for k in range(n + 1):
         yield -amplitude * (1.0 - math.cos(2.0 * math.pi * k / (period * rate)))
+
+
+def drive_cycles(args: argparse.Namespace) -> float:
+    """Whole sine periods that fit the duration after the tare (at least one)."""
+    return max(1.0, math.floor(((args.duration or 20.0) - 2 * TARE_S) / args.period))
+
+
+def check_drive(rig: Rig, args: argparse.Namespace) -> None:
+    """Refuse a drive on a real rig, or one that breaks the rig's limits, before motion."""
+    if not args.virtual:
+        raise ConfigError(
+            rig.path,
+            "--drive",
+            args.drive,
+            "--virtual (on a real rig only `rigdaq run` moves the actuator: plan check, "
+            "live limits, ramp-down)",
+        )
+    from rigdaq.signals import check_limits
+
+    rate = rig.can.setpoint.rate
+    x = np.fromiter(sine(args.amplitude * 1e-3, args.period, rate, drive_cycles(args)), float)
+    lim = rig.limits
+    check_limits(
+        np.arange(x.size) / rate,
+        x,
+        stroke=lim.stroke,
+        max_velocity=lim.velocity,
+        max_acceleration=lim.acceleration,
+        name="monitor --drive sine",
+    )
+
+
+def _then_hold(values: Iterator[float]) -> Iterator[Command]:
+    """The drive's values, then its last value in hold: the stream ends in hold."""
+    last = 0.0
+    for last in values:
+        yield last
+    yield last, MODE_HOLD
 
 
 @dataclass
@@ -262,8 +303,7 @@ class _Session:
         a = self.args
         sp = self.cfg.setpoint
         bus_cfg = self.cfg.bus(sp.bus)
-        cycles = max(1.0, math.floor(((a.duration or 20.0) - 2 * TARE_S) / a.period))
-        src = sine(a.amplitude * 1e-3, a.period, sp.rate, cycles)
+        src = _then_hold(sine(a.amplitude * 1e-3, a.period, sp.rate, drive_cycles(a)))
         self.stream = SetpointStream(
             open_bus(bus_cfg),
             BlockEncoder(bus_cfg.dbc),
@@ -272,12 +312,6 @@ class _Session:
             message=sp.message,
             own_bus=True,
         ).start()
-
-    def hold_when_done(self) -> None:
-        """Once the sine is exhausted its counter freezes: switch to hold before the actuator's
-        counter watchdog (100 ms) trips it."""
-        if self.stream is not None and self.stream.exhausted and self.stream.mode != MODE_HOLD:
-            self.stream.mode = MODE_HOLD
 
     def stop(self) -> None:
         if self.virtual is not None:
@@ -300,6 +334,8 @@ def _try_tare(session: _Session, parts: list[dict[str, np.ndarray]], started: fl
 
 def run(args: argparse.Namespace) -> int:
     rig = load_rig(args.rig)
+    if args.drive != "none":
+        check_drive(rig, args)
     session = _Session(rig, args)
     out = sys.stdout
     display = Display(out, clear=out.isatty())
@@ -317,7 +353,6 @@ def run(args: argparse.Namespace) -> int:
                 tare_parts.append(dict(s.values))
                 tared = _try_tare(session, tare_parts, stats.started)
                 continue
-            session.hold_when_done()
             stats.add(session.converter.convert(s), s.values.get("ACTUATOR_FB.tripped"))
             now = time.monotonic()
             if now - last_draw >= 1.0 / args.refresh:

@@ -9,9 +9,11 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from rigdaq.config import load_rig
-from rigdaq.config.sequence import load_sequence
+from rigdaq.config.rig import Limits, Rig
+from rigdaq.config.sequence import SequenceConfig, load_sequence
 from rigdaq.errors import ConfigError
 from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
+from rigdaq.sequence.plan import PlannedStep, build_plan, check_plan, plan_extremes
 from rigdaq.sequence.runner import Progress, Runner, RunResult
 from rigdaq.signals import parse_library
 
@@ -28,6 +30,11 @@ def register(sub: Any) -> None:
         "as fast as the machine allows)",
     )
     p.add_argument("--resume", metavar="RUN", help="continue an aborted run from its failed step")
+    p.add_argument(
+        "--dry-run",
+        action="store_true",
+        help="print the plan (steps, durations, extremes against the limits); move nothing",
+    )
     p.add_argument("--out", default="recordings", help="recordings directory (default recordings)")
     p.add_argument("--signals", default="rigs/signals.yaml", help="signal library file")
     p.set_defaults(func=run)
@@ -92,10 +99,57 @@ def summary(r: RunResult) -> str:
     return "\n".join(lines)
 
 
+def plan_text(plan: tuple[PlannedStep, ...], limits: Limits) -> str:
+    """The dry run's text: one line per step, then the plan's extremes against the limits."""
+    lines = [f"{'step':>4}  {'kind':<10} {'label':<34} {'s':>8}  {'from mm':>8} {'to mm':>8}"]
+    for s in plan:
+        lines.append(
+            f"{s.index:>4}  {s.kind:<10} {s.label:<34} {s.duration:8.2f}  "
+            f"{s.start * 1e3:8.2f} {s.end * 1e3:8.2f}"
+        )
+    e = plan_extremes(plan)
+    lo, hi = limits.stroke
+    rows = [
+        ("lowest position", e.minimum * 1e3, lo * 1e3, "mm", e.minimum >= lo),
+        ("highest position", e.maximum * 1e3, hi * 1e3, "mm", e.maximum <= hi),
+        (
+            "peak |velocity|",
+            e.peak_velocity * 1e3,
+            limits.velocity * 1e3,
+            "mm/s",
+            e.peak_velocity <= limits.velocity,
+        ),
+        (
+            "peak |acceleration|",
+            e.peak_acceleration,
+            limits.acceleration,
+            "m/s^2",
+            e.peak_acceleration <= limits.acceleration,
+        ),
+    ]
+    lines.append(f"{len(plan)} steps, {e.duration:.1f} s")
+    for name, value, bound, unit, ok in rows:
+        lines.append(
+            f"{name:<20} {value:10.3f} {unit:<6} limit {bound:10.3f}  {'ok' if ok else 'EXCEEDED'}"
+        )
+    return "\n".join(lines)
+
+
+def dry_run(rig: Rig, seq: SequenceConfig, library: Any) -> int:
+    """Print the plan and its extremes, then refuse it (exit 2) if it breaks a limit."""
+    plan = build_plan(seq, rig.can.setpoint.rate, library)
+    print(plan_text(plan, rig.limits))
+    check_plan(plan, rig.limits)
+    print("dry run: the plan is within the limits; nothing was moved")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     rig = load_rig(args.rig)
     seq = load_sequence(args.sequence)
     library, lib_path = _library(args.signals)
+    if args.dry_run:
+        return dry_run(rig, seq, library)
     if args.realtime and not args.virtual:
         raise ConfigError(
             args.rig, "--realtime", True, "--virtual (hardware always runs in real time)"

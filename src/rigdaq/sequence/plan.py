@@ -16,7 +16,14 @@ from numpy.typing import NDArray
 from rigdaq.config.rig import Limits
 from rigdaq.config.sequence import SequenceConfig, StepConfig
 from rigdaq.errors import SignalError
-from rigdaq.signals import LimitViolation, SignalLibrary, check_limits, make_signal, smooth_steps
+from rigdaq.signals import (
+    LimitViolation,
+    SignalLibrary,
+    check_limits,
+    finite_differences,
+    make_signal,
+    smooth_steps,
+)
 
 ZERO_CHECK = 1.0
 """Seconds at rest measured before and after every signal step for the zero drift."""
@@ -132,3 +139,32 @@ def check_plan(plan: tuple[PlannedStep, ...], limits: Limits) -> None:
         ends = np.cumsum([s.setpoints.size for s in plan]) / plan[0].rate
         step = plan[min(int(np.searchsorted(ends, exc.time, side="right")), len(plan) - 1)]
         raise SignalError(f"{exc} (step {step.index}: {step.label})") from None
+
+
+@dataclass(frozen=True)
+class PlanExtremes:
+    """What a plan asks of the actuator: lowest and highest position [m], largest speed [m/s]
+    and acceleration [m/s^2] (finite differences over the whole plan, step joins included),
+    and its duration [s]."""
+
+    minimum: float
+    maximum: float
+    peak_velocity: float
+    peak_acceleration: float
+    duration: float
+
+
+def plan_extremes(plan: tuple[PlannedStep, ...]) -> PlanExtremes:
+    """The extremes :func:`check_plan` compares with the limits, for a dry run's table."""
+    if not plan:
+        return PlanExtremes(0.0, 0.0, 0.0, 0.0, 0.0)
+    x = np.concatenate([s.setpoints for s in plan])
+    t = np.arange(x.size) / plan[0].rate
+    v, a = finite_differences(t, x)
+    return PlanExtremes(
+        float(x.min()),
+        float(x.max()),
+        float(np.abs(v).max()),
+        float(np.abs(a).max()),
+        x.size / plan[0].rate,
+    )

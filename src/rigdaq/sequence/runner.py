@@ -355,7 +355,8 @@ class Runner:
         rigdaq error); ``fail`` (the bus was lost, or an unexpected exception, which is raised
         again once the files are finished).
         """
-        status, reason, done = "success", "", []
+        status, reason = "success", ""
+        done: list[int] = []
         rec = self.recording
         unexpected: Exception | None = None
         if self.resumed_from:

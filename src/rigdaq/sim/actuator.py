@@ -85,7 +85,7 @@ class Servo:
         self._max_step = params.rate_limit * self.dt
         self.position = float(position)
         self.target = self.position
-        self.mode = HOLD
+        self.mode: int = HOLD
         self.tripped = False
         self.trip_reason: str | None = None
         self.trips = 0
