@@ -19,6 +19,7 @@ COMMANDS = (
     "calibrate",
     "check",
     "compare",
+    "emulate",
     "fit",
     "info",
     "ls",

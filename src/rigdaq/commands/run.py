@@ -29,6 +29,8 @@ def register(sub: Any) -> None:
         help="with --virtual: run the virtual rig on its real-time clock (default: stepped, "
         "as fast as the machine allows)",
     )
+    p.add_argument("--interface", help="python-can interface (default: the rig file's)")
+    p.add_argument("--channel", help="CAN channel, e.g. vcan0 (default: the rig file's)")
     p.add_argument("--resume", metavar="RUN", help="continue an aborted run from its failed step")
     p.add_argument(
         "--dry-run",
@@ -155,10 +157,11 @@ def run(args: argparse.Namespace) -> int:
             args.rig, "--realtime", True, "--virtual (hardware always runs in real time)"
         )
     driver: Driver
+    where = {"interface": args.interface, "channel": args.channel}
     if args.virtual and not args.realtime:
-        driver = SteppedDriver(rig)
+        driver = SteppedDriver(rig, **where)
     else:
-        driver = RealtimeDriver(rig, virtual=args.virtual)
+        driver = RealtimeDriver(rig, virtual=args.virtual, **where)
     progress = ProgressLine(sys.stdout)
     try:
         runner = Runner(

@@ -37,6 +37,18 @@ LOOKAHEAD = 4
 """Values the setpoint stream reads ahead of the sender (part of the driver's buffer)."""
 HOLD_FRAMES = 5
 """Hold frames sent when a real-time driver closes, before the stream stops."""
+LINK_TIMEOUT = 0.5
+"""[s] without any sample from the rig before a real-time driver reports the link lost."""
+HORIZON = 0.128
+"""[s] a real-time acquisition waits this long for a missing frame (:func:`horizon`)."""
+START_TIMEOUT = 3.0
+"""[s] for the first sample to arrive (the aligner releases its first block after ~0.6 s)."""
+
+
+def horizon(config: CanConfig) -> int:
+    """The aligner's horizon as a time, ``HORIZON`` (64 samples at 500 Hz): it holds the
+    first sample back this long, which at 100 Hz would otherwise be 0.64 s of a short tare."""
+    return max(8, min(64, round(HORIZON * config.sample_rate)))
 
 
 class Driver(Protocol):
@@ -178,8 +190,12 @@ class RealtimeDriver:
         interface: str | None = None,
         channel: str | None = None,
         buffer: float = 0.08,
+        link_timeout: float = LINK_TIMEOUT,
     ) -> None:
         self.config = private_channel(rig.can, interface, channel)
+        self.link_timeout = link_timeout
+        self._heard = time.monotonic()
+        self._started = False
         sp = self.config.setpoint
         self.rate = sp.rate
         # the stream's look-ahead and the value its producer holds count as waiting too
@@ -202,7 +218,7 @@ class RealtimeDriver:
                     own_bus=True,
                 )
                 self.sim.start()
-            self.acquisition = Acquisition(self.config).start()
+            self.acquisition = Acquisition(self.config, horizon=horizon(self.config)).start()
             self.stream = SetpointStream.from_config(
                 self.config, self._values(), lookahead=LOOKAHEAD, keep_sent=True, mode=HOLD
             )
@@ -243,13 +259,27 @@ class RealtimeDriver:
         del self._history[: max(0, len(self._history) - (1 << 16))]
 
     def poll(self) -> AcquiredBlock:
+        """What arrived since the last poll; BusError once the rig has been silent (no
+        sample at all) for ``link_timeout`` seconds (``START_TIMEOUT`` for the first): a rig
+        that stopped sending produces no lost or incomplete samples to count, only silence."""
         acq = self.acquisition
         if acq is None:
             raise BusError("acquisition closed")
         if not acq.running:
             stopped = {b: acq.health.bus(b).stopped for b in (c.name for c in self.config.buses)}
             raise BusError(f"acquisition stopped: {stopped}")
-        return acq.poll()
+        got = acq.poll()
+        now = time.monotonic()
+        if len(got.samples):
+            self._heard, self._started = now, True
+            return got
+        timeout = self.link_timeout if self._started else START_TIMEOUT
+        if now - self._heard > timeout:
+            raise BusError(
+                f"no sample from the rig for {now - self._heard:.2f} s (link timeout "
+                f"{timeout:g} s): rig or emulator stopped, or the bus is down"
+            )
+        return got
 
     def commanded(self, block: SampleBlock) -> NDArray[np.float64]:
         if not self._history:

@@ -315,24 +315,28 @@ class Runner:
         self.driver.advance(np.full(c, self.position), HOLD)
         self._record()
 
-    def _stop_safely(self, status: str, reason: str) -> str:
-        """Ramp down (after anything but success), then hold; what failed is added to the
-        reason, and a second Ctrl-C only cuts the ramp short."""
+    def _stop_safely(self, status: str, reason: str) -> tuple[str, str]:
+        """Ramp down (after anything but success), then hold; the status and reason after.
+
+        What failed is added to the reason; a lost bus on the way makes the status ``fail``
+        (the stop could not be commanded or seen); a second Ctrl-C only cuts the ramp short.
+        """
         notes = []
+        actions: list[tuple[str, Callable[[], None]]] = [("final hold", self._hold_at_end)]
         if status != "success":
+            actions.insert(0, ("ramp-down", lambda: self._ramp_down(reason)))
+        for name, action in actions:
             try:
-                self._ramp_down(reason)
-            except (BusError, RecordingError) as exc:
-                notes.append(f"ramp-down failed: {exc}")
+                action()
+            except BusError as exc:
+                notes.append(f"{name} failed: {exc}")
+                status = "fail"
+                break
+            except RecordingError as exc:
+                notes.append(f"{name} failed: {exc}")
             except KeyboardInterrupt:
-                notes.append("ramp-down interrupted (Ctrl-C)")
-        try:
-            self._hold_at_end()
-        except (BusError, RecordingError) as exc:
-            notes.append(f"final hold failed: {exc}")
-        except KeyboardInterrupt:
-            notes.append("final hold interrupted (Ctrl-C)")
-        return "; ".join([reason, *notes]) if notes else reason
+                notes.append(f"{name} interrupted (Ctrl-C)")
+        return status, "; ".join([reason, *notes]) if notes else reason
 
     def _steps(self, done: list[int]) -> None:
         rec = self.recording
@@ -393,7 +397,7 @@ class Runner:
         if status == "abort":
             with contextlib.suppress(RecordingError):
                 rec.event("abort", reason, reason=reason)
-        reason = self._stop_safely(status, reason)
+        status, reason = self._stop_safely(status, reason)
         with contextlib.suppress(RecordingError):
             rec.event(
                 "stop", f"run {status}", exit_status=status, reason=reason, steps_done=len(done)

@@ -305,6 +305,9 @@ class VirtualRig:
         """Run the sample clock in a thread at the sample rate (real-time mode)."""
         if self._thread is not None:
             return
+        # the compiled EPLS kernels load on their first call (0.4-1 s on a busy machine): take
+        # that on a throwaway spring before the clock starts, or the rig falls silent for it
+        LeafSpringPlant(self.truth.spring).advance(np.array([0.0, -1e-3, 0.0]))
         self._stop.clear()
         self._thread = threading.Thread(target=self._run, name="rigdaq-virtual-rig", daemon=True)
         self._thread.start()

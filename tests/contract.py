@@ -1,0 +1,218 @@
+"""The driver contract (issue 10): what every way of moving the actuator must do, run over the
+stepped driver, the real-time driver on the virtual bus and the real-time driver against
+``rigdaq emulate`` in another process (``udp_multicast`` on the host, SocketCAN vcan0 in the VM).
+
+Helpers only; the test modules (tests/sequence/test_contract.py, tests/socketcan/
+test_contract_vcan.py) hold the tests.
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import yaml
+
+from rigdaq.config import load_rig
+from rigdaq.config.rig import Rig
+from rigdaq.config.sequence import SequenceConfig, load_sequence
+from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
+
+ROOT = Path(__file__).resolve().parents[1]
+RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
+_ids = itertools.count()
+
+EMULATED_RATE = 100.0
+"""[Hz] sample clock and setpoint rate of the emulated link: 7 frames a sample in both
+processes and a UDP socket buffer of a few hundred datagrams leave a 500 Hz emulator short of
+real time beside a loaded test machine (samples lost, late blocks); at 100 Hz it holds it,
+and the actuator's 50 ms heartbeat and 100 ms counter timeouts are 5 and 10 periods."""
+
+RAMPS = [
+    {"tare": {"duration": "1 s"}},
+    {"ramp": {"position": "-20 mm", "duration": "1.5 s"}},
+    {"ramp": {"position": "0 mm", "duration": "1.5 s"}},
+]
+
+SINE_LIBRARY = {
+    "version": 1,
+    "sample_rate": 200.0,
+    "signals": {
+        "e2e-sine": {
+            "kind": "sine",
+            "quantity": "displacement",
+            "description": "1 Hz sine -19 +- 14 mm, 4 cycles (end-to-end tests)",
+            "frequency": 1.0,
+            "offset": -0.019,
+            "amplitude": 0.014,
+            "cycles": 4,
+            "taper": 1.0,
+        }
+    },
+}
+
+
+def rig_file(tmp: Path, interface: str, channel: str, rate: float = 500.0) -> Path:
+    """A copy of the spring-only rig file on ``interface`` / ``channel`` at ``rate`` [Hz]
+    (sample clock and setpoints), with absolute paths so it can live anywhere."""
+    d = yaml.safe_load(RIG.read_text())
+    here = RIG.parent
+    d["simulation"] = str((here / d["simulation"]).resolve())
+    d["calibration_dir"] = str((here / d["calibration_dir"]).resolve())
+    d["can"]["sample_rate"] = f"{rate:g} Hz"
+    d["can"]["setpoint"]["rate"] = f"{rate:g} Hz"
+    for bus in d["can"]["buses"].values():
+        bus.update(interface=interface, channel=channel, dbc=str((here / bus["dbc"]).resolve()))
+    p = tmp / f"rig-{interface}-{next(_ids)}.yaml"
+    p.write_text(yaml.safe_dump(d, sort_keys=False))
+    return p
+
+
+def sequence(tmp: Path, steps: list[dict[str, object]] = RAMPS) -> Path:
+    p = tmp / f"seq-{next(_ids)}.yaml"
+    p.write_text(yaml.safe_dump({"rigdaq": "sequence/1", "name": "contract", "steps": steps}))
+    return p
+
+
+def signals_file(tmp: Path) -> Path:
+    p = tmp / "signals.yaml"
+    p.write_text(yaml.safe_dump(SINE_LIBRARY, sort_keys=False))
+    return p
+
+
+def udp_channel() -> str:
+    """A multicast group of its own for one test (python-can's ``udp_multicast``)."""
+    n = (os.getpid() * 7 + next(_ids)) % 250 + 1
+    return f"239.74.{(os.getpid() % 200) + 1}.{n}"
+
+
+class Proc:
+    """A rigdaq command in its own process; its output lines are collected as they come."""
+
+    def __init__(self, *argv: str) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "rigdaq.cli", *argv],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.STDOUT,
+            text=True,
+        )
+        self.lines: list[str] = []
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def wait_for(self, text: str, timeout: float) -> str:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            for line in list(self.lines):
+                if text in line:
+                    return line
+            if self.proc.poll() is not None and not self._reader.is_alive():
+                break
+            time.sleep(0.02)
+        raise AssertionError(f"never said {text!r}: {self.lines}")
+
+    def _reap(self, timeout: float) -> int:
+        rc = self.proc.wait(timeout)
+        self._reader.join(5)
+        if self.proc.stdout is not None:
+            self.proc.stdout.close()
+        return rc
+
+    def kill(self) -> None:
+        """kill -9."""
+        self.proc.kill()
+        self._reap(10)
+
+    def interrupt(self, timeout: float = 60.0) -> int:
+        """SIGINT (Ctrl-C), then the exit status."""
+        self.proc.send_signal(signal.SIGINT)
+        return self._reap(timeout)
+
+    def stop(self, timeout: float = 20.0) -> str:
+        """SIGTERM, then the last line (the emulator's summary)."""
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+        self._reap(timeout)
+        return self.lines[-1] if self.lines else ""
+
+
+class Emulated(Proc):
+    """``rigdaq emulate`` in its own process, once its clock runs."""
+
+    def __init__(self, rig: Path, *extra: str) -> None:
+        super().__init__("emulate", str(rig), *extra)
+        self.wait_for(" Hz (SIGUSR1", 30.0)
+
+    def trips(self) -> list[str]:
+        return [ln for ln in self.lines if "actuator tripped" in ln]
+
+
+class Link:
+    """One way of moving the actuator: ``stepped``, ``realtime`` (virtual bus) or ``emulated``.
+
+    ``trips()`` lists the actuator's trips as the actuator saw them; ``kill_rig()`` makes the
+    rig fall silent (the emulator killed, or the virtual rig's clock stopped).
+    """
+
+    def __init__(self, kind: str, tmp: Path, interface: str = "udp_multicast") -> None:
+        self.kind = kind
+        self.emulator: Emulated | None = None
+        self.driver: Driver | None = None
+        if kind == "emulated":
+            channel = udp_channel() if interface == "udp_multicast" else "vcan0"
+            self.rig_path = rig_file(tmp, interface, channel, EMULATED_RATE)
+            self.emulator = Emulated(self.rig_path)
+        else:
+            self.rig_path = RIG
+        self.rig: Rig = load_rig(self.rig_path)
+
+    def open(self) -> Driver:
+        channel = f"contract-{os.getpid()}-{next(_ids)}"
+        self.close_driver()
+        if self.kind == "stepped":
+            self.driver = SteppedDriver(self.rig, channel=channel)
+        elif self.kind == "realtime":
+            self.driver = RealtimeDriver(self.rig, virtual=True, channel=channel)
+        else:
+            self.driver = RealtimeDriver(self.rig, virtual=False)
+        return self.driver
+
+    def trips(self) -> list[str]:
+        if self.emulator is not None:
+            return self.emulator.trips()
+        sim = getattr(self.driver, "sim", None)
+        servo = sim.servo if sim is not None else None
+        return [] if servo is None or not servo.trips else [str(servo.last_trip_reason)]
+
+    def kill_rig(self) -> None:
+        if self.emulator is not None:
+            self.emulator.kill()
+        else:
+            sim = getattr(self.driver, "sim", None)
+            if sim is not None:
+                sim.close()
+
+    def close_driver(self) -> None:
+        driver, self.driver = self.driver, None
+        if driver is not None:
+            driver.close()
+
+    def close(self) -> None:
+        self.close_driver()
+        if self.emulator is not None:
+            self.emulator.stop()
+
+
+def load(path: Path) -> SequenceConfig:
+    return load_sequence(path)
