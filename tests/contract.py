@@ -53,17 +53,36 @@ SINE_LIBRARY = {
             "amplitude": 0.014,
             "cycles": 4,
             "taper": 1.0,
-        }
+        },
+        "e2e-sine-slow": {
+            "kind": "sine",
+            "quantity": "displacement",
+            "description": "0.2 Hz sine -19 +- 14 mm, 3 cycles (50 samples a cycle at 10 Hz)",
+            "frequency": 0.2,
+            "offset": -0.019,
+            "amplitude": 0.014,
+            "cycles": 3,
+            "taper": 2.5,
+        },
     },
 }
 
 
-def rig_file(tmp: Path, interface: str, channel: str, rate: float = 500.0) -> Path:
+def rig_file(
+    tmp: Path, interface: str, channel: str, rate: float = 500.0, watchdog_scale: float = 1.0
+) -> Path:
     """A copy of the spring-only rig file on ``interface`` / ``channel`` at ``rate`` [Hz]
-    (sample clock and setpoints), with absolute paths so it can live anywhere."""
+    (sample clock and setpoints), with absolute paths so it can live anywhere; its simulated
+    actuator's watchdog timeouts are ``watchdog_scale`` times the real ones."""
     d = yaml.safe_load(RIG.read_text())
     here = RIG.parent
     d["simulation"] = str((here / d["simulation"]).resolve())
+    if watchdog_scale != 1.0:
+        sim = yaml.safe_load(Path(d["simulation"]).read_text())
+        sim["actuator"]["heartbeat_timeout"] = f"{50 * watchdog_scale:g} ms"
+        sim["actuator"]["counter_timeout"] = f"{100 * watchdog_scale:g} ms"
+        d["simulation"] = str(tmp / f"sim-{next(_ids)}.yaml")
+        Path(d["simulation"]).write_text(yaml.safe_dump(sim, sort_keys=False))
     d["calibration_dir"] = str((here / d["calibration_dir"]).resolve())
     d["can"]["sample_rate"] = f"{rate:g} Hz"
     d["can"]["setpoint"]["rate"] = f"{rate:g} Hz"
@@ -150,9 +169,10 @@ class Proc:
 class Emulated(Proc):
     """``rigdaq emulate`` in its own process, once its clock runs."""
 
-    def __init__(self, rig: Path, *extra: str) -> None:
+    def __init__(self, rig: Path, *extra: str, timeout: float = 300.0) -> None:
+        # the timeout only bounds a hang: in the VM the imports alone take a minute
         super().__init__("emulate", str(rig), *extra)
-        self.wait_for(" Hz (SIGUSR1", 30.0)
+        self.wait_for(" Hz (SIGUSR1", timeout)
 
     def trips(self) -> list[str]:
         return [ln for ln in self.lines if "actuator tripped" in ln]
@@ -162,17 +182,26 @@ class Link:
     """One way of moving the actuator: ``stepped``, ``realtime`` (virtual bus) or ``emulated``.
 
     ``trips()`` lists the actuator's trips as the actuator saw them; ``kill_rig()`` makes the
-    rig fall silent (the emulator killed, or the virtual rig's clock stopped).
+    rig fall silent (the emulator killed, or the virtual rig's clock stopped); ``emulate`` are
+    more ``rigdaq emulate`` arguments (faults).
     """
 
-    def __init__(self, kind: str, tmp: Path, interface: str = "udp_multicast") -> None:
+    def __init__(
+        self,
+        kind: str,
+        tmp: Path,
+        interface: str = "udp_multicast",
+        *emulate: str,
+        rate: float = EMULATED_RATE,
+        watchdog_scale: float = 1.0,
+    ) -> None:
         self.kind = kind
         self.emulator: Emulated | None = None
         self.driver: Driver | None = None
         if kind == "emulated":
             channel = udp_channel() if interface == "udp_multicast" else "vcan0"
-            self.rig_path = rig_file(tmp, interface, channel, EMULATED_RATE)
-            self.emulator = Emulated(self.rig_path)
+            self.rig_path = rig_file(tmp, interface, channel, rate, watchdog_scale)
+            self.emulator = Emulated(self.rig_path, *emulate)
         else:
             self.rig_path = RIG
         self.rig: Rig = load_rig(self.rig_path)

@@ -42,7 +42,7 @@ def tripped_bits(result):
 def test_normal_run_ends_in_hold_without_a_trip(link, tmp_path):
     r = run(link, tmp_path)
     link.close_driver()
-    assert r.status == "success", r.reason
+    assert r.status == "success", (r.reason, link.trips())
     assert link.trips() == []
     assert run_info(r.run.path).exit_status == "success"
     topics = {f.topic for f in McapRunReader(r.run.mcap).frame_runs(("tx",))}
@@ -128,3 +128,40 @@ def test_sigint_of_rigdaq_ramps_down_and_holds_without_a_trip(tmp_path):
     (run_dir,) = (tmp_path / "rec").iterdir()
     info = run_info(run_dir)
     assert info.exit_status == "abort" and "Ctrl-C" in info.stop_reason
+
+
+def test_end_to_end_emulate_run_info_process_fit_report(tmp_path, capsys):
+    from rigdaq.cli import main
+
+    from ..contract import signals_file
+
+    rig = rig_file(tmp_path, "udp_multicast", udp_channel(), EMULATED_RATE)
+    seq = sequence(tmp_path, [{"tare": {"duration": "1 s"}}, {"signal": {"name": "e2e-sine"}}])
+    emu = Emulated(rig)
+    try:
+        proc = Proc(
+            "run",
+            str(seq),
+            "--rig",
+            str(rig),
+            "--out",
+            str(tmp_path / "rec"),
+            "--signals",
+            str(signals_file(tmp_path)),
+        )
+        assert proc.proc.wait(120) == 0, proc.lines
+        proc.stop()
+        emu.wait_for("released: the link fell silent in hold", 5.0)
+        assert emu.trips() == []
+    finally:
+        emu.stop()
+    (run_dir,) = (tmp_path / "rec").iterdir()
+    capsys.readouterr()
+    assert main(["info", str(run_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "exit status: success" in out and "signal e2e-sine (signal) done" in out
+    assert main(["process", str(run_dir)]) == 0
+    assert main(["fit", str(run_dir)]) == 0
+    assert "truth:" in capsys.readouterr().out
+    assert main(["report", str(run_dir)]) == 0
+    assert (run_dir / "analysis" / "report").is_dir()

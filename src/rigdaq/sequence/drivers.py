@@ -48,7 +48,7 @@ START_TIMEOUT = 3.0
 def horizon(config: CanConfig) -> int:
     """The aligner's horizon as a time, ``HORIZON`` (64 samples at 500 Hz): it holds the
     first sample back this long, which at 100 Hz would otherwise be 0.64 s of a short tare."""
-    return max(8, min(64, round(HORIZON * config.sample_rate)))
+    return max(4, min(64, round(HORIZON * config.sample_rate)))
 
 
 class Driver(Protocol):
@@ -193,7 +193,9 @@ class RealtimeDriver:
         link_timeout: float = LINK_TIMEOUT,
     ) -> None:
         self.config = private_channel(rig.can, interface, channel)
-        self.link_timeout = link_timeout
+        # a slow rig (a low sample rate) is silent for longer between samples
+        self.link_timeout = max(link_timeout, 25.0 / self.config.sample_rate)
+        self.start_timeout = max(START_TIMEOUT, 60.0 / self.config.sample_rate)
         self._heard = time.monotonic()
         self._started = False
         sp = self.config.setpoint
@@ -260,7 +262,8 @@ class RealtimeDriver:
 
     def poll(self) -> AcquiredBlock:
         """What arrived since the last poll; BusError once the rig has been silent (no
-        sample at all) for ``link_timeout`` seconds (``START_TIMEOUT`` for the first): a rig
+        sample at all) for ``link_timeout`` seconds (``start_timeout`` for the first; both at
+        least 25 and 60 sample periods): a rig
         that stopped sending produces no lost or incomplete samples to count, only silence."""
         acq = self.acquisition
         if acq is None:
@@ -273,7 +276,7 @@ class RealtimeDriver:
         if len(got.samples):
             self._heard, self._started = now, True
             return got
-        timeout = self.link_timeout if self._started else START_TIMEOUT
+        timeout = self.link_timeout if self._started else self.start_timeout
         if now - self._heard > timeout:
             raise BusError(
                 f"no sample from the rig for {now - self._heard:.2f} s (link timeout "
@@ -300,7 +303,7 @@ class RealtimeDriver:
             self._queue.get_nowait()
         if stream is None or not stream.running:
             return
-        deadline = time.monotonic() + 1.0
+        deadline = time.monotonic() + 1.0 + 2 * HOLD_FRAMES * stream.period
         while not stream.exhausted and time.monotonic() < deadline:
             time.sleep(stream.period)
         stream.mode = HOLD

@@ -1,0 +1,162 @@
+"""The hardware path on real SocketCAN, as separate processes: ``rigdaq emulate`` on vcan0 in one
+process and rigdaq (the real-time driver, or ``rigdaq run`` without ``--virtual``) in another.
+
+The driver contract (normal run, runner stall, emulator killed, bus-off, Ctrl-C, kill -9 of
+rigdaq) and the end-to-end path (emulate; run; info, process, fit, report).
+
+The rig file is the spring-only rig at ``RATE`` = 10 Hz with its simulated actuator's watchdogs
+``SCALE`` = 40 times the real ones (heartbeat 2 s, counter 4 s). Why: the VM of
+scripts/vcan-run emulates its CPU 50-75 times slower than the host (docs/vcan.md), so a pause
+of 1-2 ms in a host process is 50-150 ms there, beyond the real 50 ms heartbeat timeout, and
+10 Hz (70 frames/s from the emulator) is what two Python processes hold in real time there.
+What is checked is the behaviour (what trips, when, what is recorded), not timing; the 500 Hz
+figures and the real timeouts belong to the host (tests/sequence/test_contract.py, bench/).
+"""
+
+import time
+
+import pytest
+
+from rigdaq.cli import main
+from rigdaq.record.run import run_info
+from rigdaq.sequence.runner import Runner
+
+from ..contract import Emulated, Link, Proc, load, rig_file, sequence, signals_file
+
+RATE, SCALE = 10.0, 40.0
+STEPS = [
+    {"tare": {"duration": "3 s"}},
+    {"ramp": {"position": "-20 mm", "duration": "4 s"}},
+    {"ramp": {"position": "0 mm", "duration": "4 s"}},
+]
+HANG = 600.0  # [s] bounds against a hang only (imports alone take a minute in the VM)
+pytestmark = pytest.mark.timeout(1800)  # two Python processes start per test in the VM
+
+
+def _link(tmp_path, *emulate):
+    return Link("emulated", tmp_path, "socketcan", *emulate, rate=RATE, watchdog_scale=SCALE)
+
+
+def _rig(tmp_path, channel):
+    return rig_file(tmp_path, "socketcan", channel, RATE, SCALE)
+
+
+def _run(link, tmp_path, progress=None):
+    seq = load(sequence(tmp_path, STEPS))
+    return Runner(link.rig, seq, link.open(), root=tmp_path / "rec", progress=progress).run()
+
+
+def test_normal_run_on_vcan0_ends_in_hold_without_a_trip(vcan_channel, tmp_path):
+    link = _link(tmp_path)
+    try:
+        r = _run(link, tmp_path)
+        link.close_driver()
+        assert r.status == "success", (r.reason, link.emulator.lines)
+        link.emulator.wait_for("released: the link fell silent in hold", HANG)
+        assert link.trips() == []
+        assert run_info(r.run.path).exit_status == "success"
+    finally:
+        link.close()
+
+
+def test_a_stalled_runner_trips_the_actuator_on_vcan0(vcan_channel, tmp_path):
+    link = _link(tmp_path)
+    done = []
+
+    def stall(p):
+        if p.step.index == 1 and p.step_time > 1.0 and not done:
+            done.append(1)
+            time.sleep(2.0 * SCALE * 0.1)  # twice the scaled counter timeout
+
+    try:
+        r = _run(link, tmp_path, stall)
+        assert r.status == "abort" and "actuator tripped" in r.reason, r.reason
+        assert any("counter" in t for t in link.trips())
+    finally:
+        link.close()
+
+
+def test_a_killed_emulator_fails_the_run_with_its_data_kept(vcan_channel, tmp_path):
+    link = _link(tmp_path)
+
+    def kill(p):
+        if p.step.index == 1 and p.step_time > 1.0 and link.emulator.proc.poll() is None:
+            link.kill_rig()
+
+    try:
+        r = _run(link, tmp_path, kill)
+        assert r.status == "fail" and "no sample from the rig" in r.reason, r.reason
+        assert (r.run.path / "run.mcap").is_file() and (r.run.path / "run.h5").is_file()
+        assert run_info(r.run.path).exit_status == "fail"
+    finally:
+        link.close()
+
+
+def test_bus_off_is_reported_and_the_run_stops_safely(vcan_channel, tmp_path):
+    link = _link(tmp_path, "--fault", "bus-off:at=5,for=0.5")
+    try:
+        r = _run(link, tmp_path)
+        link.close_driver()
+        bus = r.link_health["buses"]["rig"]
+        assert bus["bus_off_events"] >= 1
+        assert "bus-off" in [b["limit"] for b in r.breaches]
+        assert run_info(r.run.path).exit_status == r.status
+        assert link.trips() == []
+    finally:
+        link.close()
+
+
+def _run_proc(rig, seq, out, *extra):
+    return Proc("run", str(seq), "--rig", str(rig), "--out", str(out), *extra)
+
+
+def test_kill_9_of_rigdaq_trips_the_actuator_on_its_heartbeat(vcan_channel, tmp_path):
+    rig = _rig(tmp_path, vcan_channel)
+    emu = Emulated(rig)
+    try:
+        proc = _run_proc(rig, sequence(tmp_path, STEPS), tmp_path / "rec")
+        proc.wait_for("step 2/3", HANG)
+        time.sleep(1.0)
+        proc.kill()
+        assert "heartbeat watchdog" in emu.wait_for("actuator tripped", HANG)
+    finally:
+        emu.stop()
+
+
+def test_sigint_of_rigdaq_ramps_down_and_holds(vcan_channel, tmp_path):
+    rig = _rig(tmp_path, vcan_channel)
+    emu = Emulated(rig)
+    try:
+        proc = _run_proc(rig, sequence(tmp_path, STEPS), tmp_path / "rec")
+        proc.wait_for("step 2/3", HANG)
+        time.sleep(1.0)
+        assert proc.interrupt(HANG) == 1, proc.lines
+        emu.wait_for("released: the link fell silent in hold", HANG)
+        assert emu.trips() == []
+    finally:
+        emu.stop()
+    (run_dir,) = (tmp_path / "rec").iterdir()
+    assert run_info(run_dir).exit_status == "abort"
+
+
+def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path, capsys):
+    rig = _rig(tmp_path, vcan_channel)
+    lib = signals_file(tmp_path)
+    seq = sequence(tmp_path, [{"tare": {"duration": "3 s"}}, {"signal": {"name": "e2e-sine-slow"}}])
+    emu = Emulated(rig)
+    try:
+        proc = _run_proc(rig, seq, tmp_path / "rec", "--signals", str(lib))
+        assert proc.proc.wait(HANG) == 0, proc.lines
+        proc.stop()
+        emu.wait_for("released: the link fell silent in hold", HANG)
+        assert emu.trips() == []
+    finally:
+        emu.stop()
+    (run_dir,) = (tmp_path / "rec").iterdir()
+    capsys.readouterr()
+    assert main(["info", str(run_dir)]) == 0
+    out = capsys.readouterr().out
+    assert "exit status: success" in out and "signal e2e-sine-slow (signal) done" in out
+    assert main(["process", str(run_dir)]) == 0
+    assert main(["fit", str(run_dir)]) == 0
+    assert main(["report", str(run_dir)]) == 0
