@@ -23,6 +23,7 @@ from rigdaq.config import load_rig
 from rigdaq.config.rig import Rig
 from rigdaq.config.sequence import SequenceConfig, load_sequence
 from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
+from rigdaq.sim.rig import VirtualRig
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
@@ -198,6 +199,7 @@ class Link:
         self.kind = kind
         self.emulator: Emulated | None = None
         self.driver: Driver | None = None
+        self.sim: VirtualRig | None = None
         if kind == "emulated":
             channel = udp_channel() if interface == "udp_multicast" else "vcan0"
             self.rig_path = rig_file(tmp, interface, channel, rate, watchdog_scale)
@@ -215,22 +217,20 @@ class Link:
             self.driver = RealtimeDriver(self.rig, virtual=True, channel=channel)
         else:
             self.driver = RealtimeDriver(self.rig, virtual=False)
+        self.sim = getattr(self.driver, "sim", None)
         return self.driver
 
     def trips(self) -> list[str]:
         if self.emulator is not None:
             return self.emulator.trips()
-        sim = getattr(self.driver, "sim", None)
-        servo = sim.servo if sim is not None else None
+        servo = self.sim.servo if self.sim is not None else None
         return [] if servo is None or not servo.trips else [str(servo.last_trip_reason)]
 
     def kill_rig(self) -> None:
         if self.emulator is not None:
             self.emulator.kill()
-        else:
-            sim = getattr(self.driver, "sim", None)
-            if sim is not None:
-                sim.close()
+        elif self.sim is not None:
+            self.sim.close()
 
     def close_driver(self) -> None:
         driver, self.driver = self.driver, None

@@ -56,6 +56,7 @@ __all__ = [
     "Setpoint",
     "SetpointCodec",
     "SetpointStream",
+    "realtime",
 ]
 
 SWITCH_INTERVAL = 0.001
@@ -297,6 +298,11 @@ class SetpointStream:
         """True while frames are being sent."""
         return self._sender.is_alive()
 
+    @property
+    def pending(self) -> int:
+        """Values read ahead from the source and not yet sent."""
+        return self._queue.qsize()
+
     def _produce(self) -> None:
         while not self._stop.is_set():
             item = self._next_item()
@@ -370,7 +376,7 @@ class SetpointStream:
 
     def _run(self) -> None:
         if self.priority is not None:
-            self.realtime_priority = _realtime(self.priority)
+            self.realtime_priority = realtime(self.priority)
         t0 = time.perf_counter()
         k = 0
         while not self._stop.is_set():
@@ -428,7 +434,7 @@ class SetpointStream:
         self.stop()
 
 
-def _realtime(priority: int) -> int | None:
+def realtime(priority: int) -> int | None:
     """Give the calling thread ``SCHED_FIFO`` at ``priority``; None where not permitted.
 
     Under load the OS, not the GIL, is what holds a normal thread off its period: with the full

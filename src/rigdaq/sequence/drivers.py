@@ -9,10 +9,8 @@ gives the setpoint that was in force at each sample (for the tracking-error limi
 
 from __future__ import annotations
 
-import queue
-import threading
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from typing import Protocol
 
 import can
@@ -22,9 +20,10 @@ from numpy.typing import NDArray
 from rigdaq.bus.acquire import AcquiredBlock, Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus
+from rigdaq.bus.sender import Sender, open_sender
 from rigdaq.bus.setpoint import MODE_HOLD as HOLD
 from rigdaq.bus.setpoint import MODE_RUN as RUN
-from rigdaq.bus.setpoint import Mode, SetpointStream
+from rigdaq.bus.setpoint import Mode
 from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig
 from rigdaq.errors import BusError, ConfigError
@@ -33,8 +32,6 @@ from rigdaq.sim.loopback import SimLoop, on_channel, wait_received
 from rigdaq.sim.rig import VirtualRig
 from rigdaq.sim.truth import SimTruth, load_truth
 
-LOOKAHEAD = 4
-"""Values the setpoint stream reads ahead of the sender (part of the driver's buffer)."""
 HOLD_FRAMES = 5
 """Hold frames sent when a real-time driver closes, before the stream stops."""
 LINK_TIMEOUT = 0.5
@@ -167,17 +164,19 @@ class SteppedDriver:
 
 
 class RealtimeDriver:
-    """Real time: the setpoint stream at its rate, the acquisition, and (``virtual``) the
+    """Real time: the setpoint sender at its rate, the acquisition, and (``virtual``) the
     virtual rig on its own sample clock. Works the same against hardware (``virtual=False``).
 
-    ``advance`` feeds the stream through a bounded queue, so it returns as the stream consumes
-    the values: the runner is paced by the stream, never the other way round. Each value
-    travels with its mode. Only the runner's values advance the counter: when the runner
-    stalls the queue runs dry within ``buffer`` seconds (at most ``buffer`` of values are ever
-    waiting, the stream's look-ahead included), the counter freezes while the heartbeat goes
-    on, and an actuator in run mode trips on its counter watchdog. Every frame sent is
-    returned by :meth:`sent` (recorded as ``tx``). :meth:`close` switches the actuator to hold
-    before the stream stops, so the link ends in hold, not in a heartbeat trip.
+    The sender is a process of its own fed through shared memory
+    (:class:`rigdaq.bus.sender.SetpointProcess`), so no GIL holder in this process can delay a
+    frame; on python-can's ``virtual`` interface, whose bus exists only in this process, it is
+    a thread. ``advance`` queues values with their mode and returns as the sender consumes
+    them: the runner is paced by the sender, never the other way round. Only the runner's
+    values advance the counter: at most ``buffer`` seconds of them ever wait, so when the runner
+    stalls the counter freezes within ``buffer`` while the heartbeat goes on, and an actuator in
+    run mode trips on its counter watchdog. Every frame sent is returned by :meth:`sent`
+    (recorded as ``tx``). :meth:`close` sends hold frames before the sender stops, so the link
+    ends in hold, not in a heartbeat trip.
     """
 
     def __init__(
@@ -191,6 +190,7 @@ class RealtimeDriver:
         channel: str | None = None,
         buffer: float = 0.08,
         link_timeout: float = LINK_TIMEOUT,
+        sender: str = "auto",
     ) -> None:
         self.config = private_channel(rig.can, interface, channel)
         # a slow rig (a low sample rate) is silent for longer between samples
@@ -200,14 +200,14 @@ class RealtimeDriver:
         self._started = False
         sp = self.config.setpoint
         self.rate = sp.rate
-        # the stream's look-ahead and the value its producer holds count as waiting too
-        size = max(2, round(buffer * sp.rate) - LOOKAHEAD - 1)
-        self._queue: queue.Queue[tuple[float, Mode]] = queue.Queue(maxsize=size)
-        self._closed = threading.Event()
+        self._last = 0.0
         self._history: list[tuple[float, float]] = []
         self.sim: VirtualRig | None = None
-        self.stream: SetpointStream | None = None
+        self.sender: Sender | None = None
         self.acquisition: Acquisition | None = None
+        in_process = self.config.bus(sp.bus).interface == "virtual"
+        if sender not in ("auto", "thread", "process") or (sender == "process" and in_process):
+            raise ConfigError(rig.path, "sender", sender, "auto, thread, or process off virtual")
         try:
             if virtual:
                 bus_cfg = self.config.bus(sp.bus)
@@ -221,43 +221,29 @@ class RealtimeDriver:
                 )
                 self.sim.start()
             self.acquisition = Acquisition(self.config, horizon=horizon(self.config)).start()
-            self.stream = SetpointStream.from_config(
-                self.config, self._values(), lookahead=LOOKAHEAD, keep_sent=True, mode=HOLD
-            )
-            self.stream.start()
+            process = sender == "process" or (sender == "auto" and not in_process)
+            self.sender = open_sender(self.config, buffer, process=process).start()
         except BaseException:
             self.close()
             raise
         self.columns = self.acquisition.columns
 
-    def _values(self) -> Iterator[tuple[float, Mode]]:
-        """The runner's values as they come, and nothing while it stalls (the counter freezes)."""
-        while not self._closed.is_set():
-            try:
-                item = self._queue.get(timeout=0.05)
-            except queue.Empty:
-                continue
-            yield item
-
-    def _stream(self) -> SetpointStream:
-        stream = self.stream
-        if stream is None or not stream.running:
-            error = stream.error if stream is not None else None
-            raise BusError(f"setpoint stream stopped: {error or 'closed'}")
-        return stream
+    def _sender(self) -> Sender:
+        sender = self.sender
+        if sender is None or not sender.running:
+            error = sender.error if sender is not None else None
+            raise BusError(f"setpoint sender stopped: {error or 'closed'}")
+        return sender
 
     def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None:
         m = Mode(mode)
         for v in np.asarray(setpoints, dtype=float):
-            while True:
-                self._stream()
-                try:
-                    self._queue.put((float(v), m), timeout=0.05)
-                    break
-                except queue.Full:
-                    continue
-            lag = (self._queue.qsize() + LOOKAHEAD) / self.rate
-            self._history.append((time.time() + lag, float(v)))
+            sender = self._sender()
+            while not sender.put(float(v), m):
+                time.sleep(sender.period / 2)
+                sender = self._sender()
+            self._last = float(v)
+            self._history.append((time.time() + sender.pending / self.rate, float(v)))
         del self._history[: max(0, len(self._history) - (1 << 16))]
 
     def poll(self) -> AcquiredBlock:
@@ -292,28 +278,28 @@ class RealtimeDriver:
         return out
 
     def sent(self) -> list[can.Message]:
-        return [] if self.stream is None else self.stream.take_sent()
+        return [] if self.sender is None else self.sender.take_sent()
 
     def _hold(self) -> None:
-        """End the link in hold: the waiting values are dropped, then hold frames go out for
-        ``HOLD_FRAMES`` periods (the actuator is released, not tripped, when they stop)."""
-        stream = self.stream
-        self._closed.set()
-        while not self._queue.empty():
-            self._queue.get_nowait()
-        if stream is None or not stream.running:
+        """End the link in hold: ``HOLD_FRAMES`` hold frames at the last value, after what is
+        queued (the actuator is released, not tripped, when they stop)."""
+        sender = self.sender
+        if sender is None or not sender.running:
             return
-        deadline = time.monotonic() + 1.0 + 2 * HOLD_FRAMES * stream.period
-        while not stream.exhausted and time.monotonic() < deadline:
-            time.sleep(stream.period)
-        stream.mode = HOLD
-        target = stream.frames_sent + HOLD_FRAMES
-        while stream.frames_sent < target and stream.running and time.monotonic() < deadline:
-            time.sleep(stream.period)
+        deadline = time.monotonic() + 1.0 + 4 * HOLD_FRAMES * sender.period
+        queued = 0
+        while queued < HOLD_FRAMES and sender.running and time.monotonic() < deadline:
+            if sender.put(self._last, HOLD):
+                queued += 1
+            else:
+                time.sleep(sender.period / 2)
+        while sender.pending and sender.running and time.monotonic() < deadline:
+            time.sleep(sender.period)
+        time.sleep(sender.period)  # the last one goes out
 
     def close(self) -> None:
         self._hold()
-        for part in (self.stream, self.acquisition, self.sim):
+        for part in (self.sender, self.acquisition, self.sim):
             if part is not None:
                 part.stop()
         if self.sim is not None:

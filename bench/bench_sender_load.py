@@ -1,0 +1,123 @@
+"""The setpoint sender's deadline under load: its own process (shared memory) vs a thread.
+
+    python bench/bench_sender_load.py [--runs 20] [--duration 3] [--rate 500]
+
+Beside two busy processes per core and a disk writer that fsyncs, each run streams RUN-mode
+setpoints at ``--rate`` for ``--duration`` s on a ``udp_multicast`` bus while the sending
+process does what a live view does to a thread sender: a thread that holds the GIL in long
+stretches (sorting a Python list, as a decoder, recorder or display does in pure Python). The
+send times are those the sender stamped on each frame. Reported per sender, over all runs:
+runs with a gap longer than the actuator's 50 ms heartbeat timeout (a trip), the largest gap
+and the p99 of |period - T| (jitter). The baseline is the thread sender
+(:class:`rigdaq.bus.sender.ThreadSender`, a :class:`SetpointStream`) measured in the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing as mp
+import os
+import random
+import tempfile
+import threading
+import time
+from dataclasses import replace
+
+import numpy as np
+from _common import RIG
+
+from rigdaq.bus.sender import open_sender
+from rigdaq.bus.setpoint import Mode
+from rigdaq.config import load_rig
+
+HEARTBEAT_TIMEOUT = 0.05
+
+
+def _busy() -> None:
+    while True:
+        pass
+
+
+def _fsync_writer(path: str) -> None:
+    block = os.urandom(1 << 20)
+    with open(path, "wb") as f:
+        while True:
+            f.write(block)
+            f.flush()
+            os.fsync(f.fileno())
+            f.seek(0)
+
+
+def _gil_holder(stop: threading.Event) -> None:
+    data = [random.random() for _ in range(300_000)]
+    while not stop.is_set():
+        sorted(data)  # list.sort holds the GIL for its whole run (tens of ms)
+
+
+def one_run(process: bool, rate: float, duration: float, channel: str) -> np.ndarray:
+    """Send times [s] of one run."""
+    rig = load_rig(RIG)
+    cfg = rig.can
+    bus = replace(cfg.bus(cfg.setpoint.bus), interface="udp_multicast", channel=channel)
+    cfg = replace(cfg, buses=(bus,), setpoint=replace(cfg.setpoint, rate=rate))
+    sender = open_sender(cfg, 0.08, process=process).start()
+    stop = threading.Event()
+    hog = threading.Thread(target=_gil_holder, args=(stop,), daemon=True)
+    hog.start()
+    times: list[float] = []
+    t_end = time.monotonic() + duration
+    k = 0
+    try:
+        while time.monotonic() < t_end:
+            if sender.put(-0.001 * (k % 100), Mode.RUN):
+                k += 1
+            else:
+                time.sleep(sender.period / 2)
+            times += [m.timestamp for m in sender.take_sent()]
+    finally:
+        stop.set()
+        hog.join()
+        sender.stop()
+    return np.asarray(times)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--runs", type=int, default=20)
+    ap.add_argument("--duration", type=float, default=3.0)
+    ap.add_argument("--rate", type=float, default=500.0)
+    a = ap.parse_args()
+    load = [mp.Process(target=_busy, daemon=True) for _ in range(2 * (os.cpu_count() or 1))]
+    fd, tmp = tempfile.mkstemp(prefix="rigdaq-bench-")
+    os.close(fd)
+    load.append(mp.Process(target=_fsync_writer, args=(tmp,), daemon=True))
+    for p in load:
+        p.start()
+    period = 1.0 / a.rate
+    try:
+        print(f"{len(load) - 1} busy processes + 1 fsync writer on {os.cpu_count()} cores")
+        results: dict[str, list[np.ndarray]] = {"thread": [], "process": []}
+        for i in range(a.runs):
+            for name in ("thread", "process"):
+                t = one_run(name == "process", a.rate, a.duration, f"239.74.250.{i + 1}")
+                results[name].append(np.diff(t))
+        for name, gaps in results.items():
+            allg = np.concatenate(gaps)
+            trips = sum(int((g > HEARTBEAT_TIMEOUT).any()) for g in gaps)
+            jitter = np.abs(allg - period)
+            print(
+                f"{name:8} runs with a >50 ms gap (trip): {trips}/{a.runs}; largest gap "
+                f"{allg.max() * 1e3:.1f} ms; jitter p99 {np.percentile(jitter, 99) * 1e3:.2f} ms,"
+                f" p50 {np.percentile(jitter, 50) * 1e3:.2f} ms; frames {allg.size + len(gaps)}"
+            )
+        g_t = np.concatenate(results["thread"]).max()
+        g_p = np.concatenate(results["process"]).max()
+        print(f"largest gap, thread / process: {g_t / g_p:.1f}x")
+    finally:
+        for p in load:
+            p.kill()
+        os.unlink(tmp)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,384 @@
+"""The setpoint sender in its own process, fed through shared memory (no GIL holder delays it).
+
+Under load a sender thread shares the GIL with everything else rigdaq runs (acquisition,
+recorder, virtual rig, display), and any of them that the OS preempts while holding it holds
+the sender off past the actuator's 50 ms heartbeat timeout. :class:`SetpointProcess` sends the
+SETPOINT frames from a child process with its own interpreter (``spawn``), real-time priority
+where permitted, and its own bus; the parent writes values into a shared ring and reads back
+every frame sent. The frame rules are those of :class:`rigdaq.bus.setpoint.SetpointStream`:
+
+- the counter advances only with a new value from the ring; with none waiting the frame repeats
+  the last value with the counter frozen (stale);
+- the heartbeat changes with every frame; it stops when the child stops, and the child stops
+  when its parent dies (checked every period), so a killed rigdaq trips the actuator;
+- the schedule is absolute; a period missed entirely is skipped and counted.
+
+Layout of the shared block (int64 words, then the rings): see ``_Shared``.
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing as mp
+import os
+import queue
+import threading
+import time
+from collections.abc import Iterator
+from contextlib import contextmanager
+from multiprocessing.shared_memory import SharedMemory
+from typing import Any, Protocol
+
+import can
+import numpy as np
+from numpy.typing import NDArray
+
+from rigdaq.bus.setpoint import REALTIME_PRIORITY, Mode, SetpointCodec, SetpointStream, realtime
+from rigdaq.config.can import BusConfig, CanConfig
+from rigdaq.errors import BusError
+
+__all__ = ["Sender", "SetpointProcess", "ThreadSender", "open_sender"]
+
+# control words
+_WRITE, _READ, _STOP, _MODE, _SENT, _STALE, _SKIPPED, _ERRORS, _ALIVE, _PRIO, _FAILED = range(11)
+_WORDS = 16
+_SENT_FIELDS = 4  # send time [s], value [m], counter, heartbeat * 256 + mode
+_MAX_ERRORS = 50
+_MIN_SLEEP = 2e-4
+
+
+class Sender(Protocol):
+    """What the real-time driver needs from a setpoint sender (both kinds below)."""
+
+    period: float
+    error: BusError | None
+
+    def start(self) -> Sender: ...
+    def put(self, value: float, mode: int) -> bool: ...
+    @property
+    def pending(self) -> int: ...
+    @property
+    def running(self) -> bool: ...
+    @property
+    def frames_sent(self) -> int: ...
+    def take_sent(self) -> list[can.Message]: ...
+    def stop(self) -> None: ...
+
+
+def open_sender(config: CanConfig, buffer: float, *, process: bool) -> Sender:
+    """A sender for the setpoint section of ``config`` holding at most ``buffer`` seconds of
+    values; its own process (``process``) or a thread of this one."""
+    sp = config.setpoint
+    n = max(2, round(buffer * sp.rate))
+    if process:
+        return SetpointProcess(config.bus(sp.bus), rate=sp.rate, message=sp.message, capacity=n)
+    return ThreadSender(config, n)
+
+
+class ThreadSender:
+    """A :class:`SetpointStream` thread fed from a bounded queue: for a bus that exists only in
+    this process (python-can's ``virtual``). ``capacity`` counts the stream's look-ahead."""
+
+    LOOKAHEAD = 4
+
+    def __init__(self, config: CanConfig, capacity: int) -> None:
+        size = max(2, capacity - self.LOOKAHEAD - 1)  # the producer holds one value too
+        self._queue: queue.Queue[tuple[float, int]] = queue.Queue(maxsize=size)
+        self._closed = threading.Event()
+        self.stream = SetpointStream.from_config(
+            config, self._values(), lookahead=self.LOOKAHEAD, keep_sent=True, mode=Mode.HOLD
+        )
+        self.period = self.stream.period
+        self.error: BusError | None = None
+
+    def _values(self) -> Iterator[tuple[float, int]]:
+        """The values as they come, and nothing while none comes (the counter freezes)."""
+        while not self._closed.is_set():
+            try:
+                item = self._queue.get(timeout=0.05)
+            except queue.Empty:
+                continue
+            yield item
+
+    def start(self) -> ThreadSender:
+        self.stream.start()
+        return self
+
+    def put(self, value: float, mode: int) -> bool:
+        try:
+            self._queue.put_nowait((value, mode))
+        except queue.Full:
+            return False
+        return True
+
+    @property
+    def pending(self) -> int:
+        return self._queue.qsize() + self.stream.pending
+
+    @property
+    def running(self) -> bool:
+        self.error = self.stream.error
+        return self.stream.running
+
+    @property
+    def frames_sent(self) -> int:
+        return self.stream.frames_sent
+
+    def take_sent(self) -> list[can.Message]:
+        return self.stream.take_sent()
+
+    def stop(self) -> None:
+        self._closed.set()
+        self.stream.stop()
+
+
+class _Shared:
+    """Views of the shared block: control words, the value ring and the sent ring."""
+
+    def __init__(self, shm: SharedMemory, size: int, sent_size: int) -> None:
+        buf = shm.buf
+        self.ctl: NDArray[np.int64] = np.ndarray((_WORDS,), np.int64, buf, 0)
+        off = _WORDS * 8
+        self.values: NDArray[np.float64] = np.ndarray((size,), np.float64, buf, off)
+        off += size * 8
+        self.modes: NDArray[np.int64] = np.ndarray((size,), np.int64, buf, off)
+        off += size * 8
+        self.sent: NDArray[np.float64] = np.ndarray((sent_size, _SENT_FIELDS), np.float64, buf, off)
+
+    @staticmethod
+    def nbytes(size: int, sent_size: int) -> int:
+        return _WORDS * 8 + size * 16 + sent_size * _SENT_FIELDS * 8
+
+
+class SetpointProcess:
+    """Stream setpoints [m] from a child process at a fixed rate (see the module docstring).
+
+    Parameters
+    ----------
+    bus : BusConfig
+        The bus to send on; the child opens its own instance (told to receive nothing).
+    rate : float
+        Frames per second.
+    message : str
+        The DBC's setpoint message.
+    capacity : int
+        Values the ring holds (the producer is refused more; the driver bounds what it queues).
+    mode : int
+        Mode until the first value (and of stale frames before it).
+    priority : int or None
+        ``SCHED_FIFO`` priority for the child where permitted.
+    sent_size : int
+        Frames the sent ring holds; :meth:`take_sent` must be called within that many periods
+        (``sent_lost`` counts what was overwritten unread).
+    """
+
+    def __init__(
+        self,
+        bus: BusConfig,
+        *,
+        rate: float = 500.0,
+        message: str = "SETPOINT",
+        capacity: int = 1024,
+        mode: int = Mode.HOLD,
+        priority: int | None = REALTIME_PRIORITY,
+        sent_size: int = 1 << 15,
+    ) -> None:
+        if not (math.isfinite(rate) and rate > 0):
+            raise ValueError(f"rate must be a positive number of Hz, got {rate}")
+        self.bus_config, self.rate, self.message = bus, float(rate), message
+        self.period = 1.0 / self.rate
+        self.codec = SetpointCodec(bus.dbc, message)
+        self.capacity, self.sent_size = capacity, sent_size
+        self._shm = SharedMemory(create=True, size=_Shared.nbytes(capacity, sent_size))
+        self._sh = _Shared(self._shm, capacity, sent_size)
+        self._sh.ctl[:] = 0
+        self._sh.ctl[_MODE] = int(mode)
+        self._sh.ctl[_PRIO] = -1
+        self._taken = 0
+        self.sent_lost = 0
+        self._priority = priority
+        self._proc: Any = None
+        self.error: BusError | None = None
+
+    # --- lifecycle
+    def start(self, timeout: float = 30.0) -> SetpointProcess:
+        """Start the child and wait until its first frame went out."""
+        ctx = mp.get_context("spawn")
+        self._proc = ctx.Process(
+            target=_child,
+            args=(
+                self._shm.name,
+                self.bus_config,
+                self.message,
+                self.rate,
+                self.capacity,
+                self.sent_size,
+                self._priority,
+                os.getpid(),
+            ),
+            name="rigdaq-setpoint-sender",
+            daemon=True,
+        )
+        self._proc.start()
+        deadline = time.monotonic() + timeout
+        while self._sh.ctl[_SENT] == 0:
+            if not self._proc.is_alive() or time.monotonic() > deadline:
+                self.stop()
+                raise BusError(f"setpoint sender did not start on {self.bus_config.name!r}")
+            time.sleep(0.005)
+        return self
+
+    @property
+    def running(self) -> bool:
+        """True while the child sends."""
+        alive = self._proc is not None and self._proc.is_alive()
+        if alive and self._sh.ctl[_FAILED]:
+            self.error = BusError(f"setpoint sender stopped after {_MAX_ERRORS} send errors")
+        return alive and not self._sh.ctl[_FAILED]
+
+    def stop(self) -> None:
+        """Stop sending (the heartbeat stops with it) and free the shared block; idempotent."""
+        if self._proc is not None:
+            self._sh.ctl[_STOP] = 1
+            self._proc.join(5.0)
+            if self._proc.is_alive():
+                self._proc.kill()
+                self._proc.join()
+            self._proc = None
+        if self._shm is not None:
+            self._sh = None  # type: ignore[assignment]
+            self._shm.close()
+            self._shm.unlink()
+            self._shm = None  # type: ignore[assignment]
+
+    # --- producer side
+    @property
+    def pending(self) -> int:
+        """Values written and not yet sent."""
+        return int(self._sh.ctl[_WRITE] - self._sh.ctl[_READ])
+
+    def put(self, value: float, mode: int) -> bool:
+        """Queue one value with its mode; False (nothing queued) when the ring is full."""
+        ctl = self._sh.ctl
+        w = int(ctl[_WRITE])
+        if w - int(ctl[_READ]) >= self.capacity:
+            return False
+        self._sh.values[w % self.capacity] = value
+        self._sh.modes[w % self.capacity] = int(mode)
+        ctl[_WRITE] = w + 1  # published after the value: the child reads up to here
+        return True
+
+    def set_mode(self, mode: int) -> None:
+        """The mode of the frames from now on (stale frames included)."""
+        self._sh.ctl[_MODE] = int(mode)
+
+    @property
+    def mode(self) -> int:
+        return int(self._sh.ctl[_MODE])
+
+    @property
+    def frames_sent(self) -> int:
+        return int(self._sh.ctl[_SENT])
+
+    @property
+    def stale_frames(self) -> int:
+        return int(self._sh.ctl[_STALE])
+
+    @property
+    def skipped_periods(self) -> int:
+        return int(self._sh.ctl[_SKIPPED])
+
+    @property
+    def send_errors(self) -> int:
+        return int(self._sh.ctl[_ERRORS])
+
+    @property
+    def realtime_priority(self) -> int | None:
+        p = int(self._sh.ctl[_PRIO])
+        return None if p < 0 else p
+
+    def take_sent(self) -> list[can.Message]:
+        """The frames sent since the last call, rebuilt from the sent ring (send-time stamped)."""
+        n = self.frames_sent
+        lo = max(self._taken, n - self.sent_size)
+        self.sent_lost += lo - self._taken
+        rows = self._sh.sent[np.arange(lo, n) % self.sent_size].copy()
+        self._taken = n
+        return [
+            self.codec.frame(v, int(c), int(hm) >> 8, int(hm) & 0xFF, float(t))
+            for t, v, c, hm in rows
+        ]
+
+
+@contextmanager
+def _attached(name: str) -> Iterator[SharedMemory]:
+    shm = SharedMemory(name=name)
+    try:
+        yield shm
+    finally:
+        shm.close()
+
+
+def _child(
+    name: str,
+    bus_cfg: BusConfig,
+    message: str,
+    rate: float,
+    size: int,
+    sent_size: int,
+    priority: int | None,
+    parent: int,
+) -> None:
+    """The sender loop (the child process)."""
+    from rigdaq.bus.open import open_bus, receive_nothing
+
+    with _attached(name) as shm:
+        sh = _Shared(shm, size, sent_size)
+        ctl = sh.ctl
+        if priority is not None:
+            got = realtime(priority)
+            ctl[_PRIO] = -1 if got is None else got
+        codec = SetpointCodec(bus_cfg.dbc, message)
+        bus = open_bus(bus_cfg)
+        receive_nothing(bus)
+        try:
+            _loop(sh, codec, bus, 1.0 / rate, parent)
+        finally:
+            bus.shutdown()
+
+
+def _loop(sh: _Shared, codec: SetpointCodec, bus: can.BusABC, period: float, parent: int) -> None:
+    ctl, size = sh.ctl, sh.values.size
+    value, counter, heartbeat, errors = 0.0, 0, 0, 0
+    t0, k = time.perf_counter(), 0
+    while not ctl[_STOP] and os.getppid() == parent:
+        r = int(ctl[_READ])
+        if r < int(ctl[_WRITE]):
+            value, ctl[_MODE] = float(sh.values[r % size]), int(sh.modes[r % size])
+            counter = (counter + 1) % 65536
+            ctl[_READ] = r + 1
+        else:
+            ctl[_STALE] += 1
+        heartbeat = (heartbeat + 1) % 256
+        mode = int(ctl[_MODE])
+        t = time.time()
+        try:
+            bus.send(codec.frame(value, counter, heartbeat, mode, t))
+        except (can.CanError, OSError):
+            ctl[_ERRORS] += 1
+            errors += 1
+            if errors >= _MAX_ERRORS:
+                ctl[_FAILED] = 1
+                return
+        else:
+            errors = 0
+            n = int(ctl[_SENT])
+            sh.sent[n % sh.sent.shape[0]] = (t, value, counter, heartbeat * 256 + mode)
+            ctl[_SENT] = n + 1
+        k += 1
+        late = time.perf_counter() - (t0 + k * period)
+        if late > period:
+            skip = int(late // period)
+            ctl[_SKIPPED] += skip
+            k += skip
+        time.sleep(max(t0 + k * period - time.perf_counter(), _MIN_SLEEP))
