@@ -191,9 +191,10 @@ class SetpointProcess:
         self.capacity, self.sent_size = capacity, sent_size
         self._shm = SharedMemory(create=True, size=_Shared.nbytes(capacity, sent_size))
         self._sh = _Shared(self._shm, capacity, sent_size)
-        self._sh.ctl[:] = 0
-        self._sh.ctl[_MODE] = int(mode)
-        self._sh.ctl[_PRIO] = -1
+        self._ctl = self._sh.ctl  # a copy once stopped, so the counts stay readable
+        self._ctl[:] = 0
+        self._ctl[_MODE] = int(mode)
+        self._ctl[_PRIO] = -1
         self._taken = 0
         self.sent_lost = 0
         self._priority = priority
@@ -221,7 +222,7 @@ class SetpointProcess:
         )
         self._proc.start()
         deadline = time.monotonic() + timeout
-        while self._sh.ctl[_SENT] == 0:
+        while self._ctl[_SENT] == 0:
             if not self._proc.is_alive() or time.monotonic() > deadline:
                 self.stop()
                 raise BusError(f"setpoint sender did not start on {self.bus_config.name!r}")
@@ -232,20 +233,21 @@ class SetpointProcess:
     def running(self) -> bool:
         """True while the child sends."""
         alive = self._proc is not None and self._proc.is_alive()
-        if alive and self._sh.ctl[_FAILED]:
+        if alive and self._ctl[_FAILED]:
             self.error = BusError(f"setpoint sender stopped after {_MAX_ERRORS} send errors")
-        return alive and not self._sh.ctl[_FAILED]
+        return alive and not self._ctl[_FAILED]
 
     def stop(self) -> None:
         """Stop sending (the heartbeat stops with it) and free the shared block; idempotent."""
         if self._proc is not None:
-            self._sh.ctl[_STOP] = 1
+            self._ctl[_STOP] = 1
             self._proc.join(5.0)
             if self._proc.is_alive():
                 self._proc.kill()
                 self._proc.join()
             self._proc = None
         if self._shm is not None:
+            self._ctl = self._ctl.copy()
             self._sh = None  # type: ignore[assignment]
             self._shm.close()
             self._shm.unlink()
@@ -255,11 +257,11 @@ class SetpointProcess:
     @property
     def pending(self) -> int:
         """Values written and not yet sent."""
-        return int(self._sh.ctl[_WRITE] - self._sh.ctl[_READ])
+        return int(self._ctl[_WRITE] - self._ctl[_READ])
 
     def put(self, value: float, mode: int) -> bool:
         """Queue one value with its mode; False (nothing queued) when the ring is full."""
-        ctl = self._sh.ctl
+        ctl = self._ctl
         w = int(ctl[_WRITE])
         if w - int(ctl[_READ]) >= self.capacity:
             return False
@@ -270,35 +272,37 @@ class SetpointProcess:
 
     def set_mode(self, mode: int) -> None:
         """The mode of the frames from now on (stale frames included)."""
-        self._sh.ctl[_MODE] = int(mode)
+        self._ctl[_MODE] = int(mode)
 
     @property
     def mode(self) -> int:
-        return int(self._sh.ctl[_MODE])
+        return int(self._ctl[_MODE])
 
     @property
     def frames_sent(self) -> int:
-        return int(self._sh.ctl[_SENT])
+        return int(self._ctl[_SENT])
 
     @property
     def stale_frames(self) -> int:
-        return int(self._sh.ctl[_STALE])
+        return int(self._ctl[_STALE])
 
     @property
     def skipped_periods(self) -> int:
-        return int(self._sh.ctl[_SKIPPED])
+        return int(self._ctl[_SKIPPED])
 
     @property
     def send_errors(self) -> int:
-        return int(self._sh.ctl[_ERRORS])
+        return int(self._ctl[_ERRORS])
 
     @property
     def realtime_priority(self) -> int | None:
-        p = int(self._sh.ctl[_PRIO])
+        p = int(self._ctl[_PRIO])
         return None if p < 0 else p
 
     def take_sent(self) -> list[can.Message]:
         """The frames sent since the last call, rebuilt from the sent ring (send-time stamped)."""
+        if self._sh is None:
+            return []
         n = self.frames_sent
         lo = max(self._taken, n - self.sent_size)
         self.sent_lost += lo - self._taken
