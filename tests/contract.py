@@ -15,6 +15,7 @@ import subprocess
 import sys
 import threading
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import yaml
@@ -24,16 +25,25 @@ from rigdaq.config.rig import Rig
 from rigdaq.config.sequence import SequenceConfig, load_sequence
 from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
 from rigdaq.sim.rig import VirtualRig
+from rigdaq.sim.truth import SimTruth, load_truth
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
 _ids = itertools.count()
 
-EMULATED_RATE = 100.0
+HOST_SCALE = 10.0
+"""The simulated actuator's watchdog timeouts on the host's real-time links, in multiples of the
+real ones (heartbeat 0.5 s, counter 1 s): the test machine is shared by several suites and VMs
+at once (load averages of 5-12 on 2 cores), where a runner of normal priority is held off for
+more than the real 80 + 100 ms now and then. The trips themselves are what is tested; the
+real timeouts and the deadline under load are measured in bench/bench_sender_load.py and
+tests/sequence/test_realtime_driver.py."""
+
+EMULATED_RATE = 50.0
 """[Hz] sample clock and setpoint rate of the emulated link: 7 frames a sample in both
-processes and a UDP socket buffer of a few hundred datagrams leave a 500 Hz emulator short of
-real time beside a loaded test machine (samples lost, late blocks); at 100 Hz it holds it,
-and the actuator's 50 ms heartbeat and 100 ms counter timeouts are 5 and 10 periods."""
+processes and a UDP socket buffer of about 280 datagrams leave a 500 Hz emulator short of real
+time beside a loaded test machine (late blocks, datagrams dropped while the receiver waits for
+a core); at 50 Hz (350 frames/s) the buffer holds 0.8 s of frames."""
 
 RAMPS = [
     {"tare": {"duration": "1 s"}},
@@ -92,6 +102,16 @@ def rig_file(
     p = tmp / f"rig-{interface}-{next(_ids)}.yaml"
     p.write_text(yaml.safe_dump(d, sort_keys=False))
     return p
+
+
+def scaled_truth(rig: Rig, scale: float) -> SimTruth:
+    """The rig's simulation truth with its actuator's watchdog timeouts ``scale`` times longer."""
+    assert rig.simulation is not None
+    t = load_truth(rig.simulation)
+    a = t.actuator
+    timeouts = {"heartbeat_timeout": a.heartbeat_timeout * scale}
+    timeouts["counter_timeout"] = a.counter_timeout * scale
+    return replace(t, actuator=replace(a, **timeouts))
 
 
 def sequence(tmp: Path, steps: list[dict[str, object]] = RAMPS) -> Path:
@@ -194,8 +214,9 @@ class Link:
         interface: str = "udp_multicast",
         *emulate: str,
         rate: float = EMULATED_RATE,
-        watchdog_scale: float = 1.0,
+        watchdog_scale: float = HOST_SCALE,
     ) -> None:
+        self.scale = watchdog_scale
         self.kind = kind
         self.emulator: Emulated | None = None
         self.driver: Driver | None = None
@@ -214,7 +235,8 @@ class Link:
         if self.kind == "stepped":
             self.driver = SteppedDriver(self.rig, channel=channel)
         elif self.kind == "realtime":
-            self.driver = RealtimeDriver(self.rig, virtual=True, channel=channel)
+            truth = scaled_truth(self.rig, self.scale)
+            self.driver = RealtimeDriver(self.rig, virtual=True, channel=channel, truth=truth)
         else:
             self.driver = RealtimeDriver(self.rig, virtual=False)
         self.sim = getattr(self.driver, "sim", None)

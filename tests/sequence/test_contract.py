@@ -13,7 +13,17 @@ from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.run import run_info
 from rigdaq.sequence.runner import Runner
 
-from ..contract import EMULATED_RATE, Emulated, Link, Proc, load, rig_file, sequence, udp_channel
+from ..contract import (
+    EMULATED_RATE,
+    HOST_SCALE,
+    Emulated,
+    Link,
+    Proc,
+    load,
+    rig_file,
+    sequence,
+    udp_channel,
+)
 
 KINDS = ["stepped", "realtime", "emulated"]
 
@@ -72,7 +82,7 @@ def test_a_stalled_runner_trips_the_actuator_on_its_counter(link, tmp_path):
     def stall(p):
         if p.step.index == 1 and p.step_time > 0.5 and not stalled:
             stalled.append(time.monotonic())
-            time.sleep(0.5)
+            time.sleep(0.1 * HOST_SCALE * 2.5)  # 2.5 counter timeouts
 
     r = run(link, tmp_path, progress=stall)
     assert r.status == "abort" and "actuator tripped" in r.reason
@@ -96,13 +106,17 @@ def test_a_silent_rig_fails_the_run_with_its_data_kept(link, tmp_path):
 def _run_until_moving(rig, tmp_path):
     """``rigdaq run`` in its own process, once it is in its ramp (step 2)."""
     proc = Proc("run", str(sequence(tmp_path)), "--rig", str(rig), "--out", str(tmp_path / "rec"))
-    proc.wait_for("step 2/3", 60.0)
+    try:
+        proc.wait_for("step 2/3", 60.0)
+    except AssertionError:
+        proc.kill()
+        raise
     time.sleep(0.5)
     return proc
 
 
 def test_kill_9_of_rigdaq_trips_the_actuator_on_its_heartbeat(tmp_path):
-    rig = rig_file(tmp_path, "udp_multicast", udp_channel(), EMULATED_RATE)
+    rig = rig_file(tmp_path, "udp_multicast", udp_channel(), EMULATED_RATE, HOST_SCALE)
     emu = Emulated(rig)
     try:
         _run_until_moving(rig, tmp_path).kill()
@@ -115,7 +129,7 @@ def test_kill_9_of_rigdaq_trips_the_actuator_on_its_heartbeat(tmp_path):
 
 
 def test_sigint_of_rigdaq_ramps_down_and_holds_without_a_trip(tmp_path):
-    rig = rig_file(tmp_path, "udp_multicast", udp_channel(), EMULATED_RATE)
+    rig = rig_file(tmp_path, "udp_multicast", udp_channel(), EMULATED_RATE, HOST_SCALE)
     emu = Emulated(rig)
     try:
         proc = _run_until_moving(rig, tmp_path)
@@ -135,7 +149,7 @@ def test_end_to_end_emulate_run_info_process_fit_report(tmp_path, capsys):
 
     from ..contract import signals_file
 
-    rig = rig_file(tmp_path, "udp_multicast", udp_channel(), EMULATED_RATE)
+    rig = rig_file(tmp_path, "udp_multicast", udp_channel(), EMULATED_RATE, HOST_SCALE)
     seq = sequence(tmp_path, [{"tare": {"duration": "1 s"}}, {"signal": {"name": "e2e-sine"}}])
     emu = Emulated(rig)
     try:

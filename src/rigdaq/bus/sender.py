@@ -18,15 +18,18 @@ Layout of the shared block (int64 words, then the rings): see ``_Shared``.
 
 from __future__ import annotations
 
+import json
 import math
-import multiprocessing as mp
 import os
 import queue
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from multiprocessing.shared_memory import SharedMemory
+from pathlib import Path
 from typing import Any, Protocol
 
 import can
@@ -202,37 +205,37 @@ class SetpointProcess:
         self.error: BusError | None = None
 
     # --- lifecycle
-    def start(self, timeout: float = 30.0) -> SetpointProcess:
-        """Start the child and wait until its first frame went out."""
-        ctx = mp.get_context("spawn")
-        self._proc = ctx.Process(
-            target=_child,
-            args=(
-                self._shm.name,
-                self.bus_config,
-                self.message,
-                self.rate,
-                self.capacity,
-                self.sent_size,
-                self._priority,
-                os.getpid(),
-            ),
-            name="rigdaq-setpoint-sender",
-            daemon=True,
+    def start(self, timeout: float = 300.0) -> SetpointProcess:
+        """Start the child and wait until its first frame went out (``timeout`` only bounds a
+        hang: a child that dies is seen at once; under CPU emulation its imports take a minute).
+
+        The child is a fresh interpreter (``python -m rigdaq.bus.sender``), not a fork of this
+        threaded process and not multiprocessing's spawn, which would import the caller's main
+        script again.
+        """
+        b = self.bus_config
+        spec = {
+            "name": b.name, "interface": b.interface, "channel": b.channel,
+            "bitrate": b.bitrate, "fd": b.fd, "dbc": str(b.dbc),
+            "message": self.message, "rate": self.rate, "capacity": self.capacity,
+            "sent_size": self.sent_size, "priority": self._priority, "parent": os.getpid(),
+        }  # fmt: skip
+        self._proc = subprocess.Popen(
+            [sys.executable, "-m", "rigdaq.bus.sender", self._shm.name, json.dumps(spec)],
+            stdin=subprocess.DEVNULL,
         )
-        self._proc.start()
         deadline = time.monotonic() + timeout
         while self._ctl[_SENT] == 0:
-            if not self._proc.is_alive() or time.monotonic() > deadline:
+            if self._proc.poll() is not None or time.monotonic() > deadline:
                 self.stop()
-                raise BusError(f"setpoint sender did not start on {self.bus_config.name!r}")
+                raise BusError(f"setpoint sender did not start on {b.name!r}")
             time.sleep(0.005)
         return self
 
     @property
     def running(self) -> bool:
         """True while the child sends."""
-        alive = self._proc is not None and self._proc.is_alive()
+        alive = self._proc is not None and self._proc.poll() is None
         if alive and self._ctl[_FAILED]:
             self.error = BusError(f"setpoint sender stopped after {_MAX_ERRORS} send errors")
         return alive and not self._ctl[_FAILED]
@@ -241,10 +244,11 @@ class SetpointProcess:
         """Stop sending (the heartbeat stops with it) and free the shared block; idempotent."""
         if self._proc is not None:
             self._ctl[_STOP] = 1
-            self._proc.join(5.0)
-            if self._proc.is_alive():
+            try:
+                self._proc.wait(5.0)
+            except subprocess.TimeoutExpired:
                 self._proc.kill()
-                self._proc.join()
+                self._proc.wait()
             self._proc = None
         if self._shm is not None:
             self._ctl = self._ctl.copy()
@@ -316,38 +320,38 @@ class SetpointProcess:
 
 @contextmanager
 def _attached(name: str) -> Iterator[SharedMemory]:
+    """The parent's block; the parent owns it (Python 3.11 would have this process's resource
+    tracker unlink it at exit, so it is unregistered here)."""
+    from multiprocessing import resource_tracker
+
     shm = SharedMemory(name=name)
+    resource_tracker.unregister(shm._name, "shared_memory")  # type: ignore[attr-defined]
     try:
         yield shm
     finally:
         shm.close()
 
 
-def _child(
-    name: str,
-    bus_cfg: BusConfig,
-    message: str,
-    rate: float,
-    size: int,
-    sent_size: int,
-    priority: int | None,
-    parent: int,
-) -> None:
-    """The sender loop (the child process)."""
+def _child(name: str, spec: dict[str, Any]) -> None:
+    """The sender process: attach to the shared block, open the bus, send until told."""
     from rigdaq.bus.open import open_bus, receive_nothing
 
+    bus_cfg = BusConfig(
+        spec["name"], spec["interface"], spec["channel"], int(spec["bitrate"]),
+        bool(spec["fd"]), Path(spec["dbc"]),
+    )  # fmt: skip
     with _attached(name) as shm:
-        sh = _Shared(shm, size, sent_size)
-        ctl = sh.ctl
-        if priority is not None:
-            got = realtime(priority)
-            ctl[_PRIO] = -1 if got is None else got
-        codec = SetpointCodec(bus_cfg.dbc, message)
+        sh = _Shared(shm, int(spec["capacity"]), int(spec["sent_size"]))
+        if spec["priority"] is not None:
+            got = realtime(int(spec["priority"]))
+            sh.ctl[_PRIO] = -1 if got is None else got
+        codec = SetpointCodec(bus_cfg.dbc, spec["message"])
         bus = open_bus(bus_cfg)
         receive_nothing(bus)
         try:
-            _loop(sh, codec, bus, 1.0 / rate, parent)
+            _loop(sh, codec, bus, 1.0 / float(spec["rate"]), int(spec["parent"]))
         finally:
+            del sh
             bus.shutdown()
 
 
@@ -386,3 +390,7 @@ def _loop(sh: _Shared, codec: SetpointCodec, bus: can.BusABC, period: float, par
             ctl[_SKIPPED] += skip
             k += skip
         time.sleep(max(t0 + k * period - time.perf_counter(), _MIN_SLEEP))
+
+
+if __name__ == "__main__":
+    _child(sys.argv[1], json.loads(sys.argv[2]))

@@ -188,8 +188,11 @@ class Emulator:
             self._out.flush()
 
     def start(self) -> Emulator:
-        """Start the sample clock."""
-        self.rig.start()
+        """Start the sample clock, with real-time priority where permitted (a rig's devices
+        keep their clock whatever else the machine runs)."""
+        from rigdaq.bus.setpoint import REALTIME_PRIORITY
+
+        self.rig.start(priority=REALTIME_PRIORITY)
         return self
 
     def watch(self) -> None:

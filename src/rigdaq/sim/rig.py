@@ -301,15 +301,18 @@ class VirtualRig:
             return
         raise BusError(f"virtual rig: cannot send 0x{msg.arbitration_id:X}: transmit queue full")
 
-    def start(self) -> None:
-        """Run the sample clock in a thread at the sample rate (real-time mode)."""
+    def start(self, priority: int | None = None) -> None:
+        """Run the sample clock in a thread at the sample rate (real-time mode), with
+        ``SCHED_FIFO`` at ``priority`` where the OS permits (``rigdaq emulate``)."""
         if self._thread is not None:
             return
         # the compiled EPLS kernels load on their first call (0.4-1 s on a busy machine): take
         # that on a throwaway spring before the clock starts, or the rig falls silent for it
         LeafSpringPlant(self.truth.spring).advance(np.array([0.0, -1e-3, 0.0]))
         self._stop.clear()
-        self._thread = threading.Thread(target=self._run, name="rigdaq-virtual-rig", daemon=True)
+        self._thread = threading.Thread(
+            target=self._run, args=(priority,), name="rigdaq-virtual-rig", daemon=True
+        )
         self._thread.start()
 
     def stop(self) -> None:
@@ -327,7 +330,11 @@ class VirtualRig:
         """True while the real-time thread runs."""
         return self._thread is not None and self._thread.is_alive()
 
-    def _run(self) -> None:
+    def _run(self, priority: int | None = None) -> None:
+        if priority is not None:
+            from rigdaq.bus.setpoint import realtime
+
+            realtime(priority)
         dt = 1.0 / self.sample_rate
         block = max(1, round(self.block_period * self.sample_rate))
         t0 = time.monotonic() - self.sample * dt
