@@ -3,6 +3,7 @@ trips; runs end in hold, every setpoint is recorded as tx; whatever is raised, a
 
 import itertools
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +18,7 @@ from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.run import run_info
 from rigdaq.sequence.drivers import RealtimeDriver, SteppedDriver
 from rigdaq.sequence.runner import Runner
+from rigdaq.sim.truth import load_truth
 
 ROOT = Path(__file__).resolve().parents[2]
 _channels = itertools.count()
@@ -48,7 +50,11 @@ def decode(codec, frames):
 
 
 def test_a_stalled_runner_freezes_the_counter_and_the_actuator_trips(rig):
-    driver = realtime(rig)
+    # the real counter timeout (100 ms); the heartbeat's 10x, so that a thread sender held off
+    # on a loaded test machine cannot trip it first
+    truth = load_truth(rig.simulation)
+    truth = replace(truth, actuator=replace(truth.actuator, heartbeat_timeout=0.5))
+    driver = RealtimeDriver(rig, virtual=True, channel=f"test-rt-{next(_channels)}", truth=truth)
     try:
         codec = SetpointCodec(driver.config.bus(driver.config.setpoint.bus).dbc)
         sent = []
@@ -65,7 +71,9 @@ def test_a_stalled_runner_freezes_the_counter_and_the_actuator_trips(rig):
     t, counter, sp = decode(codec, sent)
     new = np.flatnonzero(np.diff(counter) != 0) + 1
     last_new = t[new[-1]]
-    assert last_new - stalled_at < 0.1  # frozen within 100 ms of the stall
+    # frozen after at most 80 ms of values (40 at 500 Hz), sent as fast as the sender runs
+    assert np.count_nonzero(t[new] > stalled_at) <= 40
+    assert last_new - stalled_at < 0.5
     after = t > last_new
     assert after.sum() > 100  # frames (a live heartbeat) go on with the counter frozen
     beats = np.array([s.heartbeat for s in sp])[after]

@@ -21,7 +21,7 @@ from rigdaq.record.mcap_reader import read_events
 from rigdaq.record.process import process_run
 from rigdaq.record.run import run_info
 from rigdaq.sequence.drivers import SteppedDriver
-from rigdaq.sequence.runner import CHUNK, Runner
+from rigdaq.sequence.runner import Runner
 from rigdaq.sim.faults import RandomDrops
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -80,9 +80,7 @@ def test_full_run_is_recorded(rig, tmp_path):
         assert [s["status"] for s in steps] == [b"done"] * 5
         # steps are placed on /time by their sample numbers, back to back
         t = f["time"][:]
-        # after the last step the run holds for one chunk (it always ends in hold)
-        assert steps["start"][0] == 0.0
-        assert steps["end"][-1] == pytest.approx(t[-1] - CHUNK)
+        assert steps["start"][0] == 0.0 and steps["end"][-1] == pytest.approx(t[-1])
         np.testing.assert_allclose(steps["start"][1:], steps["end"][:-1] + 1 / 500.0)
         ramp = (t >= steps["start"][1]) & (t <= steps["end"][1])
         assert f["displacement"][:][ramp].min() < -0.025  # the ramp to -30 mm is in its step

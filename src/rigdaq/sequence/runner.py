@@ -310,10 +310,10 @@ class Runner:
         self.position = target
 
     def _hold_at_end(self) -> None:
-        """A short hold at the last position: every run leaves the actuator in hold."""
-        c = max(1, round(CHUNK * self.rate))
-        self.driver.advance(np.full(c, self.position), HOLD)
-        self._record()
+        """Switch the actuator to hold at the last position before the files are finished
+        (finishing takes longer than the counter timeout); every run leaves it in hold. The
+        switch adds no sample to the run (its steps end where the last step ended)."""
+        self.driver.advance(np.full(1, self.position), HOLD)
 
     def _stop_safely(self, status: str, reason: str) -> tuple[str, str]:
         """Ramp down (after anything but success), then hold; the status and reason after.
