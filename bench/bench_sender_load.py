@@ -54,8 +54,10 @@ def _gil_holder(stop: threading.Event) -> None:
         sorted(data)  # list.sort holds the GIL for its whole run (tens of ms)
 
 
-def one_run(process: bool, rate: float, duration: float, channel: str) -> np.ndarray:
-    """Send times [s] of one run."""
+def one_run(
+    process: bool, rate: float, duration: float, channel: str
+) -> tuple[np.ndarray, int, int | None]:
+    """Send times [s] of one run, the periods skipped, the sender's real-time priority."""
     rig = load_rig(RIG)
     cfg = rig.can
     bus = replace(cfg.bus(cfg.setpoint.bus), interface="udp_multicast", channel=channel)
@@ -77,8 +79,14 @@ def one_run(process: bool, rate: float, duration: float, channel: str) -> np.nda
     finally:
         stop.set()
         hog.join()
+        skipped, prio = _skipped(sender), getattr(sender, "realtime_priority", None)
         sender.stop()
-    return np.asarray(times)
+    return np.asarray(times), skipped, prio
+
+
+def _skipped(sender: object) -> int:
+    stream = getattr(sender, "stream", None)
+    return int(getattr(stream or sender, "skipped_periods", 0))
 
 
 def main() -> None:
@@ -97,10 +105,17 @@ def main() -> None:
     try:
         print(f"{len(load) - 1} busy processes + 1 fsync writer on {os.cpu_count()} cores")
         results: dict[str, list[np.ndarray]] = {"thread": [], "process": []}
+        skipped = {"thread": 0, "process": 0}
+        span = {"thread": 0.0, "process": 0.0}
+        prio: dict[str, int | None] = {}
         for i in range(a.runs):
             for name in ("thread", "process"):
-                t = one_run(name == "process", a.rate, a.duration, f"239.74.250.{i + 1}")
+                t, sk, prio[name] = one_run(
+                    name == "process", a.rate, a.duration, f"239.74.250.{i + 1}"
+                )
                 results[name].append(np.diff(t))
+                skipped[name] += sk
+                span[name] += t[-1] - t[0]
         for name, gaps in results.items():
             allg = np.concatenate(gaps)
             trips = sum(int((g > HEARTBEAT_TIMEOUT).any()) for g in gaps)
@@ -109,6 +124,8 @@ def main() -> None:
                 f"{name:8} runs with a >50 ms gap (trip): {trips}/{a.runs}; largest gap "
                 f"{allg.max() * 1e3:.1f} ms; jitter p99 {np.percentile(jitter, 99) * 1e3:.2f} ms,"
                 f" p50 {np.percentile(jitter, 50) * 1e3:.2f} ms; frames {allg.size + len(gaps)}"
+                f" in {span[name]:.1f} s,"
+                f" periods skipped {skipped[name]}; SCHED_FIFO priority {prio[name]}"
             )
         g_t = np.concatenate(results["thread"]).max()
         g_p = np.concatenate(results["process"]).max()
