@@ -17,7 +17,6 @@ import time
 
 import pytest
 
-from rigdaq.cli import main
 from rigdaq.record.run import run_info
 from rigdaq.sequence.runner import Runner
 
@@ -139,24 +138,33 @@ def test_sigint_of_rigdaq_ramps_down_and_holds(vcan_channel, tmp_path):
     assert run_info(run_dir).exit_status == "abort"
 
 
-def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path, capsys):
+def _command(*argv):
+    """A rigdaq command in its own process (no capsys: its temporary file cannot be truncated
+    on the VM's 9p /tmp once unlinked); its exit status and output."""
+    proc = Proc(*argv)
+    rc = proc.proc.wait(HANG)
+    proc.stop()
+    return rc, "\n".join(proc.lines)
+
+
+def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path):
     rig = _rig(tmp_path, vcan_channel)
     lib = signals_file(tmp_path)
     seq = sequence(tmp_path, [{"tare": {"duration": "3 s"}}, {"signal": {"name": "e2e-sine-slow"}}])
     emu = Emulated(rig)
     try:
-        proc = _run_proc(rig, seq, tmp_path / "rec", "--signals", str(lib))
-        assert proc.proc.wait(HANG) == 0, proc.lines
-        proc.stop()
+        rc, out = _command("run", str(seq), "--rig", str(rig), "--out", str(tmp_path / "rec"),
+                           "--signals", str(lib))  # fmt: skip
+        assert rc == 0, out
         emu.wait_for("released: the link fell silent in hold", HANG)
         assert emu.trips() == []
     finally:
         emu.stop()
     (run_dir,) = (tmp_path / "rec").iterdir()
-    capsys.readouterr()
-    assert main(["info", str(run_dir)]) == 0
-    out = capsys.readouterr().out
-    assert "exit status: success" in out and "signal e2e-sine-slow (signal) done" in out
-    assert main(["process", str(run_dir)]) == 0
-    assert main(["fit", str(run_dir)]) == 0
-    assert main(["report", str(run_dir)]) == 0
+    rc, out = _command("info", str(run_dir))
+    assert rc == 0 and "exit status: success" in out, out
+    assert "signal e2e-sine-slow (signal) done" in out
+    for argv in (["process", str(run_dir)], ["fit", str(run_dir)], ["report", str(run_dir)]):
+        rc, out = _command(*argv)
+        assert rc == 0, out
+    assert (run_dir / "analysis" / "report").is_dir()
