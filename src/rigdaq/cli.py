@@ -25,6 +25,7 @@ COMMANDS = (
     "characterise",
     "check",
     "compare",
+    "emulate",
     "export",
     "fit",
     "importlog",

@@ -167,6 +167,9 @@ class RunInfo:
         values = value.values() if isinstance(value, dict) else [value]
         return sum(int(v) for v in values if isinstance(v, int | float) and math.isfinite(v))
 
+    exit_status: str | None = None
+    stop_reason: str = ""
+
     @property
     def started(self) -> str:
         """Start time, ISO 8601 UTC (or '?')."""
@@ -242,6 +245,11 @@ def run_info(path: str | Path, *, verify: bool = False) -> RunInfo:
     if verify:
         info.losses = _verify(McapRunReader(rd.source_mcap))
     info.steps, info.aborts = _steps(events)
+    for e in events:
+        data = e.get("data")
+        if e.get("kind") == "stop" and isinstance(data, dict):
+            info.exit_status = str(data.get("exit_status"))[:32]
+            info.stop_reason = str(data.get("reason", ""))[:200]
     times = [int(e["t_ns"]) for e in events]
     if info.start_ns is None and times:
         info.start_ns = min(times)

@@ -9,10 +9,8 @@ gives the setpoint that was in force at each sample (for the tracking-error limi
 
 from __future__ import annotations
 
-import queue
-import threading
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable
 from typing import Protocol
 
 import can
@@ -22,8 +20,10 @@ from numpy.typing import NDArray
 from rigdaq.bus.acquire import AcquiredBlock, Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus
+from rigdaq.bus.sender import Sender, open_sender
+from rigdaq.bus.setpoint import MODE_HOLD as HOLD
 from rigdaq.bus.setpoint import MODE_RUN as RUN
-from rigdaq.bus.setpoint import SetpointStream
+from rigdaq.bus.setpoint import Mode
 from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig
 from rigdaq.errors import BusError, ConfigError
@@ -31,6 +31,21 @@ from rigdaq.sim.faults import Fault
 from rigdaq.sim.loopback import SimLoop, on_channel, wait_received
 from rigdaq.sim.rig import VirtualRig
 from rigdaq.sim.truth import SimTruth, load_truth
+
+HOLD_FRAMES = 5
+"""Hold frames sent when a real-time driver closes, before the stream stops."""
+LINK_TIMEOUT = 0.5
+"""[s] without any sample from the rig before a real-time driver reports the link lost."""
+HORIZON = 0.128
+"""[s] a real-time acquisition waits this long for a missing frame (:func:`horizon`)."""
+START_TIMEOUT = 3.0
+"""[s] for the first sample to arrive (the aligner releases its first block after ~0.6 s)."""
+
+
+def horizon(config: CanConfig) -> int:
+    """The aligner's horizon as a time, ``HORIZON`` (64 samples at 500 Hz): it holds the
+    first sample back this long, which at 100 Hz would otherwise be 0.64 s of a short tare."""
+    return max(4, min(64, round(HORIZON * config.sample_rate)))
 
 
 class Driver(Protocol):
@@ -149,11 +164,19 @@ class SteppedDriver:
 
 
 class RealtimeDriver:
-    """Real time: the setpoint stream at its rate, the acquisition, and (``virtual``) the
+    """Real time: the setpoint sender at its rate, the acquisition, and (``virtual``) the
     virtual rig on its own sample clock. Works the same against hardware (``virtual=False``).
 
-    ``advance`` feeds the stream through a bounded queue, so it returns as the stream consumes
-    the values: the runner is paced by the stream, never the other way round.
+    The sender is a process of its own fed through shared memory
+    (:class:`rigdaq.bus.sender.SetpointProcess`), so no GIL holder in this process can delay a
+    frame; on python-can's ``virtual`` interface, whose bus exists only in this process, it is
+    a thread. ``advance`` queues values with their mode and returns as the sender consumes
+    them: the runner is paced by the sender, never the other way round. Only the runner's
+    values advance the counter: at most ``buffer`` seconds of them ever wait, so when the runner
+    stalls the counter freezes within ``buffer`` while the heartbeat goes on, and an actuator in
+    run mode trips on its counter watchdog. Every frame sent is returned by :meth:`sent`
+    (recorded as ``tx``). :meth:`close` sends hold frames before the sender stops, so the link
+    ends in hold, not in a heartbeat trip.
     """
 
     def __init__(
@@ -165,20 +188,26 @@ class RealtimeDriver:
         faults: Iterable[Fault] = (),
         interface: str | None = None,
         channel: str | None = None,
-        buffer: float = 0.1,
+        buffer: float = 0.08,
+        link_timeout: float = LINK_TIMEOUT,
+        sender: str = "auto",
     ) -> None:
         self.config = private_channel(rig.can, interface, channel)
+        # a slow rig (a low sample rate) is silent for longer between samples
+        self.link_timeout = max(link_timeout, 25.0 / self.config.sample_rate)
+        self.start_timeout = max(START_TIMEOUT, 60.0 / self.config.sample_rate)
+        self._heard = time.monotonic()
+        self._started = False
         sp = self.config.setpoint
         self.rate = sp.rate
-        self._queue: queue.Queue[float] = queue.Queue(maxsize=max(2, int(buffer * sp.rate)))
-        self._closed = threading.Event()
-        self._sent_lock = threading.Lock()
-        self._sent: list[can.Message] = []
+        self._last = 0.0
         self._history: list[tuple[float, float]] = []
-        self._value = 0.0
         self.sim: VirtualRig | None = None
-        self.stream: SetpointStream | None = None
+        self.sender: Sender | None = None
         self.acquisition: Acquisition | None = None
+        in_process = self.config.bus(sp.bus).interface == "virtual"
+        if sender not in ("auto", "thread", "process") or (sender == "process" and in_process):
+            raise ConfigError(rig.path, "sender", sender, "auto, thread, or process off virtual")
         try:
             if virtual:
                 bus_cfg = self.config.bus(sp.bus)
@@ -191,42 +220,55 @@ class RealtimeDriver:
                     own_bus=True,
                 )
                 self.sim.start()
-            self.acquisition = Acquisition(self.config).start()
-            self.stream = SetpointStream.from_config(self.config, self._values())
-            self.stream.start()
+            self.acquisition = Acquisition(self.config, horizon=horizon(self.config)).start()
+            process = sender == "process" or (sender == "auto" and not in_process)
+            self.sender = open_sender(self.config, buffer, process=process).start()
         except BaseException:
             self.close()
             raise
         self.columns = self.acquisition.columns
 
-    def _values(self) -> Iterator[float]:
-        while not self._closed.is_set():
-            try:
-                v = self._queue.get(timeout=0.05)
-            except queue.Empty:
-                yield self._value  # keep the counter advancing: the runner is alive
-                continue
-            self._value = v
-            yield v
+    def _sender(self) -> Sender:
+        sender = self.sender
+        if sender is None or not sender.running:
+            error = sender.error if sender is not None else None
+            raise BusError(f"setpoint sender stopped: {error or 'closed'}")
+        return sender
 
     def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None:
-        stream = self.stream
-        if stream is None or stream.error is not None:
-            raise BusError(f"setpoint stream stopped: {stream.error if stream else 'closed'}")
-        stream.mode = mode
+        m = Mode(mode)
         for v in np.asarray(setpoints, dtype=float):
-            self._queue.put(float(v))
-            self._history.append((time.time() + self._queue.qsize() / self.rate, float(v)))
+            sender = self._sender()
+            while not sender.put(float(v), m):
+                time.sleep(sender.period / 2)
+                sender = self._sender()
+            self._last = float(v)
+            self._history.append((time.time() + sender.pending / self.rate, float(v)))
         del self._history[: max(0, len(self._history) - (1 << 16))]
 
     def poll(self) -> AcquiredBlock:
+        """What arrived since the last poll; BusError once the rig has been silent (no
+        sample at all) for ``link_timeout`` seconds (``start_timeout`` for the first; both at
+        least 25 and 60 sample periods): a rig
+        that stopped sending produces no lost or incomplete samples to count, only silence."""
         acq = self.acquisition
         if acq is None:
             raise BusError("acquisition closed")
         if not acq.running:
             stopped = {b: acq.health.bus(b).stopped for b in (c.name for c in self.config.buses)}
             raise BusError(f"acquisition stopped: {stopped}")
-        return acq.poll()
+        got = acq.poll()
+        now = time.monotonic()
+        if len(got.samples):
+            self._heard, self._started = now, True
+            return got
+        timeout = self.link_timeout if self._started else self.start_timeout
+        if now - self._heard > timeout:
+            raise BusError(
+                f"no sample from the rig for {now - self._heard:.2f} s (link timeout "
+                f"{timeout:g} s): rig or emulator stopped, or the bus is down"
+            )
+        return got
 
     def commanded(self, block: SampleBlock) -> NDArray[np.float64]:
         if not self._history:
@@ -236,11 +278,28 @@ class RealtimeDriver:
         return out
 
     def sent(self) -> list[can.Message]:
-        return []  # the stream's frames reach the acquisition's bus and are recorded as rx
+        return [] if self.sender is None else self.sender.take_sent()
+
+    def _hold(self) -> None:
+        """End the link in hold: ``HOLD_FRAMES`` hold frames at the last value, after what is
+        queued (the actuator is released, not tripped, when they stop)."""
+        sender = self.sender
+        if sender is None or not sender.running:
+            return
+        deadline = time.monotonic() + 1.0 + 4 * HOLD_FRAMES * sender.period
+        queued = 0
+        while queued < HOLD_FRAMES and sender.running and time.monotonic() < deadline:
+            if sender.put(self._last, HOLD):
+                queued += 1
+            else:
+                time.sleep(sender.period / 2)
+        while sender.pending and sender.running and time.monotonic() < deadline:
+            time.sleep(sender.period)
+        time.sleep(sender.period)  # the last one goes out
 
     def close(self) -> None:
-        self._closed.set()
-        for part in (self.stream, self.acquisition, self.sim):
+        self._hold()
+        for part in (self.sender, self.acquisition, self.sim):
             if part is not None:
                 part.stop()
         if self.sim is not None:
