@@ -20,6 +20,7 @@ REFUSED = {
     "characterise": ["multi-leaf", "--rig", "{missing}", "--virtual"],
     "check": ["{missing}"],
     "compare": ["{missing}"],
+    "emulate": ["{missing}", "--duration", "1"],
     "export": ["{missing}", "--format", "csv"],
     "import": ["{missing}", "--rig", RIG],
     "fit": ["{missing}"],
