@@ -92,8 +92,14 @@ def test_process_info_and_recover_say_what_was_lost(
     run = _copy(live_run, tmp_path, crashed=True)
     mcap = run / "run.mcap.partial"
     clean = mcap.read_bytes()
-    # the second chunk that holds frames: frames before and after it bound the time lost
-    k = [i for i, (_, _, keys) in enumerate(chunk_keys(clean)) if "/can/rig/rx" in dict(keys)][1]
+    # a chunk of received frames past the tare window (samples 100-600, 7 frames a sample:
+    # losing those would refuse the tare) with frames after it, which bound the time lost
+    rx = [
+        (i, min(q for topic, q in keys if topic == "/can/rig/rx"))
+        for i, (_, _, keys) in enumerate(chunk_keys(clean))
+        if "/can/rig/rx" in dict(keys)
+    ]
+    k = next(i for i, first in rx[:-1] if first > 600 * 7)
     a, b = _chunk(mcap, k)
     _damage(mcap, a + 500, b"\xff" * 8)
     lost = len(chunk_keys(clean)[k][2])

@@ -56,7 +56,7 @@ def test_monitor_drive_beyond_the_stroke_is_refused_before_motion(capsys):
 def test_info_shows_the_exit_status_of_the_stop_record(tmp_path, capsys):
     s = seq(tmp_path, [{"tare": {"duration": "0.5 s"}}, {"dwell": {"duration": "0.5 s"}}])
     assert main(["run", s, "--rig", RIG, "--virtual", "--out", str(tmp_path / "rec")]) == 0
-    (run,) = (tmp_path / "rec").iterdir()
+    (run,) = [p for p in (tmp_path / "rec").iterdir() if p.is_dir()]
     capsys.readouterr()
     assert main(["info", str(run)]) == 0
     assert "\nexit status: success\n" in capsys.readouterr().out

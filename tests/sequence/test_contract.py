@@ -124,7 +124,7 @@ def test_kill_9_of_rigdaq_trips_the_actuator_on_its_heartbeat(tmp_path):
         assert "heartbeat watchdog" in line
     finally:
         emu.stop()
-    (run_dir,) = (tmp_path / "rec").iterdir()
+    (run_dir,) = [p for p in (tmp_path / "rec").iterdir() if p.is_dir()]
     assert (run_dir / "run.mcap.partial").is_file()  # unfinished: rigdaq recover's job
 
 
@@ -139,7 +139,7 @@ def test_sigint_of_rigdaq_ramps_down_and_holds_without_a_trip(tmp_path):
         assert emu.trips() == []
     finally:
         emu.stop()
-    (run_dir,) = (tmp_path / "rec").iterdir()
+    (run_dir,) = [p for p in (tmp_path / "rec").iterdir() if p.is_dir()]
     info = run_info(run_dir)
     assert info.exit_status == "abort" and "Ctrl-C" in info.stop_reason
 
@@ -169,7 +169,7 @@ def test_end_to_end_emulate_run_info_process_fit_report(tmp_path, capsys):
         assert emu.trips() == []
     finally:
         emu.stop()
-    (run_dir,) = (tmp_path / "rec").iterdir()
+    (run_dir,) = [p for p in (tmp_path / "rec").iterdir() if p.is_dir()]
     capsys.readouterr()
     assert main(["info", str(run_dir)]) == 0
     out = capsys.readouterr().out

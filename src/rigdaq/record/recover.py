@@ -22,6 +22,7 @@ from rigdaq.errors import RecordingError
 from rigdaq.record.losses import Gap, Losses
 from rigdaq.record.mcap_file import McapFile
 from rigdaq.record.mcap_reader import Damage, McapRunReader, MessageRun
+from rigdaq.record.run import fsync_dir
 
 __all__ = ["RecoveryReport", "recover_mcap", "recover_run"]
 
@@ -261,14 +262,6 @@ JOURNAL = "recovery.commit"
 """The renames of a recovery being committed (exists only while it renames)."""
 
 
-def _fsync_dir(path: Path) -> None:
-    fd = os.open(path, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
 def _commit(moves: list[tuple[Path, Path]], journal: Path) -> None:
     """Rename each (src, dst), never replacing a dst: all of them or, on an error, none.
 
@@ -276,7 +269,7 @@ def _commit(moves: list[tuple[Path, Path]], journal: Path) -> None:
     is completed by the next ``recover`` (:func:`_finish_commit`).
     """
     _write_new(journal, json.dumps([[s.name, d.name] for s, d in moves]))
-    _fsync_dir(journal.parent)
+    fsync_dir(journal.parent)
     done: list[tuple[Path, Path]] = []
     try:
         for src, dst in moves:
@@ -289,7 +282,7 @@ def _commit(moves: list[tuple[Path, Path]], journal: Path) -> None:
             os.unlink(dst)
         journal.unlink()
         raise
-    _fsync_dir(journal.parent)
+    fsync_dir(journal.parent)
     journal.unlink()
 
 
@@ -311,7 +304,7 @@ def _finish_commit(run_dir: Path, journal: Path) -> bool:
         elif src.exists():
             os.link(src, dst)
             os.unlink(src)
-    _fsync_dir(run_dir)
+    fsync_dir(run_dir)
     journal.unlink()
     return True
 

@@ -42,7 +42,8 @@ PARTIAL = ".partial"
 REPORT_NAME = "recovery.json"
 
 
-def _fsync_dir(path: Path) -> None:
+def fsync_dir(path: Path) -> None:
+    """fsync a directory: a rename or a new file in it survives a power loss."""
     fd = os.open(path, os.O_RDONLY)
     try:
         os.fsync(fd)
@@ -105,7 +106,7 @@ def new_run(root: str | Path = "recordings", *, now: dt.datetime | None = None) 
                 path.mkdir()
             except FileExistsError:
                 continue
-            _fsync_dir(base)
+            fsync_dir(base)
             return RunDir(path)
     except OSError as exc:
         raise RecordingError(f"cannot create a run under {base}: {exc.strerror}") from exc
@@ -136,7 +137,7 @@ def finish_file(partial: Path) -> Path:
         raise RecordingError(f"{final} exists: a finished file is never replaced") from None
     except OSError as exc:
         raise RecordingError(f"cannot finish {partial}: {exc.strerror}") from exc
-    _fsync_dir(final.parent)
+    fsync_dir(final.parent)
     return final
 
 
