@@ -106,7 +106,8 @@ def test_bus_off_is_reported_and_the_run_stops_safely(vcan_channel, tmp_path):
 
 
 def _run_proc(rig, seq, out, *extra):
-    return Proc("run", str(seq), "--rig", str(rig), "--out", str(out), *extra)
+    # --force: the VM's 10 Hz sample clock is below the usual range (a warning, not a refusal)
+    return Proc("run", str(seq), "--rig", str(rig), "--out", str(out), "--force", *extra)
 
 
 def test_kill_9_of_rigdaq_trips_the_actuator_on_its_heartbeat(vcan_channel, tmp_path):
@@ -154,7 +155,7 @@ def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path):
     emu = Emulated(rig)
     try:
         rc, out = _command("run", str(seq), "--rig", str(rig), "--out", str(tmp_path / "rec"),
-                           "--signals", str(lib))  # fmt: skip
+                           "--signals", str(lib), "--force")  # fmt: skip
         assert rc == 0, out
         emu.wait_for("released: the link fell silent in hold", HANG)
         assert emu.trips() == []
