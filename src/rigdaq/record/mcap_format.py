@@ -10,6 +10,8 @@ non-chunk records are written with ``mcap.records``. Layouts follow the MCAP spe
 
 from __future__ import annotations
 
+from functools import cache
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -22,6 +24,7 @@ OP_MESSAGE_INDEX = 0x07
 MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8
 
 
+@cache  # one per payload length: building a structured dtype costs more than the records
 def _message_dtype(payload: int) -> np.dtype:
     return np.dtype(
         [

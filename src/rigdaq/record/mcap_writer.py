@@ -450,7 +450,7 @@ class FrameRecorder:
         cid = self._samples_channel(topic)
         tick = (t.astype(np.float64) * (self.display_rate / 1e9)).astype(np.int64)
         nxt = self._next_tick.get(topic, int(tick[0]))
-        first = np.flatnonzero((tick >= nxt) & np.r_[True, tick[1:] != tick[:-1]])
+        first = np.flatnonzero((tick >= nxt) & (np.diff(tick, prepend=tick[0] - 1) != 0))
         for i in first.tolist():
             msg: dict[str, int | float | None] = {"t_ns": int(t[i])}
             msg.update({k: _json_value(float(v[i])) for k, v in cols.items()})
