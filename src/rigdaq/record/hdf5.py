@@ -119,6 +119,7 @@ class RunFile:
         self.rows = 0
         self.first_sample: int | None = None
         self._buf: dict[str, list[NDArray[Any]]] = {}
+        self._blocks: list[tuple[SampleBlock, ConvertedBlock]] = []
         self._buffered = 0
         self._dsets: dict[str, h5py.Dataset] = {}
         self._pool = ThreadPoolExecutor(max_workers=min(4, os.cpu_count() or 1))
@@ -182,26 +183,29 @@ class RunFile:
                     g.attrs[k] = v
 
     # --- rows
-    def _columns(self, samples: SampleBlock, conv: ConvertedBlock) -> dict[str, NDArray[Any]]:
-        if self.first_sample is None and len(samples):
-            self.first_sample = int(samples.sample[0])
-            self.f["time"].attrs["start_sample"] = self.first_sample
-            self.f["time"].attrs["start_arrival_ns"] = int(np.rint(samples.arrival[0] * 1e9))
-        s0 = self.first_sample or 0
+    def _columns(self, blocks: Sequence[tuple[SampleBlock, ConvertedBlock]]) -> dict[str, Any]:
+        """The dataset rows of buffered blocks, built once per chunk (not per block)."""
+        samples = [s for s, _ in blocks]
+        conv = [c for _, c in blocks]
+        sample = np.concatenate([s.sample for s in samples])
+        force = np.concatenate([c.force for c in conv])
+        force_raw = np.concatenate([c.force_raw for c in conv])
+        ratio = np.concatenate([c.ratio for c in conv])
+        loads = {lc: np.concatenate([c.loads[lc] for c in conv]) for lc in self.loadcells}
         cols: dict[str, NDArray[Any]] = {
-            "time": (samples.sample - s0) / self.sample_rate,
-            "sample": samples.sample,
-            "complete": samples.complete.astype(np.uint8),
-            "displacement": conv.displacement,
-            "actuator_force": conv.spring_force,
+            "time": (sample - (self.first_sample or 0)) / self.sample_rate,
+            "sample": sample,
+            "complete": np.concatenate([s.complete for s in samples]).astype(np.uint8),
+            "displacement": np.concatenate([c.displacement for c in conv]),
+            "actuator_force": np.concatenate([c.spring_force for c in conv]),
         }
-        for i, c in enumerate(conv.cells):
-            cols[f"cells/{c}/force"] = conv.force[:, i]
-            cols[f"cells/{c}/force_raw"] = conv.force_raw[:, i]
-            cols[f"cells/{c}/ratio"] = conv.ratio[:, i]
+        for i, c in enumerate(conv[0].cells):
+            cols[f"cells/{c}/force"] = force[:, i]
+            cols[f"cells/{c}/force_raw"] = force_raw[:, i]
+            cols[f"cells/{c}/ratio"] = ratio[:, i]
         for lc in self.loadcells:
-            cols[f"loads/{lc}"] = conv.loads[lc]
-        front, rear = (conv.loads[lc] for lc in self.loadcells[:2])
+            cols[f"loads/{lc}"] = loads[lc]
+        front, rear = (loads[lc] for lc in self.loadcells[:2])
         cols["hangers"] = np.column_stack([front[:, 0], front[:, 2], rear[:, 0], rear[:, 2]])
         cols["spring_force"] = -(front[:, 2] + rear[:, 2])
         return cols
@@ -212,8 +216,11 @@ class RunFile:
             raise RecordingError(f"{len(samples)} samples but {len(converted)} converted rows")
         if len(samples) == 0:
             return
-        for k, v in self._columns(samples, converted).items():
-            self._buf.setdefault(k, []).append(np.asarray(v))
+        if self.first_sample is None:
+            self.first_sample = int(samples.sample[0])
+            self.f["time"].attrs["start_sample"] = self.first_sample
+            self.f["time"].attrs["start_arrival_ns"] = int(np.rint(samples.arrival[0] * 1e9))
+        self._blocks.append((samples, converted))
         self._buffered += len(samples)
         if self._buffered >= self.chunk_rows:
             self._write_buffer()
@@ -231,6 +238,10 @@ class RunFile:
         take = n if final else whole
         if take == 0:
             return
+        if self._blocks:
+            for k, v in self._columns(self._blocks).items():
+                self._buf.setdefault(k, []).append(v)
+            self._blocks = []
         cols = {k: np.concatenate(parts) for k, parts in self._buf.items()}
         self._drain()
         try:
@@ -412,6 +423,7 @@ class RunFile:
             self._pending.clear()
             self._dsets.clear()
             self._buf.clear()
+            self._blocks.clear()
             try:
                 self.f.close()
             except (OSError, RuntimeError) as exc:
