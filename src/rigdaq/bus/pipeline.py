@@ -275,9 +275,7 @@ class Converter:
         self.tare_offsets = np.zeros(len(self.cells))
 
     def _loads(self, f: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
-        # take(), not f[:, i]: fancy indexing releases the GIL, and taking it back from the
-        # recorder's writer thread costs far more than the small Eq A.5 product itself
-        return {n: f.take(i, axis=1) @ self._matrices[n].T for n, i in self._six_index.items()}
+        return {n: f[:, i] @ self._matrices[n].T for n, i in self._six_index.items()}
 
     def _column(self, samples: Samples, name: str | None, n: int) -> NDArray[np.float64]:
         cols = samples.values if isinstance(samples, SampleBlock) else samples
