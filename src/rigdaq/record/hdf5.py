@@ -183,7 +183,9 @@ class RunFile:
                     g.attrs[k] = v
 
     # --- rows
-    def _columns(self, blocks: Sequence[tuple[SampleBlock, ConvertedBlock]]) -> dict[str, Any]:
+    def _columns(
+        self, blocks: Sequence[tuple[SampleBlock, ConvertedBlock]]
+    ) -> dict[str, NDArray[Any]]:
         """The dataset rows of buffered blocks, built once per chunk (not per block)."""
         samples = [s for s, _ in blocks]
         conv = [c for _, c in blocks]

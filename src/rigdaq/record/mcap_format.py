@@ -10,7 +10,7 @@ non-chunk records are written with ``mcap.records``. Layouts follow the MCAP spe
 
 from __future__ import annotations
 
-from functools import cache
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,7 +24,7 @@ OP_MESSAGE_INDEX = 0x07
 MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8
 
 
-@cache  # one per payload length: building a structured dtype costs more than the records
+@lru_cache(maxsize=256)  # building a structured dtype per message was a third of its cost
 def _message_dtype(payload: int) -> np.dtype:
     return np.dtype(
         [
