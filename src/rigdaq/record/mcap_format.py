@@ -10,6 +10,8 @@ non-chunk records are written with ``mcap.records``. Layouts follow the MCAP spe
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -22,6 +24,7 @@ OP_MESSAGE_INDEX = 0x07
 MESSAGE_HEADER = 1 + 8 + 2 + 4 + 8 + 8
 
 
+@lru_cache(maxsize=256)  # building a structured dtype per message was a third of its cost
 def _message_dtype(payload: int) -> np.dtype:
     return np.dtype(
         [
