@@ -28,10 +28,11 @@ def record_live(
     per_block: int = 37,
     tare_block: int = 20,
     chunk_size: int = 1 << 20,
+    flush_interval: float = 0.2,
 ) -> RunDir:
     """A finished live run of synthetic frames: a tare step, then a signal step."""
     dec = SampleDecoder(rig.can)
-    options = {"flush_interval": 0.2, "chunk_size": chunk_size}
+    options = {"flush_interval": flush_interval, "chunk_size": chunk_size}
     live = LiveRecording(rig, dec.columns, root, recorder_options=options)
     gen = SyntheticFrames(rig.can)
     live.step_start(0, "tare", "tare")

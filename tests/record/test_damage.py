@@ -31,8 +31,10 @@ from .damage_tools import OP_CHUNK, chunk_keys, kept_at_least, read_keys, snapsh
 
 @pytest.fixture(scope="module")
 def live_run(rig: Rig, tmp_path_factory: pytest.TempPathFactory) -> RunDir:
-    """A live run in small chunks (frame blocks compress well: 1 MiB chunks would be few)."""
-    return record_live(rig, tmp_path_factory.mktemp("recordings"), chunk_size=16 << 10)
+    """A live run in small chunks (frame blocks compress well: 1 MiB chunks would be few),
+    closed by size, not by the clock, so where they fall does not depend on the machine's pace."""
+    root = tmp_path_factory.mktemp("recordings")
+    return record_live(rig, root, chunk_size=16 << 10, flush_interval=3600.0)
 
 
 def _copy(run: RunDir, tmp_path: Path, *, crashed: bool = False) -> Path:
