@@ -135,7 +135,7 @@ def test_sigint_of_rigdaq_ramps_down_and_holds(vcan_channel, tmp_path):
         assert emu.trips() == []
     finally:
         emu.stop()
-    (run_dir,) = (tmp_path / "rec").iterdir()
+    (run_dir,) = [p for p in (tmp_path / "rec").iterdir() if p.is_dir()]  # beside: the catalog
     assert run_info(run_dir).exit_status == "abort"
 
 
@@ -161,7 +161,7 @@ def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path):
         assert emu.trips() == []
     finally:
         emu.stop()
-    (run_dir,) = (tmp_path / "rec").iterdir()
+    (run_dir,) = [p for p in (tmp_path / "rec").iterdir() if p.is_dir()]  # beside: the catalog
     rc, out = _command("info", str(run_dir))
     assert rc == 0 and "exit status: success" in out, out
     assert "signal e2e-sine-slow (signal) done" in out
