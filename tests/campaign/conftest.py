@@ -8,12 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from rigdaq.config import load_rig
-from rigdaq.config.sequence import load_sequence
-from rigdaq.sequence.drivers import SteppedDriver
-from rigdaq.sequence.runner import Runner
-
 from ..catalog.services import postgres_server
+from ..virtual_run import record_virtual_run
 
 ROOT = Path(__file__).resolve().parents[2]
 SEQUENCE = """\
@@ -35,12 +31,4 @@ def pg_admin() -> Iterator[str]:
 def virtual_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A virtual-rig run of the short modified signal 1 (copy it before writing into it)."""
     base = tmp_path_factory.mktemp("campaign-virtual")
-    (base / "sequence.yaml").write_text(SEQUENCE)
-    rig = load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml")
-    driver = SteppedDriver(rig, channel="rigdaq-test-campaign")
-    try:
-        result = Runner(rig, load_sequence(base / "sequence.yaml"), driver, root=base).run()
-    finally:
-        driver.close()
-    assert result.status == "success", result.reason
-    return result.run.path
+    return record_virtual_run(base, SEQUENCE, "rigdaq-test-campaign")

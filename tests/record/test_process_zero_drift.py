@@ -11,11 +11,10 @@ import pytest
 import yaml
 
 from rigdaq.config import load_rig
-from rigdaq.config.sequence import load_sequence
 from rigdaq.record.mcap_reader import read_events
 from rigdaq.record.process import process_run, zero_windows
-from rigdaq.sequence.drivers import SteppedDriver
-from rigdaq.sequence.runner import Runner
+
+from ..virtual_run import record_virtual_run
 
 ROOT = Path(__file__).resolve().parents[2]
 SEQUENCE = """\
@@ -30,15 +29,7 @@ steps:
 @pytest.fixture(scope="module")
 def runner_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     base = tmp_path_factory.mktemp("zero-drift")
-    (base / "s.yaml").write_text(SEQUENCE)
-    rig = load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml")
-    driver = SteppedDriver(rig, channel="rigdaq-test-zero-drift")
-    try:
-        result = Runner(rig, load_sequence(base / "s.yaml"), driver, root=base).run()
-    finally:
-        driver.close()
-    assert result.status == "success", result.reason
-    return result.run.path
+    return record_virtual_run(base, SEQUENCE, "rigdaq-test-zero-drift")
 
 
 def _drift(path: Path) -> np.ndarray:

@@ -6,13 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from rigdaq.config import load_rig
-from rigdaq.config.sequence import load_sequence
-from rigdaq.sequence.drivers import SteppedDriver
-from rigdaq.sequence.runner import Runner
+from ..virtual_run import record_virtual_run
 
 ROOT = Path(__file__).resolve().parents[2]
-RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
 SEQUENCE = """\
 rigdaq: sequence/1
 name: report-test
@@ -29,17 +25,7 @@ def record_once(base: Path, channel: str) -> Path:
     done = sorted(runs.glob("*/run.h5")) if runs.is_dir() else []
     if done:
         return done[0].parent
-    base.mkdir(parents=True, exist_ok=True)
-    seq_path = base / "sequence.yaml"
-    seq_path.write_text(SEQUENCE)
-    rig = load_rig(RIG)
-    driver = SteppedDriver(rig, channel=channel)
-    try:
-        result = Runner(rig, load_sequence(seq_path), driver, root=runs).run()
-    finally:
-        driver.close()
-    assert result.status == "success", result.reason
-    return result.run.path
+    return record_virtual_run(base, SEQUENCE, channel, root=runs)
 
 
 @pytest.fixture(scope="session")

@@ -6,13 +6,10 @@ from pathlib import Path
 
 import pytest
 
-from rigdaq.config import load_rig
-from rigdaq.config.sequence import load_sequence
 from rigdaq.report.comparison import compare_run, comparison_markdown
-from rigdaq.sequence.drivers import SteppedDriver
-from rigdaq.sequence.runner import Runner
 
-ROOT = Path(__file__).resolve().parents[2]
+from ..virtual_run import record_virtual_run
+
 SEQUENCE = """\
 rigdaq: sequence/1
 name: two-signals
@@ -26,15 +23,7 @@ steps:
 @pytest.fixture(scope="module")
 def two_signal_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     base = tmp_path_factory.mktemp("two-signals")
-    (base / "sequence.yaml").write_text(SEQUENCE)
-    rig = load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml")
-    driver = SteppedDriver(rig, channel="rigdaq-test-held-out")
-    try:
-        result = Runner(rig, load_sequence(base / "sequence.yaml"), driver, root=base).run()
-    finally:
-        driver.close()
-    assert result.status == "success", result.reason
-    return result.run.path
+    return record_virtual_run(base, SEQUENCE, "rigdaq-test-held-out")
 
 
 def test_networks_and_epls_scored_on_the_held_out_signal(two_signal_run: Path) -> None:
