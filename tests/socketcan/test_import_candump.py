@@ -4,7 +4,6 @@ frames written by python-can's BLF writer (the host suite proves BLF imports equ
 
 from __future__ import annotations
 
-import subprocess
 from pathlib import Path
 
 import can
@@ -16,7 +15,7 @@ from rigdaq.interchange.importer import import_log
 from rigdaq.record.frames import Frames
 from rigdaq.record.synthetic import SyntheticFrames
 
-from .test_vcan_interop import LIMIT, raw_receivers, wait_for_receivers
+from .test_vcan_interop import candump_capture
 
 ROOT = Path(__file__).resolve().parents[2]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
@@ -42,21 +41,7 @@ def test_candump_log_imports_like_the_same_frames_in_blf(
     rig = load_rig(RIG)
     frames = Frames.concatenate(rx for rx, _ in SyntheticFrames(rig.can).blocks(SAMPLES, 50))
     sent = frames.to_messages(channel=vcan_channel)
-    before = raw_receivers(vcan_channel)
-    with subprocess.Popen(
-        [can_utils["candump"], "-l", "-n", str(len(sent)), vcan_channel],
-        cwd=tmp_path,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    ) as candump:
-        try:
-            wait_for_receivers(vcan_channel, before, candump)
-            for msg in sent:
-                vcan_bus.send(msg, timeout=LIMIT)
-            out, _ = candump.communicate(timeout=LIMIT)  # -n: it exits after the last frame
-        finally:
-            candump.kill()
+    out = candump_capture(can_utils["candump"], vcan_bus, vcan_channel, sent, "-l", cwd=tmp_path)
     (log,) = tmp_path.glob("candump-*.log")
     assert len(log.read_text().splitlines()) == len(sent), out
 

@@ -49,6 +49,32 @@ def wait_for_receivers(channel: str, more_than: int, proc: subprocess.Popen[str]
         time.sleep(0.05)
 
 
+def candump_capture(
+    candump_path: str,
+    bus: can.BusABC,
+    channel: str,
+    sent: list[can.Message],
+    *options: str,
+    cwd: Path | None = None,
+) -> str:
+    """Send ``sent`` on ``bus`` while ``candump OPTIONS -n len(sent) channel`` listens; return what
+    candump printed once it has exited after the last frame (or fail)."""
+    before = raw_receivers(channel)
+    args = [candump_path, *options, "-n", str(len(sent)), channel]
+    with subprocess.Popen(
+        args, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True
+    ) as candump:
+        try:
+            wait_for_receivers(channel, before, candump)
+            for msg in sent:
+                bus.send(msg, timeout=LIMIT)
+            out, _ = candump.communicate(timeout=LIMIT)  # -n: it exits after the last frame
+        finally:
+            candump.kill()
+    assert candump.returncode == 0, out
+    return out
+
+
 def recv_frames(bus: can.BusABC, count: int) -> list[can.Message]:
     """Receive ``count`` frames from ``bus``, failing if they do not all arrive."""
     frames: list[can.Message] = []
@@ -93,21 +119,7 @@ def test_python_can_frames_appear_in_candump(vcan_bus, can_utils, vcan_channel):
         can.Message(arbitration_id=0x1ABCDEF0, data=b"\x01\x02", is_extended_id=True),
         can.Message(arbitration_id=0x7FF, data=b"", is_extended_id=False),
     ]
-    before = raw_receivers(vcan_channel)
-    with subprocess.Popen(
-        [can_utils["candump"], "-L", "-n", str(len(sent)), vcan_channel],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-    ) as candump:
-        try:
-            wait_for_receivers(vcan_channel, before, candump)
-            for msg in sent:
-                vcan_bus.send(msg, timeout=LIMIT)
-            out, _ = candump.communicate(timeout=LIMIT)
-        finally:
-            candump.kill()
-    assert candump.returncode == 0, out
+    out = candump_capture(can_utils["candump"], vcan_bus, vcan_channel, sent, "-L")
     # -L lines: "(seconds.micros) vcan0 ID#DATA", 3 hex digits for 11-bit ids, 8 for 29-bit ones
     lines = [line.split(maxsplit=1)[1] for line in out.splitlines()]
     assert lines == [
