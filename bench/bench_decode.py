@@ -29,7 +29,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 from _common import best  # noqa: E402
 
 from bus.conftest import DBC, sample_frames  # noqa: E402
-from rigdaq.bus.codec import BlockDecoder, BlockEncoder, FrameBlock  # noqa: E402
+from rigdaq.bus.codec import BlockDecoder, BlockEncoder  # noqa: E402
+from rigdaq.bus.frames import Frames  # noqa: E402
 from rigdaq.bus.pipeline import Converter, converter_for  # noqa: E402
 from rigdaq.bus.samples import SampleDecoder  # noqa: E402
 from rigdaq.config import load_rig  # noqa: E402
@@ -63,25 +64,21 @@ def converter() -> Converter:
     return converter_for(RIG)
 
 
-def frame_arrays(n_samples: int) -> FrameBlock:
-    """The frames of ``n_samples`` samples, interleaved sample by sample, as one FrameBlock."""
+def frame_arrays(n_samples: int) -> Frames:
+    """The frames of ``n_samples`` samples, interleaved sample by sample, as one block."""
     enc = BlockEncoder(DBC)
     frames = sample_frames(enc, np.arange(n_samples))
     ids = np.array([enc.decoder.message(m).frame_id for m in frames], np.uint32)
     data = np.stack([frames[m][0] for m in frames], axis=1).reshape(-1, 8)
-    n = data.shape[0]
-    return FrameBlock(
-        timestamp=np.repeat(np.arange(n_samples) / 500.0, len(ids)),
-        arbitration_id=np.tile(ids, n_samples),
-        dlc=np.full(n, 8, np.uint8),
-        data=np.ascontiguousarray(data),
-        is_error=np.zeros(n, bool),
-        is_extended=np.zeros(n, bool),
-        is_remote=np.zeros(n, bool),
+    return Frames.from_arrays(
+        np.repeat(np.arange(n_samples) * 2_000_000, len(ids)),
+        np.tile(ids, n_samples),
+        8,
+        data,
     )
 
 
-def ours(block: FrameBlock, step: int) -> tuple[float, int]:
+def ours(block: Frames, step: int) -> tuple[float, int]:
     """Seconds to decode, align and convert ``block`` in pieces of ``step`` frames."""
     dec, conv = SampleDecoder(RIG.can), converter()
     n_out = 0
@@ -93,7 +90,7 @@ def ours(block: FrameBlock, step: int) -> tuple[float, int]:
     return time.perf_counter() - t0, n_out
 
 
-def decode_only(block: FrameBlock, step: int) -> float:
+def decode_only(block: Frames, step: int) -> float:
     """Seconds for the block decoder alone (split by id + decode every message); the DBC is
     compiled before the clock starts, as cantools' database is loaded before its own."""
     dec = BlockDecoder(DBC)
@@ -105,10 +102,10 @@ def decode_only(block: FrameBlock, step: int) -> float:
     return time.perf_counter() - t0
 
 
-def cantools_decode(block: FrameBlock, n: int) -> float:
+def cantools_decode(block: Frames, n: int) -> float:
     """Seconds for cantools to decode the first ``n`` frames one message at a time."""
     db = BlockEncoder(DBC).decoder.db
-    ids = block.arbitration_id[:n].tolist()
+    ids = block.id[:n].tolist()
     rows = [bytes(r) for r in block.data[:n]]
     t0 = time.perf_counter()
     for i, d in zip(ids, rows, strict=True):
@@ -116,7 +113,7 @@ def cantools_decode(block: FrameBlock, n: int) -> float:
     return time.perf_counter() - t0
 
 
-def mux_float_block(n: int) -> tuple[FrameBlock, cantools.database.can.Database]:
+def mux_float_block(n: int) -> tuple[Frames, cantools.database.can.Database]:
     """``n`` frames of MUX_FLOAT_DBC: multiplexer pages 0 and 1, floats, doubles, in turn."""
     db = cantools.database.load_string(MUX_FLOAT_DBC, database_format="dbc")
     rng = np.random.default_rng(0)
@@ -124,15 +121,7 @@ def mux_float_block(n: int) -> tuple[FrameBlock, cantools.database.can.Database]
     kind = np.arange(n) % 4  # page 0, page 1, FLOATS, DOUBLE
     data[kind < 2, 0] = kind[kind < 2]
     ids = np.array([512, 512, 768, 769], np.uint32)[kind]
-    block = FrameBlock(
-        timestamp=np.arange(n) / 8000.0,
-        arbitration_id=ids,
-        dlc=np.full(n, 8, np.uint8),
-        data=data,
-        is_error=np.zeros(n, bool),
-        is_extended=np.zeros(n, bool),
-        is_remote=np.zeros(n, bool),
-    )
+    block = Frames.from_arrays(np.arange(n) * 125_000, ids, 8, data)
     return block, db
 
 
@@ -148,7 +137,7 @@ def mux_float_case(seconds: float, step: int, cantools_frames: int) -> tuple[flo
                 dec.decode_rows(key, part, rows)
 
     m = min(cantools_frames, len(block))
-    ids, rows = block.arbitration_id[:m].tolist(), [bytes(r) for r in block.data[:m]]
+    ids, rows = block.id[:m].tolist(), [bytes(r) for r in block.data[:m]]
 
     def one_by_one() -> None:
         for i, d in zip(ids, rows, strict=True):

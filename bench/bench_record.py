@@ -26,9 +26,9 @@ import can
 from _common import BUS_RATE, fast_rig
 from mcap.writer import Writer
 
+from rigdaq.bus.frames import FLAG_NAMES, Frames
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.record.canjson import FRAME_SCHEMA
-from rigdaq.record.frames import FLAG_NAMES, Frames
 from rigdaq.record.live import LiveRecording
 from rigdaq.record.synthetic import SyntheticFrames
 
@@ -84,7 +84,7 @@ def main() -> None:
     per_poll = int(rate / 100)  # a poll every 10 ms of bus time
     polls = []
     for rx, tx in gen.blocks(n_samples, per_poll):
-        polls.append((rx, tx, dec.process({"rig": rx.to_block()})))
+        polls.append((rx, tx, dec.process({"rig": rx})))
     frames = sum(len(rx) + len(tx) for rx, tx, _ in polls)
     with tempfile.TemporaryDirectory() as tmp:
         live = LiveRecording(rig, dec.columns, tmp)

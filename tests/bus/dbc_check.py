@@ -7,7 +7,8 @@ import math
 import cantools
 import numpy as np
 
-from rigdaq.bus.codec import BlockDecoder, FrameBlock
+from rigdaq.bus.codec import BlockDecoder
+from rigdaq.bus.frames import Frames
 
 
 def _same(ours: object, ref: object) -> bool:
@@ -20,17 +21,15 @@ def _item(a: np.ndarray, j: int) -> object:
     return float(a[j]) if a.dtype.kind == "f" else int(a[j])
 
 
-def message_block(msg: cantools.database.can.Message, data: np.ndarray) -> FrameBlock:
+def message_block(msg: cantools.database.can.Message, data: np.ndarray) -> Frames:
     """Frames of ``msg`` with the given bytes, as the receive side packs them."""
     n = data.shape[0]
-    return FrameBlock(
-        timestamp=np.zeros(n),
-        arbitration_id=np.full(n, msg.frame_id, np.uint32),
-        dlc=np.full(n, msg.length, np.uint8),
-        data=data,
-        is_error=np.zeros(n, bool),
-        is_extended=np.full(n, bool(msg.is_extended_frame)),
-        is_remote=np.zeros(n, bool),
+    return Frames.from_arrays(
+        np.zeros(n, np.int64),
+        np.full(n, msg.frame_id, np.uint32),
+        msg.length,
+        data,
+        extended=bool(msg.is_extended_frame),
     )
 
 

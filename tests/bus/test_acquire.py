@@ -11,7 +11,7 @@ import pytest
 
 from rigdaq.bus.acquire import Acquisition, FrameRing
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.codec import BlockEncoder, FrameBlock
+from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus, open_buses
 from rigdaq.config.can import BusConfig
 from rigdaq.errors import BusError
@@ -267,8 +267,8 @@ def test_can_fd_frames_decoded_and_short_fd_frames_counted(channel, tx) -> None:
 
 
 def test_fd_flags_of_received_frames_kept_for_the_recording(channel, tx) -> None:
-    """FD, BRS and ESI of every received frame reach the recorder's frame record."""
-    from rigdaq.record.frames import FLAG_BRS, FLAG_ESI, FLAG_FD, Frames
+    """FD, BRS and ESI of every received frame are in the frame record the recorder takes."""
+    from rigdaq.bus.frames import FLAG_BRS, FLAG_ESI, FLAG_FD, Frames
 
     sent = [
         can.Message(
@@ -295,8 +295,5 @@ def test_fd_flags_of_received_frames_kept_for_the_recording(channel, tx) -> None
     assert block.is_fd.tolist() == [True, True, False]
     assert block.brs.tolist() == [True, False, False]
     assert block.esi.tolist() == [False, True, False]
-    flags = Frames.from_block(block).flags.tolist()
-    assert flags == [FLAG_FD | FLAG_BRS, FLAG_FD | FLAG_ESI, 0]
-    back = Frames.from_block(block).to_block()
-    assert back.brs.tolist() == block.brs.tolist() and back.esi.tolist() == block.esi.tolist()
-    assert FrameBlock.concatenate([block, block.take(np.array([0]))]).brs.tolist()[-1]
+    assert block.flags.tolist() == [FLAG_FD | FLAG_BRS, FLAG_FD | FLAG_ESI, 0]
+    assert Frames.concatenate([block, block.take(np.array([0]))]).brs.tolist()[-1]

@@ -13,7 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.codec import REASON_TOO_LONG, BlockDecoder, BlockEncoder, FrameBlock, load_dbc
+from rigdaq.bus.codec import REASON_TOO_LONG, BlockDecoder, BlockEncoder, load_dbc
+from rigdaq.bus.frames import Frames
 from rigdaq.errors import ConfigError, SignalError
 
 from .conftest import DBC, FD_DBC
@@ -151,15 +152,15 @@ def test_frame_block_from_messages() -> None:
         can.Message(timestamp=1.5, arbitration_id=0x101, data=b"\x01\x02", is_extended_id=False),
         can.Message(timestamp=2.0, arbitration_id=0x40, is_error_frame=True, data=bytes(8)),
     ]
-    b = FrameBlock.from_messages(msgs)
+    b = Frames.from_messages(msgs)
     assert len(b) == 2
     assert b.data[0].tolist() == [1, 2, 0, 0, 0, 0, 0, 0]
     assert b.dlc.tolist() == [2, 8]
     assert b.is_error.tolist() == [False, True]
     dec = BlockDecoder(DBC)
     assert dec.split(b) == {"BRIDGE_F1": [0]} or dec.split(b)["BRIDGE_F1"].tolist() == [0]
-    joined = FrameBlock.concatenate([b, b.take(np.array([1]))])
-    assert joined.arbitration_id.tolist() == [0x101, 0x40, 0x40]
+    joined = Frames.concatenate([b, b.take(np.array([1]))])
+    assert joined.id.tolist() == [0x101, 0x40, 0x40]
 
 
 @settings(max_examples=60, deadline=None)
@@ -169,14 +170,11 @@ def test_decode_rows_into_matches_decode_rows(odd_db, rig_db, n, width, rnd) -> 
     rng = np.random.default_rng(rnd.randint(0, 2**32))
     for db in (odd_db, rig_db):
         dec = BlockDecoder(db)
-        block = FrameBlock(
-            timestamp=np.zeros(n),
-            arbitration_id=np.zeros(n, np.uint32),
-            dlc=np.full(n, 8, np.uint8),
-            data=rng.integers(0, 256, (n, width), dtype=np.uint8),
-            is_error=np.zeros(n, bool),
-            is_extended=np.zeros(n, bool),
-            is_remote=np.zeros(n, bool),
+        block = Frames.from_arrays(
+            np.zeros(n, np.int64),
+            np.zeros(n, np.uint32),
+            8,
+            rng.integers(0, 256, (n, width), dtype=np.uint8),
         )
         rows = np.flatnonzero(rng.random(n) < 0.7)
         for msg in db.messages:
@@ -273,7 +271,7 @@ def test_messages_keyed_by_id_and_extended(mux_db) -> None:
     assert dec.resolve("0x00000123").key == "SAME_ID_EXT"
     assert dec.resolve("AMP.FLOATS").key == "FLOATS"  # NODE.NAME: the sender's message
     # both twins' frames are split to their own id, none lost or decoded with the other layout
-    block = FrameBlock.from_messages(
+    block = Frames.from_messages(
         [
             can.Message(arbitration_id=0x400, is_extended_id=False, data=b"\x01\x02" + bytes(6)),
             can.Message(arbitration_id=0x401, is_extended_id=False, data=b"\x01\x02" + bytes(6)),
@@ -315,7 +313,7 @@ def test_undecodable_message_refused_only_when_used(mux_db) -> None:
     assert "odd" in dec.compiled.unsupported["WIDE"]
     with pytest.raises(ConfigError, match=r"WIDE.*spans more than 8 bytes"):
         dec.resolve("WIDE")
-    block = FrameBlock.from_messages(
+    block = Frames.from_messages(
         [can.Message(arbitration_id=770, is_extended_id=False, is_fd=True, data=bytes(16))], 64
     )
     rejected: dict[tuple[str, str], int] = {}
@@ -324,13 +322,17 @@ def test_undecodable_message_refused_only_when_used(mux_db) -> None:
 
 
 def test_fd_frame_on_a_classic_bus_counted_never_decoded() -> None:
-    """A 64-byte frame cut to a classic bus's 8 bytes is counted, never decoded as zeros."""
+    """A 64-byte frame on a classic bus is kept whole (for the recording) and counted by a
+    decoder given the bus's width, never decoded."""
     dec = BlockDecoder(FD_DBC)
-    msg = can.Message(arbitration_id=0x110, is_extended_id=False, is_fd=True, data=bytes(64))
-    block = FrameBlock.from_messages([msg], width=8)
+    data = bytes(range(64))
+    msg = can.Message(arbitration_id=0x110, is_extended_id=False, is_fd=True, data=data)
+    block = Frames.from_messages([msg], width=8)
+    assert block.width == 64 and block.data[0].tobytes() == data and block.dlc.tolist() == [64]
     rejected: dict[tuple[str, str], int] = {}
-    assert dec.split(block, rejected) == {}
+    assert dec.split(block, rejected, max_length=8) == {}
     assert rejected == {("BRIDGE_FD", REASON_TOO_LONG): 1}
+    assert list(dec.split(block)) == ["BRIDGE_FD"]  # on an FD bus (the block's width) it is
 
 
 def test_public_dbc_files_match_cantools() -> None:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rigdaq.bus.codec import FrameBlock
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.pipeline import Converter, SixAxisSpec
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.errors import CalibrationError, ConfigError
@@ -122,7 +122,7 @@ def test_bad_configuration() -> None:
 def test_frames_to_loads_end_to_end(encoder) -> None:
     """DBC frames -> block decode -> align -> convert equals cantools decoding per frame."""
     frames = sample_frames(encoder, np.arange(300))
-    block = FrameBlock.from_messages(list(interleave(frames, encoder)))
+    block = Frames.from_messages(list(interleave(frames, encoder)))
     dec = SampleDecoder(rig_config("x"))
     samples = dec.process({"rig": block}, flush=True)
     assert samples.complete.all() and len(samples) == 300

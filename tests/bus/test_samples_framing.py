@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.codec import REASON_NO_SET, REASON_TOO_LONG, BlockDecoder, BlockEncoder, FrameBlock
+from rigdaq.bus.codec import REASON_NO_SET, REASON_TOO_LONG, BlockDecoder, BlockEncoder
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
 from rigdaq.errors import ConfigError
@@ -122,7 +123,7 @@ def test_counters_of_any_name_and_width_align_every_device(dbc) -> None:
     assert "amp/AMP_MUX[page=0].page" not in dec.columns  # the selector is no column
     enc = BlockEncoder(dbc)
     msgs, vals = frames(enc, np.arange(250, 900), np.random.default_rng(0))
-    s = dec.process({"amp": FrameBlock.from_messages(msgs)}, flush=True)
+    s = dec.process({"amp": Frames.from_messages(msgs)}, flush=True)
     assert len(s) == 650 and s.complete.all()
     assert s.sample.tolist() == list(range(250, 900))  # the 8-bit counters wrapped twice
     for col, v in vals.items():
@@ -148,7 +149,7 @@ def test_faults_counted_once_in_every_framing(dbc) -> None:
     wide = can.Message(arbitration_id=770, is_extended_id=False, data=bytes(8))
     msgs[120 * per : 120 * per] = [bad_page, too_long, unknown, wide]
     blocks = [
-        dec.process({"amp": FrameBlock.from_messages(msgs[i : i + 35])})
+        dec.process({"amp": Frames.from_messages(msgs[i : i + 35])})
         for i in range(0, len(msgs), 35)
     ]
     s = SampleBlock.concatenate([*blocks, dec.flush()], dec.columns)
@@ -209,7 +210,7 @@ def clock_dbc(tmp_path_factory) -> Path:
 
 def _block(msgs: list[can.Message], step: int, dec: SampleDecoder) -> SampleBlock:
     out = [
-        dec.process({"amp": FrameBlock.from_messages(msgs[i : i + step])})
+        dec.process({"amp": Frames.from_messages(msgs[i : i + step])})
         for i in range(0, len(msgs), step)
     ]
     return SampleBlock.concatenate([*out, dec.flush()], dec.columns)

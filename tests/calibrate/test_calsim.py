@@ -12,7 +12,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.codec import BlockDecoder, BlockEncoder, FrameBlock
+from rigdaq.bus.codec import BlockDecoder, BlockEncoder
+from rigdaq.bus.frames import Frames
 from rigdaq.calibrate.bench import private_channel
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.errors import ConfigError
@@ -54,11 +55,11 @@ def _send(bus: can.BusABC, calrig: CalibrationRig, values, first: int, start=100
         bus.send(m)
 
 
-def _frames(bus: can.BusABC) -> FrameBlock:
+def _frames(bus: can.BusABC) -> Frames:
     msgs = []
     while (m := bus.recv(0.0)) is not None:
         msgs.append(m)
-    return FrameBlock.from_messages(msgs)
+    return Frames.from_messages(msgs)
 
 
 def test_truth_file_is_table_a3(truth: CalSimTruth) -> None:

@@ -42,7 +42,7 @@ def record_run(
     gen = SyntheticFrames(r.can, seed=seed)
     live.step_start(0, "tare", "tare", sample=0)
     for i, (rx, tx) in enumerate(gen.blocks(samples, 100)):
-        live.add({"rig": rx}, dec.process({"rig": rx.to_block()}))
+        live.add({"rig": rx}, dec.process({"rig": rx}))
         live.sent("rig", tx)
         if i == 6:
             live.tare(50, 550)

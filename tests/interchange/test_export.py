@@ -13,9 +13,9 @@ import h5py
 import numpy as np
 import pytest
 
+from rigdaq.bus.frames import Frames
 from rigdaq.cli import main
 from rigdaq.interchange.channels import open_columns
-from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_reader import McapRunReader
 
 HERE = Path(__file__).resolve().parent

@@ -34,7 +34,7 @@ def rig():
 def test_published_samples_loads_limits_and_events_arrive(rig):
     dec = SampleDecoder(rig.can)
     rx = next(iter(SyntheticFrames(rig.can).blocks(500, 500)))[0]
-    samples = dec.process({"rig": rx.to_block()})
+    samples = dec.process({"rig": rx})
     conv = converter_for(rig).convert(samples)
     t_ns = 1_765_674_123_000_000_000 + np.arange(len(conv), dtype=np.int64) * 2_000_000  # 500 Hz
     live = FoxgloveLive(rig.cells, [lc.name for lc in rig.loadcells], port=0, rate=50.0)

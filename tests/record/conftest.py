@@ -37,7 +37,7 @@ def record_live(
     gen = SyntheticFrames(rig.can)
     live.step_start(0, "tare", "tare")
     for i, (rx, tx) in enumerate(gen.blocks(samples, per_block)):
-        live.add({"rig": rx}, dec.process({"rig": rx.to_block()}))
+        live.add({"rig": rx}, dec.process({"rig": rx}))
         live.sent("rig", tx)
         if i == tare_block:
             live.tare(100, 600)

@@ -30,7 +30,7 @@ def main(root: str, rate: float) -> None:
     t_next = time.monotonic()
     while True:
         rx, tx = gen.block(per_block)
-        live.add({"rig": rx}, dec.process({"rig": rx.to_block()}))
+        live.add({"rig": rx}, dec.process({"rig": rx}))
         live.sent("rig", tx)
         sent += len(rx)
         synced = live.stats().frames_synced.get("/can/rig/rx", 0)

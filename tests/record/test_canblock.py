@@ -12,10 +12,10 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rigdaq.bus.frames import Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record import canblock
 from rigdaq.record.canjson import FRAME_SCHEMA, encode_frames
-from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_file import McapFile
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.recover import recover_mcap

@@ -15,9 +15,9 @@ import numpy as np
 import pytest
 
 from rigdaq.bus.codec import BlockDecoder
+from rigdaq.bus.frames import Frames
 from rigdaq.config import Rig
 from rigdaq.errors import RecordingError
-from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.recover import recover_mcap, recover_run
 from rigdaq.record.run import open_run, run_info
@@ -129,7 +129,7 @@ def test_full_disk_stops_cleanly(rig: Rig, small_disk: Path, tmp_path: Path) -> 
     for _ in range(2000):
         rx, tx = gen.block(100)
         try:
-            live.add({"rig": rx}, dec.process({"rig": rx.to_block()}))
+            live.add({"rig": rx}, dec.process({"rig": rx}))
             live.sent("rig", tx)
         except RecordingError as exc:
             error = exc

@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 import yaml
 
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN, SetpointCodec
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
-from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.run import run_info
 from rigdaq.sequence.drivers import RealtimeDriver, SteppedDriver

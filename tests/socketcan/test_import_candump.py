@@ -11,9 +11,9 @@ import can
 import h5py
 import numpy as np
 
+from rigdaq.bus.frames import Frames
 from rigdaq.config import load_rig
 from rigdaq.interchange.importer import import_log
-from rigdaq.record.frames import Frames
 from rigdaq.record.synthetic import SyntheticFrames
 
 from .test_vcan_interop import LIMIT, raw_receivers, wait_for_receivers

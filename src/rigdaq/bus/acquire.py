@@ -31,7 +31,7 @@ from typing import Any
 import can
 
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.codec import FrameBlock
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.health import BusHealth, LinkHealth
 from rigdaq.bus.open import DEFAULT_RCVBUF, kernel_drops, open_bus, tune_socket
 from rigdaq.bus.samples import SampleDecoder
@@ -212,7 +212,7 @@ class _SyncProducer:
 class AcquiredBlock:
     """What one poll returns: the raw frames of each bus (for the recorder) and the samples."""
 
-    frames: Mapping[str, FrameBlock]
+    frames: Mapping[str, Frames]
     samples: SampleBlock
 
 
@@ -323,7 +323,7 @@ class Acquisition:
         ``flush`` emits every pending sample, complete or not (use at the end).
         """
         frames = {
-            n: FrameBlock.from_messages(r.drain(max_frames), self._width[n])
+            n: Frames.from_messages(r.drain(max_frames), self._width[n])
             for n, r in self.rings.items()
         }
         return AcquiredBlock(frames, self.decoder.process(frames, flush=flush))

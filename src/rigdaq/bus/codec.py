@@ -10,8 +10,7 @@ multiplexed signal sets) as shifts and masks over 64-bit words cut from the fram
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass, field
+from collections.abc import Mapping
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ from rigdaq.bus.dbc import (
     load_dbc,
     message_keys,
 )
+from rigdaq.bus.frames import Frames
 from rigdaq.errors import ConfigError, SignalError
 
 __all__ = [
@@ -36,7 +36,6 @@ __all__ = [
     "REASON_TOO_LONG",
     "BlockDecoder",
     "BlockEncoder",
-    "FrameBlock",
     "MessageLayout",
     "SignalLayout",
     "compile_layouts",
@@ -46,101 +45,6 @@ __all__ = [
 
 #: Bytes of zero padding after the widest frame, so that every 8-byte window fits.
 _PAD = 8
-
-
-def _no_flags() -> NDArray[np.bool_]:
-    return np.zeros(0, np.bool_)
-
-
-@dataclass(frozen=True)
-class FrameBlock:
-    """A block of received frames as arrays (the raw form every decoder and recorder takes).
-
-    ``data`` is (n, width) uint8, zero-padded after each frame's ``dlc`` bytes; ``width`` is at
-    least 8 (64 for CAN FD). Error frames keep their class bits in ``arbitration_id``.
-    ``is_fd``, ``brs`` and ``esi`` are the CAN FD flags of each frame (all False when not
-    given), kept so that a recording holds each frame as it was on the bus.
-    """
-
-    timestamp: NDArray[np.float64]
-    arbitration_id: NDArray[np.uint32]
-    dlc: NDArray[np.uint8]
-    data: NDArray[np.uint8]
-    is_error: NDArray[np.bool_]
-    is_extended: NDArray[np.bool_]
-    is_remote: NDArray[np.bool_]
-    _words: dict[str, NDArray[np.uint64]] = field(
-        default_factory=dict, init=False, repr=False, compare=False
-    )
-    is_fd: NDArray[np.bool_] = field(default_factory=_no_flags, compare=False)
-    brs: NDArray[np.bool_] = field(default_factory=_no_flags, compare=False)
-    esi: NDArray[np.bool_] = field(default_factory=_no_flags, compare=False)
-
-    def __post_init__(self) -> None:
-        n = len(self)
-        for name in ("is_fd", "brs", "esi"):
-            if getattr(self, name).shape[0] != n:
-                object.__setattr__(self, name, np.zeros(n, np.bool_))
-
-    def __len__(self) -> int:
-        return int(self.timestamp.shape[0])
-
-    @classmethod
-    def from_messages(cls, messages: Sequence[can.Message], width: int = 8) -> FrameBlock:
-        """Pack python-can messages into arrays; frames longer than ``width`` are cut (their
-        ``dlc`` kept, so the decoder counts them as too long, never decodes them)."""
-        n = len(messages)
-        buf = bytearray(n * width)
-        for i, m in enumerate(messages):
-            d = m.data[:width]
-            buf[i * width : i * width + len(d)] = d
-
-        def flag(attr: str) -> NDArray[np.bool_]:
-            return np.fromiter((bool(getattr(m, attr)) for m in messages), np.bool_, n)
-
-        return cls(
-            timestamp=np.fromiter((m.timestamp for m in messages), np.float64, n),
-            arbitration_id=np.fromiter((m.arbitration_id for m in messages), np.uint32, n),
-            dlc=np.fromiter((m.dlc for m in messages), np.uint8, n),
-            data=np.frombuffer(bytes(buf), np.uint8).reshape(n, width),
-            is_error=flag("is_error_frame"),
-            is_extended=flag("is_extended_id"),
-            is_remote=flag("is_remote_frame"),
-            is_fd=flag("is_fd"),
-            brs=flag("bitrate_switch"),
-            esi=flag("error_state_indicator"),
-        )
-
-    @classmethod
-    def empty(cls, width: int = 8) -> FrameBlock:
-        """A block of no frames."""
-        return cls.from_messages([], width)
-
-    @classmethod
-    def concatenate(cls, blocks: Iterable[FrameBlock]) -> FrameBlock:
-        """Join blocks of the same width in order."""
-        bs = list(blocks)
-        if not bs:
-            return cls.empty()
-        return cls(**{f: np.concatenate([getattr(b, f) for b in bs]) for f in _FIELDS})
-
-    def take(self, index: NDArray[np.intp] | NDArray[np.bool_] | slice) -> FrameBlock:
-        """The frames selected by an index, mask or slice, in that order."""
-        return FrameBlock(**{f: getattr(self, f)[index] for f in _FIELDS})
-
-
-_FIELDS = (
-    "timestamp",
-    "arbitration_id",
-    "dlc",
-    "data",
-    "is_error",
-    "is_extended",
-    "is_remote",
-    "is_fd",
-    "brs",
-    "esi",
-)
 
 
 _Words = dict[tuple[int, bool], NDArray[np.uint64]]
@@ -195,13 +99,15 @@ def _physical(
     return phys
 
 
-def _block_word(block: FrameBlock, big_endian: bool) -> NDArray[np.uint64]:
-    key = ">" if big_endian else "<"
-    cache = block._words
+def _block_word(block: Frames, big_endian: bool) -> NDArray[np.uint64]:
+    order = ">" if big_endian else "<"
+    key = f"word{order}"
+    cache = block._cache
     if key not in cache:
         data = np.ascontiguousarray(block.data)
-        cache[key] = data.view(f"{key}u8")[:, 0].astype(np.uint64)
-    return cache[key]
+        cache[key] = data.view(f"{order}u8")[:, 0].astype(np.uint64)
+    word: NDArray[np.uint64] = cache[key]
+    return word
 
 
 def _pad(data: NDArray[np.uint8], width: int) -> NDArray[np.uint8]:
@@ -373,7 +279,7 @@ class BlockDecoder:
         return out
 
     def decode_rows(
-        self, name: str, block: FrameBlock, rows: NDArray[np.intp], *, scaling: bool = True
+        self, name: str, block: Frames, rows: NDArray[np.intp], *, scaling: bool = True
     ) -> dict[str, NDArray[Any]]:
         """Decode the frames ``rows`` of ``block`` as message ``name`` (see decode_message).
 
@@ -389,7 +295,7 @@ class BlockDecoder:
         }
 
     @staticmethod
-    def _row_words(layout: MessageLayout, block: FrameBlock, rows: NDArray[np.intp]) -> _Words:
+    def _row_words(layout: MessageLayout, block: Frames, rows: NDArray[np.intp]) -> _Words:
         """The first 64-bit word of each frame ``rows``, in each byte order ``layout`` uses."""
         return {
             (0, big): _block_word(block, big)[rows]
@@ -399,7 +305,7 @@ class BlockDecoder:
     def decode_rows_into(
         self,
         name: str,
-        block: FrameBlock,
+        block: Frames,
         rows: NDArray[np.intp],
         out: Mapping[str, NDArray[np.float64]],
     ) -> dict[str, NDArray[Any]]:
@@ -423,20 +329,25 @@ class BlockDecoder:
         return rest
 
     def split(
-        self, block: FrameBlock, rejected: dict[tuple[str, str], int] | None = None
+        self,
+        block: Frames,
+        rejected: dict[tuple[str, str], int] | None = None,
+        *,
+        max_length: int | None = None,
     ) -> dict[str, NDArray[np.intp]]:
         """Row indices of each message key in ``block`` (data frames only, any DLC).
 
         Frames of a known id that cannot be decoded are left out and, where ``rejected`` is
-        given, counted in it by (message key, reason): frames longer than the block's width
-        (a CAN FD frame on a classic bus: its bytes were cut), frames of a message rigdaq
+        given, counted in it by (message key, reason): frames longer than ``max_length``, the
+        bus's data width (8 classic, 64 CAN FD; default the block's width), as a CAN FD frame
+        on a bus configured classic, frames of a message rigdaq
         cannot decode, and frames whose multiplexer values select no signal set (cantools
         raises DecodeError on those).
         """
         ok = ~block.is_error & ~block.is_remote
-        ids = block.arbitration_id
+        ids = block.id
         kinds = {False: ok & ~block.is_extended, True: ok & block.is_extended}
-        too_long = block.dlc > block.data.shape[1]
+        too_long = block.dlc > (block.width if max_length is None else max_length)
         any_long = bool(too_long.any())
         out: dict[str, NDArray[np.intp]] = {}
         for ident in self._idents_in(ids, kinds):
@@ -479,7 +390,7 @@ class BlockDecoder:
 
     def _split_sets(
         self,
-        block: FrameBlock,
+        block: Frames,
         rows: NDArray[np.intp],
         keys: tuple[str, ...],
         out: dict[str, NDArray[np.intp]],

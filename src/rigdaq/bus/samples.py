@@ -13,7 +13,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.bus.align import Aligner, Member, SampleBlock
-from rigdaq.bus.codec import BlockDecoder, FrameBlock, MessageLayout
+from rigdaq.bus.codec import BlockDecoder, MessageLayout
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.health import LinkHealth
 from rigdaq.config.can import DEFAULT_COUNTER, CanConfig
 from rigdaq.errors import ConfigError
@@ -225,7 +226,7 @@ class SampleDecoder:
             )
         return out
 
-    def process(self, frames: Mapping[str, FrameBlock], *, flush: bool = False) -> SampleBlock:
+    def process(self, frames: Mapping[str, Frames], *, flush: bool = False) -> SampleBlock:
         """Decode and align one block of frames per bus; returns the samples now final."""
         parts: dict[str, _Arrays] = {}
         for bus, block in frames.items():
@@ -236,10 +237,11 @@ class SampleDecoder:
         """Emit every pending sample, complete or not."""
         return self.aligner.flush()
 
-    def _decode_bus(self, bus: str, block: FrameBlock) -> dict[str, _Arrays]:
+    def _decode_bus(self, bus: str, block: Frames) -> dict[str, _Arrays]:
         dec = self.decoders[bus]
         rejected: dict[tuple[str, str], int] = {}
-        rows_by_msg = dec.split(block, rejected)
+        width = 64 if self.config.bus(bus).fd else 8
+        rows_by_msg = dec.split(block, rejected, max_length=width)
         for (key, reason), n in rejected.items():
             self.health.count("rejected_frames", f"{key}: {reason}", n)
         self._count_unknown(dec, block, rows_by_msg, sum(rejected.values()))
@@ -291,7 +293,7 @@ class SampleDecoder:
         return samples
 
     def _decode_group(
-        self, block: FrameBlock, group: int, members: list[tuple[_Source, np.ndarray]]
+        self, block: Frames, group: int, members: list[tuple[_Source, np.ndarray]]
     ) -> dict[str, _Arrays]:
         first = members[0][0]
         rows = np.concatenate([r for _, r in members]) if len(members) > 1 else members[0][1]
@@ -330,7 +332,7 @@ class SampleDecoder:
     def _count_unknown(
         self,
         dec: BlockDecoder,
-        block: FrameBlock,
+        block: Frames,
         rows_by_msg: Mapping[str, np.ndarray],
         n_rejected: int,
     ) -> None:
@@ -342,7 +344,7 @@ class SampleDecoder:
             known[rows] = True
         unknown = ~known & ~block.is_error
         if unknown.any():
-            ids = block.arbitration_id[unknown].tolist()
+            ids = block.id[unknown].tolist()
             ext = block.is_extended[unknown].tolist()
             counts: dict[int, int] = {}
             for ident in zip(ids, ext, strict=True):

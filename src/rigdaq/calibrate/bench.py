@@ -20,7 +20,8 @@ import can
 import numpy as np
 
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.codec import BlockEncoder, FrameBlock
+from rigdaq.bus.codec import BlockEncoder
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.calibrate.phases import Phase, PhaseData
@@ -131,11 +132,11 @@ class VirtualBench:
             saturate=True,
         )
 
-    def _receive(self) -> FrameBlock:
+    def _receive(self) -> Frames:
         msgs = []
         while (msg := self.host.recv(0.0)) is not None:
             msgs.append(msg)
-        return FrameBlock.from_messages(msgs)
+        return Frames.from_messages(msgs)
 
     def drive(self, phase: Phase) -> PhaseData:
         """Run one phase: its setpoints block by block; the samples it produced."""

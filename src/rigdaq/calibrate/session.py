@@ -23,12 +23,12 @@ from typing import Any
 import numpy as np
 
 from rigdaq import __version__
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.calibrate.bench import phase_data, reference_overload_column
 from rigdaq.calibrate.phases import Phase, PhaseData
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.errors import CalibrationError, RecordingError
-from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
 from rigdaq.record.mcap_writer import FrameRecorder
 from rigdaq.record.run import RunDir, finish_file, new_run, open_run
@@ -154,7 +154,7 @@ class ReplayBench:
         frames = [fr.frames for fr in McapRunReader(path).frame_runs(("rx",))]
         bus = calrig.can.setpoint.bus
         dec = SampleDecoder(calrig.can)
-        return dec.process({bus: Frames.concatenate(frames).to_block()}, flush=True)
+        return dec.process({bus: Frames.concatenate(frames)}, flush=True)
 
     def drive(self, phase: Phase) -> PhaseData:
         if self.next >= len(self.phases):

@@ -16,8 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from rigdaq.errors import ConfigError
-from rigdaq.record.frames import (
+from rigdaq.bus.frames import (
     FLAG_BRS,
     FLAG_ERROR,
     FLAG_ESI,
@@ -26,6 +25,7 @@ from rigdaq.record.frames import (
     FLAG_REMOTE,
     Frames,
 )
+from rigdaq.errors import ConfigError
 
 __all__ = ["FORMATS", "LogBlock", "log_format", "read_log"]
 
@@ -85,11 +85,11 @@ def _read_python_can(path: Path, block: int) -> Iterator[LogBlock]:
             msgs = pending.setdefault(key, [])
             msgs.append(msg)
             if len(msgs) >= block:
-                yield LogBlock(key[0], key[1], Frames.from_messages(pending.pop(key)))
+                yield LogBlock(key[0], key[1], Frames.from_messages(pending.pop(key), width=None))
     finally:
         reader.stop()
     for (channel, tx), msgs in pending.items():
-        yield LogBlock(channel, tx, Frames.from_messages(msgs))
+        yield LogBlock(channel, tx, Frames.from_messages(msgs, width=None))
 
 
 def _read_mf4(path: Path, block: int) -> Iterator[LogBlock]:

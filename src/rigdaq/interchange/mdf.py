@@ -31,9 +31,7 @@ from asammdf import MDF, Signal, Source
 from asammdf.blocks import v4_constants as v4c
 from numpy.typing import NDArray
 
-from rigdaq.interchange.channels import open_columns
-from rigdaq.interchange.output import new_file
-from rigdaq.record.frames import (
+from rigdaq.bus.frames import (
     FLAG_BRS,
     FLAG_ERROR,
     FLAG_ESI,
@@ -42,6 +40,8 @@ from rigdaq.record.frames import (
     FLAG_REMOTE,
     Frames,
 )
+from rigdaq.interchange.channels import open_columns
+from rigdaq.interchange.output import new_file
 from rigdaq.record.mcap_reader import McapRunReader, read_metadata
 
 __all__ = ["FD_LENGTHS", "export_mdf", "frame_dtype"]

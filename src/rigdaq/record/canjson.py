@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rigdaq.bus.frames import FLAG_NAMES, Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record import _kernels
-from rigdaq.record.frames import FLAG_NAMES, Frames
 
 __all__ = ["FRAME_SCHEMA", "decode_frames", "encode_frames", "frame_record_length"]
 

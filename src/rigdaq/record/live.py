@@ -16,12 +16,11 @@ from typing import Any
 import numpy as np
 
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.codec import FrameBlock
+from rigdaq.bus.frames import Frames, nanoseconds
 from rigdaq.bus.pipeline import ConvertedBlock, converter_for
 from rigdaq.config import Rig
 from rigdaq.errors import RecordingError
 from rigdaq.loadcell.sixaxis import LOAD_ORDER
-from rigdaq.record.frames import Frames, nanoseconds
 from rigdaq.record.hdf5 import RunFile
 from rigdaq.record.mcap_writer import FrameInput, FrameRecorder, RecorderStats
 from rigdaq.record.metadata import run_metadata
@@ -85,9 +84,7 @@ class LiveRecording:
         self.conversion = Conversion(self.converter, columns, self.run_file)
         self.events: list[dict[str, Any]] = []
 
-    def add(
-        self, frames: Mapping[str, FrameBlock | Frames], samples: SampleBlock
-    ) -> list[ConvertedBlock]:
+    def add(self, frames: Mapping[str, Frames], samples: SampleBlock) -> list[ConvertedBlock]:
         """Record one poll: the raw frames of each bus, and the samples decoded from them.
 
         Returns the converted blocks (for the limit monitor). Raises RecordingError if the

@@ -37,10 +37,10 @@ from mcap.exceptions import EndOfFile
 from mcap.records import Channel, Metadata, Schema
 from numpy.typing import NDArray
 
+from rigdaq.bus.frames import Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record import canblock
 from rigdaq.record.canjson import decode_frames
-from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_format import MAGIC, OP_MESSAGE
 
 __all__ = [

@@ -46,10 +46,9 @@ import can
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rigdaq.bus.codec import FrameBlock
+from rigdaq.bus.frames import Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record import canblock
-from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_file import McapFile
 
 __all__ = [
@@ -84,7 +83,7 @@ DIRECTIONS = ("rx", "tx")
 #: Queued frames that wake the writer at once; fewer wait for it (a quarter of the flush
 #: interval at most), so it writes in batches and holds the GIL in few, longer turns.
 WAKE_FRAMES = 4096
-FrameInput = Frames | FrameBlock | Sequence[can.Message]
+FrameInput = Frames | Sequence[can.Message]
 
 
 def frame_topic(bus: str, direction: str) -> str:
@@ -134,9 +133,7 @@ class RecorderStats:
 def _as_frames(frames: FrameInput) -> Frames:
     if isinstance(frames, Frames):
         return frames
-    if isinstance(frames, FrameBlock):
-        return Frames.from_block(frames)
-    return Frames.from_messages(list(frames))
+    return Frames.from_messages(list(frames), width=None)
 
 
 def _json_value(v: float) -> float | None:
@@ -266,7 +263,7 @@ class FrameRecorder:
     def put_frames(self, bus: str, frames: FrameInput, direction: str = "rx") -> bool:
         """Queue frames of ``bus`` (received: ``rx``, sent: ``tx``); False if refused (lost).
 
-        ``frames`` is a :class:`Frames`, a bus-layer ``FrameBlock`` or python-can messages.
+        ``frames`` is a :class:`Frames`, or python-can messages.
         """
         topic = frame_topic(bus, direction)
         if topic not in self._channels:

@@ -21,12 +21,12 @@ from typing import Any
 import numpy as np
 
 from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.pipeline import ConvertedBlock, Converter, converter_for
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import Rig
 from rigdaq.config._reader import read_text
 from rigdaq.errors import RecordingError
-from rigdaq.record.frames import Frames
 from rigdaq.record.hdf5 import RunFile
 from rigdaq.record.losses import Losses, recovered_damage
 from rigdaq.record.mcap_reader import Damage, McapRunReader, read_events_counted, read_metadata
@@ -301,7 +301,7 @@ def _convert(
     try:
         for block in _blocks(reader, [b.name for b in rig.can.buses], block_frames, losses):
             frames += sum(len(f) for f in block.values())
-            conv.push(decoder.process({b: f.to_block() for b, f in block.items()}))
+            conv.push(decoder.process(block))
             zero.update(conv)
         conv.push(decoder.flush())
         zero.update(conv)

@@ -12,8 +12,8 @@ from collections.abc import Iterator
 import numpy as np
 
 from rigdaq.bus.codec import BlockEncoder
+from rigdaq.bus.frames import Frames
 from rigdaq.config.can import CanConfig
-from rigdaq.record.frames import Frames
 
 __all__ = ["SyntheticFrames"]
 

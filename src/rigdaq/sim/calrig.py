@@ -30,7 +30,8 @@ import can
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.bus.codec import BlockDecoder, BlockEncoder, FrameBlock
+from rigdaq.bus.codec import BlockDecoder, BlockEncoder
+from rigdaq.bus.frames import Frames
 from rigdaq.config._reader import Node, load_yaml
 from rigdaq.errors import ConfigError
 from rigdaq.loadcell.bridge import ratio_from_strain
@@ -175,7 +176,7 @@ class CalibrationRigSim:
                 msgs.append(msg)
         if not msgs:
             return
-        block = FrameBlock.from_messages(msgs)
+        block = Frames.from_messages(msgs)
         rows = np.arange(len(block))
         v = self._decoder.decode_rows("FORCE_SETPOINT", block, rows)
         new = [
