@@ -14,6 +14,7 @@ import yaml
 from rigdaq.config import Rig
 from rigdaq.errors import RecordingError
 from rigdaq.record.hdf5 import read_run_file
+from rigdaq.record.mcap_reader import FrameNumbers, McapRunReader, MessageRun
 from rigdaq.record.process import process_run
 from rigdaq.record.run import RunDir
 
@@ -95,3 +96,29 @@ def test_process_after_losing_the_hdf5(rig: Rig, tmp_path: Path) -> None:
 def test_not_a_run(tmp_path: Path) -> None:
     with pytest.raises(RecordingError, match="not a run directory"):
         process_run(tmp_path)
+
+
+def test_sent_frames_are_numbered_never_decoded(
+    live_run: RunDir, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """process decodes the received frames only; the sent ones are checked for sequence gaps
+    from their MCAP sequence numbers (MessageRun.frame_numbers), every one of them counted."""
+    decoded: list[str] = []
+    frames = MessageRun.frames
+
+    def spy(run: MessageRun) -> object:
+        decoded.append(run.channel.topic)
+        return frames(run)
+
+    numbers = [r for r in McapRunReader(live_run.mcap).can_runs(decode=()) if r.direction == "tx"]
+    sent = sum(len(r.sequence) for r in numbers)
+    assert sent > 0 and all(isinstance(r, FrameNumbers) for r in numbers)
+    tx = [r for r in McapRunReader(live_run.mcap).frame_runs(("tx",))]
+    assert sent == sum(len(r.frames) for r in tx)
+    np.testing.assert_array_equal(
+        np.concatenate([r.sequence for r in numbers]), np.concatenate([r.sequence for r in tx])
+    )
+    monkeypatch.setattr(MessageRun, "frames", spy)
+    res = process_run(live_run.path)
+    assert set(decoded) == {"/can/rig/rx"}
+    assert not res.losses.gaps

@@ -45,6 +45,7 @@ from rigdaq.record.mcap_format import MAGIC, OP_MESSAGE
 
 __all__ = [
     "Damage",
+    "FrameNumbers",
     "FrameRun",
     "McapRunReader",
     "MessageRun",
@@ -186,6 +187,18 @@ class FrameRun:
     direction: str
     sequence: NDArray[np.int64]
     frames: Frames
+
+
+@dataclass(frozen=True)
+class FrameNumbers:
+    """Frames of one bus and direction, numbered but not decoded: the MCAP sequence number
+    and message log time [ns] of each (:meth:`MessageRun.frame_numbers`)."""
+
+    topic: str
+    bus: str
+    direction: str
+    sequence: NDArray[np.int64]
+    log_time: NDArray[np.int64]
 
 
 def _decompress(kind: str, data: bytes, size: int) -> bytes:
@@ -447,22 +460,37 @@ class McapRunReader:
     # --- convenience
     def frame_runs(self, directions: tuple[str, ...] = ("rx", "tx")) -> Iterator[FrameRun]:
         """Every run of recorded frames (``/can/<bus>/<rx|tx>`` channels), in file order."""
+        for run in self.can_runs(directions):
+            if isinstance(run, FrameRun):
+                yield run
+
+    def can_runs(
+        self, directions: tuple[str, ...] = ("rx", "tx"), *, decode: tuple[str, ...] = ("rx", "tx")
+    ) -> Iterator[FrameRun | FrameNumbers]:
+        """Every run of messages on the frame channels (``/can/<bus>/<rx|tx>``), in file
+        order: decoded (:class:`FrameRun`) for the directions in ``decode``, only numbered
+        (:class:`FrameNumbers`, no frame decoded) for the others. Runs that cannot be read
+        are reported as damage and skipped."""
         for rec in self.records():
             if isinstance(rec, MessageRun) and rec.channel.topic.startswith("/can/"):
-                parts = rec.channel.topic.split("/")
+                topic = rec.channel.topic
+                parts = topic.split("/")
                 md = rec.channel.metadata
                 direction = md.get("direction", parts[-1])
                 if direction not in directions or len(parts) < 4:
                     continue
+                bus = md.get("bus", parts[2])
+                run: FrameRun | FrameNumbers
                 try:
-                    sequence, frames = rec.frames()
+                    if direction in decode:
+                        run = FrameRun(topic, bus, direction, *rec.frames())
+                    else:
+                        run = FrameNumbers(topic, bus, direction, *rec.frame_numbers())
                 except RecordingError as exc:
-                    reason = f"{len(rec)} messages on {rec.channel.topic[:40]}: {exc}"
+                    reason = f"{len(rec)} messages on {topic[:40]}: {exc}"
                     self._damaged(self._where, 0, reason[:160])
                     continue
-                yield FrameRun(
-                    rec.channel.topic, md.get("bus", parts[2]), direction, sequence, frames
-                )
+                yield run
 
     def metadata(self) -> list[Metadata]:
         """Every metadata record, in file order (chunks are skipped, not decompressed)."""

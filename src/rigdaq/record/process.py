@@ -29,7 +29,13 @@ from rigdaq.config._reader import read_text
 from rigdaq.errors import RecordingError
 from rigdaq.record.hdf5 import RunFile
 from rigdaq.record.losses import Losses, recovered_damage
-from rigdaq.record.mcap_reader import Damage, McapRunReader, read_events_counted, read_metadata
+from rigdaq.record.mcap_reader import (
+    Damage,
+    FrameNumbers,
+    McapRunReader,
+    read_events_counted,
+    read_metadata,
+)
 from rigdaq.record.metadata import rebuild_rig, sha256_text
 from rigdaq.record.run import HDF5_NAME, PARTIAL, finish_file, open_run
 
@@ -224,13 +230,15 @@ def _blocks(
 ) -> Iterator[dict[str, Frames]]:
     pend: dict[str, list[Frames]] = {b: [] for b in bus_names}
     count = 0
-    # The sent frames (tx) are checked for gaps too: a damaged chunk may hold only those.
-    for run in reader.frame_runs(directions=("rx", "tx")):
+    # The sent frames (tx) are checked for gaps too (a damaged chunk may hold only those),
+    # from their sequence numbers: they are never decoded.
+    for run in reader.can_runs(directions=("rx", "tx"), decode=("rx",)):
         if run.bus not in pend:
             continue
-        losses.add(run.topic, run.sequence, run.frames.t_ns)
-        if run.direction != "rx":
+        if isinstance(run, FrameNumbers):
+            losses.add(run.topic, run.sequence, run.log_time)
             continue
+        losses.add(run.topic, run.sequence, run.frames.t_ns)
         pend[run.bus].append(run.frames)
         count += len(run.frames)
         if count >= size:
