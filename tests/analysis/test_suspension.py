@@ -13,6 +13,8 @@ from rigdaq.analysis.suspension import (
     fit_slope,
     front_slope,
     hanger_forces,
+    loadcell_spring_force,
+    measured_hangers,
     rear_slope,
     six_component_loads,
 )
@@ -103,3 +105,21 @@ def test_errors() -> None:
         hanger_forces(1.0, 0.0, 0.5)
     with pytest.raises(SignalError):
         fit_slope([0.0, 0.0], [1.0, 2.0])
+
+
+@given(
+    st.floats(-1e5, 1e5, allow_nan=False),
+    st.floats(0.1, 1.0),
+    st.floats(0.1, 1.0),
+)
+def test_loadcell_spring_force_inverts_eq_4_1_4_2(fs: float, lf: float, lr: float) -> None:
+    """The 6clcs measuring Model 1's hanger forces give back the spring force: -(FzF + FzR)."""
+    h = hanger_forces(fs, lf=lf, lr=lr)
+    front = np.array([11.0, 0.5, float(h.FzF), 1.0, 2.0, 3.0])  # Fx, Fy, Fz, Mx, My, Mz
+    rear = np.array([-7.0, 0.25, float(h.FzR), 4.0, 5.0, 6.0])
+    assert loadcell_spring_force(front, rear) == pytest.approx(fs, rel=1e-12, abs=1e-9)
+    assert measured_hangers(front, rear).tolist() == [11.0, float(h.FzF), -7.0, float(h.FzR)]
+    both = loadcell_spring_force(np.stack([front, front]), np.stack([rear, rear]))
+    assert both.shape == (2,) and measured_hangers(
+        np.stack([front] * 3), np.stack([rear] * 3)
+    ).shape == (3, 4)

@@ -71,7 +71,7 @@ def test_chain_matches_closed_forms() -> None:
     )
     np.testing.assert_allclose(out.loads["front"], expect, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(out.loads["rear"], GEOM.equivalent_loads(out.force[:, 6:]))
-    assert out.displacement[-1] == 0.1 and out.spring_force[0] == 1e3
+    assert out.displacement[-1] == 0.1 and out.actuator_force[0] == 1e3
     assert out.cell("L4").tolist() == out.force[:, 3].tolist()
 
 

@@ -47,7 +47,7 @@ def test_every_unit_gives_the_same_force(forces, unit) -> None:
         measured = base / inp.gain
     geometry = SixAxisGeometry.symmetric(0.045, 0.035, 0.0825)
     six = [SixAxisSpec("front", geometry, CELLS)]
-    none = {"displacement": None, "spring_force": None}
+    none = {"displacement": None, "actuator_force": None}
     ref = Converter(CELLS, GF, NU, E, A, six, **none)
     mixed = Converter(CELLS, GF, NU, E, A, six, inputs=[inp, *[CellInput()] * 5], **none)
     cols = {c: ratio for c in CELLS}

@@ -2,12 +2,18 @@
 
 from __future__ import annotations
 
+import shutil
 import subprocess
+from pathlib import Path
 
 import h5py
 import numpy as np
+import pytest
 
+from rigdaq.errors import RecordingError
+from rigdaq.record.hdf5 import RENAMED, read_dataset
 from rigdaq.record.run import RunDir
+from rigdaq.report.run_data import load_run
 
 H5DUMP = "/usr/bin/h5dump"  # Debian package hdf5-tools
 
@@ -15,7 +21,7 @@ H5DUMP = "/usr/bin/h5dump"  # Debian package hdf5-tools
 def test_layout_units_and_filters(live_run: RunDir) -> None:
     with h5py.File(live_run.hdf5) as f:
         n = f["time"].shape[0]
-        for name in ("time", "displacement", "actuator_force", "spring_force", "sample"):
+        for name in ("time", "displacement", "actuator_force", "loadcell_spring_force", "sample"):
             assert f[name].shape == (n,)
         assert f["time"].attrs["units"] == "s" and f["displacement"].attrs["units"] == "m"
         assert f["cells/L1/force"].attrs["units"] == "N"
@@ -29,7 +35,7 @@ def test_layout_units_and_filters(live_run: RunDir) -> None:
         assert f["hangers"].attrs["columns"] == "FxF,FzF,FxR,FzR"
         np.testing.assert_array_equal(f["hangers"][:, 1], f["loads/front"][:, 2])
         np.testing.assert_array_equal(
-            f["spring_force"][()], -(f["loads/front"][:, 2] + f["loads/rear"][:, 2])
+            f["loadcell_spring_force"][()], -(f["loads/front"][:, 2] + f["loads/rear"][:, 2])
         )
         dt = np.diff(f["time"][()])
         np.testing.assert_allclose(dt, 1 / f.attrs["sample_rate"])
@@ -65,3 +71,25 @@ def test_h5dump_reads_it_without_rigdaq(live_run: RunDir) -> None:
         [H5DUMP, "-d", "/steps", str(live_run.hdf5)], capture_output=True, text=True, check=True
     ).stdout
     assert '"signal 3"' in steps
+
+
+def test_a_file_written_before_the_rename_still_reads(live_run: RunDir, tmp_path: Path) -> None:
+    """Files written before ``/loadcell_spring_force`` was named so hold it as
+    ``/spring_force``: the readers take either, with the same values."""
+    old = tmp_path / "run" / "run.h5"
+    old.parent.mkdir()
+    shutil.copy(live_run.hdf5, old)
+    with h5py.File(old, "a") as f:
+        f.move("loadcell_spring_force", "spring_force")
+    with h5py.File(live_run.hdf5) as new, h5py.File(old) as f:
+        assert "loadcell_spring_force" not in f
+        np.testing.assert_array_equal(
+            read_dataset(f, "loadcell_spring_force"), new["loadcell_spring_force"][()]
+        )
+    assert RENAMED == {"loadcell_spring_force": "spring_force"}
+    back = load_run(old)
+    np.testing.assert_array_equal(
+        back.loadcell_spring_force, load_run(live_run.hdf5).loadcell_spring_force
+    )
+    with h5py.File(old) as f, pytest.raises(RecordingError, match="actuator_spring"):
+        read_dataset(f, "actuator_spring")

@@ -69,7 +69,7 @@ def test_another_calibration_changes_only_what_depends_on_it(
         "cells/L4/force_raw",
         "loads/front",
         "hangers",
-        "spring_force",
+        "loadcell_spring_force",
         "tare",
     }
     assert changed == expected

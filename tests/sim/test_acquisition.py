@@ -62,7 +62,7 @@ def test_reproduces_cells_loads_and_hangers_within_bridge_noise(rig, truth, chan
         assert np.abs(c.loads[name][:, 2] - hanger[:, 2]).max() < 6 * load_sigma[2]
     a = truth.actuator
     assert np.abs(c.displacement - t.displacement).max() < 6 * a.displacement_noise + 1e-6
-    assert np.std(c.spring_force - t.spring_force) == pytest.approx(a.force_noise, rel=0.15)
+    assert np.std(c.actuator_force - t.spring_force) == pytest.approx(a.force_noise, rel=0.15)
 
 
 def test_a_wrong_calibration_is_discovered(rig, truth, channel):

@@ -140,3 +140,36 @@ def six_component_loads(fx: npt.ArrayLike, fz: npt.ArrayLike, point: npt.ArrayLi
     fx_a, fz_a = np.broadcast_arrays(np.asarray(fx, np.float64), np.asarray(fz, np.float64))
     zero = np.zeros_like(fx_a)
     return np.stack([fx_a, zero, fz_a, dy * fz_a, dz * fx_a - dx * fz_a, -dy * fx_a], axis=-1)
+
+
+#: Columns of :func:`measured_hangers`.
+HANGER_COLUMNS = ("FxF", "FzF", "FxR", "FzR")
+
+
+def measured_hangers(front: npt.ArrayLike, rear: npt.ArrayLike) -> FloatArray:
+    """Hanger forces FxF, FzF, FxR, FzR [N] measured by the front and rear 6clcs.
+
+    Each hanger's force is the 6clc's equivalent Fx and Fz (Eq A.5 loads, (..., 6) Fx, Fy,
+    Fz, Mx, My, Mz); returns (..., 4) in the order of :data:`HANGER_COLUMNS`.
+    """
+    f, r = np.asarray(front, np.float64), np.asarray(rear, np.float64)
+    return np.stack([f[..., 0], f[..., 2], r[..., 0], r[..., 2]], axis=-1)
+
+
+def loadcell_spring_force(front: npt.ArrayLike, rear: npt.ArrayLike) -> FloatArray:
+    """The spring force [N] the load cells measure: Fs = -(FzF + FzR), Eq 4.1 + 4.2 summed.
+
+    ``front``, ``rear`` are the 6clcs' Eq A.5 loads (..., 6); compression negative, so the
+    hangers' positive FzF, FzR of a compressed spring give a negative Fs. (The actuator's own
+    load cell measures the same force as ``actuator_force``.)
+
+    Examples
+    --------
+    >>> r = hanger_forces(-1000.0, lf=0.51, lr=0.478)
+    >>> loads = lambda fz: [0.0, 0.0, fz, 0.0, 0.0, 0.0]
+    >>> round(float(loadcell_spring_force(loads(r.FzF), loads(r.FzR))), 9)
+    -1000.0
+    """
+    f, r = np.asarray(front, np.float64), np.asarray(rear, np.float64)
+    out: FloatArray = -(f[..., 2] + r[..., 2])
+    return out

@@ -1,10 +1,11 @@
 """Block conversion of aligned samples: bridge ratio -> strain -> cell force -> 6clc loads.
 
-The chain of Kat (2012), App. A: each cell's strain from its bridge ratio (full Poisson bridge,
-eps = 2 r / (GF (1 + nu))), its force (Eq A.1, F = eps E A), and each six-component load cell's
-equivalent loads at its centre of volume (Eq A.5, A x); the actuator's displacement and spring
-force pass through. A tare step zeroes the cells under the rig's own mass, as the thesis did;
-the un-zeroed ratios and forces are always kept beside the tared values.
+The chain of Kat (2012), App. A, computed by the pure :mod:`rigdaq.loadcell.chain` (each
+cell's strain from its bridge ratio, its force by Eq A.1, each six-component load cell's
+equivalent loads by Eq A.5), then the hanger forces and the load cells' spring force by
+:mod:`rigdaq.analysis.suspension`; the actuator's displacement and force pass through. A tare
+step zeroes the cells under the rig's own mass, as the thesis did; the un-zeroed ratios and
+forces are always kept beside the tared values.
 """
 
 from __future__ import annotations
@@ -16,11 +17,12 @@ from typing import TYPE_CHECKING, cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rigdaq.analysis.suspension import loadcell_spring_force, measured_hangers
 from rigdaq.bus.align import SampleBlock
 from rigdaq.errors import CalibrationError, ConfigError
-from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
+from rigdaq.loadcell.bridge import BridgeType
+from rigdaq.loadcell.chain import QUANTITIES, cell_chain, equivalent_loads
 from rigdaq.loadcell.sixaxis import SixAxisGeometry
-from rigdaq.loadcell.uniaxial import cell_force
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig
@@ -50,7 +52,6 @@ CELL_UNITS: Mapping[str, tuple[str, float]] = {
     "N": ("force", 1.0),
     "kN": ("force", 1e3),
 }
-QUANTITIES = ("ratio", "strain", "force")
 
 
 @dataclass(frozen=True)
@@ -111,7 +112,9 @@ class ConvertedBlock:
     ``ratio``, ``strain``, ``force_raw`` (un-zeroed) and ``force`` (tared) are (n, cells) in
     the order of ``cells``; ``loads`` / ``loads_raw`` map each 6clc to (n, 6) Fx, Fy, Fz, Mx,
     My, Mz [N, N.m] from the tared / un-zeroed cell forces; ``displacement`` [m] and
-    ``spring_force`` [N] come from the actuator (NaN where not configured).
+    ``actuator_force`` [N] come from the actuator (NaN where not configured); ``hangers``
+    (n, 4) FxF, FzF, FxR, FzR and ``loadcell_spring_force`` (n,) -(FzF + FzR) [N] from the
+    first two 6clcs' tared loads (front, rear; NaN with fewer 6clcs).
     """
 
     cells: tuple[str, ...]
@@ -123,7 +126,9 @@ class ConvertedBlock:
     loads: dict[str, NDArray[np.float64]]
     loads_raw: dict[str, NDArray[np.float64]]
     displacement: NDArray[np.float64]
-    spring_force: NDArray[np.float64]
+    actuator_force: NDArray[np.float64]
+    hangers: NDArray[np.float64]
+    loadcell_spring_force: NDArray[np.float64]
 
     def __len__(self) -> int:
         return int(self.ratio.shape[0])
@@ -153,7 +158,7 @@ class Converter:
         Per cell (or one value for all): GF, nu, E [Pa], A [m^2] (App. A.1, Tables A.1, A.3).
     six_axis : sequence of SixAxisSpec
         The 6clcs; their cells must be among ``cells``.
-    displacement, spring_force : str or None
+    displacement, actuator_force : str or None
         Channel names of the actuator's displacement [m] and force [N].
     bridge : str
         Bridge type (:func:`rigdaq.loadcell.bridge.strain_from_ratio`), default full Poisson.
@@ -162,11 +167,13 @@ class Converter:
 
     Notes
     -----
-    eps = 2 r / (GF (1 + nu)) (App. A.1); F = eps E A (Eq A.1); loads = A x (Eq A.5) with x
-    the six tared cell forces X1, X2, Y, Z1, Z2, Z3. A cell measured as a strain enters at
-    eps (its ratio is NaN); a cell measured as a force (a force-output amplifier) enters at F,
-    its strain being F / (E A) and its ratio NaN. Tare: F_tared = F - F_0 where F_0 is the
-    mean un-zeroed force over the tare samples (the rig at rest under its own mass).
+    :func:`rigdaq.loadcell.chain.cell_chain`: eps = 2 r / (GF (1 + nu)) (App. A.1);
+    F = eps E A (Eq A.1); :func:`~rigdaq.loadcell.chain.equivalent_loads`: loads = A x
+    (Eq A.5) with x the six tared cell forces X1, X2, Y, Z1, Z2, Z3. A cell measured as a
+    strain enters at eps (its ratio is NaN); a cell measured as a force (a force-output
+    amplifier) enters at F, its strain being F / (E A) and its ratio NaN. Tare:
+    F_tared = F - F_0 where F_0 is the mean un-zeroed force over the tare samples (the rig at
+    rest under its own mass).
     """
 
     def __init__(
@@ -179,7 +186,7 @@ class Converter:
         six_axis: Sequence[SixAxisSpec] = (),
         *,
         displacement: str | None = "displacement",
-        spring_force: str | None = "actuator_force",
+        actuator_force: str | None = "actuator_force",
         bridge: BridgeType = "full-poisson",
         inputs: Sequence[CellInput] | None = None,
     ) -> None:
@@ -190,10 +197,8 @@ class Converter:
             raise ConfigError("rig", "cells", self.inputs, f"{n} inputs of {QUANTITIES}")
         self._gain = np.array([i.gain for i in self.inputs])
         self._offset = np.array([i.offset for i in self.inputs])
-        kinds = np.array([i.quantity for i in self.inputs])
-        self._is = {q: kinds == q for q in QUANTITIES}
-        self._plain = bool(self._is["ratio"].all() and np.all(self._gain == 1))
-        self._plain = self._plain and not self._offset.any()
+        self._quantity = tuple(i.quantity for i in self.inputs)
+        self._scaled = bool(np.any(self._gain != 1) or self._offset.any())
         self.gauge_factor = _per_cell("gauge_factor", gauge_factor, n)
         self.poisson = _per_cell("poisson", poisson, n)
         self.youngs_modulus = _per_cell("youngs_modulus", youngs_modulus, n)
@@ -202,13 +207,8 @@ class Converter:
         self.six_axis = tuple(six_axis)
         self._six_index = {s.name: self._cell_index(s) for s in self.six_axis}
         self._matrices = {s.name: s.matrix for s in self.six_axis}
-        self.displacement, self.spring_force = displacement, spring_force
+        self.displacement, self.actuator_force = displacement, actuator_force
         self.tare_offsets = np.zeros(n)
-        self._stiffness = self.youngs_modulus * self.area
-        self._uniform = bool(
-            np.all(self.gauge_factor == self.gauge_factor[0])
-            and np.all(self.poisson == self.poisson[0])
-        )
 
     def _cell_index(self, spec: SixAxisSpec) -> NDArray[np.intp]:
         missing = [c for c in spec.cells if c not in self.cells]
@@ -226,36 +226,19 @@ class Converter:
         A cell measured as a strain or a force has NaN ratios (and, for a force, the strain
         F / (E A)).
         """
-        r = self._ratios(samples)
-        if not self._plain:
-            return self._mixed(r * self._gain + self._offset)
-        if self._uniform:
-            strain = strain_from_ratio(r, self.gauge_factor[0], self.poisson[0], bridge=self.bridge)
-        else:
-            strain = np.empty_like(r)
-            for i in range(len(self.cells)):
-                strain[:, i] = strain_from_ratio(
-                    r[:, i], self.gauge_factor[i], self.poisson[i], bridge=self.bridge
-                )
-        # Eq A.1 per cell, F = eps E A: cell_force() with every cell's E and A at once
-        force = cell_force(strain, 1.0, 1.0) * self._stiffness
-        return r, strain, force
-
-    def _mixed(self, si: NDArray[np.float64]) -> tuple[NDArray, NDArray, NDArray]:
-        """:meth:`forces` for cells of several quantities: each enters the chain where its
-        quantity is (ratio -> strain -> Eq A.1 force)."""
-        ratio_cells, strain_cells, force_cells = (self._is[q] for q in QUANTITIES)
-        r = np.where(ratio_cells, si, np.nan)
-        strain = np.full_like(si, np.nan)
-        for i in np.flatnonzero(ratio_cells):
-            strain[:, i] = strain_from_ratio(
-                si[:, i], self.gauge_factor[i], self.poisson[i], bridge=self.bridge
-            )
-        strain[:, strain_cells] = si[:, strain_cells]
-        force = cell_force(strain, 1.0, 1.0) * self._stiffness
-        force[:, force_cells] = si[:, force_cells]
-        strain[:, force_cells] = si[:, force_cells] / self._stiffness[force_cells]
-        return r, strain, force
+        si = self._ratios(samples)
+        if self._scaled:
+            si = si * self._gain + self._offset
+        c = cell_chain(
+            si,
+            self.gauge_factor,
+            self.poisson,
+            self.youngs_modulus,
+            self.area,
+            quantity=self._quantity,
+            bridge=self.bridge,
+        )
+        return c.ratio, c.strain, c.force
 
     def tare(self, samples: Samples) -> NDArray[np.float64]:
         """Zero the cells: offsets = mean un-zeroed force per cell over ``samples`` [N].
@@ -275,7 +258,13 @@ class Converter:
         self.tare_offsets = np.zeros(len(self.cells))
 
     def _loads(self, f: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
-        return {n: f[:, i] @ self._matrices[n].T for n, i in self._six_index.items()}
+        return {n: equivalent_loads(f[:, i], self._matrices[n]) for n, i in self._six_index.items()}
+
+    def _hangers(self, loads: Mapping[str, NDArray[np.float64]], n: int) -> tuple[NDArray, NDArray]:
+        if len(self.six_axis) < 2:
+            return np.full((n, 4), np.nan), np.full(n, np.nan)
+        front, rear = (loads[s.name] for s in self.six_axis[:2])
+        return measured_hangers(front, rear), loadcell_spring_force(front, rear)
 
     def _column(self, samples: Samples, name: str | None, n: int) -> NDArray[np.float64]:
         cols = samples.values if isinstance(samples, SampleBlock) else samples
@@ -287,6 +276,8 @@ class Converter:
         """Convert one block of samples (a SampleBlock or a mapping column -> array)."""
         r, strain, raw = self.forces(samples)
         tared = raw - self.tare_offsets
+        loads = self._loads(tared)
+        hangers, spring = self._hangers(loads, r.shape[0])
         return ConvertedBlock(
             cells=self.cells,
             sample=samples.sample if isinstance(samples, SampleBlock) else None,
@@ -294,10 +285,12 @@ class Converter:
             strain=strain,
             force_raw=raw,
             force=tared,
-            loads=self._loads(tared),
+            loads=loads,
             loads_raw=self._loads(raw),
             displacement=self._column(samples, self.displacement, r.shape[0]),
-            spring_force=self._column(samples, self.spring_force, r.shape[0]),
+            actuator_force=self._column(samples, self.actuator_force, r.shape[0]),
+            hangers=hangers,
+            loadcell_spring_force=spring,
         )
 
 
@@ -321,7 +314,7 @@ def converter_for(rig: Rig) -> Converter:
             for lc in rig.loadcells
         ],
         displacement="displacement" if "displacement" in channels else None,
-        spring_force="actuator_force" if "actuator_force" in channels else None,
+        actuator_force="actuator_force" if "actuator_force" in channels else None,
         bridge=cast("BridgeType", rig.amplifier.bridge),
         inputs=[rig.can.channel(c).input for c in cells],
     )

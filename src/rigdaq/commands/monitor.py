@@ -123,8 +123,8 @@ class Stats:
         self.samples += len(c)
         self.latest = c
         with np.errstate(all="ignore"):
-            self.force_min = min(self.force_min, float(np.nanmin(c.spring_force)))
-            self.force_max = max(self.force_max, float(np.nanmax(c.spring_force)))
+            self.force_min = min(self.force_min, float(np.nanmin(c.actuator_force)))
+            self.force_max = max(self.force_max, float(np.nanmax(c.actuator_force)))
             self.disp_min = min(self.disp_min, float(np.nanmin(c.displacement)))
             self.disp_max = max(self.disp_max, float(np.nanmax(c.displacement)))
         if tripped is not None:
@@ -217,7 +217,7 @@ def render(rig: Rig, acq: Acquisition, stats: Stats, rates: str, load: float) ->
     if c is not None and len(c):
         lines.append(
             f"actuator: displacement {c.displacement[-1] * 1e3:8.2f} mm   "
-            f"spring force {c.spring_force[-1] / 1e3:8.3f} kN"
+            f"spring force {c.actuator_force[-1] / 1e3:8.3f} kN"
         )
         lines += _cells_line(c) + _loads_lines(c)
     lines.append(f"frames: {rates}")

@@ -85,7 +85,7 @@ class FoxgloveLive:
             raise ConfigError("command line", "--foxglove", port, f"a free port ({exc})") from None
         self.host = host
         ch = {
-            "displacement": _NUMBER, "actuator_force": _NUMBER, "spring_force": _NUMBER,
+            "displacement": _NUMBER, "actuator_force": _NUMBER, "loadcell_spring_force": _NUMBER,
             "cells": _schema("rigdaq.CellForces", {c: _NUMBER for c in self.cells}),
         }  # fmt: skip
         self._channels = self._channel("/rigdaq/channels", _schema("rigdaq.LiveChannels", ch))
@@ -141,12 +141,11 @@ class FoxgloveLive:
     def _sample(self, c: ConvertedBlock, i: int, t: int) -> None:
         msg: dict[str, Any] = {
             "displacement": _finite(float(c.displacement[i])),
-            "actuator_force": _finite(float(c.spring_force[i])),
+            "actuator_force": _finite(float(c.actuator_force[i])),
             "cells": {cell: _finite(float(c.force[i, k])) for k, cell in enumerate(c.cells)},
         }
         if len(self.loadcells) >= 2:
-            front, rear = (c.loads[lc][i] for lc in self.loadcells[:2])
-            msg["spring_force"] = _finite(float(-(front[2] + rear[2])))
+            msg["loadcell_spring_force"] = _finite(float(c.loadcell_spring_force[i]))
         self._channels.log(msg, log_time=t)
         for lc, ch in self._loads.items():
             v = c.loads[lc][i]

@@ -9,8 +9,8 @@ path                     shape        dtype   unit   content
 /sample                  (n,)         i8      1      unwrapped sample counter
 /complete                (n,)         u1      1      1 where every device frame of the sample came
 /displacement            (n,)         f8      m      actuator displacement
-/actuator_force          (n,)         f8      N      actuator (spring) force
-/spring_force            (n,)         f8      N      from the 6clcs: -(FzF + FzR), Eq 4.1 + 4.2
+/actuator_force          (n,)         f8      N      spring force, the actuator's load cell
+/loadcell_spring_force   (n,)         f8      N      spring force, the 6clcs: -(FzF + FzR)
 /cells/<L>/force         (n,)         f8      N      tared cell force (Eq A.1)
 /cells/<L>/force_raw     (n,)         f8      N      un-zeroed cell force
 /cells/<L>/ratio         (n,)         f8      V/V    bridge ratio as received
@@ -25,7 +25,10 @@ path                     shape        dtype   unit   content
 
 Datasets are chunked along time (``chunk_rows``), gzip-compressed with the shuffle filter (not
 lzf: ``h5dump`` without a plugin shows lzf data as empty), resizable; rows are buffered up to one
-chunk, so memory stays bounded however long the run.
+chunk, so memory stays bounded however long the run. The writer computes nothing: every value
+comes converted (``rigdaq.bus.pipeline.ConvertedBlock``). Files written before
+``/loadcell_spring_force`` was named so hold it as ``/spring_force``; :func:`read_dataset`
+reads either.
 """
 
 from __future__ import annotations
@@ -44,6 +47,7 @@ import h5py
 import numpy as np
 from numpy.typing import NDArray
 
+from rigdaq.analysis.suspension import HANGER_COLUMNS
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.pipeline import ConvertedBlock
 from rigdaq.errors import RecordingError
@@ -60,9 +64,10 @@ def _load_deflate() -> Any:
 
 _deflate = _load_deflate()
 
-__all__ = ["HANGER_COLUMNS", "RunFile", "read_run_file"]
+__all__ = ["HANGER_COLUMNS", "RENAMED", "RunFile", "read_dataset", "read_run_file"]
 
-HANGER_COLUMNS = ("FxF", "FzF", "FxR", "FzR")
+#: Datasets renamed since files were first written: new name -> the name older files use.
+RENAMED = {"loadcell_spring_force": "spring_force"}
 LOAD_UNITS = ("N", "N", "N", "N.m", "N.m", "N.m")
 _ATTR_MAX = 4096  # longer metadata values become string datasets (attributes stay small)
 _STR = h5py.string_dtype()
@@ -159,8 +164,10 @@ class RunFile:
         self._dataset("sample", "i8", "1", "unwrapped sample counter")
         self._dataset("complete", "u1", "1", "1 where every device frame of the sample arrived")
         self._dataset("displacement", "f8", "m", "actuator displacement")
-        self._dataset("actuator_force", "f8", "N", "actuator (spring) force")
-        self._dataset("spring_force", "f8", "N", "-(FzF + FzR) from the 6clcs (Eq 4.1 + 4.2)")
+        self._dataset("actuator_force", "f8", "N", "spring force, the actuator's load cell")
+        self._dataset(
+            "loadcell_spring_force", "f8", "N", "spring force, the 6clcs: -(FzF + FzR) (Eq 4.1+4.2)"
+        )
         for c in self.cells:
             self._dataset(f"cells/{c}/force", "f8", "N", "tared cell force (Eq A.1)")
             self._dataset(f"cells/{c}/force_raw", "f8", "N", "un-zeroed cell force")
@@ -199,7 +206,9 @@ class RunFile:
             "sample": sample,
             "complete": np.concatenate([s.complete for s in samples]).astype(np.uint8),
             "displacement": np.concatenate([c.displacement for c in conv]),
-            "actuator_force": np.concatenate([c.spring_force for c in conv]),
+            "actuator_force": np.concatenate([c.actuator_force for c in conv]),
+            "hangers": np.concatenate([c.hangers for c in conv]),
+            "loadcell_spring_force": np.concatenate([c.loadcell_spring_force for c in conv]),
         }
         for i, c in enumerate(conv[0].cells):
             cols[f"cells/{c}/force"] = force[:, i]
@@ -207,9 +216,6 @@ class RunFile:
             cols[f"cells/{c}/ratio"] = ratio[:, i]
         for lc in self.loadcells:
             cols[f"loads/{lc}"] = loads[lc]
-        front, rear = (loads[lc] for lc in self.loadcells[:2])
-        cols["hangers"] = np.column_stack([front[:, 0], front[:, 2], rear[:, 0], rear[:, 2]])
-        cols["spring_force"] = -(front[:, 2] + rear[:, 2])
         return cols
 
     def append(self, samples: SampleBlock, converted: ConvertedBlock) -> None:
@@ -455,8 +461,11 @@ def damaged(path: str | Path, name: str, exc: BaseException) -> RecordingError:
 
 
 def read_dataset(f: h5py.File, name: str) -> NDArray[Any]:
-    """The whole dataset ``name`` of an open run file; a damaged one is a RecordingError
-    naming it (a failed filter, a broken chunk or a bad object header)."""
+    """The whole dataset ``name`` of an open run file (under its older name, :data:`RENAMED`,
+    in a file written before); a damaged one is a RecordingError naming it (a failed filter, a
+    broken chunk or a bad object header)."""
+    if name not in f and RENAMED.get(name, name) in f:
+        name = RENAMED[name]
     try:
         return np.asarray(f[name][()])
     except (OSError, KeyError, ValueError, RuntimeError) as exc:

@@ -102,7 +102,7 @@ class LiveRecording:
     def _display(out: Sequence[ConvertedBlock]) -> dict[str, np.ndarray]:
         cols = {
             "displacement": np.concatenate([c.displacement for c in out]),
-            "actuator_force": np.concatenate([c.spring_force for c in out]),
+            "actuator_force": np.concatenate([c.actuator_force for c in out]),
         }
         force = np.concatenate([c.force for c in out])
         cols.update({c: force[:, i] for i, c in enumerate(out[0].cells)})

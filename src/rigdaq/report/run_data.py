@@ -46,11 +46,11 @@ class StepWindow:
 class RunData:
     """What a run file holds for analysis (SI units, compression negative).
 
-    ``force`` is the actuator load cell (the measured spring force), ``spring_force`` the
-    6clc sum -(FzF + FzR); ``hangers`` columns are FxF, FzF, FxR, FzR; ``lf``, ``lr`` the rig's
-    hanger spans [m]; ``truth`` the virtual spring's parameters when the rig names a simulation
-    file that can be read, with the true hanger contact points relative to each 6clc centre
-    (``contact_points``, for the predicted moments).
+    ``force`` is the actuator load cell (the measured spring force, ``/actuator_force``),
+    ``loadcell_spring_force`` the 6clc sum -(FzF + FzR); ``hangers`` columns are FxF, FzF,
+    FxR, FzR; ``lf``, ``lr`` the rig's hanger spans [m]; ``truth`` the virtual spring's
+    parameters when the rig names a simulation file that can be read, with the true hanger
+    contact points relative to each 6clc centre (``contact_points``, for the predicted moments).
     """
 
     path: Path
@@ -61,7 +61,7 @@ class RunData:
     t: FloatArray
     x: FloatArray
     force: FloatArray
-    spring_force: FloatArray
+    loadcell_spring_force: FloatArray
     front: FloatArray
     rear: FloatArray
     hangers: FloatArray
@@ -233,7 +233,7 @@ def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
             health_json = _text(read_dataset(f, "link_health/json").item())
         data = {
             k: read_dataset(f, k)
-            for k in ("displacement", "actuator_force", "spring_force", "loads/front",
+            for k in ("displacement", "actuator_force", "loadcell_spring_force", "loads/front",
                       "loads/rear", "hangers")
         }  # fmt: skip
     lf, lr, position = _spans(meta)
@@ -249,7 +249,7 @@ def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
         t=t,
         x=data["displacement"],
         force=data["actuator_force"],
-        spring_force=data["spring_force"],
+        loadcell_spring_force=data["loadcell_spring_force"],
         front=data["loads/front"],
         rear=data["loads/rear"],
         hangers=data["hangers"],

@@ -110,7 +110,7 @@ def _figures(f: RunFit, directory: Path, predicted: FloatArray) -> dict[str, Pat
         ),
         "force": plots.time_histories(
             directory / FIGURES["force"], t,
-            {"actuator force": force, "6clc spring force": run.spring_force[rows],
+            {"actuator force": force, "6clc spring force": run.loadcell_spring_force[rows],
              name: predicted},
             title="Spring force",
         ),
@@ -177,7 +177,7 @@ def report_markdown(f: RunFit, figures: dict[str, Path], predicted: FloatArray) 
     """The Markdown summary: run, steps, link health, fit, metrics, hanger forces, figures."""
     run, rows = f.run, f.rows
     duration = float(run.t[-1] - run.t[0]) if run.t.size > 1 else 0.0
-    others = {f.fit.model: predicted, "6clc spring force": run.spring_force[rows]}
+    others = {f.fit.model: predicted, "6clc spring force": run.loadcell_spring_force[rows]}
     finite = {k: v for k, v in others.items() if np.isfinite(v).all()}
     parts = [
         f"# Run report: {run.run_id}",

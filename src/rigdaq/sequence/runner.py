@@ -156,7 +156,7 @@ class Runner:
         ch: dict[str, NDArray] = {c: force[:, i] for i, c in enumerate(self.rig.cells)}
         disp = np.concatenate([c.displacement for c in conv])
         ch["displacement"] = disp
-        ch["spring_force"] = np.concatenate([c.spring_force for c in conv])
+        ch["spring_force"] = np.concatenate([c.actuator_force for c in conv])
         cmd = self.driver.commanded(block)
         ch["tracking_error"] = np.abs(cmd[-disp.size :] - disp) if disp.size else disp
         for bit in ("interlock", "tripped"):
