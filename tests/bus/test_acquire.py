@@ -266,9 +266,12 @@ def test_can_fd_frames_decoded_and_short_fd_frames_counted(channel, tx) -> None:
     assert snap["messages"]["BRIDGE_FD"] == 100 and snap["frames_lost"] == 0
 
 
-def test_fd_flags_of_received_frames_kept_for_the_recording(channel, tx) -> None:
-    """FD, BRS and ESI of every received frame are in the frame record the recorder takes."""
+def test_fd_flags_of_received_frames_kept_for_the_recording(channel, tx, tmp_path) -> None:
+    """FD, BRS and ESI of every received frame are in the frame record the recorder takes,
+    and in the MCAP it writes."""
     from rigdaq.bus.frames import FLAG_BRS, FLAG_ESI, FLAG_FD, Frames
+    from rigdaq.record.mcap_reader import McapRunReader
+    from rigdaq.record.mcap_writer import FrameRecorder
 
     sent = [
         can.Message(
@@ -297,3 +300,10 @@ def test_fd_flags_of_received_frames_kept_for_the_recording(channel, tx) -> None
     assert block.esi.tolist() == [False, True, False]
     assert block.flags.tolist() == [FLAG_FD | FLAG_BRS, FLAG_FD | FLAG_ESI, 0]
     assert Frames.concatenate([block, block.take(np.array([0]))]).brs.tolist()[-1]
+    with FrameRecorder(tmp_path / "fd.mcap", fsync=False) as rec:
+        rec.put_frames("rig", block)
+    (run,) = McapRunReader(tmp_path / "fd.mcap").frame_runs()
+    for f in ("t_ns", "id", "flags", "dlc", "data"):
+        np.testing.assert_array_equal(getattr(run.frames, f), getattr(block, f), err_msg=f)
+    for a, b in zip(sent, run.frames.to_messages(), strict=True):
+        assert a.equals(b, timestamp_delta=None, check_channel=False)
