@@ -216,7 +216,7 @@ def test_reprocessing_reproduces_the_live_file(rig, tmp_path):
             "time",
             "displacement",
             "actuator_force",
-            "spring_force",
+            "loadcell_spring_force",
             "hangers",
             "loads/front",
             "loads/rear",
