@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rigdaq.bus.codec import FrameBlock
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.pipeline import Converter, SixAxisSpec
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.errors import CalibrationError, ConfigError
@@ -71,7 +71,7 @@ def test_chain_matches_closed_forms() -> None:
     )
     np.testing.assert_allclose(out.loads["front"], expect, rtol=1e-12, atol=1e-9)
     np.testing.assert_allclose(out.loads["rear"], GEOM.equivalent_loads(out.force[:, 6:]))
-    assert out.displacement[-1] == 0.1 and out.spring_force[0] == 1e3
+    assert out.displacement[-1] == 0.1 and out.actuator_force[0] == 1e3
     assert out.cell("L4").tolist() == out.force[:, 3].tolist()
 
 
@@ -122,7 +122,7 @@ def test_bad_configuration() -> None:
 def test_frames_to_loads_end_to_end(encoder) -> None:
     """DBC frames -> block decode -> align -> convert equals cantools decoding per frame."""
     frames = sample_frames(encoder, np.arange(300))
-    block = FrameBlock.from_messages(list(interleave(frames, encoder)))
+    block = Frames.from_messages(list(interleave(frames, encoder)))
     dec = SampleDecoder(rig_config("x"))
     samples = dec.process({"rig": block}, flush=True)
     assert samples.complete.all() and len(samples) == 300

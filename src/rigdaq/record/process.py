@@ -21,15 +21,21 @@ from typing import Any
 import numpy as np
 
 from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.frames import Frames
 from rigdaq.bus.pipeline import ConvertedBlock, Converter, converter_for
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import Rig
 from rigdaq.config._reader import read_text
 from rigdaq.errors import RecordingError
-from rigdaq.record.frames import Frames
 from rigdaq.record.hdf5 import RunFile
 from rigdaq.record.losses import Losses, recovered_damage
-from rigdaq.record.mcap_reader import Damage, McapRunReader, read_events_counted, read_metadata
+from rigdaq.record.mcap_reader import (
+    Damage,
+    FrameNumbers,
+    McapRunReader,
+    read_events_counted,
+    read_metadata,
+)
 from rigdaq.record.metadata import rebuild_rig, sha256_text
 from rigdaq.record.run import HDF5_NAME, PARTIAL, finish_file, open_run
 
@@ -224,13 +230,15 @@ def _blocks(
 ) -> Iterator[dict[str, Frames]]:
     pend: dict[str, list[Frames]] = {b: [] for b in bus_names}
     count = 0
-    # The sent frames (tx) are checked for gaps too: a damaged chunk may hold only those.
-    for run in reader.frame_runs(directions=("rx", "tx")):
+    # The sent frames (tx) are checked for gaps too (a damaged chunk may hold only those),
+    # from their sequence numbers: they are never decoded.
+    for run in reader.can_runs(directions=("rx", "tx"), decode=("rx",)):
         if run.bus not in pend:
             continue
-        losses.add(run.topic, run.sequence, run.frames.t_ns)
-        if run.direction != "rx":
+        if isinstance(run, FrameNumbers):
+            losses.add(run.topic, run.sequence, run.log_time)
             continue
+        losses.add(run.topic, run.sequence, run.frames.t_ns)
         pend[run.bus].append(run.frames)
         count += len(run.frames)
         if count >= size:
@@ -301,7 +309,7 @@ def _convert(
     try:
         for block in _blocks(reader, [b.name for b in rig.can.buses], block_frames, losses):
             frames += sum(len(f) for f in block.values())
-            conv.push(decoder.process({b: f.to_block() for b, f in block.items()}))
+            conv.push(decoder.process(block))
             zero.update(conv)
         conv.push(decoder.flush())
         zero.update(conv)
