@@ -80,13 +80,21 @@ SINE_LIBRARY = {
 
 
 def rig_file(
-    tmp: Path, interface: str, channel: str, rate: float = 500.0, watchdog_scale: float = 1.0
+    tmp: Path,
+    interface: str,
+    channel: str,
+    rate: float = 500.0,
+    watchdog_scale: float = 1.0,
+    *,
+    source: Path = RIG,
+    bus_options: dict[str, object] | None = None,
 ) -> Path:
-    """A copy of the spring-only rig file on ``interface`` / ``channel`` at ``rate`` [Hz]
-    (sample clock and setpoints), with absolute paths so it can live anywhere; its simulated
-    actuator's watchdog timeouts are ``watchdog_scale`` times the real ones."""
-    d = yaml.safe_load(RIG.read_text())
-    here = RIG.parent
+    """A copy of the spring-only rig file (or ``source``) on ``interface`` / ``channel`` at
+    ``rate`` [Hz] (sample clock and setpoints), with absolute paths so it can live anywhere;
+    its simulated actuator's watchdog timeouts are ``watchdog_scale`` times the real ones;
+    ``bus_options`` more keys of each bus (``produce_sync``)."""
+    d = yaml.safe_load(source.read_text())
+    here = source.parent
     d["simulation"] = str((here / d["simulation"]).resolve())
     if watchdog_scale != 1.0:
         sim = yaml.safe_load(Path(d["simulation"]).read_text())
@@ -99,6 +107,7 @@ def rig_file(
     d["can"]["setpoint"]["rate"] = f"{rate:g} Hz"
     for bus in d["can"]["buses"].values():
         bus.update(interface=interface, channel=channel, dbc=str((here / bus["dbc"]).resolve()))
+        bus.update(bus_options or {})
     p = tmp / f"rig-{interface}-{next(_ids)}.yaml"
     p.write_text(yaml.safe_dump(d, sort_keys=False))
     return p

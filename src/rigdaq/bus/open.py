@@ -9,10 +9,16 @@ buffer is raised above the ~320-frame default and the socket's drop count is rea
 ``SO_MEMINFO`` (python-can enables neither). ``SO_RXQ_OVFL`` is not used: python-can's
 ``capture_message`` sizes its ancillary buffer for the timestamp alone, so the kernel's drop
 count message would be truncated away (MSG_CTRUNC) without any error.
+
+On ``udp_multicast`` the socket (bound by python-can to the wildcard address) is limited to its
+own group: Linux otherwise delivers to it the datagrams of every group any socket of the host
+joined on that port (``IP_MULTICAST_ALL``, on by default), so two rigs, or two tests, on one
+host in different groups would hear each other's frames.
 """
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import struct
 from collections.abc import Iterator, Mapping
@@ -42,6 +48,7 @@ _SO_MEMINFO = 55
 _SK_MEMINFO_DROPS = 8
 _SOL_CAN_RAW = 101  # SOL_CAN_BASE + CAN_RAW (linux/can/raw.h)
 _CAN_RAW_FILTER = 1
+_IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)  # linux/in.h
 #: Receive buffer asked for on SocketCAN [bytes]; the kernel doubles it and caps SO_RCVBUF at
 #: net.core.rmem_max unless the process may use SO_RCVBUFFORCE (CAP_NET_ADMIN).
 DEFAULT_RCVBUF = 8 * 1024 * 1024
@@ -59,11 +66,21 @@ def open_bus(cfg: BusConfig, **kwargs: Any) -> can.BusABC:
     """
     args: dict[str, Any] = {"bitrate": cfg.bitrate, "fd": cfg.fd, **kwargs}
     try:
-        return can.Bus(channel=cfg.channel, interface=cfg.interface, ignore_config=True, **args)
+        bus = can.Bus(channel=cfg.channel, interface=cfg.interface, ignore_config=True, **args)
     except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
         raise BusError(
             f"cannot open bus {cfg.name!r} ({cfg.interface}:{cfg.channel}): {exc}"
         ) from exc
+    _own_group_only(bus)
+    return bus
+
+
+def _own_group_only(bus: can.BusABC) -> None:
+    """A ``udp_multicast`` bus hears its own group only (see the module docstring)."""
+    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    if isinstance(sock, socket.socket) and sock.family == socket.AF_INET:
+        with contextlib.suppress(OSError):  # not Linux: the option does not exist
+            sock.setsockopt(socket.IPPROTO_IP, _IP_MULTICAST_ALL, 0)
 
 
 def _can_socket(bus: can.BusABC) -> socket.socket | None:

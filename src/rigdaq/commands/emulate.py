@@ -16,14 +16,22 @@ def register(sub: Any) -> None:
         help="run the rig's virtual twin (actuator with watchdogs, amplifiers) on a CAN bus",
         description="Emulate the rig's devices on a python-can bus in real time, with faults on "
         "a schedule (--fault) or on SIGUSR1 (--on-signal). Fault: KIND[:key=value,...], KIND "
-        "one of drops, stall, bus-off, errors, interlock, amplifier-stop; keys at and for "
-        "[s] (for=0: for ever), probability, count, amplifier=front|rear. "
-        "SIGTERM or Ctrl-C ends it with a summary.",
+        "one of drops, stall, bus-off, errors, interlock, amplifier-stop, duplicate, late; keys "
+        "at and for [s] (for=0: for ever), probability, count, amplifier=front|rear, "
+        "message=NAME (duplicate, late), by [s] (late). The amplifiers are those of the rig's "
+        "channel map (any DBC and framing). SIGTERM or Ctrl-C ends it with a summary.",
     )
     p.add_argument("rig", help="rig file, e.g. rigs/multileaf-spring-only.yaml")
     p.add_argument("--interface", help="python-can interface (default: the rig file's)")
     p.add_argument("--channel", help="channel, e.g. vcan0 (default: the rig file's)")
     p.add_argument("--duration", type=float, metavar="S", help="stop after S seconds")
+    p.add_argument(
+        "--clock-drift",
+        type=float,
+        default=0.0,
+        metavar="PPM",
+        help="the devices' sample clock off the rig file's rate by PPM (positive: slow)",
+    )
     p.add_argument(
         "--fault", action="append", default=[], metavar="SPEC", help="a fault on the schedule"
     )
@@ -53,14 +61,15 @@ def run(args: argparse.Namespace) -> int:
         faults=faults,
         on_signal=on_signal,
         out=sys.stdout,
+        clock_drift=args.clock_drift,
     )
     try:
         cfg = emu.bus_cfg
-        emu.say(
-            f"{rig.name} on {cfg.interface} {cfg.channel} at {emu.rate:g} Hz "
+        emu.start()
+        emu.say(  # once the clock runs
+            f"{rig.name} on {cfg.interface} {cfg.channel}, {emu.framing}, at {emu.rate:g} Hz "
             f"(SIGUSR1: {', '.join(args.on_signal) or 'nothing'})"
         )
-        emu.start()
 
         def done() -> bool:
             if fired.is_set():

@@ -291,7 +291,7 @@ class _Session:
     def start(self) -> None:
         if self.args.virtual:
             from rigdaq.bus.open import open_bus
-            from rigdaq.sim.rig import VirtualRig
+            from rigdaq.sim.rig import VirtualRig, amplifier_twin
 
             if self.rig.simulation is None:
                 raise ConfigError(self.rig.path, "simulation", None, "a simulation file")
@@ -304,6 +304,7 @@ class _Session:
                 dbc=bus_cfg.dbc,
                 sample_rate=self.cfg.sample_rate,
                 own_bus=True,
+                amplifiers=amplifier_twin(self.rig),
             )
             self.virtual.start()
         self.acq.start()

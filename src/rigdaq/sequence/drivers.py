@@ -29,7 +29,7 @@ from rigdaq.config.rig import Rig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.faults import Fault
 from rigdaq.sim.loopback import SimLoop, on_channel, wait_received
-from rigdaq.sim.rig import VirtualRig
+from rigdaq.sim.rig import VirtualRig, amplifier_twin
 from rigdaq.sim.truth import SimTruth, load_truth
 
 HOLD_FRAMES = 5
@@ -218,6 +218,7 @@ class RealtimeDriver:
                     sample_rate=self.config.sample_rate,
                     faults=faults,
                     own_bus=True,
+                    amplifiers=amplifier_twin(rig),
                 )
                 self.sim.start()
             self.acquisition = Acquisition(self.config, horizon=horizon(self.config)).start()

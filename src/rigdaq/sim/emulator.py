@@ -2,9 +2,14 @@
 
 The rig file's simulation truth runs on its own real-time sample clock
 (:class:`rigdaq.sim.rig.VirtualRig`) and speaks exactly the frames hardware would: SETPOINT in,
-ACTUATOR_FB and the amplifiers' BRIDGE frames out, with the actuator's heartbeat and counter
-watchdogs. It is a lab tool (rehearse a sequence, train an operator, check a rig file) and the
-far end of the hardware-path tests.
+ACTUATOR_FB and the amplifiers' frames out, with the actuator's heartbeat and counter
+watchdogs. The amplifiers are whatever the rig's channel map describes (the twins of
+:mod:`rigdaq.sim.twins`): the default BRIDGE frames, frames of any DBC with a counter of any
+name, frames released by a SYNC (the emulator's own ahead of each sample, or rigdaq's
+``produce_sync`` SYNC, answered as it comes), or counter-less frames sent one sample at a time
+on the emulator's own clock, which ``clock_drift`` [ppm] makes run slow or fast. It is a lab
+tool (rehearse a sequence, train an operator, check a rig file) and the far end of the
+hardware-path tests.
 
 Faults are given as ``KIND[:key=value,...]`` (times in seconds; ``at`` from the start of the
 emulation, or from the signal for faults fired by SIGUSR1; ``for=0`` means for ever):
@@ -15,7 +20,12 @@ emulation, or from the signal for faults fired by SIGUSR1; ``for=0`` means for e
 ``bus-off``        the controller's bus-off error frame, then ``for`` seconds of silence
 ``errors``         a burst of ``count`` protocol error frames (default 5)
 ``interlock``      the actuator's interlock opens (it holds; not ready) for ``for`` seconds
-``amplifier-stop`` one amplifier (``amplifier=front|rear``) stops sending
+``amplifier-stop`` one amplifier (``amplifier=front|rear``: the messages of its cells) stops
+``duplicate``      the frame of ``message`` (default: the first cell's) is sent twice, in
+                   ``count`` samples from ``at`` (default 1)
+``late``           the frame of ``message`` is held back ``by`` seconds (at least one sample;
+                   default 2 s, beyond the acquisition's horizon at 50 Hz), in ``count``
+                   samples from ``at``
 =================  ==========================================================================
 
 What the actuator does (trips and why, release, re-arm, interlock) is printed as one line each,
@@ -26,21 +36,43 @@ from __future__ import annotations
 
 import threading
 import time
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, TextIO
 
 from rigdaq.errors import ConfigError
-from rigdaq.sim.faults import BusOff, DropFrames, ErrorBurst, Fault, RandomDrops, Stall
-from rigdaq.sim.rig import FRONT_MESSAGES, REAR_MESSAGES, VirtualRig
+from rigdaq.sim.faults import (
+    BusOff,
+    DelayFrames,
+    DropFrames,
+    DuplicateFrames,
+    ErrorBurst,
+    Fault,
+    RandomDrops,
+    Stall,
+)
+from rigdaq.sim.rig import FRONT_MESSAGES, REAR_MESSAGES, VirtualRig, amplifier_twin
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig
+    from rigdaq.sim.twins import AmplifierTwin
 
-FAULT_KINDS = ("drops", "stall", "bus-off", "errors", "interlock", "amplifier-stop")
-_KEYS = {"at", "for", "probability", "count", "amplifier"}
+FAULT_KINDS = (
+    "drops",
+    "stall",
+    "bus-off",
+    "errors",
+    "interlock",
+    "amplifier-stop",
+    "duplicate",
+    "late",
+)
+_KEYS = {"at", "for", "probability", "count", "amplifier", "message", "by"}
+_NUMBERS = ("probability", "count", "by")
 _FOREVER = 1 << 40  # samples: "for=0"
-_AMPLIFIERS = {"front": FRONT_MESSAGES, "rear": REAR_MESSAGES}
+_BRIDGES = {"front": FRONT_MESSAGES, "rear": REAR_MESSAGES}
+MAX_DRIFT = 1e4
+"""[ppm] the largest clock drift emulated (1 %; crystals are within 100)."""
 
 
 @dataclass(frozen=True)
@@ -61,9 +93,15 @@ class FaultSpec:
     options: dict[str, str]
     text: str
 
-    def build(self, first_sample: int, rate: float) -> list[Fault | Interlock]:
+    def build(
+        self,
+        first_sample: int,
+        rate: float,
+        amplifiers: Mapping[str, tuple[str, ...]] = _BRIDGES,
+    ) -> list[Fault | Interlock]:
         """The faults of this spec for a rig at ``rate`` [Hz], ``at`` counted from
-        ``first_sample``."""
+        ``first_sample``; ``amplifiers`` the DBC messages of each 6clc's amplifier
+        (``front``, ``rear``: :func:`amplifier_messages`; the BRIDGE frames by default)."""
         start = first_sample + round(self.at * rate)
         n = round(self.duration * rate) if self.duration > 0 else _FOREVER
         o = self.options
@@ -77,10 +115,19 @@ class FaultSpec:
             return [ErrorBurst(start, int(self._float("count", 5)))]
         if self.kind == "interlock":
             return [Interlock(start, n)]
+        if self.kind in ("duplicate", "late"):
+            message = o.get("message", amplifiers["front"][0])
+            count = int(self._float("count", 1))
+            if count < 1:
+                raise ConfigError("--fault", f"{self.text}: count", count, "count >= 1")
+            if self.kind == "duplicate":
+                return [DuplicateFrames(message, start, count)]
+            by = max(1, round(self._float("by", 2.0) * rate))
+            return [DelayFrames(message, start, count, by)]
         amp = o.get("amplifier", "front")
-        if amp not in _AMPLIFIERS:
+        if amp not in amplifiers:
             raise ConfigError("--fault", f"{self.text}: amplifier", amp, "front or rear")
-        return [DropFrames(m, start, n) for m in _AMPLIFIERS[amp]]
+        return [DropFrames(m, start, n) for m in amplifiers[amp]]
 
     def _float(self, key: str, default: float) -> float:
         return float(self.options.get(key, default))
@@ -99,12 +146,12 @@ def parse_fault(text: str) -> FaultSpec:
         opts[key] = value
     try:
         at, duration = float(opts.pop("at", 0.0)), float(opts.pop("for", 0.0))
-        for key in ("probability", "count"):
+        for key in _NUMBERS:
             if key in opts:
                 float(opts[key])
     except ValueError:
         raise ConfigError(
-            "--fault", text, rest, "numbers for at, for, probability, count"
+            "--fault", text, rest, "numbers for at, for, probability, count, by"
         ) from None
     if at < 0 or duration < 0:
         raise ConfigError("--fault", text, rest, "at >= 0 and for >= 0 seconds")
@@ -125,6 +172,9 @@ class Emulator:
         Faults fired by :meth:`fire` (``rigdaq emulate`` calls it on SIGUSR1).
     out : text stream, optional
         Where event lines go as they happen (flushed); they are kept in ``events`` too.
+    clock_drift : float
+        [ppm] the emulated devices' sample clock against the rig file's sample rate (positive:
+        slow), as an amplifier's crystal drifts; the ``time`` framing estimates it.
     """
 
     def __init__(
@@ -136,6 +186,7 @@ class Emulator:
         faults: Iterable[FaultSpec] = (),
         on_signal: Iterable[FaultSpec] = (),
         out: TextIO | None = None,
+        clock_drift: float = 0.0,
     ) -> None:
         from rigdaq.bus.open import open_bus
         from rigdaq.sim.loopback import on_channel
@@ -143,6 +194,8 @@ class Emulator:
 
         if rig.simulation is None:
             raise ConfigError(rig.path, "simulation", None, "a simulation file to emulate")
+        if not abs(clock_drift) <= MAX_DRIFT:
+            raise ConfigError("--clock-drift", "", clock_drift, f"at most {MAX_DRIFT:g} ppm")
         first = rig.can.bus(rig.can.setpoint.bus)
         self.config = on_channel(rig.can, interface or first.interface, channel or first.channel)
         bus_cfg = self.config.bus(self.config.setpoint.bus)
@@ -152,20 +205,30 @@ class Emulator:
         self._out = out
         self._interlocks: list[Interlock] = []
         self._lock = threading.Lock()
+        self.amplifiers = amplifier_messages(rig)
+        twin = amplifier_twin(rig)
+        truth = load_truth(rig.simulation)
         self.rig = VirtualRig(
-            load_truth(rig.simulation),
+            truth,
             open_bus(bus_cfg),
             dbc=bus_cfg.dbc,
             sample_rate=self.rate,
             own_bus=True,
+            amplifiers=twin,
+            clock_drift=clock_drift,
         )
+        self.framing = _framing(twin, clock_drift)
         for spec in faults:
             self._add(spec, 0)
         self._state: tuple[object, ...] = ()
         self.events: list[str] = []
 
     def _add(self, spec: FaultSpec, first: int) -> None:
-        for f in spec.build(first, self.rate):
+        for f in spec.build(first, self.rate, self.amplifiers):
+            if isinstance(f, DuplicateFrames | DelayFrames):
+                names = sorted(set(self.rig.faults.names.values()))
+                if f.message not in names:
+                    raise ConfigError("--fault", f"{spec.text}: message", f.message, str(names))
             if isinstance(f, Interlock):
                 with self._lock:
                     self._interlocks.append(f)
@@ -237,10 +300,35 @@ class Emulator:
             f"emulate: {self.rig.sample} samples ({self.rig.sample / self.rate:.1f} s), "
             f"{self.rig.frames_sent} frames sent, late blocks {self.rig.late_blocks}; actuator "
             f"trips {s.trips}" + (f" (last: {s.last_trip_reason})" if s.trips else "") + "; "
-            f"faults: {log.frames_dropped} frames dropped, {log.error_frames} error frames, "
-            f"{log.bus_off} bus-off"
+            f"faults: {log.frames_dropped} frames dropped, "
+            f"{sum(log.duplicated.values())} duplicated, {sum(log.delayed.values())} delayed, "
+            f"{log.error_frames} error frames, {log.bus_off} bus-off"
         )
 
     def close(self) -> None:
         """Stop the clock and shut the bus down (idempotent)."""
         self.rig.close()
+
+
+def amplifier_messages(rig: Rig) -> dict[str, tuple[str, ...]]:
+    """The DBC messages carrying each 6clc's cells (``front``, ``rear``), in the rig's order."""
+    out: dict[str, list[str]] = {"front": [], "rear": []}
+    for i, cell in enumerate(rig.cells):
+        ch = rig.can.channel(cell)
+        name = rig.can.bus(ch.bus).codec().resolve(ch.message, ch.signal).name
+        side = out["front" if i < 6 else "rear"]
+        if name not in side:
+            side.append(name)
+    return {k: tuple(v) for k, v in out.items()}
+
+
+def _framing(twin: AmplifierTwin | None, clock_drift: float) -> str:
+    """How the emulated amplifiers frame their samples, for the start line."""
+    if twin is None:
+        return "BRIDGE frames with counters"
+    if twin.released_by:
+        ids = ", ".join(f"0x{i:03X}" for i, _ in sorted(twin.released_by))
+        return f"frames released by rigdaq's SYNC {ids}"
+    if twin.paced:
+        return f"counter-less frames on the emulator's clock ({clock_drift:+g} ppm)"
+    return "frames with their SYNC" if twin.lead else "frames with counters"

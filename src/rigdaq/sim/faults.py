@@ -15,6 +15,10 @@ record with what was injected:
   ``silent`` samples are lost while the controller recovers.
 - :class:`Stall`: the device network falls silent for some samples (no frame at all); the sample
   clock runs on, so the counters resume with a gap.
+- :class:`DuplicateFrames`: a message's frame is sent twice in its sample.
+- :class:`DelayFrames`: a message's frame is held back and sent with a later sample's frames
+  (late: with a counter, once its sample was emitted, it is counted ``late_frames``; without
+  one it lands in the later sample, a duplicate there and a gap in its own).
 """
 
 from __future__ import annotations
@@ -94,7 +98,37 @@ class Stall:
     samples: int
 
 
-Fault = DropFrames | RandomDrops | CorruptDlc | UnknownIds | ErrorBurst | BusOff | Stall
+@dataclass(frozen=True)
+class DuplicateFrames:
+    """Send the frame of ``message`` twice in samples ``start`` .. ``start + count - 1``."""
+
+    message: str
+    start: int
+    count: int = 1
+
+
+@dataclass(frozen=True)
+class DelayFrames:
+    """Hold the frame of ``message`` of samples ``start`` .. ``start + count - 1`` back: each
+    is sent after the frames of the sample ``by`` samples later."""
+
+    message: str
+    start: int
+    count: int = 1
+    by: int = 1
+
+
+Fault = (
+    DropFrames
+    | RandomDrops
+    | CorruptDlc
+    | UnknownIds
+    | ErrorBurst
+    | BusOff
+    | Stall
+    | DuplicateFrames
+    | DelayFrames
+)
 
 
 @dataclass
@@ -104,7 +138,8 @@ class FaultLog:
     ``dropped`` frames removed per message (drops, stalls and bus-off silence together);
     ``wrong_dlc`` frames sent short per message; ``unknown_ids`` frames per unknown id;
     ``error_frames`` error frames sent (bus-off included), ``bus_off`` bus-off frames;
-    ``silent_samples`` samples in which no device frame at all was sent.
+    ``silent_samples`` samples in which no device frame at all was sent; ``duplicated`` and
+    ``delayed`` frames sent twice and sent late, per message.
     """
 
     dropped: dict[str, int] = field(default_factory=dict)
@@ -113,6 +148,8 @@ class FaultLog:
     error_frames: int = 0
     bus_off: int = 0
     silent_samples: int = 0
+    duplicated: dict[str, int] = field(default_factory=dict)
+    delayed: dict[str, int] = field(default_factory=dict)
 
     @property
     def frames_dropped(self) -> int:
@@ -144,6 +181,7 @@ class FaultInjector:
         self.names = dict(names or {})
         self.log = FaultLog()
         self._rng = np.random.default_rng(seed)
+        self._held: dict[int, list[can.Message]] = {}  # sample -> delayed frames sent after it
         for f in faults:
             self.add(f)
 
@@ -160,13 +198,26 @@ class FaultInjector:
         """The frames actually sent in ``sample`` (device frames in, faults applied)."""
         if not self.faults:
             return frames
+        held = self._held.pop(sample, [])
         if self._silent(sample):
             for m in frames:
                 _bump(self.log.dropped, self._name(m))
             self.log.silent_samples += 1 if frames else 0
-            return self._extra(sample, timestamp)
-        out = [m for m in (self._one(sample, m) for m in frames) if m is not None]
-        return out + self._extra(sample, timestamp)
+            return held + self._extra(sample, timestamp)
+        out: list[can.Message] = []
+        for m in frames:
+            one = self._one(sample, m)
+            if one is not None:
+                out += [one, *self._twice(sample, one)]
+        return out + held + self._extra(sample, timestamp)
+
+    def _twice(self, sample: int, msg: can.Message) -> list[can.Message]:
+        name = self._name(msg)
+        for f in self.faults:
+            if isinstance(f, DuplicateFrames) and f.message == name and _during(f, sample):
+                _bump(self.log.duplicated, name)
+                return [_with_data(msg, bytes(msg.data))]
+        return []
 
     def _name(self, msg: can.Message) -> str:
         return self.names.get(msg.arbitration_id, f"0x{msg.arbitration_id:X}")
@@ -188,6 +239,10 @@ class FaultInjector:
                     return None
             elif isinstance(f, RandomDrops) and self._random_hit(f, sample, name):
                 _bump(self.log.dropped, name)
+                return None
+            elif isinstance(f, DelayFrames) and f.message == name and _during(f, sample):
+                _bump(self.log.delayed, name)
+                self._held.setdefault(sample + f.by, []).append(msg)
                 return None
         for f in self.faults:
             if isinstance(f, CorruptDlc) and f.message == name and f.sample == sample:
@@ -216,9 +271,15 @@ class FaultInjector:
         return out
 
 
+def _during(f: DuplicateFrames | DelayFrames, sample: int) -> bool:
+    return f.start <= sample < f.start + f.count
+
+
 def _check(f: Fault) -> None:
     counts = {
         DropFrames: ("count",),
+        DuplicateFrames: ("count",),
+        DelayFrames: ("count", "by"),
         Stall: ("samples",),
         ErrorBurst: ("count",),
         UnknownIds: ("count",),

@@ -18,6 +18,14 @@ deterministic, with frame timestamps on the simulated clock (kept by a virtual b
 ``preserve_timestamps=True``); the tests use it. **Real time** (:meth:`VirtualRig.start`): a
 thread runs the sample clock at the sample rate; the demo and the monitor use it. Each step
 returns (and real time keeps the latest of) :class:`TruthBlock`, the simulation's own values.
+
+In real time an amplifier twin (:mod:`rigdaq.sim.twins`) decides how samples leave: blocks of
+``block_period`` (counter framing, or a SYNC of the twin's own ahead of each sample), one
+sample at a time on the rig's clock (counter-less frames placed by timestamp: ``paced``), or
+one sample per SYNC frame of another node (rigdaq's ``produce_sync``: ``released_by``), the
+actuator's clock running on without sending while no SYNC comes. ``clock_drift`` [ppm] makes
+the rig's clock run slow (positive) or fast against the nominal sample rate, as a device's
+crystal does.
 """
 
 from __future__ import annotations
@@ -44,7 +52,7 @@ from rigdaq.sim.hangers import HangerContacts
 from rigdaq.sim.plant import LeafSpringPlant
 from rigdaq.sim.sixclc import SixClcReading, SixClcSim
 from rigdaq.sim.truth import SimTruth, load_truth
-from rigdaq.sim.twins import MappedAmplifiers
+from rigdaq.sim.twins import AmplifierTwin, MappedAmplifiers
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig
@@ -123,9 +131,11 @@ class VirtualRig:
         Real-time mode computes and sends the samples of this period [s] together (default
         10 ms: five samples at 500 Hz), since encoding costs per block more than per sample.
         Setpoints are still taken sample by sample; the watchdogs' 50 ms is far longer.
-    amplifiers : MappedAmplifiers, optional
+    amplifiers : AmplifierTwin, optional
         The amplifier twin of a rig whose cells are not on the default BRIDGE frames
         (:mod:`rigdaq.sim.twins`; :meth:`from_rig` chooses it from the rig file).
+    clock_drift : float
+        [ppm] the rig's sample period against ``1 / sample_rate`` (positive: a slow clock).
     """
 
     def __init__(
@@ -140,13 +150,18 @@ class VirtualRig:
         keep: int = 2048,
         own_bus: bool = False,
         block_period: float = 0.01,
-        amplifiers: MappedAmplifiers | None = None,
+        amplifiers: AmplifierTwin | None = None,
+        clock_drift: float = 0.0,
     ) -> None:
         if not sample_rate > 0:
             raise ValueError(f"sample_rate must be > 0 Hz, got {sample_rate}")
+        if not abs(clock_drift) < 1e5:
+            raise ValueError(f"clock_drift must be within +-1e5 ppm, got {clock_drift}")
         self.truth = truth if isinstance(truth, SimTruth) else load_truth(truth)
         self.bus = bus
         self.sample_rate = float(sample_rate)
+        self.period = (1.0 + clock_drift * 1e-6) / self.sample_rate
+        self._clock_rate = 1.0 / self.period
         self.sample = 0
         self.start_time = time.time() if start_time is None else float(start_time)
         self._own_bus = own_bus
@@ -160,6 +175,7 @@ class VirtualRig:
         self.front = SixClcSim(self.truth.front, self.truth.bridge, self._rng)
         self.rear = SixClcSim(self.truth.rear, self.truth.bridge, self._rng)
         self.amplifiers = amplifiers
+        self._release = amplifiers.released_by if amplifiers is not None else frozenset()
         if amplifiers is None:  # the default BRIDGE frames
             try:
                 self.front_amp = BridgeAmplifier(decoder, FRONT_MESSAGES)
@@ -180,14 +196,21 @@ class VirtualRig:
 
     @classmethod
     def from_rig(
-        cls, rig: Rig, bus: can.BusABC | None = None, *, faults: Iterable[Fault] = ()
+        cls,
+        rig: Rig,
+        bus: can.BusABC | None = None,
+        *,
+        faults: Iterable[Fault] = (),
+        truth: SimTruth | None = None,
+        **options: Any,
     ) -> VirtualRig:
-        """The virtual twin of a rig file: its ``simulation:`` truth on the setpoint's bus.
+        """The virtual twin of a rig file: its ``simulation:`` truth (or ``truth``) on the
+        setpoint's bus, with the amplifier twin its channel map describes.
 
         Without ``bus`` the rig file's bus is opened (``preserve_timestamps=True``; the rig
-        then owns and closes it).
+        then owns and closes it). ``options`` go to the constructor (``clock_drift``, ...).
         """
-        if rig.simulation is None:
+        if truth is None and rig.simulation is None:
             raise ConfigError(rig.path, "simulation", None, "a simulation file for --virtual")
         cfg = rig.can.bus(rig.can.setpoint.bus)
         own = bus is None
@@ -195,14 +218,15 @@ class VirtualRig:
             from rigdaq.bus.open import open_bus
 
             bus = open_bus(cfg, preserve_timestamps=True)
+        options.setdefault("own_bus", own)
         return cls(
-            load_truth(rig.simulation),
+            truth if truth is not None else load_truth(rig.simulation),  # type: ignore[arg-type]
             bus,
             dbc=cfg.dbc,
             sample_rate=rig.can.sample_rate,
             faults=faults,
-            own_bus=own,
             amplifiers=amplifier_twin(rig),
+            **options,
         )
 
     @property
@@ -219,17 +243,26 @@ class VirtualRig:
         """Advance ``n`` sample periods as fast as possible (stepped mode); their truth."""
         if self._thread is not None:
             raise RuntimeError("the virtual rig runs in real time; stop() it before step()")
+        if self._release:
+            raise ConfigError(
+                "rig",
+                "can.buses.*.produce_sync",
+                sorted(self._release),
+                "a rig in real time (--realtime, rigdaq emulate): its amplifiers answer "
+                "rigdaq's SYNC frames as they come, which a stepped rig cannot",
+            )
         return self._advance(n, simulated_time=True)
 
-    def _advance(self, n: int, simulated_time: bool) -> TruthBlock:
+    def _advance(self, n: int, simulated_time: bool, *, send: bool = True) -> TruthBlock:
         if n < 1:
             raise ValueError(f"step needs n >= 1 samples, got {n}")
         with self._lock:
             k = self.sample + np.arange(n, dtype=np.int64)
-            t = self.start_time + k / self.sample_rate
+            t = self.start_time + k / self._clock_rate
             x, bits = self._move(t, by_time=not simulated_time)
             block = self._simulate(k, t, x, bits)
-            self._send(block, bits, t if simulated_time else None)
+            if send:
+                self._send(block, bits, t if simulated_time else None)
             self.sample += n
             self.history.append(block)
             return block
@@ -256,11 +289,15 @@ class VirtualRig:
             msg, self._pending = self._pending or self.bus.recv(0.0), None
             if msg is None:
                 return
-            if by_time and msg.timestamp > t:
+            if (msg.timestamp > t and by_time) or self._releases(msg):
                 self._pending = msg
                 return
             if self.actuator.is_setpoint(msg):
                 self.servo.receive(self.actuator.decode(msg), t)
+
+    def _releases(self, msg: can.Message) -> bool:
+        """``msg`` is a SYNC frame of another node that releases the next sample."""
+        return bool(self._release) and (msg.arbitration_id, msg.is_extended_id) in self._release
 
     def _simulate(
         self,
@@ -376,8 +413,12 @@ class VirtualRig:
             from rigdaq.bus.setpoint import realtime
 
             realtime(priority)
-        dt = 1.0 / self.sample_rate
-        block = max(1, round(self.block_period * self.sample_rate))
+        if self._release:
+            self._run_on_sync()
+            return
+        dt = self.period
+        paced = self.amplifiers is not None and self.amplifiers.paced
+        block = 1 if paced else max(1, round(self.block_period * self.sample_rate))
         t0 = time.monotonic() - self.sample * dt
         self.start_time = time.time() - self.sample * dt
         try:
@@ -390,6 +431,34 @@ class VirtualRig:
                 wait = t0 + (self.sample + block - 1) * dt - time.monotonic()
                 if wait > 0:
                     self._stop.wait(wait)
+        except (can.CanError, BusError, OSError) as exc:
+            self.error = exc
+
+    def _run_on_sync(self) -> None:
+        """Real time on another node's SYNC: one sample sent per SYNC frame as it arrives;
+        while none comes (for two periods), the actuator's clock runs on and nothing is sent."""
+        dt = self.period
+        try:
+            while self.bus.recv(0.0) is not None:
+                pass  # what came before the device was on (its clock warming up) is not seen
+            last = time.monotonic()
+            while not self._stop.is_set():
+                msg, self._pending = self._pending or self.bus.recv(dt), None
+                now = time.monotonic()
+                if msg is not None and self._releases(msg):
+                    self.start_time = time.time() - self.sample * dt
+                    self._advance(1, simulated_time=False)
+                    last = now
+                    continue
+                if msg is not None and self.actuator.is_setpoint(msg):
+                    with self._lock:
+                        t = self.start_time + self.sample * dt
+                        self.servo.receive(self.actuator.decode(msg), t)
+                silent = int((now - last) / dt) - 1
+                if silent >= 1:  # the silent samples end now
+                    self.start_time = time.time() - (self.sample + silent - 1) * dt
+                    self._advance(silent, simulated_time=False, send=False)
+                    last += silent * dt
         except (can.CanError, BusError, OSError) as exc:
             self.error = exc
 
@@ -429,7 +498,7 @@ def _default_amplifiers(rig: Rig) -> bool:
     return True
 
 
-def amplifier_twin(rig: Rig) -> MappedAmplifiers | None:
+def amplifier_twin(rig: Rig) -> AmplifierTwin | None:
     """The amplifier twin of a rig file's channel map (any DBC, unit and framing), or None
     where its cells are on the default BRIDGE frames (:class:`BridgeAmplifier` serves them)."""
     from typing import cast

@@ -8,11 +8,19 @@ rig whose cells are not on the default BRIDGE frames, so the same characterisati
 counter-less 4 x int16 big-endian amplifier (``rigs/amp4-time.yaml``), a float32 amplifier
 released by SYNC (``rigs/ampf-sync.yaml``) or any other layout. Frames are encoded by
 :class:`rigdaq.bus.codec.BlockEncoder` straight from the DBC.
+
+What a twin tells the rig that sends its frames (:class:`rigdaq.sim.rig.VirtualRig`, stepped or
+in real time, and ``rigdaq emulate``) is the :class:`AmplifierTwin` protocol: the SYNC frames it
+sends itself ahead of each sample (``lead``), the SYNC frames of another node (rigdaq's
+``produce_sync``) that release each sample instead (``released_by``), and whether its frames
+must leave one sample at a time on its own clock (``paced``: counter-less frames placed by
+timestamp). Another kind of device is one more class with these four members.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol
 
 import can
 import numpy as np
@@ -23,7 +31,36 @@ from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config.can import CanConfig
 from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
 
-__all__ = ["MappedAmplifiers"]
+__all__ = ["AmplifierTwin", "MappedAmplifiers"]
+
+
+class AmplifierTwin(Protocol):
+    """What the virtual rig needs of an amplifier twin (see the module docstring)."""
+
+    @property
+    def lead(self) -> int:
+        """Frames at the head of each sample that must precede the others (SYNC frames)."""
+        ...
+
+    @property
+    def released_by(self) -> frozenset[tuple[int, bool]]:
+        """(id, extended) of the SYNC frames of another node, each releasing one sample."""
+        ...
+
+    @property
+    def paced(self) -> bool:
+        """Frames must leave one sample at a time on the sample clock (time framing)."""
+        ...
+
+    def frames(
+        self,
+        sample: NDArray[np.int64],
+        ratios: NDArray[np.float64],
+        forces: NDArray[np.float64],
+        timestamps: NDArray[np.float64] | None = None,
+    ) -> list[list[can.Message]]:
+        """The frames of each of a block of samples, ``lead`` frames first."""
+        ...
 
 
 @dataclass(frozen=True)
@@ -65,8 +102,18 @@ class MappedAmplifiers:
             mine = tuple((s, index[c]) for s, c in src.member.columns.items() if c in index)
             if mine:
                 self.messages.append(_Message(src.layout, src.counter, mine))
-                if src.mode == "sync":
-                    syncs.add((src.bus, src.sync))
+            if src.mode == "sync":
+                syncs.add((src.bus, src.sync))
+        self.paced = any(s.mode == "time" for s in decoder.sources.values())
+        produced = {
+            (b.name, decoder.decoders[b.name].resolve(b.produce_sync).key)
+            for b in config.buses
+            if b.produce_sync
+        }
+        self.released_by = frozenset(
+            decoder.decoders[bus].resolve(key).ident for bus, key in syncs & produced
+        )
+        syncs -= produced  # rigdaq sends those: the twin answers them
         self.encoder = {
             m.layout.key: BlockEncoder(config.bus(_bus(decoder, m.layout)).codec().db)
             for m in self.messages
