@@ -61,15 +61,22 @@ def kind_rig(tmp: Path, kind: str, interface: str = "udp_multicast") -> Path:
 
 
 def characterise(rig_path: Path, tmp: Path, *, virtual: bool):
+    """The run's result and the acquisition's link health."""
     rig = load_rig(rig_path)
     truth = scaled_truth(rig, SCALE) if virtual else None
     driver = RealtimeDriver(rig, virtual=virtual, truth=truth)
-    seq = load(sequence(tmp, STEPS))
-    return Runner(rig, seq, driver, root=tmp / "rec").run()
+    try:
+        result = Runner(rig, load(sequence(tmp, STEPS)), driver, root=tmp / "rec").run()
+        assert driver.acquisition is not None
+        return result, driver.acquisition.health.snapshot()
+    finally:
+        driver.close()
 
 
-def check_characterisation(result) -> None:
-    assert result.status == "success", result.reason
+def check_characterisation(result, health) -> None:
+    counts = {k: health[k] for k in ("missing_frames", "duplicate_frames", "late_frames")}
+    assert result.status == "success", (result.reason, counts)
+    assert counts == {"missing_frames": {}, "duplicate_frames": {}, "late_frames": {}}
     with h5py.File(result.run.hdf5) as f:
         actuator = f["actuator_force"][:]
         spring = f["spring_force"][:]
@@ -88,17 +95,17 @@ def test_characterisation_against_rigdaq_emulate(kind, tmp_path) -> None:
     rig_path = kind_rig(tmp_path, kind)
     emu = Emulated(rig_path)
     try:
-        result = characterise(rig_path, tmp_path, virtual=False)
+        result, health = characterise(rig_path, tmp_path, virtual=False)
     finally:
         summary = emu.stop()
-    check_characterisation(result)
-    assert "late blocks" in summary and emu.trips() == []
+    check_characterisation(result, health)  # a trip in the run would have stopped it
+    assert "faults: 0 frames dropped" in summary, summary
 
 
 @pytest.mark.parametrize("kind", list(KINDS))
 def test_characterisation_on_the_realtime_virtual_rig(kind, tmp_path) -> None:
-    result = characterise(kind_rig(tmp_path, kind, "virtual"), tmp_path, virtual=True)
-    check_characterisation(result)
+    result, health = characterise(kind_rig(tmp_path, kind, "virtual"), tmp_path, virtual=True)
+    check_characterisation(result, health)
 
 
 def test_stepped_rig_refuses_to_answer_rigdaq_sync_in_one_line(tmp_path) -> None:

@@ -211,9 +211,11 @@ class RealtimeDriver:
         try:
             if virtual:
                 bus_cfg = self.config.bus(sp.bus)
+                # the virtual bus keeps the rig's timestamps (its counter-less frames' clock)
+                keep = {"preserve_timestamps": True} if bus_cfg.interface == "virtual" else {}
                 self.sim = VirtualRig(
                     _truth(rig, truth),
-                    open_bus(bus_cfg),
+                    open_bus(bus_cfg, **keep),
                     dbc=bus_cfg.dbc,
                     sample_rate=self.config.sample_rate,
                     faults=faults,

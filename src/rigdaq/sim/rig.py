@@ -21,7 +21,9 @@ returns (and real time keeps the latest of) :class:`TruthBlock`, the simulation'
 
 In real time an amplifier twin (:mod:`rigdaq.sim.twins`) decides how samples leave: blocks of
 ``block_period`` (counter framing, or a SYNC of the twin's own ahead of each sample), one
-sample at a time on the rig's clock (counter-less frames placed by timestamp: ``paced``), or
+sample at a time on the rig's clock (counter-less frames placed by timestamp: ``paced``; each
+stamped with its sample's time, which a bus opened with ``preserve_timestamps`` keeps: the
+in-process virtual bus, a wire without latency; a real bus stamps it on arrival), or
 one sample per SYNC frame of another node (rigdaq's ``produce_sync``: ``released_by``), the
 actuator's clock running on without sending while no SYNC comes. ``clock_drift`` [ppm] makes
 the rig's clock run slow (positive) or fast against the nominal sample rate, as a device's
@@ -176,6 +178,7 @@ class VirtualRig:
         self.rear = SixClcSim(self.truth.rear, self.truth.bridge, self._rng)
         self.amplifiers = amplifiers
         self._release = amplifiers.released_by if amplifiers is not None else frozenset()
+        self._paced = amplifiers is not None and amplifiers.paced
         if amplifiers is None:  # the default BRIDGE frames
             try:
                 self.front_amp = BridgeAmplifier(decoder, FRONT_MESSAGES)
@@ -261,8 +264,8 @@ class VirtualRig:
             t = self.start_time + k / self._clock_rate
             x, bits = self._move(t, by_time=not simulated_time)
             block = self._simulate(k, t, x, bits)
-            if send:
-                self._send(block, bits, t if simulated_time else None)
+            if send:  # paced frames carry their sample's time on the rig's clock
+                self._send(block, bits, t if simulated_time or self._paced else None)
             self.sample += n
             self.history.append(block)
             return block
@@ -417,8 +420,7 @@ class VirtualRig:
             self._run_on_sync()
             return
         dt = self.period
-        paced = self.amplifiers is not None and self.amplifiers.paced
-        block = 1 if paced else max(1, round(self.block_period * self.sample_rate))
+        block = 1 if self._paced else max(1, round(self.block_period * self.sample_rate))
         t0 = time.monotonic() - self.sample * dt
         self.start_time = time.time() - self.sample * dt
         try:
