@@ -45,3 +45,21 @@ def test_refuses_above_80_percent() -> None:
     slow = dataclasses.replace(cfg.buses[0], bitrate=500_000)
     with pytest.raises(BusError, match="rig"):
         check_bus_load(dataclasses.replace(rig_config("x"), buses=(slow,)))
+
+
+@pytest.mark.parametrize("producer", ["amplifier", "rigdaq"])
+def test_sync_frames_are_counted_once_per_sample(producer) -> None:
+    """rigs/ampf-sync.yaml: six float amplifier frames, ACTUATOR_FB and the SYNC (no data, 55
+    bits) a sample, whoever sends the SYNC, and the setpoint."""
+    from dataclasses import replace
+    from pathlib import Path
+
+    from rigdaq.config import load_rig
+
+    rig = load_rig(Path(__file__).resolve().parents[2] / "rigs" / "ampf-sync.yaml")
+    cfg = rig.can
+    if producer == "rigdaq":
+        cfg = replace(cfg, buses=tuple(replace(b, produce_sync="SYNC") for b in cfg.buses))
+    load = rig_bus_loads(cfg)["rig"]
+    assert load.frames_per_second == 9 * 500
+    assert load.bits_per_second == 500 * (8 * frame_bits(8) + frame_bits(0))

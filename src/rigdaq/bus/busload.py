@@ -79,18 +79,30 @@ def _load(bus: str, bitrate: int, frames: Iterable[tuple[float, int, bool, bool]
 def rig_bus_loads(config: CanConfig) -> dict[str, BusLoad]:
     """Worst-case load of every bus of a CAN section.
 
-    Each DBC message feeding a channel is sent once per sample (``sample_rate``); the setpoint
-    message at the setpoint rate. Lengths and id types come from the DBC.
+    Each DBC message (signal set, for a multiplexed one) feeding a channel is sent once per
+    sample (``sample_rate``); so is the SYNC frame releasing the sync-framed messages of a bus,
+    whoever sends it (another node, or rigdaq with ``produce_sync``, which is counted on its bus
+    even where no channel is framed by it); the setpoint message at the setpoint rate. Lengths,
+    id types and FD from the DBC (every frame of a bus configured FD is counted as an FD frame).
     """
-    from rigdaq.bus.codec import load_dbc
-
     frames: dict[str, dict[str, tuple[float, int, bool, bool]]] = {b.name: {} for b in config.buses}
-    sources = [(c.bus, c.message, config.sample_rate) for c in config.channels]
-    sources.append((config.setpoint.bus, config.setpoint.message, config.setpoint.rate))
-    for bus, message, rate in sources:
-        msg = load_dbc(config.bus(bus).dbc).get_message_by_name(message)
-        fd = bool(msg.is_fd) or config.bus(bus).fd
-        frames[bus][message] = (rate, msg.length, bool(msg.is_extended_frame), fd)
+    rate = config.sample_rate
+
+    def add(bus: str, ref: str, per_second: float, signal: str | None = None) -> str:
+        cfg = config.bus(bus)
+        layout = cfg.codec().resolve(ref, signal)
+        fd = layout.is_fd or cfg.fd
+        frames[bus][layout.key] = (per_second, layout.length, layout.is_extended, fd)
+        return layout.key
+
+    for c in config.channels:
+        mode, sync = config.bus(c.bus).framing(add(c.bus, c.message, rate, c.signal))
+        if mode == "sync":
+            add(c.bus, sync, rate)
+    for b in config.buses:
+        if b.produce_sync:
+            add(b.name, b.produce_sync, rate)
+    add(config.setpoint.bus, config.setpoint.message, config.setpoint.rate)
     return {b.name: _load(b.name, b.bitrate, frames[b.name].values()) for b in config.buses}
 
 
