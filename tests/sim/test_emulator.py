@@ -15,7 +15,14 @@ import pytest
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError
 from rigdaq.sim.emulator import Emulator, Interlock, parse_fault
-from rigdaq.sim.faults import BusOff, DropFrames, RandomDrops, Stall
+from rigdaq.sim.faults import (
+    BusOff,
+    DelayFrames,
+    DropFrames,
+    DuplicateFrames,
+    RandomDrops,
+    Stall,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
@@ -30,6 +37,40 @@ def test_fault_specs_build_the_faults_at_the_sample_clock():
     assert parse_fault("interlock:at=0.5").build(0, 500.0) == [Interlock(250, 1 << 40)]
     front = parse_fault("amplifier-stop:at=1,amplifier=rear").build(0, 500.0)
     assert front == [DropFrames(m, 500, 1 << 40) for m in ("BRIDGE_R1", "BRIDGE_R2", "BRIDGE_R3")]
+    assert parse_fault("duplicate:at=1,count=3").build(0, 10.0) == [
+        DuplicateFrames("BRIDGE_F1", 10, 3)
+    ]
+    late = parse_fault("late:at=1,by=0.5,message=ACTUATOR_FB").build(5, 10.0)
+    assert late == [DelayFrames("ACTUATOR_FB", 15, 1, 5)]
+    amp4 = {"front": ("AMP4_1", "AMP4_2"), "rear": ("AMP4_2", "AMP4_3")}
+    assert parse_fault("late:at=1").build(0, 10.0, amp4) == [DelayFrames("AMP4_1", 10, 1, 20)]
+    stop = parse_fault("amplifier-stop:amplifier=rear,for=1").build(0, 10.0, amp4)
+    assert stop == [DropFrames("AMP4_2", 0, 10), DropFrames("AMP4_3", 0, 10)]
+
+
+def test_amplifier_messages_of_a_twin_rig():
+    from rigdaq.sim.emulator import amplifier_messages
+
+    amp4 = amplifier_messages(load_rig(ROOT / "rigs" / "amp4-time.yaml"))
+    assert amp4 == {"front": ("AMP4_1", "AMP4_2"), "rear": ("AMP4_2", "AMP4_3")}
+    bridges = amplifier_messages(load_rig(RIG))
+    assert bridges == {"front": ("BRIDGE_F1", "BRIDGE_F2", "BRIDGE_F3"), "rear": REAR}
+
+
+REAR = ("BRIDGE_R1", "BRIDGE_R2", "BRIDGE_R3")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"faults": [parse_fault("late:message=NOPE")]}, "message: got 'NOPE', expected a messa"),
+        ({"on_signal": [parse_fault("duplicate:message=X")]}, "message: got 'X'"),
+        ({"clock_drift": 2e4}, "--clock-drift: got 20000.0, expected at most 10000 ppm"),
+    ],
+)
+def test_a_bad_emulator_option_is_a_one_line_error(kwargs, message):
+    with pytest.raises(ConfigError, match=message):
+        Emulator(load_rig(RIG), channel=f"test-emulator-bad-{os.getpid()}-{next(_n)}", **kwargs)
 
 
 @pytest.mark.parametrize(

@@ -115,3 +115,28 @@ def test_injector_validates_faults():
         FaultInjector([UnknownIds(0, 0x101)], names={0x101: "BRIDGE_F1"})
     with pytest.raises(ValueError):
         FaultInjector([CorruptDlc("BRIDGE_F1", 0, length=8)])
+
+
+def test_duplicated_and_delayed_frames() -> None:
+    """A duplicated frame goes out twice in its sample; a delayed one after the frames of the
+    sample ``by`` later; both logged per message, nothing else touched."""
+    import can
+
+    from rigdaq.sim.faults import DelayFrames, DuplicateFrames, FaultInjector
+
+    inj = FaultInjector(
+        [DuplicateFrames("A", 1, 2), DelayFrames("B", 0, 1, by=2)], names={1: "A", 2: "B"}
+    )
+
+    def frames(k: int) -> list[can.Message]:
+        return [can.Message(arbitration_id=i, data=[k]) for i in (1, 2)]
+
+    sent = [[(m.arbitration_id, m.data[0]) for m in inj.apply(k, frames(k), 0.0)] for k in range(4)]
+    assert sent == [
+        [(1, 0)],
+        [(1, 1), (1, 1), (2, 1)],
+        [(1, 2), (1, 2), (2, 2), (2, 0)],
+        [(1, 3), (2, 3)],
+    ]
+    assert inj.log.duplicated == {"A": 2} and inj.log.delayed == {"B": 1}
+    assert inj.log.frames_dropped == 0

@@ -218,17 +218,28 @@ class Emulator:
             clock_drift=clock_drift,
         )
         self.framing = _framing(twin, clock_drift)
-        for spec in faults:
-            self._add(spec, 0)
+        try:
+            for spec in self.on_signal:
+                self._faults(spec, 0)  # a bad one is refused now, not when the signal comes
+            for spec in faults:
+                self._add(spec, 0)
+        except ConfigError:
+            self.rig.close()
+            raise
         self._state: tuple[object, ...] = ()
         self.events: list[str] = []
 
+    def _faults(self, spec: FaultSpec, first: int) -> list[Fault | Interlock]:
+        out = spec.build(first, self.rate, self.amplifiers)
+        names = sorted(set(self.rig.faults.names.values()))
+        for f in out:
+            if isinstance(f, DuplicateFrames | DelayFrames) and f.message not in names:
+                expected = "a message of the DBC: " + ", ".join(names)
+                raise ConfigError("--fault", f"{spec.text}: message", f.message, expected)
+        return out
+
     def _add(self, spec: FaultSpec, first: int) -> None:
-        for f in spec.build(first, self.rate, self.amplifiers):
-            if isinstance(f, DuplicateFrames | DelayFrames):
-                names = sorted(set(self.rig.faults.names.values()))
-                if f.message not in names:
-                    raise ConfigError("--fault", f"{spec.text}: message", f.message, str(names))
+        for f in self._faults(spec, first):
             if isinstance(f, Interlock):
                 with self._lock:
                     self._interlocks.append(f)

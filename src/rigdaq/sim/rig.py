@@ -199,21 +199,14 @@ class VirtualRig:
 
     @classmethod
     def from_rig(
-        cls,
-        rig: Rig,
-        bus: can.BusABC | None = None,
-        *,
-        faults: Iterable[Fault] = (),
-        truth: SimTruth | None = None,
-        **options: Any,
+        cls, rig: Rig, bus: can.BusABC | None = None, *, faults: Iterable[Fault] = ()
     ) -> VirtualRig:
-        """The virtual twin of a rig file: its ``simulation:`` truth (or ``truth``) on the
-        setpoint's bus, with the amplifier twin its channel map describes.
+        """The virtual twin of a rig file: its ``simulation:`` truth on the setpoint's bus.
 
         Without ``bus`` the rig file's bus is opened (``preserve_timestamps=True``; the rig
-        then owns and closes it). ``options`` go to the constructor (``clock_drift``, ...).
+        then owns and closes it).
         """
-        if truth is None and rig.simulation is None:
+        if rig.simulation is None:
             raise ConfigError(rig.path, "simulation", None, "a simulation file for --virtual")
         cfg = rig.can.bus(rig.can.setpoint.bus)
         own = bus is None
@@ -221,15 +214,14 @@ class VirtualRig:
             from rigdaq.bus.open import open_bus
 
             bus = open_bus(cfg, preserve_timestamps=True)
-        options.setdefault("own_bus", own)
         return cls(
-            truth if truth is not None else load_truth(rig.simulation),  # type: ignore[arg-type]
+            load_truth(rig.simulation),
             bus,
             dbc=cfg.dbc,
             sample_rate=rig.can.sample_rate,
             faults=faults,
+            own_bus=own,
             amplifiers=amplifier_twin(rig),
-            **options,
         )
 
     @property
