@@ -29,7 +29,7 @@ from rigdaq.config.rig import Rig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.faults import Fault
 from rigdaq.sim.loopback import SimLoop, on_channel, wait_received
-from rigdaq.sim.rig import VirtualRig
+from rigdaq.sim.rig import VirtualRig, amplifier_twin
 from rigdaq.sim.truth import SimTruth, load_truth
 
 HOLD_FRAMES = 5
@@ -211,13 +211,16 @@ class RealtimeDriver:
         try:
             if virtual:
                 bus_cfg = self.config.bus(sp.bus)
+                # the virtual bus keeps the rig's timestamps (its counter-less frames' clock)
+                keep = {"preserve_timestamps": True} if bus_cfg.interface == "virtual" else {}
                 self.sim = VirtualRig(
                     _truth(rig, truth),
-                    open_bus(bus_cfg),
+                    open_bus(bus_cfg, **keep),
                     dbc=bus_cfg.dbc,
                     sample_rate=self.config.sample_rate,
                     faults=faults,
                     own_bus=True,
+                    amplifiers=amplifier_twin(rig),
                 )
                 self.sim.start()
             self.acquisition = Acquisition(self.config, horizon=horizon(self.config)).start()
