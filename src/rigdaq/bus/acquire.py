@@ -13,6 +13,9 @@ Design around python-can's traps (docs/bus.md):
   frames (class bit CAN_ERR_BUSOFF); the bus is then shut down and opened again (up to
   ``max_reopen`` tries); if that fails the thread stops and ``BusHealth.stopped`` says why.
 - On SocketCAN the receive buffer is raised and kernel drops are read (see :mod:`.open`).
+- A bus with CANopen nodes gets a :class:`~rigdaq.bus.canopen.CanopenMaster`: TPDO mapping
+  checked by SDO and NMT start before the first SYNC, heartbeat and EMCY into link health
+  (checked on every poll), NMT back to PRE-OPERATIONAL at stop.
 - A bus whose rig file says ``produce_sync: SYNC`` gets SYNC frames at the sample rate from a
   bus of their own (python-can's periodic send: the kernel's broadcast manager on SocketCAN,
   exact timing, no data to go stale), so the receive thread sees them like any node's.
@@ -31,6 +34,7 @@ from typing import Any
 import can
 
 from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.canopen import CanopenMaster
 from rigdaq.bus.codec import FrameBlock
 from rigdaq.bus.health import BusHealth, LinkHealth
 from rigdaq.bus.open import DEFAULT_RCVBUF, kernel_drops, open_bus, tune_socket
@@ -280,6 +284,7 @@ class Acquisition:
         self._sync = [
             _SyncProducer(b, opener, config.sample_rate) for b in config.buses if b.produce_sync
         ]
+        self._canopen = [CanopenMaster(b, opener, self.health) for b in config.buses if b.canopen]
         self._started = False
 
     @property
@@ -294,11 +299,15 @@ class Acquisition:
         try:
             for rx in self._rx.values():
                 rx.open()
+            for master in self._canopen:
+                master.start()
             for sync in self._sync:
                 sync.start()
         except BusError:
             for sync in self._sync:
                 sync.stop()
+            for master in self._canopen:
+                master.stop()
             for rx in self._rx.values():
                 rx._close()
             raise
@@ -322,6 +331,8 @@ class Acquisition:
 
         ``flush`` emits every pending sample, complete or not (use at the end).
         """
+        for master in self._canopen:
+            master.check()
         frames = {
             n: FrameBlock.from_messages(r.drain(max_frames), self._width[n])
             for n, r in self.rings.items()
@@ -329,9 +340,12 @@ class Acquisition:
         return AcquiredBlock(frames, self.decoder.process(frames, flush=flush))
 
     def stop(self) -> None:
-        """Stop the SYNC producers and receive threads, shut the buses down (idempotent)."""
+        """Stop the SYNC producers, the CANopen nodes (NMT), the receive threads, shut the
+        buses down (idempotent)."""
         for sync in self._sync:
             sync.stop()
+        for master in self._canopen:
+            master.stop()
         for rx in self._rx.values():
             rx.stop_event.set()
         for rx in self._rx.values():

@@ -22,6 +22,7 @@ __all__ = [
     "ERROR_CLASSES",
     "BusHealth",
     "LinkHealth",
+    "NodeHealth",
     "decode_error_frame",
 ]
 
@@ -122,6 +123,41 @@ class BusHealth:
         }
 
 
+@dataclass
+class NodeHealth:
+    """One CANopen node's link, written by its bus's CANopen master (:mod:`rigdaq.bus.canopen`).
+
+    ``state`` is the NMT state its last heartbeat gave, ``heartbeats`` how many arrived,
+    ``heartbeat_lost`` how often none came for the node's heartbeat timeout, ``emcy`` every EMCY
+    it sent (code, error register, text), ``tpdos`` its TPDO mapping as read by SDO at start;
+    ``fault`` the first of: an EMCY reporting an error, its heartbeat lost, its leaving
+    OPERATIONAL while the run goes on (latched: a faulted node stops the run, named).
+    """
+
+    name: str
+    bus: str
+    node_id: int
+    state: str = ""
+    heartbeats: int = 0
+    heartbeat_lost: int = 0
+    emcy: list[dict[str, Any]] = field(default_factory=list)
+    tpdos: list[str] = field(default_factory=list)
+    fault: str | None = None
+
+    def as_dict(self) -> dict[str, Any]:
+        """A JSON-able copy."""
+        return {
+            "bus": self.bus,
+            "node_id": self.node_id,
+            "state": self.state,
+            "heartbeats": self.heartbeats,
+            "heartbeat_lost": self.heartbeat_lost,
+            "emcy": [dict(e) for e in self.emcy],
+            "tpdos": list(self.tpdos),
+            "fault": self.fault,
+        }
+
+
 class LinkHealth:
     """Link-health record of one acquisition (all buses).
 
@@ -150,6 +186,8 @@ class LinkHealth:
     samples_complete, samples_incomplete, samples_lost : int
         Emitted samples with all frames, emitted NaN-filled samples, samples of which no frame
         arrived at all.
+    nodes : dict[str, NodeHealth]
+        The CANopen nodes of the buses (heartbeat, EMCY, NMT state, fault), by node name.
     """
 
     def __init__(self, bus_names: tuple[str, ...] = ()) -> None:
@@ -168,6 +206,7 @@ class LinkHealth:
         self.samples_complete = 0
         self.samples_incomplete = 0
         self.samples_lost = 0
+        self.nodes: dict[str, NodeHealth] = {}
 
     def bus(self, name: str) -> BusHealth:
         """The record of bus ``name``, created on first use."""
@@ -213,6 +252,24 @@ class LinkHealth:
             b.bus_off_events += 1
         return busoff
 
+    def node(self, name: str, bus: str = "", node_id: int = 0) -> NodeHealth:
+        """The record of CANopen node ``name``, created on first use."""
+        with self._lock:
+            return self.nodes.setdefault(name, NodeHealth(name, bus, node_id))
+
+    def node_fault(self, name: str, why: str) -> None:
+        """CANopen node ``name`` faulted (the first reason is kept)."""
+        with self._lock:
+            h = self.node(name)
+            if h.fault is None:
+                h.fault = why
+
+    @property
+    def node_faults(self) -> dict[str, str]:
+        """CANopen nodes that faulted, with the first reason."""
+        with self._lock:
+            return {n: h.fault for n, h in self.nodes.items() if h.fault}
+
     @property
     def lost_by_cause(self) -> dict[str, int]:
         """Frames known lost, each counted once, by cause.
@@ -257,8 +314,10 @@ class LinkHealth:
             return {n: b.stopped for n, b in self.buses.items() if b.stopped}
 
     def snapshot(self) -> dict[str, Any]:
-        """A JSON-able copy of every count (ids as ``0x...`` strings)."""
+        """A JSON-able copy of every count (ids as ``0x...`` strings); ``canopen`` where the
+        buses have CANopen nodes."""
         with self._lock:
+            nodes = {"canopen": {n: h.as_dict() for n, h in self.nodes.items()}}
             return {
                 "buses": {n: b.as_dict() for n, b in self.buses.items()},
                 "messages": dict(self.messages),
@@ -275,4 +334,5 @@ class LinkHealth:
                 "samples_lost": self.samples_lost,
                 "frames_lost": self.frames_lost,
                 "lost_by_cause": self.lost_by_cause,
+                **(nodes if self.nodes else {}),
             }

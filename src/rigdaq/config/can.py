@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from rigdaq.bus.codec import BlockDecoder
+from rigdaq.bus.pdo import CanopenNode
 from rigdaq.bus.pipeline import CellInput
 
 #: The sample-counter signal of a device message whose bus names no other (``counters``).
@@ -25,6 +26,8 @@ class BusConfig:
     (``framing: {MESSAGE: {sync: SYNC}}``), ``timed`` the counter-less messages placed on the
     sample clock by timestamp (``framing: {MESSAGE: time}``); ``produce_sync`` the SYNC message
     rigdaq sends at the sample rate (``produce_sync: SYNC``; empty: another node sends it);
+    ``canopen`` the CANopen nodes on the bus (``canopen: {nodes: ...}``; their TPDOs are
+    messages of ``decoder``, see :mod:`rigdaq.config.canopen`);
     ``decoder`` is the DBC loaded and compiled once by the rig loader (see :meth:`codec`).
     """
 
@@ -39,6 +42,7 @@ class BusConfig:
     syncs: tuple[tuple[str, str], ...] = ()
     timed: tuple[str, ...] = ()
     produce_sync: str = ""
+    canopen: tuple[CanopenNode, ...] = ()
 
     def codec(self) -> BlockDecoder:
         """The bus's compiled DBC: the one the rig loader carried, else compiled once per file."""

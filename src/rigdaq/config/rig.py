@@ -17,6 +17,7 @@ from rigdaq.bus.pipeline import CELL_UNITS, CellInput, cell_input
 from rigdaq.config._reader import Node, check_name, file_hash, load_yaml
 from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
+from rigdaq.config.canopen import canopen_bus, canopen_channels
 from rigdaq.config.matrix import load_matrix
 from rigdaq.errors import ConfigError, GeometryError
 from rigdaq.loadcell.bridge import BRIDGE_TYPES
@@ -236,12 +237,13 @@ def _can(n: Node, base: Path) -> CanConfig:
     for name in buses_node.data:
         check_name(n.file, buses_node.key(str(name)), name, "bus name")
         b = buses_node.node(str(name))
-        b.only("interface", "channel", "bitrate", "fd", "dbc", "framing", "produce_sync")
+        b.only("interface", "channel", "bitrate", "fd", "dbc", "framing", "produce_sync", "canopen")
         dbc = b.existing_file("dbc", base, "DBC file")
         if dbc is None:
             raise b.error("dbc", "a DBC file")
         bitrate = b.quantity("bitrate", "bitrate", positive=True)
         counters, syncs, timed = _framing(b)
+        nodes, pdo_decoder, pdo_syncs = canopen_bus(b, base, dbc)
         buses.append(
             BusConfig(
                 name=str(name),
@@ -251,10 +253,11 @@ def _can(n: Node, base: Path) -> CanConfig:
                 fd=b.flag("fd", False),
                 dbc=dbc,
                 counters=tuple(counters),
-                decoder=BlockDecoder.cached(dbc),
-                syncs=tuple(syncs),
+                decoder=pdo_decoder or BlockDecoder.cached(dbc),
+                syncs=tuple(syncs + pdo_syncs),
                 timed=tuple(timed),
                 produce_sync=b.text("produce_sync", default=""),
+                canopen=nodes,
             )
         )
     if not buses:
@@ -275,6 +278,7 @@ def _can(n: Node, base: Path) -> CanConfig:
         if c.has("scale"):
             source = dataclasses.replace(source, input=_two_point(c.node("scale")))
         channels.append(source)
+    channels = canopen_channels(n.file, buses, channels)
     sp = n.node("setpoint")
     sp.only("bus", "message", "rate")
     return CanConfig(

@@ -232,7 +232,7 @@ class SimLoop:
                 dbc=bus_cfg.dbc,
                 sample_rate=cfg.sample_rate,
                 faults=faults,
-                amplifiers=amplifier_twin(rig),
+                amplifiers=amplifier_twin(rig, cfg),
             )
             # stepped: frames arrive at the machine's pace, not the sample clock's
             acquisition.setdefault("arrival_hints", False)
@@ -277,6 +277,9 @@ class SimLoop:
         acq = getattr(self, "acquisition", None)
         if acq is not None:
             acq.stop()
+        sim = getattr(self, "rig", None)
+        if sim is not None:
+            sim.close()
         buses, self._buses = self._buses, []
         for b in buses:
             b.shutdown()

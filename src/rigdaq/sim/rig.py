@@ -36,9 +36,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.bus.codec import BlockDecoder
+from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.actuator import ActuatorNode, Servo
 from rigdaq.sim.amplifier import BridgeAmplifier
+from rigdaq.sim.canopen_node import CanopenAmplifiers
 from rigdaq.sim.faults import Fault, FaultInjector, FaultLog
 from rigdaq.sim.hangers import HangerContacts
 from rigdaq.sim.plant import LeafSpringPlant
@@ -123,9 +125,10 @@ class VirtualRig:
         Real-time mode computes and sends the samples of this period [s] together (default
         10 ms: five samples at 500 Hz), since encoding costs per block more than per sample.
         Setpoints are still taken sample by sample; the watchdogs' 50 ms is far longer.
-    amplifiers : MappedAmplifiers, optional
+    amplifiers : MappedAmplifiers or CanopenAmplifiers, optional
         The amplifier twin of a rig whose cells are not on the default BRIDGE frames
-        (:mod:`rigdaq.sim.twins`; :meth:`from_rig` chooses it from the rig file).
+        (:mod:`rigdaq.sim.twins`, :mod:`rigdaq.sim.canopen_node`; :meth:`from_rig` chooses it
+        from the rig file); :meth:`close` closes a CANopen twin.
     """
 
     def __init__(
@@ -140,7 +143,7 @@ class VirtualRig:
         keep: int = 2048,
         own_bus: bool = False,
         block_period: float = 0.01,
-        amplifiers: MappedAmplifiers | None = None,
+        amplifiers: MappedAmplifiers | CanopenAmplifiers | None = None,
     ) -> None:
         if not sample_rate > 0:
             raise ValueError(f"sample_rate must be > 0 Hz, got {sample_rate}")
@@ -394,10 +397,13 @@ class VirtualRig:
             self.error = exc
 
     def close(self) -> None:
-        """Stop real time and, if the rig owns its bus, shut it down (idempotent)."""
+        """Stop real time, close a CANopen twin and, if the rig owns its bus, shut it down
+        (idempotent)."""
         try:
             self.stop()
         finally:
+            if isinstance(self.amplifiers, CanopenAmplifiers):
+                self.amplifiers.close()
             if self._own_bus:
                 self._own_bus = False
                 self.bus.shutdown()
@@ -429,15 +435,21 @@ def _default_amplifiers(rig: Rig) -> bool:
     return True
 
 
-def amplifier_twin(rig: Rig) -> MappedAmplifiers | None:
-    """The amplifier twin of a rig file's channel map (any DBC, unit and framing), or None
-    where its cells are on the default BRIDGE frames (:class:`BridgeAmplifier` serves them)."""
+def amplifier_twin(
+    rig: Rig, config: CanConfig | None = None
+) -> MappedAmplifiers | CanopenAmplifiers | None:
+    """The amplifier twin of a rig file's channel map (any DBC, unit and framing; CANopen
+    nodes on ``config``, the rig's CAN section by default), or None where its cells are on the
+    default BRIDGE frames (:class:`BridgeAmplifier` serves them)."""
     from typing import cast
 
     from rigdaq.loadcell.bridge import BridgeType
 
-    if _default_amplifiers(rig):
-        return None
     amp = rig.amplifier
     bridge = cast("BridgeType", amp.bridge)
+    cfg = rig.can if config is None else config
+    if any(b.canopen for b in cfg.buses):
+        return CanopenAmplifiers(cfg, rig.cells, amp.gauge_factor, amp.poisson, bridge)
+    if _default_amplifiers(rig):
+        return None
     return MappedAmplifiers(rig.can, rig.cells, amp.gauge_factor, amp.poisson, bridge)

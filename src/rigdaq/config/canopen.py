@@ -1,0 +1,139 @@
+"""The CANopen part of a rig file's bus: nodes described by their EDS, their TPDOs as messages.
+
+```yaml
+can:
+  buses:
+    rig:
+      dbc: canopen-actuator.dbc        # the other frames of the bus (actuator, setpoint)
+      canopen:
+        nodes:
+          AMP1: {id: 1, eds: amp404.eds, heartbeat: 100 ms, heartbeat_timeout: 1 s}
+          AMP2: {id: 2, eds: amp404.eds, mapping: write}
+  channels:
+    L1: {bus: rig, message: AMP1, signal: AI_Input_PV_1}   # a node and a mapped object
+```
+
+Each node's TPDO mapping is read from its EDS (:func:`rigdaq.bus.pdo.read_eds`); its enabled
+TPDOs become messages ``NODE_TPDOn`` of the bus's decoder, framed by the SYNC (the DBC's
+message with the SYNC COB-ID, else a message ``SYNC`` added), so they are decoded and aligned
+like DBC messages. A channel names the node as its ``message`` and the mapped object's name as
+its ``signal``; it is bound to the TPDO carrying that object, which must be synchronous
+(transmission type 1: sent after every SYNC).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+from rigdaq.bus.codec import BlockDecoder
+from rigdaq.bus.dbc import load_dbc
+from rigdaq.bus.pdo import CanopenNode, pdo_messages, read_eds, service_messages, with_pdos
+from rigdaq.config._reader import Node, check_name
+from rigdaq.config.can import BusConfig, ChannelSource
+from rigdaq.errors import ConfigError
+
+__all__ = ["MAPPING_MODES", "canopen_bus", "canopen_channels"]
+
+#: ``mapping: read`` (the node's TPDO mapping, read by SDO, must equal the EDS's) or ``write``
+#: (the EDS's mapping is written to the node by SDO at start, then read back).
+MAPPING_MODES = ("read", "write")
+
+
+def _node(n: Node, name: str, base: Path) -> CanopenNode:
+    n.only("id", "eds", "mapping", "heartbeat", "heartbeat_timeout")
+    node_id = n.integer("id")
+    if not 1 <= node_id <= 127:
+        raise n.error("id", "a CANopen node id 1..127")
+    eds = n.existing_file("eds", base, "EDS file")
+    if eds is None:
+        raise n.error("eds", "an EDS file describing the node")
+    tpdos, sync = read_eds(eds, node_id)
+    heartbeat = n.quantity("heartbeat", "time", default=0.1, positive=True)
+    timeout = n.quantity("heartbeat_timeout", "time", default=max(1.0, 3 * heartbeat))
+    if timeout <= heartbeat:
+        raise n.error("heartbeat_timeout", f"a time longer than the heartbeat ({heartbeat:g} s)")
+    return CanopenNode(
+        name=name,
+        node_id=node_id,
+        eds=eds,
+        tpdos=tpdos,
+        mapping=n.text("mapping", default="read", choices=MAPPING_MODES),
+        heartbeat=heartbeat,
+        heartbeat_timeout=timeout,
+        sync_cob_id=sync,
+    )
+
+
+def canopen_bus(
+    b: Node, base: Path, dbc: Path
+) -> tuple[tuple[CanopenNode, ...], BlockDecoder | None, list[tuple[str, str]]]:
+    """The CANopen nodes of bus node ``b`` (key ``canopen``), the bus's decoder with their
+    TPDO messages added to DBC ``dbc``, and the (TPDO message, SYNC message) framing pairs of
+    their synchronous TPDOs; ``((), None, [])`` for a bus without CANopen nodes."""
+    if not b.has("canopen"):
+        return (), None, []
+    co = b.node("canopen")
+    co.only("nodes")
+    nodes_node = co.node("nodes")
+    nodes: list[CanopenNode] = []
+    for name in nodes_node.data:
+        check_name(b.file, nodes_node.key(str(name)), name, "CANopen node name")
+        node = _node(nodes_node.node(str(name)), str(name), base)
+        if any(o.node_id == node.node_id for o in nodes):
+            raise nodes_node.node(str(name)).error("id", "a node id no other node of the bus has")
+        if nodes and node.sync_cob_id != nodes[0].sync_cob_id:
+            raise ConfigError(
+                node.eds,
+                "0x1005",
+                hex(node.sync_cob_id),
+                f"the SYNC COB-ID of node {nodes[0].name}",
+            )
+        nodes.append(node)
+    if not nodes:
+        raise co.error("nodes", "at least one CANopen node")
+    messages = [
+        m
+        for n in nodes
+        for m in (*pdo_messages(n.name, n.tpdos, str(n.eds)), *service_messages(n.name, n.node_id))
+    ]
+    db, sync = with_pdos(load_dbc(dbc), messages, nodes[0].sync_cob_id)
+    syncs = [
+        (n.message(t.number), sync)
+        for n in nodes
+        for t in n.tpdos
+        if t.enabled and t.trans_type == 1
+    ]
+    return tuple(nodes), BlockDecoder(db), syncs
+
+
+def canopen_channels(
+    file: Path, buses: list[BusConfig], channels: list[ChannelSource]
+) -> list[ChannelSource]:
+    """The channels with each one naming a CANopen node bound to the TPDO message carrying
+    its object (ConfigError where no enabled TPDO maps it, or that TPDO is not synchronous)."""
+    nodes = {(b.name, n.name): n for b in buses for n in b.canopen}
+    out = []
+    for c in channels:
+        node = nodes.get((c.bus, c.message))
+        if node is None:
+            out.append(c)
+            continue
+        key = f"can.channels.{c.name}.signal"
+        mapped = [(t, e) for t in node.tpdos if t.enabled for e in t.entries]
+        found = [t for t, e in mapped if e.name == c.signal]
+        if not found:
+            names = ", ".join(e.name for _, e in mapped) or "none"
+            raise ConfigError(
+                file, key, c.signal, f"an object mapped in a TPDO of node {node.name} ({names})"
+            )
+        tpdo = found[0]
+        if tpdo.trans_type != 1:
+            raise ConfigError(
+                file,
+                key,
+                f"{c.signal} in {tpdo.describe()} of {node.eds.name}",
+                "a TPDO of transmission type 1 (synchronous, sent after every SYNC)",
+            )
+        out.append(dataclasses.replace(c, message=node.message(tpdo.number)))
+    return out
