@@ -13,6 +13,7 @@ message and acquisition, alignment and recording do not change.
 
 from __future__ import annotations
 
+import configparser
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -122,10 +123,19 @@ def read_eds(eds: Path, node_id: int) -> tuple[tuple[Tpdo, ...], int]:
     import canopen
 
     try:
+        sections = configparser.RawConfigParser(strict=False)
+        sections.read(eds, encoding="latin-1")
+    except (OSError, configparser.Error) as exc:
+        raise ConfigError(eds, "", f"{type(exc).__name__}: {exc}", "a readable EDS file") from exc
+    if not sections.has_section("DeviceInfo"):
+        raise ConfigError(
+            eds, "DeviceInfo", "missing", "an EDS file with its [DeviceInfo] (CiA 306)"
+        )
+    try:
         network = canopen.Network()
         node = network.add_node(node_id, str(eds))
         node.tpdo.read(from_od=True)
-    except (OSError, ValueError, KeyError, TypeError) as exc:
+    except (OSError, ValueError, KeyError, TypeError, configparser.Error) as exc:
         raise ConfigError(eds, "", f"{type(exc).__name__}: {exc}", "a readable EDS file") from exc
     sync = SYNC_COB_ID
     if 0x1005 in node.object_dictionary:

@@ -150,6 +150,7 @@ def rig_limits(
     stroke: tuple[float, float],
     tracking_error: float,
     max_loss_rate: float = 0.01,
+    nodes: tuple[str, ...] = (),
 ) -> tuple[Limit, ...]:
     """The live limits of a characterisation run, graded as servo controllers grade them.
 
@@ -158,7 +159,8 @@ def rig_limits(
     90 %, hold at the limit (the servo is not following; freeze and let it catch up). Actuator
     interlock open or tripped: stop. Link loss rate above ``max_loss_rate``: stop. A bus-off
     (the acquisition reopens the bus where the interface allows): indicate; a bus that cannot be
-    reopened ends the run as ``fail``.
+    reopened ends the run as ``fail``. A CANopen node of ``nodes`` that faults (an EMCY, its
+    heartbeat lost, leaving OPERATIONAL; channel ``canopen.NODE``): stop, as a link loss.
     """
     out: list[Limit] = []
     for c in cells:
@@ -173,4 +175,5 @@ def rig_limits(
     out.append(Limit("link loss", "loss_rate", -1.0, max_loss_rate, Action.STOP))
     # a bus-off the acquisition recovered from is reported; the frames it cost count as loss
     out.append(Limit("bus-off", "bus_off", -0.5, 0.5, Action.INDICATE))
+    out += [Limit(f"CANopen node {n}", f"canopen.{n}", -0.5, 0.5, Action.STOP) for n in nodes]
     return tuple(out)

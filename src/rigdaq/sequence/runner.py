@@ -111,6 +111,8 @@ class Runner:
         hold_timeout: float = HOLD_TIMEOUT,
     ) -> None:
         self.rig, self.sequence, self.driver = rig, sequence, driver
+        self._nodes = tuple(n.name for b in rig.can.buses for n in b.canopen)
+        self._node_faults: dict[str, str] = {}
         self.rate = rig.can.setpoint.rate
         self.plan = build_plan(sequence, self.rate, library)
         check_plan(self.plan, rig.limits)
@@ -128,6 +130,7 @@ class Runner:
                 rig.limits.spring_force,
                 rig.limits.stroke,
                 rig.limits.tracking_error,
+                nodes=self._nodes,
             )
         )
         self.progress = progress
@@ -170,7 +173,25 @@ class Runner:
         lost, bus_off = self._link_news()
         ch["loss_rate"] = np.full(disp.size, lost / max(1, disp.size))
         ch["bus_off"] = np.full(disp.size, float(bus_off))
+        if self._nodes:
+            faults = self._canopen_news()
+            for node in self._nodes:
+                ch[f"canopen.{node}"] = np.full(disp.size, float(node in faults))
         return ch
+
+    def _canopen_news(self) -> dict[str, str]:
+        """The CANopen nodes faulted so far; each new fault recorded as an event."""
+        nodes = self._health().get("canopen", {})
+        for name, node in nodes.items():
+            if node.get("fault") and name not in self._node_faults:
+                self._node_faults[name] = node["fault"]
+                self.recording.event(
+                    "canopen",
+                    f"CANopen node {name}: {node['fault']}",
+                    node=name,
+                    fault=node["fault"],
+                )
+        return self._node_faults
 
     def _link_news(self) -> tuple[int, int]:
         """Samples lost or incomplete, and bus-off events, since the last block."""
@@ -259,7 +280,8 @@ class Runner:
                 i += part.size
                 self._t_run += part.size / self.rate
             if action is Action.STOP:
-                raise _Stop(self.monitor.reason())
+                faults = [f"CANopen node {n}: {why}" for n, why in self._node_faults.items()]
+                raise _Stop("; ".join([self.monitor.reason(), *faults]))
             self._show(step, i / self.rate)
         self.recording.check()
 
