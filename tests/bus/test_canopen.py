@@ -8,7 +8,6 @@ from __future__ import annotations
 import functools
 import itertools
 import time
-from pathlib import Path
 
 import canopen
 import numpy as np
@@ -24,31 +23,9 @@ from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.canopen_node import SimulatedNode, pattern
 from rigdaq.sim.loopback import on_channel
 
-ROOT = Path(__file__).resolve().parents[2]
-RIG = ROOT / "rigs" / "amp-canopen.yaml"
-EDS = ROOT / "rigs" / "amp404.eds"
+from ..canopen_rig import EDS, FAST_HEARTBEAT, RIG, ROOT, write_rig
+
 _ids = itertools.count()
-
-
-def rig_text(**replace: str) -> str:
-    """rigs/amp-canopen.yaml with absolute paths and ``replace`` applied (old -> new)."""
-    text = RIG.read_text()
-    for old, new in {
-        "simulation: sim/": f"simulation: {ROOT}/rigs/sim/",
-        "calibration_dir: ../calibration": f"calibration_dir: {ROOT}/calibration",
-        "dbc: amp-canopen.dbc": f"dbc: {ROOT}/rigs/amp-canopen.dbc",
-        "eds: amp404.eds": f"eds: {ROOT}/rigs/amp404.eds",
-        **replace,
-    }.items():
-        assert old in text, old
-        text = text.replace(old, new)
-    return text
-
-
-def write_rig(tmp_path: Path, **replace: str):
-    path = tmp_path / "rig.yaml"
-    path.write_text(rig_text(**replace))
-    return load_rig(path)
 
 
 @pytest.fixture
@@ -212,14 +189,7 @@ def wait_for(condition, timeout: float = 5.0) -> None:
 
 
 def test_emcy_and_heartbeat_loss_reach_link_health(tmp_path, channel) -> None:
-    rig = write_rig(
-        tmp_path,
-        **{
-            "heartbeat: 100 ms, heartbeat_timeout: 1 s}\n": (
-                "heartbeat: 50 ms, heartbeat_timeout: 0.3 s}\n"
-            )
-        },
-    )
+    rig = write_rig(tmp_path, **FAST_HEARTBEAT)
     cfg = on_channel(rig.can, "virtual", channel)
     nodes = nodes_on(cfg)
     try:

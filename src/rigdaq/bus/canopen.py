@@ -20,13 +20,14 @@ nodes' heartbeat, EMCY and SDO responses, so canopen's receive thread never sees
 
 from __future__ import annotations
 
+import functools
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
 
 import can
 import canopen
+from can.typechecking import CanFilter
 from canopen.emcy import EmcyError
 from canopen.nmt import NMT_STATES, NmtError
 
@@ -43,9 +44,9 @@ _OPERATIONAL = 5
 _ERRORS = (canopen.SdoAbortedError, canopen.SdoCommunicationError, NmtError, can.CanError)
 
 
-def _filters(nodes: tuple[CanopenNode, ...]) -> list[dict[str, Any]]:
+def _filters(nodes: tuple[CanopenNode, ...]) -> list[CanFilter]:
     ids = [base + n.node_id for n in nodes for base in (0x080, 0x580, 0x700)]
-    return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids]
+    return [CanFilter(can_id=i, can_mask=0x7FF, extended=False) for i in ids]
 
 
 class CanopenMaster:
@@ -100,8 +101,8 @@ class CanopenMaster:
         self.network.add_node(node)
         self.nodes[n.name] = node
         h = self.health.node(n.name)
-        node.nmt.add_heartbeat_callback(lambda state, h=h: self._on_heartbeat(h, state))
-        node.emcy.add_callback(lambda e, h=h: self._on_emcy(h, e))
+        node.nmt.add_heartbeat_callback(functools.partial(self._on_heartbeat, h))
+        node.emcy.add_callback(functools.partial(self._on_emcy, h))
         try:
             node.nmt.state = "PRE-OPERATIONAL"
             if n.mapping == "write":

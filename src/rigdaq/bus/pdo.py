@@ -138,8 +138,8 @@ def read_eds(eds: Path, node_id: int) -> tuple[tuple[Tpdo, ...], int]:
     except (OSError, ValueError, KeyError, TypeError, configparser.Error) as exc:
         raise ConfigError(eds, "", f"{type(exc).__name__}: {exc}", "a readable EDS file") from exc
     sync = SYNC_COB_ID
-    if 0x1005 in node.object_dictionary:
-        obj = node.object_dictionary[0x1005]
+    obj = node.object_dictionary.get(0x1005)
+    if isinstance(obj, canopen.objectdictionary.ODVariable):
         value = obj.value if obj.value is not None else obj.default
         sync = int(value) & 0x7FF if value is not None else SYNC_COB_ID
     return tpdos_of(node.tpdo), sync

@@ -27,11 +27,13 @@ import can
 import canopen
 import cantools
 import numpy as np
+from can.typechecking import CanFilter
 from numpy.typing import NDArray
 
 from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.pdo import CanopenNode, pdo_messages, tpdos_of
+from rigdaq.bus.pipeline import CellInput
 from rigdaq.config.can import CanConfig
 from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
 
@@ -55,7 +57,8 @@ class SimulatedNode:
         self.spec = spec
         self.local = canopen.LocalNode(spec.node_id, str(spec.eds))
         ids = [0x000, 0x600 + spec.node_id, spec.sync_cob_id]
-        bus.set_filters([{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in ids])
+        bus.set_filters([CanFilter(can_id=i, can_mask=0x7FF, extended=False) for i in ids])
+        self.bus = bus
         self.network = canopen.Network(bus)
         self.network.add_node(self.local)
         self.network.connect()
@@ -130,7 +133,7 @@ class SimulatedNode:
         one = {k: np.array([v]) for k, v in self._values(n).items()}
         for frames in self.frames(one, 1):
             with self.network.send_lock:
-                self.network.bus.send(frames[0])
+                self.bus.send(frames[0])
 
     def close(self) -> None:
         """Heartbeat stopped, bus shut down (idempotent)."""
@@ -142,13 +145,15 @@ class SimulatedNode:
 
 @dataclass(frozen=True)
 class NodeFault:
-    """At ``sample``, node ``node`` sends an EMCY (``kind="emcy"``, with ``code``) or stops its
-    heartbeat (``kind="heartbeat"``)."""
+    """At ``sample``, node ``node`` sends an EMCY (``kind="emcy"``, with ``code``), stops its
+    heartbeat (``kind="heartbeat"``) or misses ``count`` SYNCs (``kind="sync"``: no TPDOs for
+    samples ``sample`` .. ``sample + count - 1``)."""
 
     node: str
     sample: int
     kind: str = "emcy"
     code: int = EMCY_HARDWARE
+    count: int = 1
 
 
 class CanopenAmplifiers:
@@ -186,7 +191,7 @@ class CanopenAmplifiers:
             n.message(t.number): n.name for b in config.buses for n in b.canopen for t in n.tpdos
         }
         # per node: (signal, cell index, input) of its cells
-        self.cells: dict[str, list[tuple[str, int, object]]] = {}
+        self.cells: dict[str, list[tuple[str, int, CellInput]]] = {}
         try:
             for b in config.buses:
                 for spec in b.canopen:
@@ -207,7 +212,7 @@ class CanopenAmplifiers:
         self._faults.append(fault)
 
     def _fire(self, sample: NDArray[np.int64]) -> None:
-        due = [f for f in self._faults if f.sample <= int(sample[-1])]
+        due = [f for f in self._faults if f.kind != "sync" and f.sample <= int(sample[-1])]
         self._faults = [f for f in self._faults if f not in due]
         for f in due:
             node = self.nodes[f.node]
@@ -215,6 +220,14 @@ class CanopenAmplifiers:
                 node.silence()
             else:
                 node.emcy(f.code)
+
+    def _missed(self, node: str, sample: NDArray[np.int64]) -> NDArray[np.bool_]:
+        """Samples whose SYNC node ``node`` misses."""
+        out = np.zeros(sample.size, bool)
+        for f in self._faults:
+            if f.kind == "sync" and f.node == node:
+                out |= (sample >= f.sample) & (sample < f.sample + f.count)
+        return out
 
     def frames(
         self,
@@ -230,21 +243,20 @@ class CanopenAmplifiers:
         strain = strain_from_ratio(ratios, self.gauge_factor, self.poisson, bridge=self.bridge)
         si = {"ratio": ratios, "strain": strain, "force": forces}
         ts = np.zeros(n) if timestamps is None else timestamps
-        per: list[list[can.Message]] = [
-            [
-                can.Message(
-                    timestamp=float(t), arbitration_id=self.sync_id, is_extended_id=False, data=b""
-                )
-                for t in ts
-            ]
+        out = [
+            [can.Message(timestamp=float(t), arbitration_id=self.sync_id, is_extended_id=False)]
+            for t in ts
         ]
         for name, node in self.nodes.items():
             values = {
-                signal: (si[inp.quantity][:, i] - inp.offset) / inp.gain  # type: ignore[attr-defined]
+                signal: (si[inp.quantity][:, i] - inp.offset) / inp.gain
                 for signal, i, inp in self.cells.get(name, [])
             }
-            per += node.frames(values, n, timestamps)
-        return [list(f) for f in zip(*per, strict=True)]
+            missed = self._missed(name, sample)
+            for tpdo in node.frames(values, n, timestamps):
+                for i in np.flatnonzero(~missed):
+                    out[i].append(tpdo[i])
+        return out
 
     def close(self) -> None:
         """Every node's heartbeat stopped and bus shut down (idempotent)."""
