@@ -18,8 +18,8 @@ with the known values of :func:`pattern`.
 from __future__ import annotations
 
 import argparse
+import signal
 import threading
-import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
@@ -275,8 +275,9 @@ def _pattern_values(spec: CanopenNode) -> Callable[[int], Mapping[str, float]]:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Serve the CANopen nodes of a rig file on its bus (or ``--interface``/``--channel``)
-    with :func:`pattern` values, in real time, for ``--seconds`` (a separate process for the
-    tests on vcan0). Prints ``serving`` once the nodes are up."""
+    with :func:`pattern` values, in real time, for ``--seconds`` or until SIGTERM (a separate
+    process for the tests on vcan0). Prints ``serving NODE, ...`` once the nodes are up, and
+    each node's NMT state and SYNC count at the end."""
     p = argparse.ArgumentParser(prog="python -m rigdaq.sim.canopen_node", description=main.__doc__)
     p.add_argument("rig", help="rig file with CANopen nodes, e.g. rigs/amp-canopen.yaml")
     p.add_argument("--interface", help="python-can interface (default: the rig file's)")
@@ -296,8 +297,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             for spec in b.canopen:
                 nodes.append(SimulatedNode(spec, open_bus(b)))
                 nodes[-1].serve(_pattern_values(spec))
+        stop = threading.Event()
+        previous = signal.signal(signal.SIGTERM, lambda *_: stop.set())
         print(f"serving {', '.join(n.spec.name for n in nodes)}", flush=True)
-        time.sleep(args.seconds)
+        stop.wait(args.seconds)
+        signal.signal(signal.SIGTERM, previous)
+        for node in nodes:
+            print(f"{node.spec.name} {node.state} after {node.syncs} SYNC", flush=True)
     finally:
         for node in nodes:
             node.close()
