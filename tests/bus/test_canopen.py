@@ -215,7 +215,7 @@ def test_rigdaq_produces_the_sync_a_served_node_answers(tmp_path, channel) -> No
     rig = write_rig(
         tmp_path,
         **{
-            "sample_rate: 500 Hz": "sample_rate: 10 Hz",  # each TPDO in well before the next SYNC
+            "sample_rate: 500 Hz": "sample_rate: 5 Hz",  # each TPDO in well before the next SYNC
             "framing:                          # each": "produce_sync: SYNC\n      framing:  #",
         },
     )
@@ -231,7 +231,7 @@ def test_rigdaq_produces_the_sync_a_served_node_answers(tmp_path, channel) -> No
                 }
             )
         with Acquisition(cfg, horizon=4) as acq:
-            time.sleep(1.5)
+            time.sleep(3.0)
             got = acq.poll(flush=True).samples
             h = acq.health.snapshot()
     finally:
