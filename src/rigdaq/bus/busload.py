@@ -80,15 +80,14 @@ def rig_bus_loads(config: CanConfig) -> dict[str, BusLoad]:
     """Worst-case load of every bus of a CAN section.
 
     Each DBC message feeding a channel is sent once per sample (``sample_rate``); the setpoint
-    message at the setpoint rate. Lengths and id types come from the DBC.
+    message at the setpoint rate. Lengths and id types come from the bus's decoder (its DBC,
+    and the TPDO messages of its CANopen nodes).
     """
-    from rigdaq.bus.codec import load_dbc
-
     frames: dict[str, dict[str, tuple[float, int, bool, bool]]] = {b.name: {} for b in config.buses}
     sources = [(c.bus, c.message, config.sample_rate) for c in config.channels]
     sources.append((config.setpoint.bus, config.setpoint.message, config.setpoint.rate))
     for bus, message, rate in sources:
-        msg = load_dbc(config.bus(bus).dbc).get_message_by_name(message)
+        msg = config.bus(bus).codec().db.get_message_by_name(message)
         fd = bool(msg.is_fd) or config.bus(bus).fd
         frames[bus][message] = (rate, msg.length, bool(msg.is_extended_frame), fd)
     return {b.name: _load(b.name, b.bitrate, frames[b.name].values()) for b in config.buses}

@@ -63,6 +63,12 @@ def summary(rig: Rig) -> str:
             f"{' FD' if b.fd else ''}, DBC {b.dbc.name}; load {load.frames_per_second:.0f} "
             f"frames/s, worst case {100 * load.load:.1f} % (limit {100 * MAX_LOAD:.0f} %)"
         )
+        lines += [
+            f"  CANopen node {n.name}: id {n.node_id}, EDS {n.eds.name}, mapping {n.mapping}, "
+            f"heartbeat {n.heartbeat * 1e3:g} ms (lost after {n.heartbeat_timeout:g} s); "
+            + "; ".join(t.describe() for t in n.tpdos)
+            for n in b.canopen
+        ]
     lines.append(f"sample rate {rig.can.sample_rate:g} Hz, setpoints {rig.can.setpoint.rate:g} Hz")
     return "\n".join(lines)
 
