@@ -60,15 +60,20 @@ def _wait_for(out: list[str], text: str, proc: subprocess.Popen[str], hang: floa
         time.sleep(0.05)
 
 
-def served_in_another_process(base: Path, interface: str, channel: str, hang: float) -> None:
+def served_in_another_process(
+    base: Path, interface: str, channel: str, hang: float, rate: int = 2
+) -> None:
     """The two nodes of rigs/amp-canopen.yaml served in another process (``python -m
-    rigdaq.sim.canopen_node``) on ``interface``/``channel`` at 10 Hz, rigdaq producing the SYNC:
-    their mapping read by SDO, NMT start, the decoded values :func:`pattern` of each sample
-    number, NMT stop. ``hang`` [s] bounds the waits (the imports of a process in the VM)."""
+    rigdaq.sim.canopen_node``) on ``interface``/``channel`` at ``rate`` [Hz], rigdaq producing
+    the SYNC: their mapping read by SDO, NMT start, 12 samples decoded to the values
+    :func:`pattern` of each sample number, NMT stop. ``hang`` [s] bounds the waits (the imports
+    of a process in the VM). The node process answers a SYNC in about 1 ms on the host, 60-80 ms
+    in the VM, two nodes in one process: 2 Hz leaves each TPDO time to arrive before the next
+    SYNC there."""
     rig = write_rig(
         base,
         **{
-            "sample_rate: 500 Hz": "sample_rate: 10 Hz",
+            "sample_rate: 500 Hz": f"sample_rate: {rate} Hz",
             "heartbeat_timeout: 1 s}\n": "heartbeat_timeout: 5 s}\n",  # a slow VM's CPU
             "framing:                          # each": "produce_sync: SYNC\n      framing:  #",
         },
@@ -83,7 +88,7 @@ def served_in_another_process(base: Path, interface: str, channel: str, hang: fl
     try:
         _wait_for(out, "serving AMP1, AMP2", proc, hang)
         with Acquisition(cfg, horizon=4) as acq:
-            time.sleep(4.0)
+            time.sleep(14.0 / rate)
             got = acq.poll(flush=True).samples
             h = acq.health.snapshot()
         time.sleep(1.0)  # the NMT stop reaches the nodes
@@ -96,7 +101,7 @@ def served_in_another_process(base: Path, interface: str, channel: str, hang: fl
     assert h["canopen"]["AMP2"]["tpdos"][0] == "TPDO1 0x182 type 1 [0x9130sub1:32, 0x9130sub2:32]"
     assert h["canopen"]["AMP1"]["fault"] is None and h["canopen"]["AMP2"]["fault"] is None
     s = got.sample
-    assert s.size >= 10 and np.array_equal(s, np.arange(s[0], s[0] + s.size)), s
+    assert s.size >= 12 and np.array_equal(s, np.arange(s[0], s[0] + s.size)), s
     for cell, (node_id, sub) in {"L1": (1, 1), "L6": (1, 6), "L7": (2, 1), "L13": (2, 6)}.items():
         expected = np.array([pattern(node_id, sub, int(n)) for n in s]) * 1e-6
         assert np.allclose(got.values[cell], expected, rtol=0, atol=1e-9), cell

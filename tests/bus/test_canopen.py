@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import threading
 import time
 
 import canopen
@@ -20,7 +21,7 @@ from rigdaq.bus.open import open_bus
 from rigdaq.bus.pdo import read_eds
 from rigdaq.config import load_rig
 from rigdaq.errors import BusError, ConfigError
-from rigdaq.sim.canopen_node import SimulatedNode, pattern
+from rigdaq.sim.canopen_node import SimulatedNode, main, pattern
 from rigdaq.sim.loopback import on_channel
 
 from ..canopen_rig import EDS, FAST_HEARTBEAT, RIG, ROOT, write_rig
@@ -245,3 +246,33 @@ def test_rigdaq_produces_the_sync_a_served_node_answers(tmp_path, channel) -> No
         assert np.allclose(got.values[cell], expected, rtol=0, atol=1e-9)
     assert h["messages"]["SYNC"] >= s.size and h["duplicate_frames"] == {}
     assert h["missing_frames"].get("rig/AMP1_TPDO1", 0) == 0
+
+
+def test_the_node_server_program_serves_and_ends_pre_operational(tmp_path, channel, capsys) -> None:
+    rig = write_rig(
+        tmp_path,
+        **{
+            "sample_rate: 500 Hz": "sample_rate: 5 Hz",
+            "framing:                          # each": "produce_sync: SYNC\n      framing:  #",
+        },
+    )
+    cfg = on_channel(rig.can, "virtual", channel)
+    got: dict[str, object] = {}
+
+    def acquire() -> None:
+        time.sleep(0.5)  # the nodes boot first
+        with Acquisition(cfg, horizon=4) as acq:
+            time.sleep(2.0)
+            got["samples"] = acq.poll(flush=True).samples
+
+    thread = threading.Thread(target=acquire)
+    thread.start()
+    argv = [str(tmp_path / "rig.yaml"), "--interface", "virtual", "--channel", channel]
+    assert main([*argv, "--seconds", "3.5"]) == 0
+    thread.join()
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == "serving AMP1, AMP2"
+    assert out[1].startswith("AMP1 PRE-OPERATIONAL after ") and out[1].endswith(" SYNC")
+    s = got["samples"]
+    assert s.sample.size >= 5
+    assert np.allclose(s.values["L13"], [pattern(2, 6, int(n)) * 1e-6 for n in s.sample])

@@ -3,8 +3,8 @@ by canopen's LocalNode in a separate process (``python -m rigdaq.sim.canopen_nod
 reading their TPDO mapping by SDO, starting them by NMT, producing the SYNC and decoding their
 synchronous TPDOs; stopped by NMT at the end.
 
-At 10 Hz, the rate two Python processes hold in the emulated VM (tests/socketcan/
-test_contract_vcan.py), with the heartbeat timeout widened to 5 s for its slow CPU.
+At 2 Hz (the node process answers a SYNC in 60-80 ms of the emulated VM's CPU per node), with
+the heartbeat timeout widened to 5 s for its slow CPU; about 7 s of SYNCs after the imports.
 """
 
 from __future__ import annotations
