@@ -9,6 +9,8 @@ import pytest
 
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
+from rigdaq.record.hdf5 import read_run_file
+from rigdaq.record.process import process_run
 from rigdaq.sequence.drivers import SteppedDriver
 from rigdaq.sequence.runner import Runner
 from rigdaq.sim.canopen_node import CanopenAmplifiers, NodeFault
@@ -82,3 +84,28 @@ def test_a_node_fault_stops_the_run_named(tmp_path, channel, fault, why) -> None
     assert result.link_health["canopen"][fault.node]["fault"] in result.reason
     assert any(b["limit"] == f"CANopen node {fault.node}" for b in result.breaches)
     assert result.samples < 20 * 500
+
+
+def test_a_canopen_run_is_processed_again_from_its_recording(tmp_path, channel) -> None:
+    rig = load_rig(RIG)
+    seq = tmp_path / "seq.yaml"
+    seq.write_text(SEQUENCE + "  - dwell: {duration: 1 s}\n")
+    driver = SteppedDriver(rig, channel=channel)
+    try:
+        result = Runner(rig, load_sequence(seq), driver, root=tmp_path / "rec").run()
+    finally:
+        driver.close()
+    assert result.status == "success", result.reason
+    assert result.link_health["canopen"]["AMP2"]["state"] == "OPERATIONAL"
+    # the EDS travels in the recording: the rig is rebuilt from it, the TPDOs decoded again
+    res = process_run(result.run.path)
+    live, again = read_run_file(result.run.hdf5), read_run_file(res.path)
+    assert set(live) == set(again) and res.rows == live["time"].shape[0] > 700
+    assert np.isfinite(live["cells/L13/force"]).all()
+    assert [k for k in live if not _equal(live[k], again[k])] == []
+
+
+def _equal(a: np.ndarray, b: np.ndarray) -> bool:
+    if a.dtype.names:
+        return all(_equal(a[k], b[k]) for k in a.dtype.names)
+    return bool(np.array_equal(a, b, equal_nan=a.dtype.kind == "f"))

@@ -77,6 +77,7 @@ def run_metadata(
     """The metadata records of a run (pass to ``FrameRecorder(metadata=...)`` and RunFile).
 
     Records: ``run`` (id, start), ``rig`` (name, path, sha256, yaml), ``dbc/<bus>``,
+    ``eds/<bus>/<node>`` (the EDS of each CANopen node),
     ``calibration/<cell>`` (yaml + sha256), ``matrix/<6clc>`` (a fitted 6clc matrix the rig
     uses, yaml + sha256), ``sequence`` and ``signals`` (yaml text, if
     given as text or a path), ``software`` (versions), then ``extra`` as given.
@@ -87,6 +88,8 @@ def run_metadata(
     }
     for b in rig.can.buses:
         out[f"dbc/{b.name}"] = _file_record(b.dbc)
+        for node in b.canopen:
+            out[f"eds/{b.name}/{node.name}"] = _file_record(node.eds)
     for cell, cal in sorted(rig.calibrations.items()):
         out[f"calibration/{cell}"] = {**_file_record(cal.path, "yaml"), "sha256": cal.sha256}
     for lc in rig.loadcells:
@@ -142,9 +145,10 @@ def rebuild_rig(
 ) -> Rig:
     """The rig a run was recorded with, from its embedded metadata.
 
-    The rig YAML, its DBC files and (unless ``calibration_dir`` is given) the calibrations of
-    the cells it assigns are written under ``workdir`` (which must outlive the returned rig:
-    its DBC paths point there) and loaded from there; the virtual-rig simulation file is not
+    The rig YAML, its DBC files, the EDS files of its CANopen nodes and (unless
+    ``calibration_dir`` is given) the calibrations of the cells it assigns are written under
+    ``workdir`` (which must outlive the returned rig: its DBC and EDS paths point there) and
+    loaded from there; the virtual-rig simulation file is not
     needed and dropped. Every bus, 6clc and cell name taken from the recording must be a
     :data:`~rigdaq.config._reader.NAME`, so no file is written outside ``workdir``.
 
@@ -165,6 +169,13 @@ def rebuild_rig(
         _safe_name(name, "bus")
         _write_inside(base, f"{name}.dbc", _record_text(meta, f"dbc/{name}", "text"))
         _mapping(bus, f"can.buses.{name}")["dbc"] = f"{name}.dbc"
+        if "canopen" in bus:
+            where = f"can.buses.{name}.canopen.nodes"
+            for node, spec in _mapping(_mapping(bus["canopen"], where).get("nodes"), where).items():
+                _safe_name(node, "CANopen node")
+                text = _record_text(meta, f"eds/{name}/{node}", "text")
+                _write_inside(base, f"{name}-{node}.eds", text)
+                _mapping(spec, f"{where}.{node}")["eds"] = f"{name}-{node}.eds"
     loadcells = _mapping(data.get("loadcells"), "loadcells")
     cal_dir = calibration_dir
     if cal_dir is None:
