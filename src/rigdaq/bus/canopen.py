@@ -41,7 +41,7 @@ __all__ = ["SDO_TIMEOUT", "CanopenMaster"]
 #: [s] an SDO request waits this long for the node's answer (twice, then gives up).
 SDO_TIMEOUT = 2.0
 _OPERATIONAL = 5
-_ERRORS = (canopen.SdoAbortedError, canopen.SdoCommunicationError, NmtError, can.CanError)
+_ERRORS = (canopen.SdoAbortedError, canopen.SdoCommunicationError, NmtError, can.CanError, KeyError)
 
 
 def _filters(nodes: tuple[CanopenNode, ...]) -> list[CanFilter]:

@@ -104,7 +104,9 @@ def canopen_bus(
         for t in n.tpdos
         if t.enabled and t.trans_type == 1
     ]
-    return tuple(nodes), BlockDecoder(db), syncs
+    decoder = BlockDecoder(db)
+    decoder.path = f"{dbc} + {', '.join(sorted({n.eds.name for n in nodes}))}"
+    return tuple(nodes), decoder, syncs
 
 
 def canopen_channels(
