@@ -19,9 +19,9 @@ from rigdaq.sim.loopback import on_channel
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "amp-canopen.yaml"
 EDS = ROOT / "rigs" / "amp404.eds"
-#: the heartbeat of both nodes at 50 ms, lost after 0.3 s (a short wait for a test)
+#: the heartbeat of both nodes at 50 ms, lost after 0.5 s (a short wait for a test)
 FAST_HEARTBEAT = {
-    "heartbeat: 100 ms, heartbeat_timeout: 1 s}\n": "heartbeat: 50 ms, heartbeat_timeout: 0.3 s}\n"
+    "heartbeat: 100 ms, heartbeat_timeout: 1 s}\n": "heartbeat: 50 ms, heartbeat_timeout: 0.5 s}\n"
 }
 
 

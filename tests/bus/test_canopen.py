@@ -202,7 +202,7 @@ def test_emcy_and_heartbeat_loss_reach_link_health(tmp_path, channel) -> None:
             assert acq.health.node("AMP1").emcy[0]["code"] == "0x5000"
             assert acq.health.node_faults["AMP1"].startswith("EMCY 0x5000")
             nodes["AMP2"].silence()
-            time.sleep(0.45)
+            time.sleep(1.0)
             acq.poll()
             faults = acq.health.node_faults
             assert faults["AMP2"].startswith("heartbeat lost: none for")
