@@ -83,7 +83,8 @@ def rig_bus_loads(config: CanConfig) -> dict[str, BusLoad]:
     sample (``sample_rate``); so is the SYNC frame releasing the sync-framed messages of a bus,
     whoever sends it (another node, or rigdaq with ``produce_sync``, which is counted on its bus
     even where no channel is framed by it); the setpoint message at the setpoint rate. Lengths,
-    id types and FD from the DBC (every frame of a bus configured FD is counted as an FD frame).
+    id types and FD from the bus's decoder: its DBC and the TPDO messages of its CANopen nodes
+    (every frame of a bus configured FD is counted as an FD frame).
     """
     frames: dict[str, dict[str, tuple[float, int, bool, bool]]] = {b.name: {} for b in config.buses}
     rate = config.sample_rate

@@ -46,9 +46,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.bus.codec import BlockDecoder
+from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.actuator import ActuatorNode, Servo
 from rigdaq.sim.amplifier import BridgeAmplifier
+from rigdaq.sim.canopen_node import CanopenAmplifiers
 from rigdaq.sim.faults import Fault, FaultInjector, FaultLog
 from rigdaq.sim.hangers import HangerContacts
 from rigdaq.sim.plant import LeafSpringPlant
@@ -135,7 +137,8 @@ class VirtualRig:
         Setpoints are still taken sample by sample; the watchdogs' 50 ms is far longer.
     amplifiers : AmplifierTwin, optional
         The amplifier twin of a rig whose cells are not on the default BRIDGE frames
-        (:mod:`rigdaq.sim.twins`; :meth:`from_rig` chooses it from the rig file).
+        (:mod:`rigdaq.sim.twins`, :mod:`rigdaq.sim.canopen_node`; :meth:`from_rig` chooses it
+        from the rig file); :meth:`close` closes a CANopen twin.
     clock_drift : float
         [ppm] the rig's sample period against ``1 / sample_rate`` (positive: a slow clock).
     """
@@ -457,10 +460,13 @@ class VirtualRig:
             self.error = exc
 
     def close(self) -> None:
-        """Stop real time and, if the rig owns its bus, shut it down (idempotent)."""
+        """Stop real time, close a CANopen twin and, if the rig owns its bus, shut it down
+        (idempotent)."""
         try:
             self.stop()
         finally:
+            if isinstance(self.amplifiers, CanopenAmplifiers):
+                self.amplifiers.close()
             if self._own_bus:
                 self._own_bus = False
                 self.bus.shutdown()
@@ -492,15 +498,19 @@ def _default_amplifiers(rig: Rig) -> bool:
     return True
 
 
-def amplifier_twin(rig: Rig) -> AmplifierTwin | None:
-    """The amplifier twin of a rig file's channel map (any DBC, unit and framing), or None
-    where its cells are on the default BRIDGE frames (:class:`BridgeAmplifier` serves them)."""
+def amplifier_twin(rig: Rig, config: CanConfig | None = None) -> AmplifierTwin | None:
+    """The amplifier twin of a rig file's channel map (any DBC, unit and framing; CANopen
+    nodes on ``config``, the rig's CAN section by default), or None where its cells are on the
+    default BRIDGE frames (:class:`BridgeAmplifier` serves them)."""
     from typing import cast
 
     from rigdaq.loadcell.bridge import BridgeType
 
-    if _default_amplifiers(rig):
-        return None
     amp = rig.amplifier
     bridge = cast("BridgeType", amp.bridge)
+    cfg = rig.can if config is None else config
+    if any(b.canopen for b in cfg.buses):
+        return CanopenAmplifiers(cfg, rig.cells, amp.gauge_factor, amp.poisson, bridge)
+    if _default_amplifiers(rig):
+        return None
     return MappedAmplifiers(rig.can, rig.cells, amp.gauge_factor, amp.poisson, bridge)
