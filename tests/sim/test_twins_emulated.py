@@ -79,7 +79,7 @@ def check_characterisation(result, health) -> None:
     assert counts == {"missing_frames": {}, "duplicate_frames": {}, "late_frames": {}}
     with h5py.File(result.run.hdf5) as f:
         actuator = f["actuator_force"][:]
-        spring = f["spring_force"][:]
+        spring = f["loadcell_spring_force"][:]
         x = f["displacement"][:]
         cells = np.array([f[f"cells/{c}/force"][:] for c in f["cells"]])
     ok = np.isfinite(spring)

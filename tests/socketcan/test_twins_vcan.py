@@ -80,7 +80,7 @@ def check_kinds(tmp_path, channel, interface="socketcan"):
         assert h["duplicate_frames"] == {first: 2}, (kind, h["duplicate_frames"])
         assert h["missing_frames"] == {} and h["late_frames"] == {}, (kind, h)
         with h5py.File(r.run.hdf5) as f:
-            actuator, spring = f["actuator_force"][:], f["spring_force"][:]
+            actuator, spring = f["actuator_force"][:], f["loadcell_spring_force"][:]
         ok = np.isfinite(spring)
         assert ok.mean() > 0.95 and actuator.min() < -5e3, kind
         assert np.abs(spring[ok] - actuator[ok]).max() < 0.03 * np.abs(actuator).max() + 200.0
