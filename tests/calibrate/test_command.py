@@ -105,7 +105,7 @@ def test_writes_record_then_refits_from_the_run(rig_file, tmp_path, capsys) -> N
     ("argv", "error", "message"),
     [
         (["L99", "--virtual"], CalibrationError, "unknown cell 'L99'"),
-        (["L4"], CalibrationError, "hardware rig is not available yet"),
+        (["L4", "--virtual", "--channel", "vcan0"], ConfigError, "the rig's bus only"),
         ([], ConfigError, "a cell name"),
         (["L4", "--all", "--virtual"], ConfigError, "no cells together with --all"),
     ],

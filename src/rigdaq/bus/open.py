@@ -13,6 +13,8 @@ count message would be truncated away (MSG_CTRUNC) without any error.
 
 from __future__ import annotations
 
+import contextlib
+import os
 import socket
 import struct
 from collections.abc import Iterator, Mapping
@@ -40,6 +42,7 @@ _AF_CAN = 29
 _SO_RCVBUFFORCE = 33
 _SO_MEMINFO = 55
 _SK_MEMINFO_DROPS = 8
+_IP_MULTICAST_ALL = 49  # linux/in.h
 _SOL_CAN_RAW = 101  # SOL_CAN_BASE + CAN_RAW (linux/can/raw.h)
 _CAN_RAW_FILTER = 1
 #: Receive buffer asked for on SocketCAN [bytes]; the kernel doubles it and caps SO_RCVBUF at
@@ -59,11 +62,33 @@ def open_bus(cfg: BusConfig, **kwargs: Any) -> can.BusABC:
     """
     args: dict[str, Any] = {"bitrate": cfg.bitrate, "fd": cfg.fd, **kwargs}
     try:
-        return can.Bus(channel=cfg.channel, interface=cfg.interface, ignore_config=True, **args)
+        bus = can.Bus(channel=cfg.channel, interface=cfg.interface, ignore_config=True, **args)
     except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
         raise BusError(
             f"cannot open bus {cfg.name!r} ({cfg.interface}:{cfg.channel}): {exc}"
         ) from exc
+    if cfg.interface == "udp_multicast":
+        own_group_only(bus)
+    return bus
+
+
+def own_group_only(bus: can.BusABC) -> None:
+    """A ``udp_multicast`` bus receives only its own group.
+
+    python-can binds every such bus to the same port on any address, and Linux then delivers
+    to it the datagrams of every group any socket of the machine has joined on that port
+    (``IP_MULTICAST_ALL``, on by default): two rigs on two groups would hear each other's
+    frames. Clearing the option (Linux only; elsewhere nothing changes) keeps them apart.
+    """
+    option = getattr(socket, "IP_MULTICAST_ALL", _IP_MULTICAST_ALL)
+    try:
+        sock = socket.socket(fileno=os.dup(bus.fileno()))
+    except (OSError, NotImplementedError, ValueError):
+        return
+    with sock:
+        if sock.family == socket.AF_INET:
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.IPPROTO_IP, option, 0)
 
 
 def _can_socket(bus: can.BusABC) -> socket.socket | None:

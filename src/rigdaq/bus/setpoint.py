@@ -44,7 +44,7 @@ import numpy as np
 from rigdaq.bus.codec import BlockDecoder, BlockEncoder
 from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.config.can import CanConfig
-from rigdaq.errors import BusError, RigdaqError
+from rigdaq.errors import BusError, ConfigError, RigdaqError
 
 __all__ = [
     "MODE_HOLD",
@@ -84,6 +84,7 @@ Command = float | tuple[float, int]
 _COUNTER_MOD = 1 << 16
 _HEARTBEAT_MOD = 1 << 8
 _END = object()
+_FRAMING = ("counter", "heartbeat", "mode")
 
 
 class Setpoint(NamedTuple):
@@ -99,7 +100,9 @@ class SetpointCodec:
     """The SETPOINT message of a DBC: id, extended flag, length and layout all from the DBC.
 
     The one place SETPOINT frames are made and read (the stream, the stepped sender, the
-    actuator and the emulator all use it). ``dbc`` is a path, a decoder or an encoder.
+    actuator and the emulator all use it). ``dbc`` is a path, a decoder or an encoder. The
+    command is the message's one signal besides ``counter``, ``heartbeat`` and ``mode``
+    (``command``): ``disp_cmd`` [m] of the leg rig, ``force_cmd`` [N] of the calibration rig.
     """
 
     def __init__(
@@ -110,15 +113,21 @@ class SetpointCodec:
         else:
             self.encoder = BlockEncoder(dbc.db if isinstance(dbc, BlockDecoder) else dbc)
         self.layout = self.encoder.decoder.message(message)
+        commands = [s.name for s in self.layout.signals if s.name not in _FRAMING]
+        if len(commands) != 1:
+            raise ConfigError(
+                "DBC", message, commands, "one command signal besides counter, heartbeat, mode"
+            )
+        self.command = commands[0]
 
     def frame(
         self, value: float, counter: int, heartbeat: int, mode: int, timestamp: float = 0.0
     ) -> can.Message:
-        """One SETPOINT frame (``disp_cmd`` saturates at the layout's range)."""
+        """One SETPOINT frame (the command saturates at the layout's range)."""
         data = self.encoder.encode(
             self.layout.name,
             {
-                "disp_cmd": np.array([value]),
+                self.command: np.array([value]),
                 "counter": counter % _COUNTER_MOD,
                 "heartbeat": heartbeat % _HEARTBEAT_MOD,
                 "mode": int(mode),
@@ -148,7 +157,7 @@ class SetpointCodec:
         data = np.frombuffer(bytes(msg.data), dtype=np.uint8)[None, :]
         v = self.encoder.decoder.decode_message(self.layout.name, data)
         return Setpoint(
-            displacement=float(v["disp_cmd"][0]),
+            displacement=float(v[self.command][0]),
             counter=int(v["counter"][0]),
             heartbeat=int(v["heartbeat"][0]),
             mode=int(v["mode"][0]),

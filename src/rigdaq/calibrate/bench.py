@@ -7,6 +7,10 @@ REF_CELL and ACTUATOR_FB frames off its own bus, records them (``rx``; the setpo
 and decodes them with :class:`~rigdaq.bus.samples.SampleDecoder`. A python-can ``virtual`` bus
 delivers synchronously, so after a step every frame of it has arrived: no thread, no waiting,
 and the whole procedure runs as fast as the machine allows (deterministic for a given seed).
+
+The simulator is one implementation of the bench, imported only when a virtual bench is made
+(``rigdaq calibrate --virtual``); the hardware path (:mod:`rigdaq.calibrate.busbench`) uses the
+helpers of this module and no simulator code.
 """
 
 from __future__ import annotations
@@ -14,7 +18,8 @@ from __future__ import annotations
 import itertools
 import time
 from collections.abc import Callable
-from typing import Any
+from dataclasses import replace
+from typing import TYPE_CHECKING, Any
 
 import can
 import numpy as np
@@ -27,8 +32,9 @@ from rigdaq.calibrate.phases import Phase, PhaseData
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError
-from rigdaq.sim.calrig import CalibrationRigSim, CalSimTruth
-from rigdaq.sim.loopback import on_channel
+
+if TYPE_CHECKING:
+    from rigdaq.sim.calrig import CalSimTruth
 
 RUN = 1
 _counter = itertools.count()
@@ -39,6 +45,17 @@ FrameSink = Callable[[str, Any, str], object]
 def private_channel() -> str:
     """A virtual channel name no other session in this process uses."""
     return f"rigdaq-cal-{time.time_ns():x}-{next(_counter)}"
+
+
+def on_bus(config: CanConfig, interface: str | None, channel: str | None) -> CanConfig:
+    """The CAN section with every bus moved to ``interface`` / ``channel`` (where given)."""
+    if interface is None and channel is None:
+        return config
+    first = config.bus(config.setpoint.bus)
+    iface, chan = interface or first.interface, channel or first.channel
+    return replace(
+        config, buses=tuple(replace(b, interface=iface, channel=chan) for b in config.buses)
+    )
 
 
 def reference_overload_column(config: CanConfig) -> str:
@@ -91,7 +108,9 @@ class VirtualBench:
         block: int = 2000,
         sink: FrameSink | None = None,
     ) -> None:
-        self.config = on_channel(calrig.can, "virtual", channel or private_channel())
+        from rigdaq.sim.calrig import CalibrationRigSim
+
+        self.config = on_bus(calrig.can, "virtual", channel or private_channel())
         sp = self.config.setpoint
         self.bus_name = sp.bus
         bus_cfg = self.config.bus(sp.bus)

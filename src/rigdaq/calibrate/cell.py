@@ -4,16 +4,23 @@ Refusals come before anything is written where they can be known up front (unkno
 force histories beyond the reference cell's full scale or the rig's limits); refusals found
 by measuring (disconnected, reversed, saturating reference, no return to zero, implausible E)
 end the recorded run with an ``abort`` event, and no calibration record is touched.
+
+The bench is the virtual calibration rig (``--virtual``; the simulator is imported only then)
+or the rig's bus (``hardware``: :class:`~rigdaq.calibrate.busbench.BusBench`, real time against
+the bench or ``rigdaq emulate``). A session that fails on the bus (a dead emulator, a trip, a
+lost frame) is refused like a measured refusal: the recorded run is finished and kept, with
+its ``abort`` event, and nothing else is written.
 """
 
 from __future__ import annotations
 
 import datetime as dt
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
-from rigdaq.calibrate.bench import VirtualBench
 from rigdaq.calibrate.procedure import (
     CalibrationData,
     CalibrationResult,
@@ -35,7 +42,10 @@ from rigdaq.config.calrig import CalibrationRig
 from rigdaq.config.calwrite import CalibrationChange, proposed_change, write_calibration
 from rigdaq.errors import CalibrationError, RigdaqError
 from rigdaq.loadcell.calstats import NOT_ACCREDITED
-from rigdaq.sim.calrig import CalSimTruth, load_calsim
+
+if TYPE_CHECKING:
+    from rigdaq.calibrate.busbench import FrameSink
+    from rigdaq.sim.calrig import CalSimTruth
 
 
 @dataclass(frozen=True)
@@ -70,6 +80,8 @@ def known_record(calibration_dir: Path, cell: str) -> CellCalibration:
 
 def virtual_truth(calrig: CalibrationRig, cell: str) -> CalSimTruth:
     """The virtual calibration rig's truth, refusing a cell it does not simulate."""
+    from rigdaq.sim.calrig import load_calsim
+
     if calrig.simulation is None:
         raise CalibrationError(f"{calrig.path} has no simulation file for --virtual")
     truth = load_calsim(calrig.simulation)
@@ -132,8 +144,11 @@ def calibrate_cell(
     from_run: Path | None = None,
     channel: str | None = None,
     progress: Progress | None = None,
+    hardware: bool = False,
+    interface: str | None = None,
 ) -> CellOutcome:
-    """Calibrate ``cell`` on the virtual calibration rig (or from a recorded run).
+    """Calibrate ``cell`` on the virtual calibration rig, on the rig's bus (``hardware``, on
+    ``interface`` / ``channel`` where given, else the rig file's), or from a recorded run.
 
     ``dry_run`` writes nothing: the run goes to a temporary directory and the record is only
     compared. With ``from_run`` the fit is redone from the recorded frames (the report and
@@ -147,19 +162,22 @@ def calibrate_cell(
         raise CalibrationError(f"cell {cell}: no area in {rec.path}")
     if from_run is not None:
         return _offline(calrig, cell, rec, Path(from_run), force, dry_run, repeat, progress)
-    truth = truth if truth is not None else virtual_truth(calrig, cell)
-    if cell not in truth.cells:
-        raise CalibrationError(f"unknown cell {cell!r}: not simulated by the virtual rig")
+    if hardware:
+        if fault is not None or truth is not None:
+            raise CalibrationError("a simulated fault or truth needs the virtual calibration rig")
+        open_bench = _bus_bench(calrig, interface, channel)
+    else:
+        open_bench = _virtual_bench(calrig, cell, truth, fault, channel)
     check_plan(calrig, calrig.can.sample_rate)
     with tempfile.TemporaryDirectory(prefix="rigdaq-cal-dry-") as tmp:
         root = Path(tmp) if dry_run else Path(out)
-        meta = session_metadata(calrig, cell, "", record=rec.path, virtual=True, fault=fault)
+        meta = session_metadata(
+            calrig, cell, "", record=rec.path, virtual=not hardware, fault=fault
+        )
         rd, recorder = open_recording(root, calrig, meta)
         abort: str | None = "interrupted"
         try:
-            with VirtualBench(
-                calrig, cell, truth, fault=fault, channel=channel, sink=recorder.put_frames
-            ) as bench:
+            with open_bench(recorder.put_frames) as bench:
                 result, data = run_procedure(
                     calrig,
                     cell,
@@ -185,6 +203,31 @@ def calibrate_cell(
         )
     _step5(progress, change.describe(), written)
     return CellOutcome(result, change, written, None if dry_run else rd.path, report)
+
+
+def _virtual_bench(
+    calrig: CalibrationRig,
+    cell: str,
+    truth: CalSimTruth | None,
+    fault: str | None,
+    channel: str | None,
+) -> Callable[[FrameSink], Any]:
+    """The virtual calibration rig with ``cell`` mounted (the simulator, chosen here)."""
+    from rigdaq.calibrate.bench import VirtualBench
+
+    truth = truth if truth is not None else virtual_truth(calrig, cell)
+    if cell not in truth.cells:
+        raise CalibrationError(f"unknown cell {cell!r}: not simulated by the virtual rig")
+    return lambda sink: VirtualBench(calrig, cell, truth, fault=fault, channel=channel, sink=sink)
+
+
+def _bus_bench(
+    calrig: CalibrationRig, interface: str | None, channel: str | None
+) -> Callable[[FrameSink], Any]:
+    """The calibration rig on its bus, in real time."""
+    from rigdaq.calibrate.busbench import BusBench
+
+    return lambda sink: BusBench(calrig, interface=interface, channel=channel, sink=sink)
 
 
 def _step5(progress: Progress | None, text: str, written: bool) -> None:

@@ -8,12 +8,16 @@ zero-return offset is measured, and the calibration load history (-39,639 N to +
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.signals import make_signal
 from rigdaq.signals.force import shakedown_sine
+
+if TYPE_CHECKING:
+    from rigdaq.signals.definitions import SignalLibrary
 
 #: [s] rest at the start of a session: the cell's bridge zero (tare) is taken here.
 TARE_SECONDS = 1.0
@@ -67,9 +71,12 @@ def cycles_phase(name: str, kind: str, cycles: int, rate: float, *, dwell_each: 
     return Phase(name, kind, np.concatenate(parts))
 
 
-def calibration_phase(rate: float, name: str = "calibration") -> Phase:
-    """The calibration load history of the built-in signal library (``calibration``)."""
-    return Phase(name, "calibration", make_signal("calibration", rate)[1])
+def calibration_phase(
+    rate: float, name: str = "calibration", library: SignalLibrary | None = None
+) -> Phase:
+    """The calibration load history: the ``calibration`` signal of ``library`` (the rig file's
+    ``procedure.history``), by default of the built-in signal library."""
+    return Phase(name, "calibration", make_signal("calibration", rate, library)[1])
 
 
 def dwell_runs(command: NDArray[np.float64], min_samples: int) -> list[tuple[int, int, float]]:

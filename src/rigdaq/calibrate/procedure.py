@@ -111,13 +111,9 @@ def _say(progress: Progress | None, text: str) -> None:
 
 def check_plan(calrig: CalibrationRig, rate: float) -> None:
     """Refuse, before anything moves, force histories beyond the reference or the limits."""
-    peak = max(
-        float(np.max(np.abs(p.command)))
-        for p in (
-            calibration_phase(rate),
-            cycles_phase("s", "shakedown", 1, rate, dwell_each=False),
-        )
-    )
+    history = calibration_phase(rate, library=calrig.procedure.history)
+    shakedown = cycles_phase("s", "shakedown", 1, rate, dwell_each=False)
+    peak = max(float(np.max(np.abs(p.command))) for p in (history, shakedown))
     lo, hi = calrig.force_limits
     if peak >= calrig.reference_full_scale:
         raise CalibrationError(
@@ -125,7 +121,7 @@ def check_plan(calrig: CalibrationRig, rate: float) -> None:
             f"{calrig.reference_full_scale:.0f} N ({calrig.path}: reference.full_scale): "
             "the reference would saturate"
         )
-    for p in (calibration_phase(rate), cycles_phase("s", "shakedown", 1, rate, dwell_each=False)):
+    for p in (history, shakedown):
         if p.command.min() < lo or p.command.max() > hi:
             raise CalibrationError(
                 f"the {p.kind} history leaves the rig's force limits [{lo:.0f}, {hi:.0f}] N"
@@ -200,7 +196,8 @@ class _Steps:
         return tuple(out)
 
     def calibrate(self, name: str) -> tuple[PhaseData, NDArray[np.float64]]:
-        data, eps = self.run(calibration_phase(self.bench.rate, name))
+        history = self.calrig.procedure.history
+        data, eps = self.run(calibration_phase(self.bench.rate, name, history))
         provisional_stiffness(eps, data.reference, self.proc.unloaded_below, self.cell)
         return data, eps
 

@@ -1,5 +1,7 @@
-"""``rigdaq calibrate CELL --rig RIG [--virtual | --from RUN]``: calibrate uni-axial cells
-(Kat 2012, App. A.1), or a whole 6clc as a unit with ``--six-axis SIDE --virtual``."""
+"""``rigdaq calibrate CELL --rig RIG [--virtual | --from RUN | --interface I --channel C]``:
+calibrate uni-axial cells (Kat 2012, App. A.1) on the calibration rig's bus (the hardware path,
+also against ``rigdaq emulate``), on the virtual calibration rig or from a recorded run; or a
+whole 6clc as a unit with ``--six-axis SIDE --virtual``."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from rigdaq.errors import CalibrationError, ConfigError
+from rigdaq.errors import ConfigError
 
 if TYPE_CHECKING:
     from rigdaq.calibrate.cell import CellOutcome
@@ -26,6 +28,8 @@ def register(sub: Any) -> None:
     p.add_argument("--rig", default="rigs/calibration.yaml", help="calibration rig file")
     p.add_argument("--virtual", action="store_true", help="on the virtual calibration rig")
     p.add_argument("--from", dest="from_run", metavar="RUN", help="fit from a recorded run")
+    p.add_argument("--interface", help="python-can interface of the rig (default: the rig file's)")
+    p.add_argument("--channel", help="channel, e.g. can0 or vcan0 (default: the rig file's)")
     p.add_argument("--all", action="store_true", help="every cell of --cells-rig")
     p.add_argument("--cells-rig", default=DEFAULT_CELLS_RIG, help="rig whose cells --all takes")
     p.add_argument("--force", action="store_true", help="accept E outside the plausible range")
@@ -89,15 +93,14 @@ def run(args: argparse.Namespace) -> int:
 
     calrig = load_calibration_rig(args.rig)
     cells = _cells(args)
-    if not args.virtual and args.from_run is None:
-        raise CalibrationError(
-            "calibrating on the hardware rig is not available yet: use --virtual (the virtual "
-            "calibration rig) or --from RUN (a recorded calibration run)"
-        )
     if args.from_run is not None and args.virtual:
         raise ConfigError("command line", "--from", args.from_run, "either --from or --virtual")
     if args.from_run is not None and len(cells) != 1:
         raise ConfigError("command line", "CELL", cells, "one cell with --from")
+    hardware = not args.virtual and args.from_run is None
+    if not hardware and (args.interface or args.channel):
+        what = "--virtual" if args.virtual else "--from"
+        raise ConfigError("command line", "--interface/--channel", what, "the rig's bus only")
     cal_dir = Path(args.calibration_dir) if args.calibration_dir else None
     t_all = time.perf_counter()
     for cell in cells:
@@ -112,6 +115,9 @@ def run(args: argparse.Namespace) -> int:
             repeat=args.repeat,
             from_run=Path(args.from_run) if args.from_run else None,
             progress=_progress,
+            hardware=hardware,
+            interface=args.interface,
+            channel=args.channel,
         )
         _show(outcome, time.perf_counter() - t0)
     if len(cells) > 1:

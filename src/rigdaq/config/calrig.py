@@ -5,12 +5,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rigdaq.config._reader import Node, file_hash, load_yaml
 from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Amplifier, _amplifier, _can, _check_dbc_references
 from rigdaq.errors import ConfigError
+
+if TYPE_CHECKING:
+    from rigdaq.signals.definitions import SignalLibrary
 
 SCHEMA = "calrig/1"
 CHANNELS = ("cell", "reference")
@@ -26,6 +29,7 @@ class Procedure:
     max_shakedown_cycles: int  # give up (refuse the cell) after this many
     shakedown_batch: int  # cycles between zero-return checks during shakedown
     modulus_range: tuple[float, float]  # [Pa] plausible E for steel
+    history: SignalLibrary | None = None  # its ``calibration`` signal replaces the built-in one
 
 
 @dataclass(frozen=True)
@@ -76,6 +80,7 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
         "max_shakedown_cycles",
         "shakedown_batch",
         "modulus_range",
+        "history",
     )
     procedure = Procedure(
         zero_return_tolerance=p.quantity("zero_return_tolerance", "force", positive=True),
@@ -84,6 +89,7 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
         max_shakedown_cycles=p.integer("max_shakedown_cycles"),
         shakedown_batch=p.integer("shakedown_batch"),
         modulus_range=p.pair("modulus_range", "pressure"),
+        history=_history(p, base),
     )
     for key in ("check_cycles", "max_shakedown_cycles", "shakedown_batch"):
         if getattr(procedure, key) < 1:
@@ -115,6 +121,30 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
         path=path.resolve(),
         sha256=file_hash(path),
     )
+
+
+def _history(p: Node, base: Path) -> SignalLibrary | None:
+    """``procedure.history``: a signal library file whose ``calibration`` signal (a force
+    history) is the calibration load history instead of the built-in one."""
+    from rigdaq.signals.definitions import parse_library
+
+    path = p.existing_file("history", base, "signal library file")
+    if path is None:
+        return None
+    lib = parse_library(load_yaml(path), str(path))
+    if "calibration" not in lib.signals:
+        raise ConfigError(path, "signals.calibration", None, "the calibration load history")
+    return lib
+
+
+def is_calibration_rig(path: str | Path) -> bool:
+    """True where the YAML file at ``path`` carries the calibration rig schema tag (a missing
+    or unreadable file is left to the loader that follows to refuse)."""
+    p = Path(path)
+    if not p.is_file():
+        return False
+    data = load_yaml(p)
+    return isinstance(data, dict) and data.get("rigdaq") == SCHEMA
 
 
 def load_calibration_rig(path: str | Path) -> CalibrationRig:

@@ -10,7 +10,12 @@ shakedown procedure is exercised for real. Faults for the refusal tests: a disco
 
 Stepped like :class:`rigdaq.sim.rig.VirtualRig`: :meth:`CalibrationRigSim.step` takes the
 FORCE_SETPOINT frames waiting on its bus, advances the actuator and sends CAL_AMP, REF_CELL and
-ACTUATOR_FB frames stamped with simulated time. Each setpoint frame applies from its own
+ACTUATOR_FB frames (with the servo's ready, interlock and tripped bits) stamped with simulated
+time. Or in real time (:meth:`CalibrationRigSim.start`, what ``rigdaq emulate
+rigs/calibration.yaml`` runs): a thread runs the sample clock, the actuator's heartbeat and
+counter watchdogs (``actuator.heartbeat_timeout``, ``counter_timeout`` of the simulation file;
+50 and 100 ms by default) trip it as on the leg rig, and link faults
+(:mod:`rigdaq.sim.faults`) act on the frames it sends. Each setpoint frame applies from its own
 timestamp on (a frame stamped later than the last sample of a step waits for the next step), so
 a controller may send a whole block of setpoints, one per sample, before stepping the block;
 a frame without a timestamp (0) applies at the next sample. The reference cell saturates at
@@ -22,7 +27,9 @@ from __future__ import annotations
 import collections
 import itertools
 import math
+import threading
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,12 +39,14 @@ from numpy.typing import NDArray
 
 from rigdaq.bus.codec import BlockDecoder, BlockEncoder, FrameBlock
 from rigdaq.config._reader import Node, load_yaml
-from rigdaq.errors import ConfigError
+from rigdaq.errors import BusError, ConfigError
 from rigdaq.loadcell.bridge import ratio_from_strain
 from rigdaq.sim.actuator import Servo, Setpoint
+from rigdaq.sim.faults import Fault, FaultInjector, FaultLog
 from rigdaq.sim.truth import ActuatorTruth
 
 SCHEMA = "calsim/1"
+_SEND_RETRIES = 200
 _EPS = 1e-9  # [s] sample times are k / rate: keep "stamped at this sample" from rounding away
 
 
@@ -58,6 +67,8 @@ class CalSimTruth:
     offset_decay_cycles: float
     cycle_threshold: float
     cells: dict[str, tuple[float, float]]  # cell -> (E [Pa], A [m^2])
+    heartbeat_timeout: float = 0.05  # [s] the actuator's watchdogs (as the leg rig's)
+    counter_timeout: float = 0.1
 
 
 def load_calsim(path: str | Path) -> CalSimTruth:
@@ -75,7 +86,7 @@ def load_calsim(path: str | Path) -> CalSimTruth:
     )
     b.only("type", "gauge_factor", "poisson", "noise")
     r.only("noise", "full_scale")
-    a.only("time_constant", "rate_limit")
+    a.only("time_constant", "rate_limit", "heartbeat_timeout", "counter_timeout")
     o.only("initial", "decay_cycles", "cycle_threshold")
     cells_node = n.node("cells")
     cells = {}
@@ -102,6 +113,11 @@ def load_calsim(path: str | Path) -> CalSimTruth:
         offset_decay_cycles=o.quantity("decay_cycles", "dimensionless", positive=True),
         cycle_threshold=o.quantity("cycle_threshold", "force", positive=True),
         cells=cells,
+        **{
+            k: a.quantity(k, "time", positive=True)
+            for k in ("heartbeat_timeout", "counter_timeout")
+            if a.has(k)
+        },
     )
 
 
@@ -116,11 +132,14 @@ class CalTruthBlock:
 
 
 class CalibrationRigSim:
-    """One cell under calibration on a python-can bus (stepped; see the module docstring).
+    """One cell under calibration on a python-can bus (stepped or real time; see the module
+    docstring).
 
     ``fault`` is None, ``"disconnected"`` (bridge output flat at its zero) or ``"reversed"``
-    (bridge wired with reversed polarity).
+    (bridge wired with reversed polarity); ``faults`` the link faults of its frames.
     """
+
+    MESSAGES = ("CAL_AMP", "REF_CELL", "ACTUATOR_FB")
 
     def __init__(
         self,
@@ -132,6 +151,8 @@ class CalibrationRigSim:
         *,
         fault: str | None = None,
         start_time: float | None = None,
+        faults: Iterable[Fault] = (),
+        block_period: float = 0.01,
     ) -> None:
         if cell not in truth.cells:
             raise ConfigError("calibration simulation", f"cells.{cell}", None, "a simulated cell")
@@ -155,9 +176,20 @@ class CalibrationRigSim:
             time_constant=truth.time_constant,
             rate_limit=truth.rate_limit,
             stroke=(-1e6, 1e6),
+            heartbeat_timeout=truth.heartbeat_timeout,
+            counter_timeout=truth.counter_timeout,
             force_noise=0.0,
         )
         self.servo = Servo(act, self.sample_rate)
+        names = {decoder.message(m).frame_id: m for m in self.MESSAGES}
+        self.faults = FaultInjector(faults, names=names, seed=truth.seed + 1)
+        self.frames_sent = 0
+        self.late_blocks = 0
+        self.block_period = float(block_period)
+        self.error: BaseException | None = None
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
 
     @property
     def offset(self) -> float:
@@ -208,24 +240,102 @@ class CalibrationRigSim:
             self._loaded = False
             self.cycles += 1
 
+    @property
+    def fault_log(self) -> FaultLog:
+        """What the fault injector has done so far."""
+        return self.faults.log
+
+    def inject(self, fault: Fault) -> None:
+        """Schedule a link fault (its sample numbers count from sample 0)."""
+        with self._lock:
+            self.faults.add(fault)
+
     def step(self, n: int = 1) -> CalTruthBlock:
         """Advance ``n`` samples as fast as possible and send their frames."""
-        k = self.sample + np.arange(n, dtype=np.int64)
-        ts = self.start_time + k / self.sample_rate
-        force = np.empty(n)
-        offset = np.empty(n)
-        self._take_setpoints()
-        for i, t in enumerate(ts):
-            self._apply_due(float(t))
-            force[i] = self.servo.step(float(t))
-            self._count_cycle(force[i])
-            offset[i] = self.offset
-        self._send(k, ts, force, offset)
-        self.sample += n
-        return CalTruthBlock(k, force, offset, self.cycles)
+        if self._thread is not None:
+            raise RuntimeError("the calibration rig runs in real time; stop() it before step()")
+        return self._advance(n)
+
+    def _advance(self, n: int) -> CalTruthBlock:
+        with self._lock:
+            k = self.sample + np.arange(n, dtype=np.int64)
+            ts = self.start_time + k / self.sample_rate
+            force = np.empty(n)
+            offset = np.empty(n)
+            bits = np.empty((n, 3), dtype=np.int64)
+            self._take_setpoints()
+            for i, t in enumerate(ts):
+                self._apply_due(float(t))
+                force[i] = self.servo.step(float(t))
+                bits[i] = self.servo.bits
+                self._count_cycle(force[i])
+                offset[i] = self.offset
+            self._send(k, ts, force, offset, bits)
+            self.sample += n
+            return CalTruthBlock(k, force, offset, self.cycles)
+
+    def start(self, priority: int | None = None) -> None:
+        """Run the sample clock in a thread at the sample rate (real time), with
+        ``SCHED_FIFO`` at ``priority`` where the OS permits (``rigdaq emulate``)."""
+        if self._thread is not None:
+            return
+        self._stop.clear()
+        self._thread = threading.Thread(
+            target=self._run, args=(priority,), name="rigdaq-calibration-rig", daemon=True
+        )
+        self._thread.start()
+
+    def _run(self, priority: int | None) -> None:
+        if priority is not None:
+            from rigdaq.bus.setpoint import realtime
+
+            realtime(priority)
+        dt = 1.0 / self.sample_rate
+        block = max(1, round(self.block_period * self.sample_rate))
+        t0 = time.monotonic() - self.sample * dt
+        self.start_time = time.time() - self.sample * dt
+        try:
+            while not self._stop.is_set():
+                due = int((time.monotonic() - t0) / dt) + 1 - self.sample
+                if due >= 1:
+                    if due > 2 * block:
+                        self.late_blocks += 1
+                    self._advance(min(due, 50 * block))
+                wait = t0 + (self.sample + block - 1) * dt - time.monotonic()
+                if wait > 0:
+                    self._stop.wait(wait)
+        except (can.CanError, BusError, OSError) as exc:
+            self.error = exc
+
+    @property
+    def running(self) -> bool:
+        """True while the real-time thread runs."""
+        return self._thread is not None and self._thread.is_alive()
+
+    def stop(self) -> None:
+        """Stop the real-time thread (safe to call twice); re-raises an error it died of."""
+        thread, self._thread = self._thread, None
+        if thread is not None:
+            self._stop.set()
+            thread.join()
+        if self.error is not None:
+            err, self.error = self.error, None
+            raise BusError(f"calibration rig stopped: {err}") from err
+
+    def close(self) -> None:
+        """Stop real time and shut the bus down (the real-time rig owns it; idempotent)."""
+        try:
+            self.stop()
+        finally:
+            self.bus.shutdown()
 
     def _send(
-        self, k: NDArray[np.int64], ts: NDArray[np.float64], force: NDArray, offset: NDArray
+        self,
+        k: NDArray[np.int64],
+        ts: NDArray[np.float64],
+        force: NDArray,
+        offset: NDArray,
+        bits: NDArray[np.int64],
     ) -> None:
         tr = self.truth
         strain = (force + offset) / (self.youngs_modulus * self.area)
@@ -252,11 +362,30 @@ class CalibrationRigSim:
             ),
             self.encoder.encode_frames(
                 "ACTUATOR_FB",
-                {"displacement": force / 2e8, "force": ref, "counter": counter, "ready": 1},
+                {
+                    "displacement": force / 2e8,
+                    "force": ref,
+                    "counter": counter,
+                    "ready": bits[:, 0],
+                    "interlock": bits[:, 1],
+                    "tripped": bits[:, 2],
+                },
                 timestamps=ts,
                 saturate=True,
             ),
         ]
-        for row in zip(*frames, strict=True):
-            for msg in row:
-                self.bus.send(msg)
+        for sample, t, row in zip(k, ts, zip(*frames, strict=True), strict=True):
+            for msg in self.faults.apply(int(sample), list(row), float(t)):
+                self._send_one(msg)
+
+    def _send_one(self, msg: can.Message) -> None:
+        for _ in range(_SEND_RETRIES):
+            try:
+                self.bus.send(msg, timeout=0.1)
+            except can.CanOperationError:
+                # a full transmit queue (SocketCAN ENOBUFS): a real node would wait its turn
+                time.sleep(0.001)
+                continue
+            self.frames_sent += 1
+            return
+        raise BusError(f"calibration rig: cannot send {msg.arbitration_id:#x}: transmit queue full")
