@@ -1,6 +1,6 @@
 """Helpers of the hardware-path calibration tests: ``rigdaq emulate rigs/calibration.yaml`` in
-one process and ``rigdaq calibrate`` (no ``--virtual``) in another (``udp_multicast`` on the host:
-tests/calibrate/test_hardware.py; SocketCAN vcan0 in the VM: tests/socketcan/test_calibrate_vcan.py).
+one process and ``rigdaq calibrate`` (no ``--virtual``) in another (``udp_multicast`` on the
+host: tests/calibrate/test_hardware.py; vcan0 in the VM: tests/socketcan/test_calibrate_vcan.py).
 
 The calibration runs in real time, so the test rig file keeps the procedure and shortens what the
 rig file lets a lab choose: one check cycle (``procedure.check_cycles``), a short calibration

@@ -1,4 +1,4 @@
-"""The calibration bench on a real bus: ``rigdaq calibrate`` without ``--virtual`` (the hardware path).
+"""The calibration bench on a real bus: the hardware path of ``rigdaq calibrate``.
 
 The calibration rig's actuator gets FORCE_SETPOINT frames in real time from the setpoint sender
 (:func:`rigdaq.bus.sender.open_sender`: its own process, fed through shared memory, so no GIL
