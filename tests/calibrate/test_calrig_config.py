@@ -54,3 +54,30 @@ def test_wrong_schema_and_counts(tmp_path) -> None:
 def test_unknown_key(tmp_path) -> None:
     with pytest.raises(ConfigError):
         load_calibration_rig(_variant(tmp_path, "name: calibration", "name: calibration\nfoo: 1"))
+
+
+def test_history_replaces_the_built_in_calibration_history(tmp_path) -> None:
+    import yaml
+
+    from rigdaq.calibrate.phases import calibration_phase
+
+    from .hardware import HISTORY
+
+    p = _variant(tmp_path, "  modulus_range:", "  history: short.yaml\n  modulus_range:")
+    (tmp_path / "short.yaml").write_text(yaml.safe_dump(HISTORY))
+    lib = load_calibration_rig(p).procedure.history
+    phase = calibration_phase(50.0, library=lib)
+    assert phase.command.min() == pytest.approx(-39639.0)
+    assert phase.command.size < calibration_phase(50.0).command.size / 10
+    other = dict(HISTORY, signals={"other": HISTORY["signals"]["calibration"]})
+    (tmp_path / "short.yaml").write_text(yaml.safe_dump(other))
+    with pytest.raises(ConfigError, match=r"short\.yaml: signals\.calibration"):
+        load_calibration_rig(p)
+
+
+def test_is_calibration_rig(tmp_path, calrig) -> None:
+    from rigdaq.config.calrig import is_calibration_rig
+
+    assert is_calibration_rig(CALRIG)
+    assert not is_calibration_rig(CALRIG.parent / "multileaf-spring-only.yaml")
+    assert not is_calibration_rig(tmp_path / "missing.yaml")

@@ -175,3 +175,77 @@ def test_block_size_does_not_change_the_history(truth, calrig, cuts) -> None:
             sim_bus.shutdown()
             host.shutdown()
     np.testing.assert_array_equal(histories[0], histories[1])
+
+
+def _feedback(bus: can.BusABC, calrig: CalibrationRig) -> dict[str, np.ndarray]:
+    fr = _frames(bus)
+    dec = BlockDecoder(calrig.can.bus("cal").dbc)
+    return dec.decode_rows("ACTUATOR_FB", fr, dec.split(fr)["ACTUATOR_FB"])
+
+
+def test_a_frozen_counter_trips_the_actuator_and_the_feedback_says_so(buses, truth, calrig):
+    sim_bus, host = buses
+    sim = _sim(replace(truth, counter_timeout=0.1), sim_bus, calrig)
+    _send(host, calrig, [-5000.0] * 10, 0)
+    sim.step(10)
+    assert _feedback(host, calrig)["tripped"].tolist() == [0] * 10
+    enc = BlockEncoder(calrig.can.bus("cal").dbc)
+    # 30 more frames (0.3 s) with a live heartbeat and the counter frozen at 10
+    for k in range(10, 40):
+        sig = {"force_cmd": [-5000.0], "counter": 10, "heartbeat": (k + 1) % 256, "mode": 1}
+        (m,) = enc.encode_frames("FORCE_SETPOINT", sig, timestamps=[1000.0 + k / RATE])
+        host.send(m)
+    sim.step(30)
+    fb = _feedback(host, calrig)
+    assert sim.servo.trip_reason == "counter"
+    # 100 ms after the last new value (sample 9): tripped from sample 20 on, not ready
+    assert fb["tripped"].tolist() == [0] * 10 + [1] * 20
+    assert fb["ready"].tolist() == [1] * 10 + [0] * 20
+
+
+def test_link_faults_act_on_the_frames_it_sends(buses, truth, calrig):
+    from rigdaq.sim.faults import DropFrames, Stall
+
+    sim_bus, host = buses
+    sim = _sim(truth, sim_bus, calrig, faults=[DropFrames("REF_CELL", 5, 3)])
+    sim.inject(Stall(20, 4))
+    sim.step(30)
+    fr = _frames(host)
+    rows = BlockDecoder(calrig.can.bus("cal").dbc).split(fr)
+    assert rows["REF_CELL"].size == 30 - 3 - 4
+    assert rows["CAL_AMP"].size == rows["ACTUATOR_FB"].size == 30 - 4
+    assert sim.fault_log.dropped == {"REF_CELL": 3 + 4, "CAL_AMP": 4, "ACTUATOR_FB": 4}
+    assert sim.frames_sent == len(fr)
+
+
+def test_real_time_clock_runs_at_the_sample_rate(truth, calrig):
+    import time
+
+    ch = private_channel()
+    rx = can.Bus(interface="virtual", channel=ch)
+    sim = CalibrationRigSim(
+        truth, "L4", can.Bus(interface="virtual", channel=ch), calrig.can.bus("cal").dbc, RATE
+    )
+    try:
+        with pytest.raises(RuntimeError, match="real time"):
+            sim.start()
+            sim.step(1)
+        time.sleep(0.5)
+        assert sim.running
+    finally:
+        sim.close()
+        rx.shutdown()
+    assert not sim.running
+    assert 0.3 * RATE <= sim.sample <= 1.0 * RATE  # about 0.5 s of samples, on a busy machine
+    assert sim.frames_sent == 3 * sim.sample
+
+
+def test_watchdog_times_from_the_truth_file(tmp_path, calrig):
+    assert calrig.simulation is not None
+    text = calrig.simulation.read_text().replace(
+        "rate_limit: 500000.0}", "rate_limit: 500000.0, heartbeat_timeout: 0.5 s}"
+    )
+    p = tmp_path / "calibration.sim.yaml"
+    p.write_text(text)
+    t = load_calsim(p)
+    assert (t.heartbeat_timeout, t.counter_timeout) == (0.5, 0.1)

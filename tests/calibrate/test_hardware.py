@@ -109,9 +109,11 @@ def test_a_stalled_rigdaq_trips_the_actuator_and_the_session_is_refused(rig, tmp
     emu = Emulated(rig, "--cell", CELL)
     try:
         load = Phase("load", "check", np.full(int(6 * calrig.can.sample_rate), -5000.0))
-        with BusBench(calrig, sink=slow_recorder) as bench:
-            with pytest.raises(CalibrationError, match="actuator tripped"):
-                bench.drive(load)
+        with (
+            BusBench(calrig, sink=slow_recorder) as bench,
+            pytest.raises(CalibrationError, match="actuator tripped"),
+        ):
+            bench.drive(load)
         line = emu.wait_for("actuator tripped", 5.0)
         assert "counter watchdog" in line
         emu.wait_for("re-armed by a hold frame", 10.0)  # the session still ends in hold
