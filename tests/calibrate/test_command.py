@@ -106,6 +106,8 @@ def test_writes_record_then_refits_from_the_run(rig_file, tmp_path, capsys) -> N
     [
         (["L99", "--virtual"], CalibrationError, "unknown cell 'L99'"),
         (["L4", "--virtual", "--channel", "vcan0"], ConfigError, "the rig's bus only"),
+        (["L4", "L5"], ConfigError, "one cell, the one mounted"),
+        (["--all"], ConfigError, "one cell, the one mounted"),
         ([], ConfigError, "a cell name"),
         (["L4", "--all", "--virtual"], ConfigError, "no cells together with --all"),
     ],

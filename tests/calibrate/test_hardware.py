@@ -66,6 +66,7 @@ def test_calibrates_the_emulated_cell_and_ends_in_hold(rig, tmp_path):
         assert (run / name).is_file(), name
     meta = read_metadata(run / "run.mcap")
     assert meta["session"]["virtual"] == "false" and meta["session"]["cell"] == CELL
+    assert meta["session"]["bus"] == f"udp_multicast {calrig.can.bus('cal').channel}"
     events = [e["kind"] for e in read_events(run / "run.mcap")]
     assert "abort" not in events and events.count("calibration_phase") == 3
     runs = {f.topic: f for f in McapRunReader(run / "run.mcap").frame_runs(("tx", "rx"))}

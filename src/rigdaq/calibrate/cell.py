@@ -162,17 +162,20 @@ def calibrate_cell(
         raise CalibrationError(f"cell {cell}: no area in {rec.path}")
     if from_run is not None:
         return _offline(calrig, cell, rec, Path(from_run), force, dry_run, repeat, progress)
+    where = ""
     if hardware:
         if fault is not None or truth is not None:
             raise CalibrationError("a simulated fault or truth needs the virtual calibration rig")
         open_bench = _bus_bench(calrig, interface, channel)
+        first = calrig.can.bus(calrig.can.setpoint.bus)
+        where = f"{interface or first.interface} {channel or first.channel}"
     else:
         open_bench = _virtual_bench(calrig, cell, truth, fault, channel)
     check_plan(calrig, calrig.can.sample_rate)
     with tempfile.TemporaryDirectory(prefix="rigdaq-cal-dry-") as tmp:
         root = Path(tmp) if dry_run else Path(out)
         meta = session_metadata(
-            calrig, cell, "", record=rec.path, virtual=not hardware, fault=fault
+            calrig, cell, "", record=rec.path, virtual=not hardware, fault=fault, bus=where
         )
         rd, recorder = open_recording(root, calrig, meta)
         abort: str | None = "interrupted"

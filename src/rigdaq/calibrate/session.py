@@ -6,7 +6,8 @@ the events ``step_start`` / ``step_end`` of each phase (index, name, type = kind
 ``calibration_phase`` event per phase (name, phase_kind, sample_start, sample_stop), and metadata:
 ``run``, ``calrig`` (the calibration rig file, embedded with its sha256), ``dbc/<bus>``,
 ``calibration/<CELL>`` (the record before the calibration, when there was one), ``session``
-(cell, virtual, fault, sample rate) and ``software``. A refused cell ends with an ``abort``
+(cell, virtual, fault, sample rate, reference, and ``bus``: interface and channel of a hardware
+session) and ``software``. A refused cell ends with an ``abort``
 event; the file is finished either way. :class:`ReplayBench` reads the frames back
 (:class:`~rigdaq.record.mcap_reader.McapRunReader`), decodes them with
 :class:`~rigdaq.bus.samples.SampleDecoder` and hands each phase to the same procedure.
@@ -51,6 +52,7 @@ def session_metadata(
     record: Path | None,
     virtual: bool,
     fault: str | None,
+    bus: str = "",
 ) -> dict[str, dict[str, str]]:
     """The metadata records of a calibration run (see the module docstring)."""
     import numpy
@@ -69,6 +71,7 @@ def session_metadata(
         "fault": fault or "",
         "sample_rate": repr(calrig.can.sample_rate),
         "reference": calrig.reference_name,
+        "bus": bus,
     }
     out["software"] = {
         "rigdaq": __version__,

@@ -101,6 +101,8 @@ def run(args: argparse.Namespace) -> int:
     if not hardware and (args.interface or args.channel):
         what = "--virtual" if args.virtual else "--from"
         raise ConfigError("command line", "--interface/--channel", what, "the rig's bus only")
+    if hardware and len(cells) != 1:
+        raise ConfigError("command line", "CELL", cells, "one cell, the one mounted on the bench")
     cal_dir = Path(args.calibration_dir) if args.calibration_dir else None
     t_all = time.perf_counter()
     for cell in cells:
