@@ -165,3 +165,16 @@ def test_udp_multicast_buses_hear_only_their_own_group():
     finally:
         for bus in buses:
             bus.shutdown()
+
+
+def test_the_hardware_path_imports_no_simulator_code():
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "import rigdaq.calibrate.cell, rigdaq.calibrate.busbench, rigdaq.commands.calibrate\n"
+        "print(sorted(m for m in sys.modules if m.startswith('rigdaq.sim')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout
