@@ -9,10 +9,10 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import can
 import numpy as np
 import pytest
 
+from rigdaq.bus.open import open_bus
 from rigdaq.bus.sender import SetpointProcess, ThreadSender
 from rigdaq.bus.setpoint import Mode, SetpointCodec
 from rigdaq.config import load_rig
@@ -51,7 +51,7 @@ def test_counter_follows_the_values_and_every_frame_comes_back():
 
 def test_the_frames_go_out_on_the_bus_with_the_dbc_id():
     cfg = bus_config()
-    rx = can.Bus(interface="udp_multicast", channel=cfg.channel)
+    rx = open_bus(cfg)  # its own group only (other tests of the machine use theirs)
     sender = SetpointProcess(cfg, rate=200.0).start()
     try:
         sender.put(-0.005, Mode.HOLD)
@@ -79,7 +79,7 @@ def test_a_dead_parent_stops_the_heartbeat():
         "time.sleep(0.5)\n"
         "os._exit(0)\n"  # no stop(): as if killed
     )
-    rx = can.Bus(interface="udp_multicast", channel=cfg.channel)
+    rx = open_bus(cfg)  # its own group only (other tests of the machine use theirs)
     try:
         proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
         assert proc.stdout is not None and proc.stdout.readline() == "sending\n"
