@@ -241,3 +241,22 @@ def test_from_a_run_that_is_not_a_calibration(fast_calrig, cal_dir, tmp_path) ->
         calibrate_cell(fast_calrig, "L4", calibration_dir=cal_dir, from_run=rd.path)
     with pytest.raises(RecordingError, match="not a run directory"):
         calibrate_cell(fast_calrig, "L4", calibration_dir=cal_dir, from_run=tmp_path)
+
+
+def test_a_rig_that_never_unloads_is_refused_not_a_traceback(fast_calrig) -> None:
+    from rigdaq.calibrate.phases import PhaseData
+    from rigdaq.calibrate.procedure import run_procedure
+
+    class Lagging:
+        """A bench whose chain stays loaded after the first load (an actuator that holds)."""
+
+        rate = fast_calrig.can.sample_rate
+
+        def drive(self, phase):
+            n = phase.command.size
+            ref = np.minimum.accumulate(phase.command)  # never comes back from its peak
+            ratio = ref * 4.0e-9
+            return PhaseData(phase, np.arange(n), ratio, ref, np.zeros(n, bool))
+
+    with pytest.raises(CalibrationError, match="never returned to unloaded"):
+        run_procedure(fast_calrig, "L4", Lagging(), 9.6e-5)

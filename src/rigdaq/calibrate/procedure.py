@@ -154,6 +154,7 @@ class _Steps:
         data, eps = self.run(phase)
         self.stiffness = provisional_stiffness(eps, data.reference, p.unloaded_below, self.cell)
         offs = zero_offsets(eps, data.reference, self.stiffness, p.unloaded_below)
+        _unloaded(offs, phase.name)
         _say(
             self.progress,
             f"{self.cell} step 1/5 zero-return check: offsets after "
@@ -180,6 +181,7 @@ class _Steps:
             # one offset per cycle (the sine touches zero force at the top of every cycle); the
             # last, over the closing dwell, decides
             offs = zero_offsets(eps, data.reference, self.stiffness, p.unloaded_below)
+            _unloaded(offs, name)
             offset = float(offs[-1])
             out += [(done + n - len(offs) + 1 + k, float(o)) for k, o in enumerate(offs)]
             done += n
@@ -200,6 +202,15 @@ class _Steps:
         data, eps = self.run(calibration_phase(self.bench.rate, name, history))
         provisional_stiffness(eps, data.reference, self.proc.unloaded_below, self.cell)
         return data, eps
+
+
+def _unloaded(offsets: NDArray[np.float64], phase: str) -> None:
+    """Refuse a phase with no unloaded interval after a loaded one (no zero return to read)."""
+    if offsets.size == 0:
+        raise CalibrationError(
+            f"phase {phase}: the reference never returned to unloaded after the load: the rig "
+            "did not follow the force history (an actuator that lags or holds, a slow link)"
+        )
 
 
 def _fits(
