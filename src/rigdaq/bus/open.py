@@ -19,6 +19,7 @@ host in different groups would hear each other's frames.
 from __future__ import annotations
 
 import contextlib
+import os
 import socket
 import struct
 from collections.abc import Iterator, Mapping
@@ -46,9 +47,9 @@ _AF_CAN = 29
 _SO_RCVBUFFORCE = 33
 _SO_MEMINFO = 55
 _SK_MEMINFO_DROPS = 8
+_IP_MULTICAST_ALL = 49  # linux/in.h
 _SOL_CAN_RAW = 101  # SOL_CAN_BASE + CAN_RAW (linux/can/raw.h)
 _CAN_RAW_FILTER = 1
-_IP_MULTICAST_ALL = getattr(socket, "IP_MULTICAST_ALL", 49)  # linux/in.h
 #: Receive buffer asked for on SocketCAN [bytes]; the kernel doubles it and caps SO_RCVBUF at
 #: net.core.rmem_max unless the process may use SO_RCVBUFFORCE (CAP_NET_ADMIN).
 DEFAULT_RCVBUF = 8 * 1024 * 1024
@@ -71,16 +72,28 @@ def open_bus(cfg: BusConfig, **kwargs: Any) -> can.BusABC:
         raise BusError(
             f"cannot open bus {cfg.name!r} ({cfg.interface}:{cfg.channel}): {exc}"
         ) from exc
-    _own_group_only(bus)
+    if cfg.interface == "udp_multicast":
+        own_group_only(bus)
     return bus
 
 
-def _own_group_only(bus: can.BusABC) -> None:
-    """A ``udp_multicast`` bus hears its own group only (see the module docstring)."""
-    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
-    if isinstance(sock, socket.socket) and sock.family == socket.AF_INET:
-        with contextlib.suppress(OSError):  # not Linux: the option does not exist
-            sock.setsockopt(socket.IPPROTO_IP, _IP_MULTICAST_ALL, 0)
+def own_group_only(bus: can.BusABC) -> None:
+    """A ``udp_multicast`` bus receives only its own group.
+
+    python-can binds every such bus to the same port on any address, and Linux then delivers
+    to it the datagrams of every group any socket of the machine has joined on that port
+    (``IP_MULTICAST_ALL``, on by default): two rigs on two groups would hear each other's
+    frames. Clearing the option (Linux only; elsewhere nothing changes) keeps them apart.
+    """
+    option = getattr(socket, "IP_MULTICAST_ALL", _IP_MULTICAST_ALL)  # linux/in.h: 49
+    try:
+        sock = socket.socket(fileno=os.dup(bus.fileno()))
+    except (OSError, NotImplementedError, ValueError):
+        return
+    with sock:
+        if sock.family == socket.AF_INET:
+            with contextlib.suppress(OSError):
+                sock.setsockopt(socket.IPPROTO_IP, option, 0)
 
 
 def _can_socket(bus: can.BusABC) -> socket.socket | None:

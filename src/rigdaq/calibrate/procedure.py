@@ -111,13 +111,9 @@ def _say(progress: Progress | None, text: str) -> None:
 
 def check_plan(calrig: CalibrationRig, rate: float) -> None:
     """Refuse, before anything moves, force histories beyond the reference or the limits."""
-    peak = max(
-        float(np.max(np.abs(p.command)))
-        for p in (
-            calibration_phase(rate),
-            cycles_phase("s", "shakedown", 1, rate, dwell_each=False),
-        )
-    )
+    history = calibration_phase(rate, library=calrig.procedure.history)
+    shakedown = cycles_phase("s", "shakedown", 1, rate, dwell_each=False)
+    peak = max(float(np.max(np.abs(p.command))) for p in (history, shakedown))
     lo, hi = calrig.force_limits
     if peak >= calrig.reference_full_scale:
         raise CalibrationError(
@@ -125,7 +121,7 @@ def check_plan(calrig: CalibrationRig, rate: float) -> None:
             f"{calrig.reference_full_scale:.0f} N ({calrig.path}: reference.full_scale): "
             "the reference would saturate"
         )
-    for p in (calibration_phase(rate), cycles_phase("s", "shakedown", 1, rate, dwell_each=False)):
+    for p in (history, shakedown):
         if p.command.min() < lo or p.command.max() > hi:
             raise CalibrationError(
                 f"the {p.kind} history leaves the rig's force limits [{lo:.0f}, {hi:.0f}] N"
@@ -158,6 +154,7 @@ class _Steps:
         data, eps = self.run(phase)
         self.stiffness = provisional_stiffness(eps, data.reference, p.unloaded_below, self.cell)
         offs = zero_offsets(eps, data.reference, self.stiffness, p.unloaded_below)
+        _unloaded(offs, phase.name)
         _say(
             self.progress,
             f"{self.cell} step 1/5 zero-return check: offsets after "
@@ -184,6 +181,7 @@ class _Steps:
             # one offset per cycle (the sine touches zero force at the top of every cycle); the
             # last, over the closing dwell, decides
             offs = zero_offsets(eps, data.reference, self.stiffness, p.unloaded_below)
+            _unloaded(offs, name)
             offset = float(offs[-1])
             out += [(done + n - len(offs) + 1 + k, float(o)) for k, o in enumerate(offs)]
             done += n
@@ -200,9 +198,19 @@ class _Steps:
         return tuple(out)
 
     def calibrate(self, name: str) -> tuple[PhaseData, NDArray[np.float64]]:
-        data, eps = self.run(calibration_phase(self.bench.rate, name))
+        history = self.calrig.procedure.history
+        data, eps = self.run(calibration_phase(self.bench.rate, name, history))
         provisional_stiffness(eps, data.reference, self.proc.unloaded_below, self.cell)
         return data, eps
+
+
+def _unloaded(offsets: NDArray[np.float64], phase: str) -> None:
+    """Refuse a phase with no unloaded interval after a loaded one (no zero return to read)."""
+    if offsets.size == 0:
+        raise CalibrationError(
+            f"phase {phase}: the reference never returned to unloaded after the load: the rig "
+            "did not follow the force history (an actuator that lags or holds, a slow link)"
+        )
 
 
 def _fits(
