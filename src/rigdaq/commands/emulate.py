@@ -106,5 +106,6 @@ def _emulator(args: argparse.Namespace, faults: list[Any], on_signal: list[Any])
     from rigdaq.sim.emulator import Emulator
 
     rig = load_rig(args.rig)
-    emu = Emulator(rig, faults=faults, on_signal=on_signal, clock_drift=args.clock_drift, **kw)
-    return rig.name, emu
+    return rig.name, Emulator(
+        rig, faults=faults, on_signal=on_signal, clock_drift=args.clock_drift, **kw
+    )
