@@ -13,6 +13,9 @@ Design around python-can's traps (docs/bus.md):
   frames (class bit CAN_ERR_BUSOFF); the bus is then shut down and opened again (up to
   ``max_reopen`` tries); if that fails the thread stops and ``BusHealth.stopped`` says why.
 - On SocketCAN the receive buffer is raised and kernel drops are read (see :mod:`.open`).
+- On SocketCAN (the default opener) the receive thread reads the raw CAN socket in batches
+  straight into frame arrays (:mod:`.rawcan`), without one python-can Message per frame; the
+  kernel's drop count then comes with the frames too (``SO_RXQ_OVFL``).
 - A bus whose rig file says ``produce_sync: SYNC`` gets SYNC frames at the sample rate from a
   bus of their own (python-can's periodic send: the kernel's broadcast manager on SocketCAN,
   exact timing, no data to go stale), so the receive thread sees them like any node's.
@@ -29,19 +32,24 @@ from types import TracebackType
 from typing import Any
 
 import can
+import numpy as np
 
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.codec import FrameBlock
 from rigdaq.bus.health import BusHealth, LinkHealth
 from rigdaq.bus.open import DEFAULT_RCVBUF, kernel_drops, open_bus, tune_socket
+from rigdaq.bus.rawcan import RawCanReader
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError
 
-__all__ = ["AcquiredBlock", "Acquisition", "FrameRing"]
+__all__ = ["AcquiredBlock", "Acquisition", "BlockRing", "FrameRing"]
 
 Opener = Callable[[BusConfig], can.BusABC]
 _DROP_POLL_S = 0.5
+#: [s] the raw SocketCAN receive loop waits after a read that emptied the socket, so that a
+#: wakeup takes many frames (at most 500 wakeups a second; that much added latency).
+RAW_LINGER_S = 0.002
 
 
 class FrameRing:
@@ -79,6 +87,59 @@ class FrameRing:
         pop = self._q.popleft
         return [pop() for _ in range(n)]
 
+    def block(self, max_frames: int | None, width: int) -> FrameBlock:
+        """:meth:`drain` packed into a FrameBlock of ``width`` data bytes."""
+        return FrameBlock.from_messages(self.drain(max_frames), width)
+
+
+class BlockRing:
+    """Bounded single-producer, single-consumer buffer of frames that arrive in blocks.
+
+    The counterpart of :class:`FrameRing` for the batch SocketCAN reader: ``put`` takes a
+    whole :class:`~rigdaq.bus.codec.FrameBlock`, accepts the frames that fit in ``capacity``
+    and returns how many; the rest are counted in ``lost``. ``len`` is the frames waiting.
+    """
+
+    def __init__(self, capacity: int) -> None:
+        if capacity < 1:
+            raise ValueError(f"capacity must be >= 1, got {capacity}")
+        self.capacity = capacity
+        self.lost = 0
+        self.high_water = 0
+        self._q: collections.deque[FrameBlock] = collections.deque()
+        self._put = 0  # written by the producer only
+        self._taken = 0  # written by the consumer only
+
+    def __len__(self) -> int:
+        return self._put - self._taken
+
+    def put(self, block: FrameBlock) -> int:
+        """Append the frames of ``block`` that fit; returns how many (the first ones)."""
+        waiting = len(self)
+        k = min(len(block), self.capacity - waiting)
+        self.lost += len(block) - k
+        if k > 0:
+            self._q.append(block if k == len(block) else block.take(slice(0, k)))
+            self._put += k
+            self.high_water = max(self.high_water, waiting + k)
+        return max(k, 0)
+
+    def block(self, max_frames: int | None, width: int) -> FrameBlock:
+        """Take up to ``max_frames`` frames (all waiting by default), oldest first."""
+        want = len(self) if max_frames is None else min(max_frames, len(self))
+        parts: list[FrameBlock] = []
+        got = 0
+        while got < want:
+            b = self._q.popleft()
+            if got + len(b) > want:
+                cut = want - got
+                self._q.appendleft(b.take(slice(cut, None)))
+                b = b.take(slice(0, cut))
+            parts.append(b)
+            got += len(b)
+        self._taken += got
+        return FrameBlock.concatenate(parts) if parts else FrameBlock.empty(width)
+
 
 class _Receiver:
     """The receive loop of one bus, in its own thread."""
@@ -88,12 +149,13 @@ class _Receiver:
         cfg: BusConfig,
         opener: Opener,
         health: LinkHealth,
-        ring: FrameRing,
+        ring: FrameRing | BlockRing,
         *,
         recv_timeout: float,
         max_reopen: int,
         reopen_delay: float,
         rcvbuf: int,
+        raw: bool = False,
     ) -> None:
         self.cfg, self.opener, self.health, self.ring = cfg, opener, health, ring
         self.h: BusHealth = health.bus(cfg.name)
@@ -102,9 +164,9 @@ class _Receiver:
             max_reopen,
             reopen_delay,
         )
-        self.rcvbuf = rcvbuf
+        self.rcvbuf, self.raw = rcvbuf, raw
         self.stop_event = threading.Event()
-        self.bus: can.BusABC | None = None
+        self.bus: can.BusABC | RawCanReader | None = None
         self._drops_base = 0
         self._drops_before = 0
         self._next_drop_poll = 0.0
@@ -112,7 +174,7 @@ class _Receiver:
 
     def open(self) -> None:
         """Open the bus (errors surface in the caller's thread) and tune its socket."""
-        self.bus = self.opener(self.cfg)
+        self.bus = self._open_raw() if self.raw else self.opener(self.cfg)
         info = tune_socket(self.bus, self.rcvbuf)
         self.h.rcvbuf_bytes = info.rcvbuf_bytes
         drops = kernel_drops(self.bus)
@@ -123,18 +185,31 @@ class _Receiver:
             self.h.kernel_drops = self._drops_before
             self.h.kernel_drops_note = info.note
 
+    def _open_raw(self) -> RawCanReader:
+        try:
+            return RawCanReader.open(self.cfg.channel, fd=self.cfg.fd)
+        except OSError as exc:
+            raise BusError(
+                f"cannot open bus {self.cfg.name!r} (socketcan:{self.cfg.channel}): {exc}"
+            ) from exc
+
     def _poll_drops(self) -> None:
         now = time.monotonic()
         if self.bus is None or now < self._next_drop_poll:
             return
         self._next_drop_poll = now + _DROP_POLL_S
         drops = kernel_drops(self.bus)
+        if isinstance(self.bus, RawCanReader):
+            drops = max(drops or 0, self.bus.drops)
         if drops is not None:
             self.h.kernel_drops = self._drops_before + drops - self._drops_base
 
     def _run(self) -> None:
         while not self.stop_event.is_set() and self.bus is not None:
             try:
+                if isinstance(self.bus, RawCanReader):
+                    self._receive_block(self.bus)
+                    continue
                 msg = self.bus.recv(self.recv_timeout)
             except (can.CanError, OSError, ValueError) as exc:
                 self.h.receive_errors += 1
@@ -146,7 +221,36 @@ class _Receiver:
                 self._handle(msg)
         self._close()
 
+    def _receive_block(self, reader: RawCanReader) -> None:
+        block = reader.recv_block(self.recv_timeout)
+        self._poll_drops()
+        if block is None:
+            return
+        self._handle_block(block)
+        if len(block) < reader.batch:
+            self.stop_event.wait(RAW_LINGER_S)
+
+    def _handle_block(self, block: FrameBlock) -> None:
+        assert isinstance(self.ring, BlockRing)
+        self.h.frames += len(block)
+        kept = self.ring.put(block)
+        if kept < len(block):
+            ext = block.is_extended[kept:].astype(np.int64) << 32
+            ids = block.arbitration_id[kept:].astype(np.int64) | ext
+            keys, counts = np.unique(ids, return_counts=True)
+            for key, n in zip(keys.tolist(), counts.tolist(), strict=True):
+                self.health.count_ring_drop(self.cfg.name, key & 0xFFFFFFFF, key > 0xFFFFFFFF, n)
+        busoff = False
+        for i in np.flatnonzero(block.is_error).tolist():
+            data = block.data[i, : block.dlc[i]].tobytes()
+            busoff |= self.health.count_error_frame(
+                self.cfg.name, int(block.arbitration_id[i]), data
+            )
+        if busoff:
+            self._reopen("bus-off")
+
     def _handle(self, msg: can.Message) -> None:
+        assert isinstance(self.ring, FrameRing)
         self.h.frames += 1
         if not self.ring.put(msg):
             self.health.count_ring_drop(self.cfg.name, msg.arbitration_id, msg.is_extended_id)
@@ -238,6 +342,9 @@ class Acquisition:
     arrival_hints : bool
         Unwrap long counter gaps by arrival time (:class:`~rigdaq.bus.samples.SampleDecoder`);
         off for a stepped virtual rig.
+    raw_socketcan : bool
+        Receive ``socketcan`` buses with the batch raw-socket reader (:mod:`.rawcan`) when the
+        default opener is used; False keeps python-can's ``recv`` (for comparison).
 
     Notes
     -----
@@ -259,13 +366,21 @@ class Acquisition:
         recv_timeout: float = 0.05,
         rcvbuf: int = DEFAULT_RCVBUF,
         arrival_hints: bool = True,
+        raw_socketcan: bool = True,
     ) -> None:
         self.config = config
         self.health = LinkHealth(tuple(b.name for b in config.buses))
         self.decoder = SampleDecoder(
             config, horizon=horizon, health=self.health, arrival_hints=arrival_hints
         )
-        self.rings = {b.name: FrameRing(ring_capacity) for b in config.buses}
+        raw = {
+            b.name: raw_socketcan and opener is open_bus and b.interface == "socketcan"
+            for b in config.buses
+        }
+        self.rings: dict[str, FrameRing | BlockRing] = {
+            b.name: BlockRing(ring_capacity) if raw[b.name] else FrameRing(ring_capacity)
+            for b in config.buses
+        }
         opts: dict[str, Any] = {
             "recv_timeout": recv_timeout,
             "max_reopen": max_reopen,
@@ -273,7 +388,7 @@ class Acquisition:
             "rcvbuf": rcvbuf,
         }
         self._rx = {
-            b.name: _Receiver(b, opener, self.health, self.rings[b.name], **opts)
+            b.name: _Receiver(b, opener, self.health, self.rings[b.name], raw=raw[b.name], **opts)
             for b in config.buses
         }
         self._width = {b.name: 64 if b.fd else 8 for b in config.buses}
@@ -322,10 +437,7 @@ class Acquisition:
 
         ``flush`` emits every pending sample, complete or not (use at the end).
         """
-        frames = {
-            n: FrameBlock.from_messages(r.drain(max_frames), self._width[n])
-            for n, r in self.rings.items()
-        }
+        frames = {n: r.block(max_frames, self._width[n]) for n, r in self.rings.items()}
         return AcquiredBlock(frames, self.decoder.process(frames, flush=flush))
 
     def stop(self) -> None:

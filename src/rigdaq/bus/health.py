@@ -191,12 +191,12 @@ class LinkHealth:
         with self._lock:
             self.clock_drift_ppm[key] = ppm
 
-    def count_ring_drop(self, bus: str, frame_id: int, extended: bool) -> None:
-        """One frame of ``bus`` thrown away because its ring was full."""
+    def count_ring_drop(self, bus: str, frame_id: int, extended: bool, n: int = 1) -> None:
+        """``n`` frames of ``bus`` (one id) thrown away because its ring was full."""
         b = self.bus(bus)
         with self._lock:
-            b.buffer_full += 1
-            _bump(b.ring_dropped, (frame_id, extended))
+            b.buffer_full += n
+            _bump(b.ring_dropped, (frame_id, extended), n)
 
     def count_error_frame(self, bus: str, class_bits: int, data: bytes | bytearray) -> bool:
         """Record one error frame on ``bus``; True if it reports bus-off."""

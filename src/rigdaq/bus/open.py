@@ -18,12 +18,15 @@ import struct
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import can
 
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError
+
+if TYPE_CHECKING:
+    from rigdaq.bus.rawcan import RawCanReader
 
 __all__ = [
     "BusSet",
@@ -66,7 +69,7 @@ def open_bus(cfg: BusConfig, **kwargs: Any) -> can.BusABC:
         ) from exc
 
 
-def _can_socket(bus: can.BusABC) -> socket.socket | None:
+def _can_socket(bus: can.BusABC | RawCanReader) -> socket.socket | None:
     sock = getattr(bus, "socket", None)
     if isinstance(sock, socket.socket) and sock.family == _AF_CAN:
         return sock
@@ -81,8 +84,9 @@ class SocketInfo:
     note: str
 
 
-def tune_socket(bus: can.BusABC, rcvbuf: int = DEFAULT_RCVBUF) -> SocketInfo:
-    """Raise a SocketCAN bus's receive buffer; a no-op with a note on other interfaces."""
+def tune_socket(bus: can.BusABC | RawCanReader, rcvbuf: int = DEFAULT_RCVBUF) -> SocketInfo:
+    """Raise a SocketCAN bus's (or raw reader's) receive buffer; a no-op with a note on other
+    interfaces."""
     sock = _can_socket(bus)
     if sock is None:
         return SocketInfo(None, "not a SocketCAN socket: buffer set by the interface")
@@ -133,7 +137,7 @@ def discard_received(bus: can.BusABC, limit: int = 10_000) -> int:
     return n
 
 
-def kernel_drops(bus: can.BusABC) -> int | None:
+def kernel_drops(bus: can.BusABC | RawCanReader) -> int | None:
     """Frames the kernel dropped on this bus's socket since it opened (None: not available).
 
     Notes

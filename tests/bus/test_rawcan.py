@@ -1,0 +1,234 @@
+"""The batch raw-socket reader against python-can's own SocketCAN parsing, on the host.
+
+The host has no AF_CAN, but the reader only needs a datagram socket that delivers
+``struct can_frame``/``canfd_frame`` records with ``SO_TIMESTAMPNS``: an AF_UNIX datagram pair
+does. The same frame bytes (built by python-can's ``build_can_frame``, or raw headers) go to
+python-can's ``capture_message`` through one pair and to :class:`RawCanReader` through another;
+the block must equal ``FrameBlock.from_messages`` of python-can's Messages field by field.
+On vcan0 the same comparison runs frame by frame with equal kernel timestamps
+(tests/socketcan/test_rawcan_socketcan.py).
+"""
+
+from __future__ import annotations
+
+import socket
+import struct
+import time
+from collections.abc import Iterator
+
+import can
+import numpy as np
+import pytest
+from can.interfaces.socketcan.socketcan import build_can_frame, capture_message
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from rigdaq.bus.acquire import BlockRing
+from rigdaq.bus.codec import FrameBlock
+from rigdaq.bus.rawcan import CAN_MTU, CANFD_MTU, RawCanReader, parse_frames
+
+_FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
+_HEADER = struct.Struct("=IBB1xB")
+
+
+def _pair() -> tuple[socket.socket, socket.socket]:
+    tx, rx = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    rx.setsockopt(socket.SOL_SOCKET, 35, 1)  # SO_TIMESTAMPNS
+    rx.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+    tx.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, 1 << 20)
+    return tx, rx
+
+
+@pytest.fixture
+def reader_pair() -> Iterator[tuple[socket.socket, RawCanReader]]:
+    tx, rx = _pair()
+    reader = RawCanReader(rx, width=64, batch=64)
+    yield tx, reader
+    tx.close()
+    reader.shutdown()
+
+
+def _python_can(frames: list[bytes]) -> list[can.Message]:
+    tx, rx = _pair()
+    try:
+        for f in frames:
+            tx.send(f)
+        msgs = [capture_message(rx) for _ in frames]
+    finally:
+        tx.close()
+        rx.close()
+    return [m for m in msgs if m is not None]
+
+
+def _raw(frames: list[bytes], width: int, batch: int = 64) -> FrameBlock:
+    tx, rx = _pair()
+    blocks = []
+    with RawCanReader(rx, width=width, batch=batch) as reader:
+        try:
+            for f in frames:
+                tx.send(f)
+            while sum(len(b) for b in blocks) < len(frames):
+                block = reader.recv_block(1.0)
+                assert block is not None
+                blocks.append(block)
+            assert reader.recv_block(0.0) is None
+        finally:
+            tx.close()
+    return FrameBlock.concatenate(blocks)
+
+
+_FIELDS = (
+    "arbitration_id",
+    "dlc",
+    "data",
+    "is_error",
+    "is_extended",
+    "is_remote",
+    "is_fd",
+    "brs",
+    "esi",
+)
+
+
+def _assert_same(got: FrameBlock, want: FrameBlock) -> None:
+    assert len(got) == len(want)
+    for f in _FIELDS:
+        np.testing.assert_array_equal(getattr(got, f), getattr(want, f), err_msg=f)
+        assert getattr(got, f).dtype == getattr(want, f).dtype, f
+
+
+@st.composite
+def messages(draw: st.DrawFn) -> can.Message:
+    fd = draw(st.booleans())
+    ext = draw(st.booleans())
+    kind = draw(st.sampled_from(["data", "data", "remote", "error"]))
+    ident = draw(st.integers(0, 0x1FFFFFFF if ext else 0x7FF))
+    n = draw(st.sampled_from(_FD_LENGTHS if fd else _FD_LENGTHS[:9]))
+    data = draw(st.binary(min_size=n, max_size=n))
+    return can.Message(
+        arbitration_id=ident,
+        is_extended_id=ext,
+        is_remote_frame=kind == "remote" and not fd,
+        is_error_frame=kind == "error",
+        is_fd=fd,
+        bitrate_switch=fd and draw(st.booleans()),
+        error_state_indicator=fd and draw(st.booleans()),
+        dlc=draw(st.integers(0, 8)) if kind == "remote" and not fd else None,
+        data=data,
+    )
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(messages(), min_size=1, max_size=40), st.sampled_from([8, 64]))
+def test_frames_equal_python_can(msgs: list[can.Message], width: int) -> None:
+    frames = [build_can_frame(m) for m in msgs]
+    want = FrameBlock.from_messages(_python_can(frames), width)
+    _assert_same(_raw(frames, width, batch=16), want)
+
+
+@st.composite
+def raw_frames(draw: st.DrawFn) -> bytes:
+    """Headers python-can must also read: any id and flag bits, odd length bytes, len8_dlc,
+    flags on classic frames, bytes after the data."""
+    fd = draw(st.booleans())
+    size = CANFD_MTU if fd else CAN_MTU
+    length = draw(st.integers(0, 64))
+    head = _HEADER.pack(
+        draw(st.integers(0, 0xFFFFFFFF)),
+        length,
+        draw(st.integers(0, 255)),
+        draw(st.integers(0, 255)),
+    )
+    return head + draw(st.binary(min_size=size - 8, max_size=size - 8))
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(raw_frames(), min_size=1, max_size=30), st.sampled_from([8, 64]))
+def test_raw_headers_equal_python_can(frames: list[bytes], width: int) -> None:
+    want = FrameBlock.from_messages(_python_can(frames), width)
+    _assert_same(_raw(frames, width), want)
+
+
+@given(st.integers(0, 2**40), st.integers(0, 999_999_999))
+def test_timestamp_as_python_can_computes_it(sec: int, nsec: int) -> None:
+    slots = np.zeros((1, CANFD_MTU), np.uint8)
+    block = parse_frames(slots, np.array([CAN_MTU]), np.array([[sec, nsec]], np.int64))
+    assert block.timestamp[0] == sec + nsec * 1e-9  # capture_message's formula, bit for bit
+
+
+def test_kernel_timestamps_from_the_socket(reader_pair) -> None:
+    tx, reader = reader_pair
+    before = time.time()
+    tx.send(build_can_frame(can.Message(arbitration_id=0x101, data=bytes(8))))
+    block = reader.recv_block(1.0)
+    assert block is not None and len(block) == 1
+    assert before - 1.0 < block.timestamp[0] < before + 5.0
+
+
+def test_batches_and_empty_socket(reader_pair) -> None:
+    tx, reader = reader_pair
+    assert reader.recv_block(0.01) is None
+    frames = [
+        build_can_frame(can.Message(arbitration_id=i, is_extended_id=False, data=[i % 256]))
+        for i in range(150)
+    ]
+    for f in frames:
+        tx.send(f)
+    sizes = []
+    ids = []
+    while (block := reader.recv_block(0.05)) is not None:
+        sizes.append(len(block))
+        ids += block.arbitration_id.tolist()
+    assert sizes == [64, 64, 22] and ids == list(range(150))
+    assert reader.drops == 0
+
+
+class _FailingSocket(socket.socket):
+    """A real datagram socket whose third read fails (an interface going down mid-batch)."""
+
+    calls = 0
+
+    def recvmsg_into(self, *args, **kwargs):  # type: ignore[no-untyped-def]
+        self.calls += 1
+        if self.calls == 3:
+            raise OSError(100, "Network is down")
+        return super().recvmsg_into(*args, **kwargs)
+
+
+def test_error_after_frames_comes_after_them() -> None:
+    """Frames read before a socket error are returned first; the error comes on the next call."""
+    tx, rx0 = _pair()
+    rx = _FailingSocket(socket.AF_UNIX, socket.SOCK_DGRAM, fileno=rx0.detach())
+    reader = RawCanReader(rx, batch=8)
+    for i in range(4):
+        tx.send(build_can_frame(can.Message(arbitration_id=i, data=bytes(8))))
+    block = reader.recv_block(1.0)
+    assert block is not None and block.arbitration_id.tolist() == [0, 1]
+    with pytest.raises(OSError, match="Network is down"):
+        reader.recv_block(0.0)
+    block = reader.recv_block(0.0)
+    assert block is not None and block.arbitration_id.tolist() == [2, 3]
+    tx.close()
+    reader.shutdown()
+    with pytest.raises(ValueError, match="batch"):
+        RawCanReader(tx, batch=0)
+
+
+def _block(ids: list[int]) -> FrameBlock:
+    return FrameBlock.from_messages([can.Message(arbitration_id=i, data=[i]) for i in ids])
+
+
+def test_block_ring_keeps_order_and_counts_loss() -> None:
+    r = BlockRing(10)
+    assert r.put(_block(list(range(6)))) == 6
+    assert r.put(_block(list(range(6, 12)))) == 4  # 10 and 11 refused
+    assert len(r) == 10 and r.lost == 2 and r.high_water == 10
+    first = r.block(3, 8)
+    assert first.arbitration_id.tolist() == [0, 1, 2] and len(r) == 7
+    assert r.put(_block([20, 21])) == 2
+    rest = r.block(None, 8)
+    assert rest.arbitration_id.tolist() == [3, 4, 5, 6, 7, 8, 9, 20, 21]
+    assert rest.data[:, 0].tolist() == [3, 4, 5, 6, 7, 8, 9, 20, 21]
+    assert len(r) == 0 and len(r.block(None, 64)) == 0 and r.block(5, 64).data.shape == (0, 64)
+    with pytest.raises(ValueError):
+        BlockRing(0)
