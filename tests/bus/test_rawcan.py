@@ -23,9 +23,13 @@ from can.interfaces.socketcan.socketcan import build_can_frame, capture_message
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.acquire import BlockRing
-from rigdaq.bus.codec import FrameBlock
+from rigdaq.bus.acquire import Acquisition, BlockRing
+from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.codec import BlockEncoder, FrameBlock
+from rigdaq.bus.open import open_bus
 from rigdaq.bus.rawcan import CAN_MTU, CANFD_MTU, RawCanReader, parse_frames
+
+from .conftest import CELLS, DBC
 
 _FD_LENGTHS = (0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64)
 _HEADER = struct.Struct("=IBB1xB")
@@ -232,3 +236,100 @@ def test_block_ring_keeps_order_and_counts_loss() -> None:
     assert len(r) == 0 and len(r.block(None, 64)) == 0 and r.block(5, 64).data.shape == (0, 64)
     with pytest.raises(ValueError):
         BlockRing(0)
+
+
+class _SocketPairs:
+    """``RawCanReader.open`` for a socketcan bus, on AF_UNIX pairs: the acquisition's raw path
+    (ring, error frames, bus-off reopen, ring loss) runs unchanged; ``tx`` sends into the reader
+    opened last."""
+
+    def __init__(self) -> None:
+        self.opened: list[tuple[socket.socket, RawCanReader]] = []
+
+    def open(self, channel: str, *, fd: bool = False, batch: int = 512) -> RawCanReader:
+        tx, rx = _pair()
+        reader = RawCanReader(rx, width=64 if fd else 8, batch=batch)
+        self.opened.append((tx, reader))
+        return reader
+
+    def send(self, msgs: list[can.Message]) -> None:
+        tx = self.opened[-1][0]
+        for m in msgs:
+            tx.send(build_can_frame(m))
+
+    def close(self) -> None:
+        for tx, _ in self.opened:
+            tx.close()
+
+
+@pytest.fixture
+def pairs(monkeypatch: pytest.MonkeyPatch) -> Iterator[_SocketPairs]:
+    p = _SocketPairs()
+    monkeypatch.setattr(RawCanReader, "open", p.open)
+    yield p
+    p.close()
+
+
+def _wait(pred, timeout: float = 10.0) -> None:  # type: ignore[no-untyped-def]
+    end = time.monotonic() + timeout
+    while not pred():
+        assert time.monotonic() < end, "condition not reached"
+        time.sleep(0.005)
+
+
+def test_acquisition_raw_path(pairs: _SocketPairs) -> None:
+    """A socketcan bus is received by the raw reader into a BlockRing: samples decode as on
+    python-can's path; an error frame is counted; bus-off reopens the socket and goes on."""
+    from .conftest import interleave, rig_config, sample_frames
+
+    encoder = BlockEncoder(DBC)
+    frames = sample_frames(encoder, np.arange(40))
+    msgs = list(interleave(frames, encoder))
+    crtl = can.Message(
+        is_error_frame=True, arbitration_id=0x004, data=bytes([0, 1, 0, 0, 0, 0, 0, 0])
+    )
+    busoff = can.Message(is_error_frame=True, arbitration_id=0x040, data=bytes(8))
+    with Acquisition(rig_config("vcan-test", interface="socketcan"), reopen_delay=0.01) as acq:
+        assert isinstance(acq.rings["rig"], BlockRing)
+        h = acq.health.bus("rig")
+        pairs.send([*msgs[:140], crtl])
+        _wait(lambda: h.frames == 141)
+        blocks = [acq.poll().samples]
+        pairs.send([busoff])
+        _wait(lambda: h.reopen_count == 1 and len(pairs.opened) == 2)
+        pairs.send(msgs[140:])
+        _wait(lambda: h.frames == len(msgs) + 2)
+        blocks += [acq.poll().samples, acq.poll(flush=True).samples]
+        assert acq.running
+    s = SampleBlock.concatenate(blocks, acq.columns)
+    assert len(s) == 40 and s.complete.all() and s.counter.tolist() == list(range(40))
+    np.testing.assert_allclose(s["L13"], frames["BRIDGE_R3"][1]["ch_b"], rtol=1e-12)
+    assert h.error_classes == {"controller": 1, "bus_off": 1} and h.bus_off_events == 1
+    assert h.controller_status == {"rx_overflow": 1} and h.stopped is None
+    assert h.kernel_drops == 0 and acq.health.frames_lost == 0
+
+
+def test_acquisition_raw_ring_loss_counted_per_id(pairs: _SocketPairs) -> None:
+    from .conftest import interleave, rig_config, sample_frames
+
+    encoder = BlockEncoder(DBC)
+    msgs = list(interleave(sample_frames(encoder, np.arange(30)), encoder))
+    acq = Acquisition(rig_config("vcan-test", interface="socketcan"), ring_capacity=70)
+    with acq:
+        pairs.send(msgs)
+        _wait(lambda: acq.health.bus("rig").frames == 210)
+    b = acq.health.bus("rig")
+    ids = [encoder.decoder.message(m).frame_id for m in (*CELLS, "ACTUATOR_FB")]
+    assert b.buffer_full == 140 and acq.rings["rig"].lost == 140
+    assert b.ring_dropped == {(fid, False): 20 for fid in ids}
+    assert acq.rings["rig"].high_water == 70
+
+
+def test_python_can_kept_for_other_interfaces_and_on_request() -> None:
+    from .conftest import rig_config
+
+    assert not isinstance(Acquisition(rig_config("x")).rings["rig"], BlockRing)
+    cfg = rig_config("x", interface="socketcan")
+    assert not isinstance(Acquisition(cfg, raw_socketcan=False).rings["rig"], BlockRing)
+    own = Acquisition(cfg, opener=lambda c: open_bus(c, receive_own_messages=True))
+    assert not isinstance(own.rings["rig"], BlockRing)  # a caller's opener is used as given

@@ -178,6 +178,8 @@ class _Receiver:
         info = tune_socket(self.bus, self.rcvbuf)
         self.h.rcvbuf_bytes = info.rcvbuf_bytes
         drops = kernel_drops(self.bus)
+        if drops is None and isinstance(self.bus, RawCanReader):
+            drops = self.bus.drops  # SO_RXQ_OVFL, where SO_MEMINFO is not read
         if drops is None:
             self.h.kernel_drops_note = "interface exposes no socket drop count"
         else:
