@@ -6,17 +6,22 @@ Needs a SocketCAN ``vcan0`` (on a host without AF_CAN, run it in the VM of scrip
 The frame stream is the default rig's (rigs/rigdaq.dbc: 6 bridge amplifiers and the actuator,
 7 classic frames a sample), written once as a candump log and sent by can-utils' ``canplayer``
 (a C process, so the sender's CPU is not the bench's). For each receive path the receiving
-socket is opened first, then the frames are sent, then the path takes every frame; the cost
-is this process's CPU time (``time.process_time``, every thread) per frame, the measure that
-holds in an emulated VM where wall time does not. Paths, all on the same frames in one run:
+socket is opened first, then the frames are sent, then the path takes every frame. The cost
+is CPU time per frame (``time.process_time`` of this process, or the receive thread's own CPU
+clock), the measure that holds in an emulated VM where wall time does not. Paths, all on the
+same frames in one run:
 
 1. ``python-can recv``: a plain ``bus.recv()`` loop (one ``can.Message`` a frame), nothing else.
-2. ``raw reader``: rigdaq's batch raw-socket reader (bus/rawcan.py) into FrameBlocks.
+2. ``raw reader, recvmsg`` / ``raw reader, recvmmsg``: rigdaq's batch raw-socket reader
+   (bus/rawcan.py) into FrameBlocks, one ``recvmsg_into`` a frame or one ``recvmmsg`` a batch.
 3. ``acquisition, python-can``: rigdaq's Acquisition with ``raw_socketcan=False`` (receive
-   thread on ``bus.recv``, ring of Messages, FrameBlock packing, decoding and alignment).
+   thread on ``bus.recv``, a ring of Messages packed into a FrameBlock at the poll).
 4. ``acquisition, raw``: the same Acquisition with the raw reader (the default on socketcan).
 
-Printed: frames/s per core of each and the ratios; exit status 1 if a path lost frames.
+Printed per path: the receive loop's frames/s per core (for the acquisitions: the receive
+thread's CPU) and the whole path's (this process, with the acquisitions' one poll that packs,
+decodes and aligns every frame), and the ratios against python-can's ``recv`` loop; exit
+status 1 if a path lost frames.
 """
 
 from __future__ import annotations
@@ -27,9 +32,11 @@ import socket
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -72,7 +79,19 @@ class Stream:
         subprocess.run(self.cmd, check=True)
 
 
-def _drain_python_can(cfg: CanConfig, stream: Stream) -> tuple[float, int, int]:
+class Result(NamedTuple):
+    """CPU seconds of the receive loop and of the whole path, frames received, kernel drops."""
+
+    receive_cpu: float
+    cpu: float
+    frames: int
+    drops: int
+
+
+Path_ = Callable[[CanConfig, "Stream"], Result]
+
+
+def _drain_python_can(cfg: CanConfig, stream: Stream) -> Result:
     bus = open_bus(cfg.buses[0])
     try:
         tune_socket(bus, DEFAULT_RCVBUF)
@@ -82,51 +101,59 @@ def _drain_python_can(cfg: CanConfig, stream: Stream) -> tuple[float, int, int]:
         while got < stream.frames and bus.recv(1.0) is not None:
             got += 1
         cpu = time.process_time() - t0
-        return cpu, got, kernel_drops(bus) or 0
+        return Result(cpu, cpu, got, kernel_drops(bus) or 0)
     finally:
         bus.shutdown()
 
 
-def _drain_raw(cfg: CanConfig, stream: Stream) -> tuple[float, int, int]:
-    with RawCanReader.open(cfg.buses[0].channel) as reader:
-        tune_socket(reader, DEFAULT_RCVBUF)
-        stream.send()
-        t0 = time.process_time()
-        got = 0
-        while got < stream.frames:
-            block = reader.recv_block(1.0)
-            if block is None:
-                break
-            got += len(block)
-        cpu = time.process_time() - t0
-        return cpu, got, max(kernel_drops(reader) or 0, reader.drops)
-
-
-def _acquisition(raw: bool) -> Callable[[CanConfig, Stream], tuple[float, int, int]]:
-    def run(cfg: CanConfig, stream: Stream) -> tuple[float, int, int]:
-        samples = 0
-        with Acquisition(cfg, raw_socketcan=raw) as acq:
-            t0 = time.process_time()
+def _raw(method: str) -> Path_:
+    def run(cfg: CanConfig, stream: Stream) -> Result:
+        with RawCanReader.open(cfg.buses[0].channel, method=method) as reader:
+            tune_socket(reader, DEFAULT_RCVBUF)
             stream.send()
-            bus = acq.health.bus("rig")
-            end = time.monotonic() + 600
-            while (bus.frames < stream.frames or len(acq.rings["rig"])) and (
-                time.monotonic() < end
-            ):
-                time.sleep(0.02)
-                samples += len(acq.poll().samples)
-            samples += len(acq.poll(flush=True).samples)
+            t0 = time.process_time()
+            got = 0
+            while got < stream.frames:
+                block = reader.recv_block(1.0)
+                if block is None:
+                    break
+                got += len(block)
             cpu = time.process_time() - t0
-        h = acq.health
-        whole = samples == stream.frames // 7 and h.samples_incomplete == 0
-        return cpu, bus.frames - h.frames_lost if whole else 0, bus.kernel_drops or 0
+            return Result(cpu, cpu, got, max(kernel_drops(reader) or 0, reader.drops))
 
     return run
 
 
-PATHS: dict[str, Callable[[CanConfig, Stream], tuple[float, int, int]]] = {
+def _thread_cpu(thread: threading.Thread) -> float:
+    assert thread.ident is not None
+    return time.clock_gettime(time.pthread_getcpuclockid(thread.ident))
+
+
+def _acquisition(raw: bool) -> Path_:
+    def run(cfg: CanConfig, stream: Stream) -> Result:
+        with Acquisition(cfg, raw_socketcan=raw) as acq:
+            rx = acq.threads["rig"]
+            t0, rx0 = time.process_time(), _thread_cpu(rx)
+            stream.send()
+            bus = acq.health.bus("rig")
+            end = time.monotonic() + 600
+            while bus.frames < stream.frames and time.monotonic() < end:
+                time.sleep(0.02)
+            rx_cpu = _thread_cpu(rx) - rx0
+            samples = len(acq.poll().samples) + len(acq.poll(flush=True).samples)
+            cpu = time.process_time() - t0
+        h = acq.health
+        whole = samples == stream.frames // 7 and h.samples_incomplete == 0
+        got = bus.frames - h.frames_lost if whole else 0
+        return Result(rx_cpu, cpu, got, bus.kernel_drops or 0)
+
+    return run
+
+
+PATHS: dict[str, Path_] = {
     "python-can recv": _drain_python_can,
-    "raw reader": _drain_raw,
+    "raw reader, recvmsg": _raw("recvmsg"),
+    "raw reader, recvmmsg": _raw("recvmmsg"),
     "acquisition, python-can": _acquisition(False),
     "acquisition, raw": _acquisition(True),
 }
@@ -154,22 +181,23 @@ def main(argv: list[str] | None = None) -> int:
         log = Path(tmp) / "frames.log"
         stream = Stream(log, write_log(log, a.channel, max(1, a.frames // 7)))
         print(f"{stream.frames} frames per path on {a.channel} (sent by canplayer)")
+        print(f"{'path':24s} {'receive loop':>28s}   {'whole path (+ decode)':>28s}")
         for name, path in PATHS.items():
-            cpu, got, drops = path(cfg, stream)
-            rates[name] = got / cpu if cpu > 0 else float("nan")
-            us = cpu / max(got, 1) * 1e6
-            lost = stream.frames - got
+            r = path(cfg, stream)
+            rates[name] = r.frames / r.receive_cpu if r.receive_cpu > 0 else float("nan")
+            lost = stream.frames - r.frames
             ok &= lost == 0
+            n = max(r.frames, 1)
             print(
-                f"{name:24s} {rates[name]:10,.0f} frames/s per core  ({us:7.1f} us CPU a frame; "
-                f"received {got}, kernel drops {drops}{'' if lost == 0 else f', LOST {lost}'})"
+                f"{name:24s} {rates[name]:9,.0f} frames/s/core {r.receive_cpu / n * 1e6:7.1f} us"
+                f"   {r.frames / r.cpu:9,.0f} frames/s/core {r.cpu / n * 1e6:7.1f} us"
+                f"   (kernel drops {r.drops}{'' if lost == 0 else f', LOST {lost}'})"
             )
-    pc, raw = rates["python-can recv"], rates["raw reader"]
-    acq_pc, acq_raw = rates["acquisition, python-can"], rates["acquisition, raw"]
-    print(f"ratio raw reader / python-can recv:                 {raw / pc:5.2f}")
-    print(f"ratio acquisition (python-can) / python-can recv:   {acq_pc / pc:5.2f}")
-    print(f"ratio acquisition (raw) / python-can recv:          {acq_raw / pc:5.2f}")
-    print(f"ratio acquisition raw / acquisition python-can:     {acq_raw / acq_pc:5.2f}")
+    pc = rates["python-can recv"]
+    for name in list(PATHS)[1:]:
+        print(f"ratio {name} / python-can recv (receive loop): {rates[name] / pc:6.2f}")
+    acq = rates["acquisition, raw"] / rates["acquisition, python-can"]
+    print(f"ratio acquisition raw / acquisition python-can (receive thread): {acq:6.2f}")
     print("result:", "no loss" if ok else "LOSS")
     return 0 if ok else 1
 

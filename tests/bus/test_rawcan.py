@@ -43,10 +43,13 @@ def _pair() -> tuple[socket.socket, socket.socket]:
     return tx, rx
 
 
-@pytest.fixture
-def reader_pair() -> Iterator[tuple[socket.socket, RawCanReader]]:
+METHODS = ("recvmmsg", "recvmsg")
+
+
+@pytest.fixture(params=METHODS)
+def reader_pair(request: pytest.FixtureRequest) -> Iterator[tuple[socket.socket, RawCanReader]]:
     tx, rx = _pair()
-    reader = RawCanReader(rx, width=64, batch=64)
+    reader = RawCanReader(rx, width=64, batch=64, method=request.param)
     yield tx, reader
     tx.close()
     reader.shutdown()
@@ -64,10 +67,10 @@ def _python_can(frames: list[bytes]) -> list[can.Message]:
     return [m for m in msgs if m is not None]
 
 
-def _raw(frames: list[bytes], width: int, batch: int = 64) -> FrameBlock:
+def _raw(frames: list[bytes], width: int, method: str, batch: int = 64) -> FrameBlock:
     tx, rx = _pair()
     blocks = []
-    with RawCanReader(rx, width=width, batch=batch) as reader:
+    with RawCanReader(rx, width=width, batch=batch, method=method) as reader:
         try:
             for f in frames:
                 tx.send(f)
@@ -122,12 +125,13 @@ def messages(draw: st.DrawFn) -> can.Message:
     )
 
 
+@pytest.mark.parametrize("method", METHODS)
 @settings(max_examples=60, deadline=None)
 @given(st.lists(messages(), min_size=1, max_size=40), st.sampled_from([8, 64]))
-def test_frames_equal_python_can(msgs: list[can.Message], width: int) -> None:
+def test_frames_equal_python_can(method: str, msgs: list[can.Message], width: int) -> None:
     frames = [build_can_frame(m) for m in msgs]
     want = FrameBlock.from_messages(_python_can(frames), width)
-    _assert_same(_raw(frames, width, batch=16), want)
+    _assert_same(_raw(frames, width, method, batch=16), want)
 
 
 @st.composite
@@ -146,11 +150,12 @@ def raw_frames(draw: st.DrawFn) -> bytes:
     return head + draw(st.binary(min_size=size - 8, max_size=size - 8))
 
 
+@pytest.mark.parametrize("method", METHODS)
 @settings(max_examples=60, deadline=None)
 @given(st.lists(raw_frames(), min_size=1, max_size=30), st.sampled_from([8, 64]))
-def test_raw_headers_equal_python_can(frames: list[bytes], width: int) -> None:
+def test_raw_headers_equal_python_can(method: str, frames: list[bytes], width: int) -> None:
     want = FrameBlock.from_messages(_python_can(frames), width)
-    _assert_same(_raw(frames, width), want)
+    _assert_same(_raw(frames, width, method), want)
 
 
 @given(st.integers(0, 2**40), st.integers(0, 999_999_999))
@@ -203,7 +208,7 @@ def test_error_after_frames_comes_after_them() -> None:
     """Frames read before a socket error are returned first; the error comes on the next call."""
     tx, rx0 = _pair()
     rx = _FailingSocket(socket.AF_UNIX, socket.SOCK_DGRAM, fileno=rx0.detach())
-    reader = RawCanReader(rx, batch=8)
+    reader = RawCanReader(rx, batch=8, method="recvmsg")
     for i in range(4):
         tx.send(build_can_frame(can.Message(arbitration_id=i, data=bytes(8))))
     block = reader.recv_block(1.0)
@@ -212,10 +217,30 @@ def test_error_after_frames_comes_after_them() -> None:
         reader.recv_block(0.0)
     block = reader.recv_block(0.0)
     assert block is not None and block.arbitration_id.tolist() == [2, 3]
-    tx.close()
     reader.shutdown()
     with pytest.raises(ValueError, match="batch"):
         RawCanReader(tx, batch=0)
+    with pytest.raises(ValueError, match="method"):
+        RawCanReader(tx, method="recv")
+    tx.close()
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_socket_errors_raised(method: str) -> None:
+    """A closed socket is an OSError from either method; a socket that gives no kernel
+    timestamps is refused (a frame without its receive time is never passed on)."""
+    tx, rx = _pair()
+    reader = RawCanReader(rx, method=method)
+    reader.shutdown()
+    with pytest.raises(OSError):
+        reader.recv_block(0.0)
+    plain_tx, plain_rx = socket.socketpair(socket.AF_UNIX, socket.SOCK_DGRAM)
+    with RawCanReader(plain_rx, method=method) as reader:
+        plain_tx.send(build_can_frame(can.Message(arbitration_id=1)))
+        with pytest.raises(ValueError, match="timestamp"):
+            reader.recv_block(1.0)
+    for s in (tx, plain_tx):
+        s.close()
 
 
 def _block(ids: list[int]) -> FrameBlock:

@@ -69,23 +69,30 @@ def test_reader_frames_equal_python_can(vcan_channel: str) -> None:
         can.Bus(interface="socketcan", channel=vcan_channel, fd=True, ignore_config=True) as tx,
         can.Bus(interface="socketcan", channel=vcan_channel, fd=True, ignore_config=True) as pc,
         RawCanReader.open(vcan_channel, fd=True, batch=7) as reader,
+        RawCanReader.open(vcan_channel, fd=True, batch=7, method="recvmsg") as loop,
     ):
         for m in msgs:
             tx.send(m, timeout=1.0)
         want = [pc.recv(5.0) for _ in msgs]
-        blocks = []
-        while sum(len(b) for b in blocks) < len(msgs):
-            block = reader.recv_block(5.0)
-            assert block is not None
-            blocks.append(block)
-        assert reader.recv_block(0.1) is None and reader.drops == 0
-    assert all(m is not None for m in want)
+        got = {r.method: _read_all(r, len(msgs)) for r in (reader, loop)}
+    assert reader.method == "recvmmsg" and all(m is not None for m in want)
     expect = FrameBlock.from_messages([m for m in want if m is not None], 64)
-    got = FrameBlock.concatenate(blocks)
-    assert len(got) == len(msgs) and len(blocks[0]) == 7
-    for f in _FIELDS:
-        np.testing.assert_array_equal(getattr(got, f), getattr(expect, f), err_msg=f)
-    assert got.is_fd.sum() == 12 and got.is_error.sum() == 3 and got.is_remote.sum() == 6
+    for block in got.values():
+        assert len(block) == len(msgs)
+        for f in _FIELDS:
+            np.testing.assert_array_equal(getattr(block, f), getattr(expect, f), err_msg=f)
+    assert expect.is_fd.sum() == 12 and expect.is_error.sum() == 3 and expect.is_remote.sum() == 6
+
+
+def _read_all(reader: RawCanReader, n: int) -> FrameBlock:
+    blocks = []
+    while sum(len(b) for b in blocks) < n:
+        block = reader.recv_block(5.0)
+        assert block is not None
+        blocks.append(block)
+    assert reader.recv_block(0.1) is None and reader.drops == 0
+    assert len(blocks[0]) == reader.batch
+    return FrameBlock.concatenate(blocks)
 
 
 def test_kernel_drops_from_rxq_ovfl_reach_link_health(vcan_channel: str, can_utils) -> None:

@@ -18,10 +18,15 @@ Sending, and every interface other than ``socketcan``, stay with python-can.
 
 from __future__ import annotations
 
+import ctypes
+import errno
+import os
 import select
 import socket
 import sys
+from collections.abc import Callable
 from types import TracebackType
+from typing import cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,7 +56,6 @@ _CAN_RAW_ERR_FILTER = 2
 _CAN_RAW_FD_FRAMES = 5
 _SO_TIMESTAMPNS = 35
 _SO_RXQ_OVFL = 40  # not in Python's socket module
-_TIMESPEC = np.dtype([("sec", "=i8"), ("nsec", "=i8")])
 #: Ancillary bytes per frame: CMSG_SPACE(timespec) + CMSG_SPACE(u32) on 64-bit Linux, rounded up.
 _ANC_SIZE = 64
 #: The data length a ``len`` byte stands for: the next valid CAN FD length (python-can's rule).
@@ -122,6 +126,52 @@ def parse_frames(
     )
 
 
+class _IoVec(ctypes.Structure):
+    _fields_ = (("iov_base", ctypes.c_void_p), ("iov_len", ctypes.c_size_t))
+
+
+class _MsgHdr(ctypes.Structure):
+    _fields_ = (
+        ("msg_name", ctypes.c_void_p),
+        ("msg_namelen", ctypes.c_uint32),
+        ("msg_iov", ctypes.c_void_p),
+        ("msg_iovlen", ctypes.c_size_t),
+        ("msg_control", ctypes.c_void_p),
+        ("msg_controllen", ctypes.c_size_t),
+        ("msg_flags", ctypes.c_int),
+    )
+
+
+class _MMsgHdr(ctypes.Structure):
+    _fields_ = (("msg_hdr", _MsgHdr), ("msg_len", ctypes.c_uint))
+
+
+def _libc_recvmmsg() -> Callable[..., int] | None:
+    """glibc's / musl's ``recvmmsg`` (Linux >= 2.6.33), or None where the C library lacks it."""
+    try:
+        func = ctypes.CDLL(None, use_errno=True).recvmmsg
+    except (OSError, AttributeError):
+        return None
+    func.argtypes = (
+        ctypes.c_int,
+        ctypes.POINTER(_MMsgHdr),
+        ctypes.c_uint,
+        ctypes.c_int,
+        ctypes.c_void_p,
+    )
+    func.restype = ctypes.c_int
+    return cast("Callable[..., int]", func)
+
+
+_RECVMMSG = _libc_recvmmsg()
+#: ``struct timespec`` as numpy reads it (two C longs), and where cmsg headers put things.
+_LONG = np.dtype(f"=i{ctypes.sizeof(ctypes.c_long)}")
+_CMSG_HDR = socket.CMSG_LEN(0)
+_CMSG_TYPE = ctypes.sizeof(ctypes.c_size_t) + 4  # after cmsg_len (size_t) and cmsg_level (int)
+_CMSG_SECOND = socket.CMSG_SPACE(2 * _LONG.itemsize)
+_METHODS = ("recvmmsg", "recvmsg")
+
+
 class RawCanReader:
     """Many frames per wakeup from a CAN_RAW socket into FrameBlocks.
 
@@ -134,6 +184,11 @@ class RawCanReader:
         Data bytes per frame in the blocks (8, or 64 for CAN FD).
     batch : int
         Frames read at most per :meth:`recv_block` (the preallocated buffer's slots).
+    method : str
+        ``recvmmsg``: one system call (the C library's, through ctypes) reads up to ``batch``
+        frames with their ancillary data into preallocated buffers; ``recvmsg``: a Python loop
+        of non-blocking ``socket.recvmsg_into`` calls, one a frame, into the same buffers;
+        ``auto`` (default): recvmmsg where the C library has it.
 
     Notes
     -----
@@ -144,27 +199,62 @@ class RawCanReader:
     socket tuning (:func:`~rigdaq.bus.open.tune_socket`) applies to it as to a python-can bus.
     """
 
-    def __init__(self, sock: socket.socket, *, width: int = 8, batch: int = 512) -> None:
+    def __init__(
+        self, sock: socket.socket, *, width: int = 8, batch: int = 512, method: str = "auto"
+    ) -> None:
         if batch < 1:
             raise ValueError(f"batch must be >= 1, got {batch}")
+        if method == "auto":
+            method = "recvmmsg" if _RECVMMSG is not None else "recvmsg"
+        if method not in _METHODS or (method == "recvmmsg" and _RECVMMSG is None):
+            raise ValueError(f"method must be one of auto, {', '.join(_METHODS)}, got {method!r}")
         self.socket = sock
-        self.width = width
-        self.batch = batch
+        self.width, self.batch, self.method = width, batch, method
         self.drops = 0
         sock.setblocking(False)
-        self._buf = bytearray(batch * CANFD_MTU)
-        view = memoryview(self._buf)
-        self._slots = [[view[i * CANFD_MTU : (i + 1) * CANFD_MTU]] for i in range(batch)]
-        self._frames = np.frombuffer(self._buf, np.uint8).reshape(batch, CANFD_MTU)
-        self._stamps = bytearray(batch * _TIMESPEC.itemsize)
-        self._stamp_view = memoryview(self._stamps)
+        self._buf = (ctypes.c_ubyte * (batch * CANFD_MTU))()
+        self._ctrl = (ctypes.c_ubyte * (batch * _ANC_SIZE))()
+        self._frames = np.frombuffer(memoryview(self._buf), np.uint8).reshape(batch, CANFD_MTU)
+        self._anc = np.frombuffer(memoryview(self._ctrl), np.uint8).reshape(batch, _ANC_SIZE)
         self._lengths = np.zeros(batch, np.int64)
         self._poll = select.poll()
         self._poll.register(sock, select.POLLIN)
         self._pending: OSError | None = None
+        if method == "recvmmsg":
+            self._init_mmsg()
+            self._read = self._read_mmsg
+        else:
+            view = memoryview(self._buf).cast("B")
+            self._slots = [[view[i * CANFD_MTU : (i + 1) * CANFD_MTU]] for i in range(batch)]
+            self._stamps = bytearray(batch * 2 * _LONG.itemsize)
+            self._stamp_view = memoryview(self._stamps)
+            self._stamped = 0
+            self._read = self._read_msg
+
+    def _init_mmsg(self) -> None:
+        n = self.batch
+        self._iov = (_IoVec * n)()
+        self._hdrs = (_MMsgHdr * n)()
+        base, ctrl, iov = (ctypes.addressof(x) for x in (self._buf, self._ctrl, self._iov))
+        for i in range(n):
+            self._iov[i].iov_base = base + i * CANFD_MTU
+            self._iov[i].iov_len = CANFD_MTU
+            h = self._hdrs[i].msg_hdr
+            h.msg_iov = iov + i * ctypes.sizeof(_IoVec)
+            h.msg_iovlen = 1
+            h.msg_control = ctrl + i * _ANC_SIZE
+            h.msg_controllen = _ANC_SIZE
+        self._template = bytes(self._hdrs)  # the kernel rewrites msg_controllen and msg_len
+        raw = np.frombuffer(memoryview(self._hdrs), np.uint8).reshape(n, ctypes.sizeof(_MMsgHdr))
+        off = _MMsgHdr.msg_len.offset
+        self._msg_len = raw[:, off : off + 4]
+        off = _MMsgHdr.msg_hdr.offset + _MsgHdr.msg_controllen.offset
+        self._ctrl_len = raw[:, off : off + ctypes.sizeof(ctypes.c_size_t)]
 
     @classmethod
-    def open(cls, channel: str, *, fd: bool = False, batch: int = 512) -> RawCanReader:
+    def open(
+        cls, channel: str, *, fd: bool = False, batch: int = 512, method: str = "auto"
+    ) -> RawCanReader:
         """A reader on SocketCAN interface ``channel``, its socket set up as python-can's.
 
         Raises OSError where the kernel has no AF_CAN or no such interface.
@@ -180,21 +270,22 @@ class RawCanReader:
         except OSError:
             sock.close()
             raise
-        return cls(sock, width=64 if fd else 8, batch=batch)
+        return cls(sock, width=64 if fd else 8, batch=batch, method=method)
 
-    def _read(self) -> int:
-        """Read waiting frames into the buffer without blocking; how many."""
+    def _read_msg(self) -> int:
+        """Read waiting frames one ``recvmsg_into`` each, without blocking; how many."""
         recv = self.socket.recvmsg_into
         slots, stamps, lengths = self._slots, self._stamp_view, self._lengths
-        ts = _TIMESPEC.itemsize
-        n = 0
+        size_ts = 2 * _LONG.itemsize
+        n = stamped = 0
         try:
             while n < self.batch:
                 size, anc, _, _ = recv(slots[n], _ANC_SIZE)
                 lengths[n] = size
                 for level, kind, value in anc:
                     if kind == _SO_TIMESTAMPNS and level == socket.SOL_SOCKET:
-                        stamps[n * ts : n * ts + ts] = value
+                        stamps[n * size_ts : (n + 1) * size_ts] = value
+                        stamped += 1
                     elif kind == _SO_RXQ_OVFL and level == socket.SOL_SOCKET:
                         self.drops = int.from_bytes(value[:4], sys.byteorder)
                 n += 1
@@ -204,6 +295,42 @@ class RawCanReader:
             if not n:
                 raise
             self._pending = exc
+        self._stamped = stamped
+        return n
+
+    def _stamps_msg(self, n: int) -> NDArray[np.int64] | None:
+        if self._stamped != n:
+            return None
+        return np.frombuffer(self._stamps, _LONG, 2 * n).reshape(n, 2).astype(np.int64)
+
+    def _stamps_mmsg(self, n: int) -> NDArray[np.int64] | None:
+        kind = self._anc[:n, _CMSG_TYPE : _CMSG_TYPE + 4].copy().view("=i4")[:, 0]
+        if (kind != _SO_TIMESTAMPNS).any():
+            return None
+        ts = self._anc[:n, _CMSG_HDR : _CMSG_HDR + 2 * _LONG.itemsize].copy().view(_LONG)
+        return ts.astype(np.int64)
+
+    def _read_mmsg(self) -> int:
+        """Read waiting frames with one ``recvmmsg`` call, without blocking; how many."""
+        assert _RECVMMSG is not None
+        ctypes.memmove(self._hdrs, self._template, len(self._template))
+        while True:
+            n = _RECVMMSG(self.socket.fileno(), self._hdrs, self.batch, socket.MSG_DONTWAIT, None)
+            if n >= 0:
+                break
+            err = ctypes.get_errno()
+            if err in (errno.EAGAIN, errno.EWOULDBLOCK):
+                return 0
+            if err != errno.EINTR:
+                raise OSError(err, os.strerror(err))
+        self._lengths[:n] = self._msg_len[:n].copy().view("=u4")[:, 0]
+        ctrl_len = self._ctrl_len[:n].copy().view(f"=u{self._ctrl_len.shape[1]}")[:, 0]
+        second = self._anc[:n, _CMSG_SECOND + _CMSG_TYPE : _CMSG_SECOND + _CMSG_TYPE + 4]
+        has_drops = (ctrl_len > _CMSG_SECOND) & (second.copy().view("=i4")[:, 0] == _SO_RXQ_OVFL)
+        if has_drops.any():
+            at = _CMSG_SECOND + _CMSG_HDR
+            counts = self._anc[:n, at : at + 4].copy().view("=u4")[:, 0]
+            self.drops = max(self.drops, int(counts[has_drops].max()))
         return n
 
     def recv_block(self, timeout: float | None = None) -> FrameBlock | None:
@@ -211,6 +338,13 @@ class RawCanReader:
 
         Returns None when none arrived in time. A socket error is raised once the frames read
         before it have been returned.
+
+        Raises
+        ------
+        OSError
+            The socket failed (the interface went down, the socket was closed).
+        ValueError
+            A frame came without its kernel timestamp (``SO_TIMESTAMPNS`` is off).
         """
         if self._pending is not None:
             exc, self._pending = self._pending, None
@@ -223,8 +357,10 @@ class RawCanReader:
             n = self._read()
             if not n:
                 return None
-        stamps = np.frombuffer(self._stamps, "=i8").reshape(self.batch, 2)
-        return parse_frames(self._frames, self._lengths[:n], stamps[:n], self.width)
+        ts = self._stamps_mmsg(n) if self.method == "recvmmsg" else self._stamps_msg(n)
+        if ts is None:
+            raise ValueError("CAN frame without a kernel timestamp (SO_TIMESTAMPNS off)")
+        return parse_frames(self._frames, self._lengths[:n], ts, self.width)
 
     def shutdown(self) -> None:
         """Close the socket (idempotent)."""
