@@ -6,9 +6,10 @@ file's interface and channel. Buses are opened with ``ignore_config=True`` so th
 
 On SocketCAN (detected by the socket's address family, not by the interface name) the receive
 buffer is raised above the ~320-frame default and the socket's drop count is read with
-``SO_MEMINFO`` (python-can enables neither). ``SO_RXQ_OVFL`` is not used: python-can's
-``capture_message`` sizes its ancillary buffer for the timestamp alone, so the kernel's drop
-count message would be truncated away (MSG_CTRUNC) without any error.
+``SO_MEMINFO`` (python-can enables neither). ``SO_RXQ_OVFL`` is not set on python-can's
+sockets: its ``capture_message`` sizes its ancillary buffer for the timestamp alone, so the
+kernel's drop count message would be truncated away (MSG_CTRUNC) without any error. The
+acquisition's own raw socket (:mod:`rigdaq.bus.rawcan`) has it on.
 """
 
 from __future__ import annotations
