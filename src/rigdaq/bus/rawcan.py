@@ -4,8 +4,9 @@ python-can's ``SocketcanBus.recv`` builds one ``can.Message`` per frame (a Pytho
 ``struct.unpack``, a dozen attribute writes) and rigdaq then copies every Message into the arrays
 of a :class:`~rigdaq.bus.codec.FrameBlock`. :class:`RawCanReader` reads the kernel's
 ``struct can_frame`` / ``struct canfd_frame`` (linux/can.h, 16 / 72 bytes) of many frames per
-wakeup into one preallocated buffer (a non-blocking ``recvmsg_into`` loop, one slot of 72 bytes a
-frame) and :func:`parse_frames` turns the whole buffer into a FrameBlock with numpy. The frames
+wakeup into one preallocated buffer, one slot of 72 bytes a frame (one ``recvmmsg`` call for the
+whole batch, or a non-blocking ``recvmsg_into`` loop where the C library lacks it), and
+:func:`parse_frames` turns the whole buffer into a FrameBlock with numpy. The frames
 are identical to those python-can would give (id, extended/remote/error/FD/BRS/ESI flags, dlc,
 data, the kernel's ``SO_TIMESTAMPNS`` receive time as float seconds); the tests check that frame
 by frame against python-can on vcan0 and against python-can's own ``dissect_can_frame``.
