@@ -6,9 +6,10 @@ file's interface and channel. Buses are opened with ``ignore_config=True`` so th
 
 On SocketCAN (detected by the socket's address family, not by the interface name) the receive
 buffer is raised above the ~320-frame default and the socket's drop count is read with
-``SO_MEMINFO`` (python-can enables neither). ``SO_RXQ_OVFL`` is not used: python-can's
-``capture_message`` sizes its ancillary buffer for the timestamp alone, so the kernel's drop
-count message would be truncated away (MSG_CTRUNC) without any error.
+``SO_MEMINFO`` (python-can enables neither). ``SO_RXQ_OVFL`` is not set on python-can's
+sockets: its ``capture_message`` sizes its ancillary buffer for the timestamp alone, so the
+kernel's drop count message would be truncated away (MSG_CTRUNC) without any error. The
+acquisition's own raw socket (:mod:`rigdaq.bus.rawcan`) has it on.
 
 On ``udp_multicast`` the socket (bound by python-can to the wildcard address) is limited to its
 own group: Linux otherwise delivers to it the datagrams of every group any socket of the host
@@ -25,12 +26,15 @@ import struct
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import can
 
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError
+
+if TYPE_CHECKING:
+    from rigdaq.bus.rawcan import RawCanReader
 
 __all__ = [
     "BusSet",
@@ -96,7 +100,7 @@ def own_group_only(bus: can.BusABC) -> None:
                 sock.setsockopt(socket.IPPROTO_IP, option, 0)
 
 
-def _can_socket(bus: can.BusABC) -> socket.socket | None:
+def _can_socket(bus: can.BusABC | RawCanReader) -> socket.socket | None:
     sock = getattr(bus, "socket", None)
     if isinstance(sock, socket.socket) and sock.family == _AF_CAN:
         return sock
@@ -111,8 +115,9 @@ class SocketInfo:
     note: str
 
 
-def tune_socket(bus: can.BusABC, rcvbuf: int = DEFAULT_RCVBUF) -> SocketInfo:
-    """Raise a SocketCAN bus's receive buffer; a no-op with a note on other interfaces."""
+def tune_socket(bus: can.BusABC | RawCanReader, rcvbuf: int = DEFAULT_RCVBUF) -> SocketInfo:
+    """Raise a SocketCAN bus's (or raw reader's) receive buffer; a no-op with a note on other
+    interfaces."""
     sock = _can_socket(bus)
     if sock is None:
         return SocketInfo(None, "not a SocketCAN socket: buffer set by the interface")
@@ -163,7 +168,7 @@ def discard_received(bus: can.BusABC, limit: int = 10_000) -> int:
     return n
 
 
-def kernel_drops(bus: can.BusABC) -> int | None:
+def kernel_drops(bus: can.BusABC | RawCanReader) -> int | None:
     """Frames the kernel dropped on this bus's socket since it opened (None: not available).
 
     Notes
