@@ -22,12 +22,16 @@ The safety rules are the leg rig's (README, safety model):
   in hold (the actuator is released, not tripped).
 
 Every frame sent and received goes to ``sink`` (the run's recorder), as on the virtual bench.
-A phase's samples are the first ``len(phase.command)`` samples that arrived after its first
-setpoint was queued: the phases start at rest, so the few samples of link latency are at zero.
+A phase's samples are the first ``len(command)`` samples that arrived after its first setpoint
+was queued, where ``command`` is the phase's command with its last value held ``link_timeout``
+longer: the phases start at rest, so the samples of link latency at its head are at zero, and
+the held tail keeps the phase's own end (the load back off) in the window whatever the latency
+up to the link timeout (a rig later than that fails the session anyway).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Callable
 from typing import Any
@@ -185,9 +189,15 @@ class BusBench:
         return np.interp(t, np.arange(command.size) / self.rate, command)
 
     def drive(self, phase: Phase) -> PhaseData:
-        """Run one phase in real time and end it in hold; the samples it produced."""
+        """Run one phase in real time and end it in hold; the samples it produced (the phase's
+        command held ``link_timeout`` longer at its last value, see the module docstring)."""
         self._pump()  # what arrived in the pause before it is recorded, and dropped here
-        values = self._values(np.asarray(phase.command, dtype=float))
+        command = np.asarray(phase.command, dtype=float)
+        tail = np.full(
+            int(np.ceil(self.link_timeout * self.rate)), command[-1] if command.size else 0
+        )
+        phase = dataclasses.replace(phase, command=np.concatenate([command, tail]))
+        values = self._values(phase.command)
         n = phase.command.size
         period = 1.0 / self.setpoint_rate
         t0 = time.time()
