@@ -20,11 +20,11 @@ from _common import RIG
 
 from rigdaq.bus.setpoint import MODE_RUN, SetpointCodec
 from rigdaq.config import load_rig
-from rigdaq.sequence.drivers import RealtimeDriver
+from rigdaq.sequence.virtual import realtime_driver
 
 
 def trial(rig, n: int) -> tuple[float, int, float]:
-    driver = RealtimeDriver(rig, virtual=True, channel=f"bench-freeze-{n}")
+    driver = realtime_driver(rig, channel=f"bench-freeze-{n}")
     codec = SetpointCodec(driver.config.bus(driver.config.setpoint.bus).dbc)
     try:
         sent = []

@@ -15,7 +15,6 @@ import subprocess
 import sys
 import threading
 import time
-from dataclasses import replace
 from pathlib import Path
 
 import yaml
@@ -23,9 +22,9 @@ import yaml
 from rigdaq.config import load_rig
 from rigdaq.config.rig import Rig
 from rigdaq.config.sequence import SequenceConfig, load_sequence
-from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
-from rigdaq.sim.rig import VirtualRig
-from rigdaq.sim.truth import SimTruth, load_truth
+from rigdaq.sequence.drivers import Driver, RealtimeDriver
+from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
+from rigdaq.sim.hosted import EmulatorProcess
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
@@ -80,17 +79,24 @@ SINE_LIBRARY = {
 
 
 def rig_file(
-    tmp: Path, interface: str, channel: str, rate: float = 500.0, watchdog_scale: float = 1.0
+    tmp: Path,
+    interface: str,
+    channel: str,
+    rate: float = 500.0,
+    watchdog_scale: float = 1.0,
+    heartbeat_scale: float | None = None,
 ) -> Path:
     """A copy of the spring-only rig file on ``interface`` / ``channel`` at ``rate`` [Hz]
     (sample clock and setpoints), with absolute paths so it can live anywhere; its simulated
-    actuator's watchdog timeouts are ``watchdog_scale`` times the real ones."""
+    actuator's watchdog timeouts are ``watchdog_scale`` times the real ones (the heartbeat's
+    ``heartbeat_scale`` times, where given)."""
     d = yaml.safe_load(RIG.read_text())
     here = RIG.parent
     d["simulation"] = str((here / d["simulation"]).resolve())
-    if watchdog_scale != 1.0:
+    beat = watchdog_scale if heartbeat_scale is None else heartbeat_scale
+    if (watchdog_scale, beat) != (1.0, 1.0):
         sim = yaml.safe_load(Path(d["simulation"]).read_text())
-        sim["actuator"]["heartbeat_timeout"] = f"{50 * watchdog_scale:g} ms"
+        sim["actuator"]["heartbeat_timeout"] = f"{50 * beat:g} ms"
         sim["actuator"]["counter_timeout"] = f"{100 * watchdog_scale:g} ms"
         d["simulation"] = str(tmp / f"sim-{next(_ids)}.yaml")
         Path(d["simulation"]).write_text(yaml.safe_dump(sim, sort_keys=False))
@@ -102,16 +108,6 @@ def rig_file(
     p = tmp / f"rig-{interface}-{next(_ids)}.yaml"
     p.write_text(yaml.safe_dump(d, sort_keys=False))
     return p
-
-
-def scaled_truth(rig: Rig, scale: float) -> SimTruth:
-    """The rig's simulation truth with its actuator's watchdog timeouts ``scale`` times longer."""
-    assert rig.simulation is not None
-    t = load_truth(rig.simulation)
-    a = t.actuator
-    timeouts = {"heartbeat_timeout": a.heartbeat_timeout * scale}
-    timeouts["counter_timeout"] = a.counter_timeout * scale
-    return replace(t, actuator=replace(a, **timeouts))
 
 
 def sequence(tmp: Path, steps: list[dict[str, object]] = RAMPS) -> Path:
@@ -216,11 +212,11 @@ class Link:
         rate: float = EMULATED_RATE,
         watchdog_scale: float = HOST_SCALE,
     ) -> None:
-        self.scale = watchdog_scale
+        self.scale, self.tmp = watchdog_scale, tmp
         self.kind = kind
         self.emulator: Emulated | None = None
         self.driver: Driver | None = None
-        self.sim: VirtualRig | None = None
+        self.sim: EmulatorProcess | None = None
         if kind == "emulated":
             channel = udp_channel() if interface == "udp_multicast" else "vcan0"
             self.rig_path = rig_file(tmp, interface, channel, rate, watchdog_scale)
@@ -235,11 +231,11 @@ class Link:
         if self.kind == "stepped":
             self.driver = SteppedDriver(self.rig, channel=channel)
         elif self.kind == "realtime":
-            truth = scaled_truth(self.rig, self.scale)
-            self.driver = RealtimeDriver(self.rig, virtual=True, channel=channel, truth=truth)
+            rig = load_rig(rig_file(self.tmp, "virtual", "rigdaq", watchdog_scale=self.scale))
+            self.driver = realtime_driver(rig, channel=channel)
         else:
-            self.driver = RealtimeDriver(self.rig, virtual=False)
-        self.sim = getattr(self.driver, "sim", None)
+            self.driver = RealtimeDriver(self.rig)
+        self.sim = getattr(self.driver, "twin", None)
         return self.driver
 
     def trips(self) -> list[str]:

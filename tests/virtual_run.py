@@ -6,8 +6,8 @@ from pathlib import Path
 
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
-from rigdaq.sequence.drivers import SteppedDriver
 from rigdaq.sequence.runner import Runner
+from rigdaq.sequence.virtual import SteppedDriver
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"

@@ -9,13 +9,14 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-import can
 import numpy as np
 import pytest
 
-from rigdaq.bus.sender import SetpointProcess, ThreadSender
+from rigdaq.bus.open import open_bus
+from rigdaq.bus.sender import SetpointProcess, open_sender
 from rigdaq.bus.setpoint import Mode, SetpointCodec
 from rigdaq.config import load_rig
+from rigdaq.errors import ConfigError
 
 ROOT = Path(__file__).resolve().parents[2]
 _n = itertools.count(1)
@@ -51,7 +52,7 @@ def test_counter_follows_the_values_and_every_frame_comes_back():
 
 def test_the_frames_go_out_on_the_bus_with_the_dbc_id():
     cfg = bus_config()
-    rx = can.Bus(interface="udp_multicast", channel=cfg.channel)
+    rx = open_bus(cfg)  # its own group only: other suites' links on this host stay out
     sender = SetpointProcess(cfg, rate=200.0).start()
     try:
         sender.put(-0.005, Mode.HOLD)
@@ -79,7 +80,7 @@ def test_a_dead_parent_stops_the_heartbeat():
         "time.sleep(0.5)\n"
         "os._exit(0)\n"  # no stop(): as if killed
     )
-    rx = can.Bus(interface="udp_multicast", channel=cfg.channel)
+    rx = open_bus(cfg)
     try:
         proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
         assert proc.stdout is not None and proc.stdout.readline() == "sending\n"
@@ -94,13 +95,14 @@ def test_a_dead_parent_stops_the_heartbeat():
     assert last - died < 0.1  # no frame 100 ms after the parent died
 
 
-def test_the_thread_sender_refuses_more_than_its_capacity():
+def test_the_sender_refuses_more_than_its_capacity_and_the_in_process_virtual_bus():
     rig = load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml")
-    cfg = rig.can.bus("rig")
-    cfg = replace(rig.can, buses=(replace(cfg, channel=f"test-sender-{os.getpid()}"),))
-    sender = ThreadSender(cfg, 20)  # not started: nothing is consumed
+    cfg = replace(rig.can, buses=(bus_config(),))
+    sender = open_sender(cfg, 0.04)  # not started: nothing is consumed
     try:
         accepted = sum(sender.put(0.0, Mode.RUN) for _ in range(40))
     finally:
-        sender.stream.bus.shutdown()
-    assert accepted == 20 - ThreadSender.LOOKAHEAD - 1
+        sender.stop()
+    assert accepted == 20  # 40 ms at 500 Hz
+    with pytest.raises(ConfigError, match=r"interface: got 'virtual'.*a process of its own"):
+        open_sender(rig.can, 0.08, source=rig.path)

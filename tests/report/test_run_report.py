@@ -19,8 +19,8 @@ from rigdaq.report.fit_report import RunFit, fit_run, fit_text, write_fit
 from rigdaq.report.outputs import free_stem, write_text
 from rigdaq.report.run_data import RunData, load_run, resolve_run_file, signal_window
 from rigdaq.report.run_report import FIGURES, write_report
-from rigdaq.sequence.drivers import SteppedDriver
 from rigdaq.sequence.runner import Runner
+from rigdaq.sequence.virtual import SteppedDriver
 from rigdaq.sim.truth import load_truth
 
 from .conftest import ROOT, SEQUENCE

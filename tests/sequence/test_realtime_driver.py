@@ -3,22 +3,23 @@ trips; runs end in hold, every setpoint is recorded as tx; whatever is raised, a
 
 import itertools
 import time
-from dataclasses import replace
 from pathlib import Path
 
+import h5py
 import numpy as np
 import pytest
 import yaml
 
-from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN, SetpointCodec
+from rigdaq.bus.setpoint import MODE_RUN, SetpointCodec
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
 from rigdaq.record.frames import Frames
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.run import run_info
-from rigdaq.sequence.drivers import RealtimeDriver, SteppedDriver
 from rigdaq.sequence.runner import Runner
-from rigdaq.sim.truth import load_truth
+from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
+
+from ..contract import HOST_SCALE, rig_file
 
 ROOT = Path(__file__).resolve().parents[2]
 _channels = itertools.count()
@@ -40,8 +41,18 @@ def sequence(tmp_path, steps=STEPS):
     return load_sequence(p)
 
 
-def realtime(rig):
-    return RealtimeDriver(rig, virtual=True, channel=f"test-rt-{next(_channels)}")
+def realtime(tmp_path):
+    """The real-time virtual rig with its watchdogs 10 times the real ones (tests/contract.py,
+    HOST_SCALE: the runner of a loaded test machine is held off past the real ones now and
+    then; their real values are tested above and measured in bench/)."""
+    rig = load_rig(rig_file(tmp_path, "virtual", "rigdaq", watchdog_scale=HOST_SCALE))
+    return rig, realtime_driver(rig, channel=f"test-rt-{next(_channels)}")
+
+
+def last_displacement(run):
+    """The actuator's last measured position [m] (its ACTUATOR_FB frames, in the run file)."""
+    with h5py.File(run.hdf5) as f:
+        return float(f["displacement"][-1])
 
 
 def decode(codec, frames):
@@ -49,12 +60,11 @@ def decode(codec, frames):
     return np.array([m.timestamp for m in frames]), np.array([s.counter for s in sp]), sp
 
 
-def test_a_stalled_runner_freezes_the_counter_and_the_actuator_trips(rig):
-    # the real counter timeout (100 ms); the heartbeat's 10x, so that a thread sender held off
+def test_a_stalled_runner_freezes_the_counter_and_the_actuator_trips(tmp_path):
+    # the real counter timeout (100 ms); the heartbeat's 10x, so that a rig process held off
     # on a loaded test machine cannot trip it first
-    truth = load_truth(rig.simulation)
-    truth = replace(truth, actuator=replace(truth.actuator, heartbeat_timeout=0.5))
-    driver = RealtimeDriver(rig, virtual=True, channel=f"test-rt-{next(_channels)}", truth=truth)
+    rig = load_rig(rig_file(tmp_path, "virtual", "rigdaq", heartbeat_scale=10.0))
+    driver = realtime_driver(rig, channel=f"test-rt-{next(_channels)}")
     try:
         codec = SetpointCodec(driver.config.bus(driver.config.setpoint.bus).dbc)
         sent = []
@@ -64,8 +74,8 @@ def test_a_stalled_runner_freezes_the_counter_and_the_actuator_trips(rig):
         stalled_at = time.time()
         time.sleep(0.6)  # the runner stalls
         sent += driver.sent()
-        servo = driver.sim.servo
-        assert servo.tripped and servo.trip_reason == "counter"
+        servo = driver.twin.servo
+        assert servo.tripped and servo.last_trip_reason == "counter", driver.twin.lines
     finally:
         driver.close()
     t, counter, sp = decode(codec, sent)
@@ -80,15 +90,16 @@ def test_a_stalled_runner_freezes_the_counter_and_the_actuator_trips(rig):
     assert np.all(np.diff(beats) % 256 == 1)
 
 
-def test_a_run_ends_in_hold_with_every_setpoint_recorded_as_tx(rig, tmp_path):
-    driver = realtime(rig)
+def test_a_run_ends_in_hold_with_every_setpoint_recorded_as_tx(tmp_path):
+    rig, driver = realtime(tmp_path)
     try:
         r = Runner(rig, sequence(tmp_path), driver, root=tmp_path / "rec").run()
-        servo = driver.sim.servo
+        servo = driver.twin.servo
     finally:
         driver.close()
     assert r.status == "success", r.reason
-    assert servo.trips == 0 and servo.mode == MODE_HOLD
+    # the emulated actuator saw the link fall silent in hold: released, never tripped
+    assert servo.trips == 0 and servo.released, driver.twin.lines
     reader = McapRunReader(r.run.mcap)
     tx = Frames.concatenate(f.frames for f in reader.frame_runs(("tx",)))
     rx = Frames.concatenate(f.frames for f in reader.frame_runs(("rx",)))
@@ -101,22 +112,21 @@ def test_a_run_ends_in_hold_with_every_setpoint_recorded_as_tx(rig, tmp_path):
     assert info.exit_status == "success"
 
 
-def test_ctrl_c_ramps_down_and_ends_in_hold_without_a_trip(rig, tmp_path):
+def test_ctrl_c_ramps_down_and_ends_in_hold_without_a_trip(tmp_path):
     def interrupt(p):
         if p.step.kind == "ramp" and p.step_time > 0.5:
             raise KeyboardInterrupt
 
-    driver = realtime(rig)
+    rig, driver = realtime(tmp_path)
     try:
         r = Runner(rig, sequence(tmp_path), driver, root=tmp_path / "rec", progress=interrupt)
         result = r.run()
-        servo = driver.sim.servo
-        position = servo.position
+        servo = driver.twin.servo
     finally:
         driver.close()
     assert result.status == "abort" and result.reason == "interrupted (Ctrl-C)"
-    assert servo.trips == 0 and servo.mode == MODE_HOLD
-    assert abs(position) < 1e-3  # ramped back to the start position
+    assert servo.trips == 0 and servo.released, driver.twin.lines
+    assert abs(last_displacement(result.run)) < 1e-3  # ramped back to the start position
     info = run_info(result.run.path)
     assert info.exit_status == "abort" and "Ctrl-C" in info.stop_reason
 

@@ -20,8 +20,8 @@ from rigdaq.config.sequence import load_sequence
 from rigdaq.record.mcap_reader import read_events
 from rigdaq.record.process import process_run
 from rigdaq.record.run import run_info
-from rigdaq.sequence.drivers import SteppedDriver
 from rigdaq.sequence.runner import Runner
+from rigdaq.sequence.virtual import SteppedDriver
 from rigdaq.sim.faults import RandomDrops
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -9,6 +9,11 @@ buffer is raised above the ~320-frame default and the socket's drop count is rea
 ``SO_MEMINFO`` (python-can enables neither). ``SO_RXQ_OVFL`` is not used: python-can's
 ``capture_message`` sizes its ancillary buffer for the timestamp alone, so the kernel's drop
 count message would be truncated away (MSG_CTRUNC) without any error.
+
+On ``udp_multicast`` (python-can's bus between processes of one host) each socket is kept to its
+own group (Linux otherwise delivers every group joined on the host to a socket bound to the
+port, so parallel links would hear each other) and its receive buffer is raised the same way
+(the ~280-datagram default holds 70 ms of a 500 Hz rig's frames).
 """
 
 from __future__ import annotations
@@ -42,6 +47,7 @@ _SO_MEMINFO = 55
 _SK_MEMINFO_DROPS = 8
 _SOL_CAN_RAW = 101  # SOL_CAN_BASE + CAN_RAW (linux/can/raw.h)
 _CAN_RAW_FILTER = 1
+_IP_MULTICAST_ALL = 49  # linux/in.h; not in Python's socket module
 #: Receive buffer asked for on SocketCAN [bytes]; the kernel doubles it and caps SO_RCVBUF at
 #: net.core.rmem_max unless the process may use SO_RCVBUFFORCE (CAP_NET_ADMIN).
 DEFAULT_RCVBUF = 8 * 1024 * 1024
@@ -59,11 +65,32 @@ def open_bus(cfg: BusConfig, **kwargs: Any) -> can.BusABC:
     """
     args: dict[str, Any] = {"bitrate": cfg.bitrate, "fd": cfg.fd, **kwargs}
     try:
-        return can.Bus(channel=cfg.channel, interface=cfg.interface, ignore_config=True, **args)
+        bus = can.Bus(channel=cfg.channel, interface=cfg.interface, ignore_config=True, **args)
     except (can.CanError, OSError, ValueError, ImportError, NotImplementedError) as exc:
         raise BusError(
             f"cannot open bus {cfg.name!r} ({cfg.interface}:{cfg.channel}): {exc}"
         ) from exc
+    _own_group(bus)
+    return bus
+
+
+def _own_group(bus: can.BusABC, rcvbuf: int = DEFAULT_RCVBUF) -> None:
+    """A ``udp_multicast`` bus hears its own group only, with a large receive buffer."""
+    sock = getattr(getattr(bus, "_multicast", None), "_socket", None)
+    if not isinstance(sock, socket.socket) or sock.family != socket.AF_INET:
+        return
+    sock.setsockopt(socket.IPPROTO_IP, _IP_MULTICAST_ALL, 0)
+    for opt in (_SO_RCVBUFFORCE, socket.SO_RCVBUF):
+        try:
+            sock.setsockopt(socket.SOL_SOCKET, opt, rcvbuf)
+            break
+        except OSError:
+            continue
+    while True:  # what other groups put in the queue before the option was set
+        try:
+            sock.recv(65536, socket.MSG_DONTWAIT)
+        except BlockingIOError:
+            return
 
 
 def _can_socket(bus: can.BusABC) -> socket.socket | None:

@@ -21,26 +21,24 @@ from __future__ import annotations
 import json
 import math
 import os
-import queue
 import subprocess
 import sys
-import threading
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
 from multiprocessing.shared_memory import SharedMemory
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any
 
 import can
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.bus.setpoint import REALTIME_PRIORITY, Mode, SetpointCodec, SetpointStream, realtime
+from rigdaq.bus.setpoint import REALTIME_PRIORITY, Mode, SetpointCodec, realtime
 from rigdaq.config.can import BusConfig, CanConfig
-from rigdaq.errors import BusError
+from rigdaq.errors import BusError, ConfigError
 
-__all__ = ["Sender", "SetpointProcess", "ThreadSender", "open_sender"]
+__all__ = ["SetpointProcess", "open_sender"]
 
 # control words
 _WRITE, _READ, _STOP, _MODE, _SENT, _STALE, _SKIPPED, _ERRORS, _ALIVE, _PRIO, _FAILED = range(11)
@@ -50,89 +48,26 @@ _MAX_ERRORS = 50
 _MIN_SLEEP = 2e-4
 
 
-class Sender(Protocol):
-    """What the real-time driver needs from a setpoint sender (both kinds below)."""
+def open_sender(config: CanConfig, buffer: float, source: object = "rig file") -> SetpointProcess:
+    """A sender process for the setpoint section of ``config`` holding at most ``buffer``
+    seconds of values (not started).
 
-    period: float
-    error: BusError | None
-
-    def start(self) -> Sender: ...
-    def put(self, value: float, mode: int) -> bool: ...
-    @property
-    def pending(self) -> int: ...
-    @property
-    def running(self) -> bool: ...
-    @property
-    def frames_sent(self) -> int: ...
-    def take_sent(self) -> list[can.Message]: ...
-    def stop(self) -> None: ...
-
-
-def open_sender(config: CanConfig, buffer: float, *, process: bool) -> Sender:
-    """A sender for the setpoint section of ``config`` holding at most ``buffer`` seconds of
-    values; its own process (``process``) or a thread of this one."""
+    Raises
+    ------
+    ConfigError
+        The setpoint bus is python-can's ``virtual``: that bus exists only inside one process,
+        so no other process can send on it (run the virtual rig over ``udp_multicast``).
+    """
     sp = config.setpoint
+    bus = config.bus(sp.bus)
+    if bus.interface == "virtual":
+        raise ConfigError(
+            source, f"can.buses.{bus.name}.interface", bus.interface,
+            "a bus other processes can reach (udp_multicast, socketcan, ...): the setpoint "
+            "sender is a process of its own",
+        )  # fmt: skip
     n = max(2, round(buffer * sp.rate))
-    if process:
-        return SetpointProcess(config.bus(sp.bus), rate=sp.rate, message=sp.message, capacity=n)
-    return ThreadSender(config, n)
-
-
-class ThreadSender:
-    """A :class:`SetpointStream` thread fed from a bounded queue: for a bus that exists only in
-    this process (python-can's ``virtual``). ``capacity`` counts the stream's look-ahead."""
-
-    LOOKAHEAD = 4
-
-    def __init__(self, config: CanConfig, capacity: int) -> None:
-        size = max(2, capacity - self.LOOKAHEAD - 1)  # the producer holds one value too
-        self._queue: queue.Queue[tuple[float, int]] = queue.Queue(maxsize=size)
-        self._closed = threading.Event()
-        self.stream = SetpointStream.from_config(
-            config, self._values(), lookahead=self.LOOKAHEAD, keep_sent=True, mode=Mode.HOLD
-        )
-        self.period = self.stream.period
-        self.error: BusError | None = None
-
-    def _values(self) -> Iterator[tuple[float, int]]:
-        """The values as they come, and nothing while none comes (the counter freezes)."""
-        while not self._closed.is_set():
-            try:
-                item = self._queue.get(timeout=0.05)
-            except queue.Empty:
-                continue
-            yield item
-
-    def start(self) -> ThreadSender:
-        self.stream.start()
-        return self
-
-    def put(self, value: float, mode: int) -> bool:
-        try:
-            self._queue.put_nowait((value, mode))
-        except queue.Full:
-            return False
-        return True
-
-    @property
-    def pending(self) -> int:
-        return self._queue.qsize() + self.stream.pending
-
-    @property
-    def running(self) -> bool:
-        self.error = self.stream.error
-        return self.stream.running
-
-    @property
-    def frames_sent(self) -> int:
-        return self.stream.frames_sent
-
-    def take_sent(self) -> list[can.Message]:
-        return self.stream.take_sent()
-
-    def stop(self) -> None:
-        self._closed.set()
-        self.stream.stop()
+    return SetpointProcess(bus, rate=sp.rate, message=sp.message, capacity=n)
 
 
 class _Shared:

@@ -61,13 +61,14 @@ def _prompt(args: argparse.Namespace) -> Any:
 def _run_one(args: argparse.Namespace, rig: Any, out: Path) -> Any:
     from rigdaq.config.validate import signal_library
     from rigdaq.errors import RigdaqError
-    from rigdaq.sequence.drivers import Driver, RealtimeDriver, SteppedDriver
+    from rigdaq.sequence.drivers import Driver, RealtimeDriver
     from rigdaq.sequence.runner import Runner
+    from rigdaq.sequence.virtual import SteppedDriver
 
     library, lib_path = signal_library(args.signals)
 
     def one(prun: Any) -> Path:
-        driver: Driver = SteppedDriver(rig) if args.virtual else RealtimeDriver(rig, virtual=False)
+        driver: Driver = SteppedDriver(rig) if args.virtual else RealtimeDriver(rig)
         try:
             result = Runner(
                 rig, prun.sequence, driver, root=out / "runs", library=library,

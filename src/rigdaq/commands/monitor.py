@@ -4,19 +4,22 @@ The acquisition runs as always (receive threads into bounded rings); this comman
 converts every sample and keeps running statistics, and hands a small snapshot to a display
 thread at most ``--refresh`` times a second. A slow terminal only makes the display thread
 miss snapshots (counted as dropped updates): it never holds up the poll, so it never costs a
-sample. With ``--virtual`` the rig file's simulation truth runs as a real-time virtual rig on a
-private virtual bus; ``--drive sine`` streams a slow sine to the actuator through the setpoint
-stream (``--amplitude``, ``--period``; the sine starts and ends at rest, then the stream
-switches to hold). The drive is checked against the rig's stroke, velocity and acceleration
-limits before anything moves, and it is refused without ``--virtual``: on a real rig only
-``rigdaq run`` moves the actuator (plan check, live limits, ramp-down, recording).
+sample. With ``--virtual`` the rig file's simulation truth runs on the hardware path
+(:func:`rigdaq.sequence.virtual.realtime_driver`): ``rigdaq emulate`` in a process of its own
+on a private ``udp_multicast`` link, the setpoint sender in another, holding the actuator in
+hold; ``--drive sine`` streams a slow sine to the actuator through it (``--amplitude``,
+``--period``; the sine starts and ends at rest, then the stream switches to hold). The summary
+gives the setpoint stream's largest gap and jitter. The drive is checked against the rig's
+stroke, velocity and acceleration limits before anything moves, and it is refused without
+``--virtual``: on a real rig only ``rigdaq run`` moves the actuator (plan check, live limits,
+ramp-down, recording).
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import math
-import os
 import sys
 import threading
 import time
@@ -25,19 +28,22 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, TextIO
 
 from rigdaq.commands._live import add_foxglove_option, start_foxglove
-from rigdaq.errors import ConfigError, RigdaqError
+from rigdaq.errors import BusError, ConfigError, RigdaqError
 
 if TYPE_CHECKING:
+    import can
     import numpy as np
 
     from rigdaq.bus.acquire import Acquisition
     from rigdaq.bus.pipeline import ConvertedBlock
-    from rigdaq.bus.setpoint import Command, SetpointStream
     from rigdaq.config.can import CanConfig
     from rigdaq.config.rig import Rig
-    from rigdaq.sim.actuator import Servo
+    from rigdaq.devices import Actuator, Twin
+    from rigdaq.sequence.drivers import RealtimeDriver
 
 TARE_S = 0.5
+FEED_S = 0.02
+"""[s] of drive values per loop (the loop polls the acquisition as often)."""
 
 
 def register(sub: Any) -> None:
@@ -92,14 +98,55 @@ def check_drive(rig: Rig, args: argparse.Namespace) -> None:
     )
 
 
-def _then_hold(values: Iterator[float]) -> Iterator[Command]:
-    """The drive's values, then its last value in hold: the stream ends in hold."""
-    from rigdaq.bus.setpoint import MODE_HOLD
+class SetpointStats:
+    """Gaps between the SETPOINT frames sent (their send stamps): the largest, the count over
+    the actuator's heartbeat timeout, and the jitter |gap - T| in 10 us bins for its p99."""
 
-    last = 0.0
-    for last in values:
-        yield last
-    yield last, MODE_HOLD
+    BIN = 1e-5
+
+    def __init__(self, rate: float, heartbeat_timeout: float = 0.05) -> None:
+        self.period, self.timeout = 1.0 / rate, heartbeat_timeout
+        self.frames = self.over = 0
+        self.largest = 0.0
+        self._last: float | None = None
+        self._bins: dict[int, int] = {}
+
+    def add(self, frames: list[can.Message]) -> None:
+        import numpy as np
+
+        if not frames:
+            return
+        t = np.array([m.timestamp for m in frames])
+        if self._last is not None:
+            t = np.concatenate([[self._last], t])
+        self.frames += len(frames)
+        self._last = float(t[-1])
+        gaps = np.diff(t)
+        if gaps.size == 0:
+            return
+        self.largest = max(self.largest, float(gaps.max()))
+        self.over += int(np.count_nonzero(gaps > self.timeout))
+        bins, counts = np.unique(
+            (np.abs(gaps - self.period) / self.BIN).astype(int), return_counts=True
+        )
+        for b, c in zip(bins.tolist(), counts.tolist(), strict=True):
+            self._bins[b] = self._bins.get(b, 0) + c
+
+    def jitter(self, q: float) -> float:
+        """The ``q`` quantile (0..1) of |gap - T| [s] (upper edge of its bin)."""
+        total, seen = sum(self._bins.values()), 0
+        for b in sorted(self._bins):
+            seen += self._bins[b]
+            if seen >= q * total:
+                return (b + 1) * self.BIN
+        return 0.0
+
+    def line(self) -> str:
+        return (
+            f"setpoints: {self.frames} frames sent, largest gap {self.largest * 1e3:.1f} ms, "
+            f"gaps over {self.timeout * 1e3:.0f} ms {self.over}, jitter p99 "
+            f"{self.jitter(0.99) * 1e3:.2f} ms, p50 {self.jitter(0.5) * 1e3:.2f} ms"
+        )
 
 
 @dataclass
@@ -234,7 +281,7 @@ _TRIP_CAUSE = {
 }
 
 
-def trip_note(servo: Servo) -> str | None:
+def trip_note(servo: Actuator) -> str | None:
     """Why the virtual servo tripped, in words (None if it never did)."""
     if not servo.trips:
         return None
@@ -251,9 +298,15 @@ def trip_note(servo: Servo) -> str | None:
 
 
 def summary(
-    rig: Rig, acq: Acquisition, stats: Stats, display: Display, trip: str | None = None
+    rig: Rig,
+    acq: Acquisition,
+    stats: Stats,
+    display: Display,
+    trip: str | None = None,
+    setpoints: str | None = None,
 ) -> str:
-    """The text printed when the monitor ends (``trip``: why a virtual actuator tripped)."""
+    """The text printed when the monitor ends (``trip``: why a virtual actuator tripped;
+    ``setpoints``: the stream's gaps, :class:`SetpointStats`)."""
     h = acq.health
     elapsed = time.monotonic() - stats.started
     return "\n".join(
@@ -266,72 +319,75 @@ def summary(
             f"actuator tripped in {stats.tripped} samples; display updates shown "
             f"{display.shown}, dropped {display.dropped} (a slow terminal drops only these)",
         ]
+        + ([] if setpoints is None else [setpoints])
         + ([] if trip is None else [trip])
     )
 
 
 class _Session:
-    """Buses, virtual rig, acquisition and setpoint stream of one monitor run."""
+    """Acquisition of one monitor run; with ``--virtual`` the rig's virtual twin and the
+    real-time driver (the hardware path: sender process, heartbeat, counter), whose setpoint
+    stream holds the actuator until ``--drive`` moves it."""
 
     def __init__(self, rig: Rig, args: argparse.Namespace) -> None:
-        from rigdaq.bus.acquire import Acquisition
         from rigdaq.bus.pipeline import converter_for
-        from rigdaq.sim.loopback import on_channel
 
         self.rig, self.args = rig, args
-        cfg: CanConfig = rig.can
-        if args.virtual:
-            cfg = on_channel(cfg, "virtual", f"rigdaq-monitor-{os.getpid()}")
-        self.cfg = cfg
         self.converter = converter_for(rig)
-        self.virtual: Any = None
-        self.stream: SetpointStream | None = None
-        self.acq = Acquisition(cfg)
+        self.driver: RealtimeDriver | None = None
+        self.twin: Twin | None = None
+        self.acq: Acquisition | None = None
+        self.cfg: CanConfig = rig.can
+        self.setpoints = SetpointStats(rig.can.setpoint.rate)
+        self._drive: Iterator[float] | None = None
+        self._holding = False
+        self._last = 0.0
 
-    def start(self) -> None:
-        if self.args.virtual:
-            from rigdaq.bus.open import open_bus
-            from rigdaq.sim.rig import VirtualRig
+    def start(self) -> Acquisition:
+        from rigdaq.bus.acquire import Acquisition
 
-            if self.rig.simulation is None:
-                raise ConfigError(self.rig.path, "simulation", None, "a simulation file")
-            bus_cfg = self.cfg.bus(self.cfg.setpoint.bus)
-            from rigdaq.sim.truth import load_truth
+        if self.args.virtual:  # the simulator is chosen here, at the edge
+            from rigdaq.sequence.virtual import realtime_driver
 
-            self.virtual = VirtualRig(
-                load_truth(self.rig.simulation),
-                open_bus(bus_cfg, preserve_timestamps=True),
-                dbc=bus_cfg.dbc,
-                sample_rate=self.cfg.sample_rate,
-                own_bus=True,
-            )
-            self.virtual.start()
-        self.acq.start()
+            driver = self.driver = realtime_driver(self.rig)
+            self.twin, self.cfg, self.acq = driver.twin, driver.config, driver.acquisition
+        else:
+            self.acq = Acquisition(self.cfg).start()
+        if self.acq is None:
+            raise BusError("the acquisition did not start")
+        return self.acq
 
     def drive(self) -> None:
-        from rigdaq.bus.codec import BlockEncoder
-        from rigdaq.bus.open import open_bus
-        from rigdaq.bus.setpoint import SetpointStream
-
         a = self.args
-        sp = self.cfg.setpoint
-        bus_cfg = self.cfg.bus(sp.bus)
-        src = _then_hold(sine(a.amplitude * 1e-3, a.period, sp.rate, drive_cycles(a)))
-        self.stream = SetpointStream(
-            open_bus(bus_cfg),
-            BlockEncoder(bus_cfg.dbc),
-            src,
-            rate=sp.rate,
-            message=sp.message,
-            own_bus=True,
-        ).start()
+        self._drive = sine(a.amplitude * 1e-3, a.period, self.cfg.setpoint.rate, drive_cycles(a))
+
+    def feed(self) -> None:
+        """The drive's next values (a block of ``FEED_S``; this paces the loop on the sender),
+        then its last value in hold; a steady wait without a drive."""
+        import numpy as np
+
+        from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN
+
+        driver = self.driver
+        if driver is None or self._drive is None or self._holding:
+            time.sleep(FEED_S)
+        else:
+            block = list(itertools.islice(self._drive, max(1, round(FEED_S * driver.rate))))
+            if block:
+                driver.advance(np.asarray(block), MODE_RUN)
+                self._last = block[-1]
+            else:
+                driver.advance(np.full(1, self._last), MODE_HOLD)
+                self._holding = True
+        if driver is not None:
+            self.setpoints.add(driver.sent())
 
     def stop(self) -> None:
-        if self.virtual is not None:
-            self.virtual.close()
-        if self.stream is not None:
-            self.stream.stop()
-        self.acq.stop()
+        if self.driver is not None:
+            self.setpoints.add(self.driver.sent())
+            self.driver.close()  # the stream ends in hold
+        elif self.acq is not None:
+            self.acq.stop()
 
 
 def _try_tare(session: _Session, parts: list[dict[str, np.ndarray]], started: float) -> bool:
@@ -363,10 +419,11 @@ def run(args: argparse.Namespace) -> int:
     tare_parts: list[dict[str, np.ndarray]] = []
     fox = start_foxglove(rig, args)
     try:
-        session.start()
+        acq = session.start()
+        stats.started = time.monotonic()  # the view's time runs from the first poll
         while args.duration is None or time.monotonic() - stats.started < args.duration:
-            time.sleep(0.02)
-            s = session.acq.poll().samples
+            session.feed()
+            s = acq.poll().samples
             if not tared:
                 tare_parts.append(dict(s.values))
                 tared = _try_tare(session, tare_parts, stats.started)
@@ -377,19 +434,20 @@ def run(args: argparse.Namespace) -> int:
                 fox.publish(conv, (s.arrival * 1e9).astype("int64"))
             now = time.monotonic()
             if now - last_draw >= 1.0 / args.refresh:
-                rates, bits = _rates(session.acq, prev, now - last_draw)
+                rates, bits = _rates(acq, prev, now - last_draw)
                 bitrate = session.cfg.bus(session.cfg.setpoint.bus).bitrate
                 last_draw = now
-                display.offer(render(rig, session.acq, stats, rates, bits / bitrate))
+                display.offer(render(rig, acq, stats, rates, bits / bitrate))
                 if fox is not None:
-                    fox.link(session.acq.health.snapshot())
+                    fox.link(acq.health.snapshot())
     finally:
         session.stop()
         display.close()
         if fox is not None:
             fox.close()
-    trip = trip_note(session.virtual.servo) if session.virtual is not None else None
-    print(summary(rig, session.acq, stats, display, trip))
+    trip = trip_note(session.twin.servo) if session.twin is not None else None
+    sent = session.setpoints.line() if session.driver is not None else None
+    print(summary(rig, acq, stats, display, trip, sent))
     return 0
 
 

@@ -186,7 +186,7 @@ def run(args: argparse.Namespace) -> int:
     from rigdaq.config import load_rig
     from rigdaq.config.sequence import load_sequence
     from rigdaq.config.validate import signal_library, validate_rig, validate_sequence
-    from rigdaq.sequence.drivers import RealtimeDriver, SteppedDriver
+    from rigdaq.sequence.drivers import RealtimeDriver
     from rigdaq.sequence.runner import Runner
 
     rig = load_rig(args.rig)
@@ -203,10 +203,13 @@ def run(args: argparse.Namespace) -> int:
         )
     driver: Driver
     where = {"interface": args.interface, "channel": args.channel}
-    if args.virtual and not args.realtime:
-        driver = SteppedDriver(rig, **where)
+    if args.virtual:  # the simulator is chosen here, at the edge
+        from rigdaq.sequence import virtual
+
+        make = virtual.realtime_driver if args.realtime else virtual.SteppedDriver
+        driver = make(rig, **where)
     else:
-        driver = RealtimeDriver(rig, virtual=args.virtual, **where)
+        driver = RealtimeDriver(rig, **where)
     progress = ProgressLine(sys.stdout)
     fox = start_foxglove(rig, args)
     try:

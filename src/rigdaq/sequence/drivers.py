@@ -1,5 +1,9 @@
-"""Drivers: the only code that moves the actuator. Stepped (virtual, as fast as possible) or
-real time (any rig, virtual or hardware), behind one small interface the runner uses.
+"""Drivers: the only code that moves the actuator, behind one small interface the runner uses.
+
+:class:`RealtimeDriver` is the hardware path (any rig, and the virtual rig on its own clock);
+the stepped virtual driver (as fast as possible) is :class:`rigdaq.sequence.virtual.SteppedDriver`.
+This module imports no simulator code: a virtual rig is handed in as a :class:`rigdaq.devices.Twin`
+by the edge that chose it (:func:`rigdaq.sequence.virtual.realtime_driver`).
 
 ``advance(setpoints, mode)`` commands one value per sample period; ``poll()`` returns what the
 acquisition has received since (raw frames per bus and aligned samples); ``commanded(samples)``
@@ -10,7 +14,7 @@ gives the setpoint that was in force at each sample (for the tracking-error limi
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable
+from dataclasses import replace
 from typing import Protocol
 
 import can
@@ -19,18 +23,14 @@ from numpy.typing import NDArray
 
 from rigdaq.bus.acquire import AcquiredBlock, Acquisition
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.open import open_bus
-from rigdaq.bus.sender import Sender, open_sender
+from rigdaq.bus.sender import SetpointProcess, open_sender
 from rigdaq.bus.setpoint import MODE_HOLD as HOLD
 from rigdaq.bus.setpoint import MODE_RUN as RUN
 from rigdaq.bus.setpoint import Mode
 from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig
-from rigdaq.errors import BusError, ConfigError
-from rigdaq.sim.faults import Fault
-from rigdaq.sim.loopback import SimLoop, on_channel, wait_received
-from rigdaq.sim.rig import VirtualRig
-from rigdaq.sim.truth import SimTruth, load_truth
+from rigdaq.devices import Twin
+from rigdaq.errors import BusError
 
 HOLD_FRAMES = 5
 """Hold frames sent when a real-time driver closes, before the stream stops."""
@@ -61,136 +61,43 @@ class Driver(Protocol):
     def close(self) -> None: ...
 
 
-def _truth(rig: Rig, truth: SimTruth | None) -> SimTruth:
-    if truth is not None:
-        return truth
-    if rig.simulation is None:
-        raise ConfigError(rig.path, "simulation", None, "a simulation file for --virtual")
-    return load_truth(rig.simulation)
-
-
 def private_channel(config: CanConfig, interface: str | None, channel: str | None) -> CanConfig:
     """The CAN section moved to another interface/channel (tests, vcan0, parallel runs)."""
     if interface is None and channel is None:
         return config
     first = config.bus(config.setpoint.bus)
-    return on_channel(config, interface or first.interface, channel or first.channel)
-
-
-class _History:
-    """Commanded value per sample number (a bounded window, for the tracking-error limit)."""
-
-    def __init__(self, size: int = 1 << 16) -> None:
-        self.size = size
-        self.values = np.zeros(size)
-        self.last = -1
-
-    def put(self, first_sample: int, values: NDArray[np.float64]) -> None:
-        k = first_sample + np.arange(values.size)
-        self.values[k % self.size] = values
-        self.last = int(k[-1]) if values.size else self.last
-
-    def get(self, sample: NDArray[np.int64]) -> NDArray[np.float64]:
-        s = np.minimum(np.asarray(sample, np.int64), self.last)
-        out: NDArray[np.float64] = self.values[s % self.size]
-        return out
-
-
-class SteppedDriver:
-    """The virtual rig stepped in lockstep, as fast as the machine allows (deterministic).
-
-    A SETPOINT frame (new counter, new heartbeat) goes out every ``every`` samples carrying the
-    command for the end of that interval; the rig is then stepped ``every`` samples
-    (:class:`rigdaq.sim.loopback.SimLoop`). The acquisition runs as it would on hardware (its
-    own bus instance and receive thread).
-    """
-
-    def __init__(
-        self,
-        rig: Rig,
-        *,
-        truth: SimTruth | None = None,
-        faults: Iterable[Fault] = (),
-        interface: str | None = None,
-        channel: str | None = None,
-        every: int = 10,
-    ) -> None:
-        self.loop = SimLoop(
-            rig, interface=interface, channel=channel, truth=truth, faults=faults, every=every
-        )
-        self.config = self.loop.config
-        self.acquisition = self.loop.acquisition
-        self.sim = self.loop.rig
-        self.columns = self.acquisition.columns
-        self.every = every
-        self._sent: list[can.Message] = []
-        self._history = _History()
-        self._reopens = 0
-        self._written_off = 0
-
-    def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None:
-        x = np.asarray(setpoints, dtype=float)
-        for i in range(0, x.size, self.every):
-            part = x[i : i + self.every]
-            self._history.put(self.sim.sample, part)
-            self._sent.append(self.loop.setpoints.send(float(part[-1]), mode))
-            self.sim.step(part.size)
-
-    def poll(self) -> AcquiredBlock:
-        """Wait until every frame sent so far has arrived, then poll.
-
-        Frames sent while the acquisition was reopening its bus after a bus-off never arrive
-        (the aligner counts them as missing): they are written off, not waited for.
-        """
-        h = self.acquisition.health.bus(self.loop.bus_name)
-        expected = self.sim.frames_sent + self.loop.setpoints.sent - self._written_off
-        got = wait_received(
-            self.acquisition, self.loop.bus_name, expected, reopens_seen=self._reopens
-        )
-        self._written_off += max(0, expected - got)
-        self._reopens = h.reopen_count
-        return self.acquisition.poll()
-
-    def commanded(self, block: SampleBlock) -> NDArray[np.float64]:
-        # a stepped servo heads for the end-of-interval command from the interval's start
-        return self._history.get(block.sample + self.every - 1)
-
-    def sent(self) -> list[can.Message]:
-        out, self._sent = self._sent, []
-        return out
-
-    def close(self) -> None:
-        self.loop.close()
+    iface, chan = interface or first.interface, channel or first.channel
+    return replace(
+        config, buses=tuple(replace(b, interface=iface, channel=chan) for b in config.buses)
+    )
 
 
 class RealtimeDriver:
-    """Real time: the setpoint sender at its rate, the acquisition, and (``virtual``) the
-    virtual rig on its own sample clock. Works the same against hardware (``virtual=False``).
+    """Real time: the setpoint sender at its rate and the acquisition, against hardware or
+    against a ``twin`` (the rig's devices hosted by rigdaq, e.g. the virtual rig on its own
+    sample clock, started first and closed last).
 
     The sender is a process of its own fed through shared memory
     (:class:`rigdaq.bus.sender.SetpointProcess`), so no GIL holder in this process can delay a
-    frame; on python-can's ``virtual`` interface, whose bus exists only in this process, it is
-    a thread. ``advance`` queues values with their mode and returns as the sender consumes
-    them: the runner is paced by the sender, never the other way round. Only the runner's
-    values advance the counter: at most ``buffer`` seconds of them ever wait, so when the runner
-    stalls the counter freezes within ``buffer`` while the heartbeat goes on, and an actuator in
-    run mode trips on its counter watchdog. Every frame sent is returned by :meth:`sent`
-    (recorded as ``tx``). :meth:`close` sends hold frames before the sender stops, so the link
-    ends in hold, not in a heartbeat trip.
+    frame; the bus must therefore reach other processes (not python-can's ``virtual``).
+    ``advance`` queues values with their mode and returns as the sender consumes them: the
+    runner is paced by the sender, never the other way round. Only the runner's values advance
+    the counter: at most ``buffer`` seconds of them ever wait, so when the runner stalls the
+    counter freezes within ``buffer`` while the heartbeat goes on, and an actuator in run mode
+    trips on its counter watchdog. Every frame sent is returned by :meth:`sent` (recorded as
+    ``tx``). :meth:`close` sends hold frames before the sender stops, so the link ends in hold,
+    not in a heartbeat trip.
     """
 
     def __init__(
         self,
         rig: Rig,
         *,
-        virtual: bool,
-        truth: SimTruth | None = None,
-        faults: Iterable[Fault] = (),
+        twin: Twin | None = None,
         interface: str | None = None,
         channel: str | None = None,
         buffer: float = 0.08,
         link_timeout: float = LINK_TIMEOUT,
-        sender: str = "auto",
     ) -> None:
         self.config = private_channel(rig.can, interface, channel)
         # a slow rig (a low sample rate) is silent for longer between samples
@@ -198,37 +105,25 @@ class RealtimeDriver:
         self.start_timeout = max(START_TIMEOUT, 60.0 / self.config.sample_rate)
         self._heard = time.monotonic()
         self._started = False
-        sp = self.config.setpoint
-        self.rate = sp.rate
+        self.rate = self.config.setpoint.rate
         self._last = 0.0
         self._history: list[tuple[float, float]] = []
-        self.sim: VirtualRig | None = None
-        self.sender: Sender | None = None
+        self.twin = twin
+        self.sender: SetpointProcess | None = None
         self.acquisition: Acquisition | None = None
-        in_process = self.config.bus(sp.bus).interface == "virtual"
-        if sender not in ("auto", "thread", "process") or (sender == "process" and in_process):
-            raise ConfigError(rig.path, "sender", sender, "auto, thread, or process off virtual")
         try:
-            if virtual:
-                bus_cfg = self.config.bus(sp.bus)
-                self.sim = VirtualRig(
-                    _truth(rig, truth),
-                    open_bus(bus_cfg),
-                    dbc=bus_cfg.dbc,
-                    sample_rate=self.config.sample_rate,
-                    faults=faults,
-                    own_bus=True,
-                )
-                self.sim.start()
+            self.sender = open_sender(self.config, buffer, source=rig.path)
+            if twin is not None:
+                twin.start()
             self.acquisition = Acquisition(self.config, horizon=horizon(self.config)).start()
-            process = sender == "process" or (sender == "auto" and not in_process)
-            self.sender = open_sender(self.config, buffer, process=process).start()
+            self.sender.start()
+            self._heard = time.monotonic()  # the first sample's timeout runs from here
         except BaseException:
             self.close()
             raise
         self.columns = self.acquisition.columns
 
-    def _sender(self) -> Sender:
+    def _sender(self) -> SetpointProcess:
         sender = self.sender
         if sender is None or not sender.running:
             error = sender.error if sender is not None else None
@@ -299,8 +194,8 @@ class RealtimeDriver:
 
     def close(self) -> None:
         self._hold()
-        for part in (self.sender, self.acquisition, self.sim):
+        for part in (self.sender, self.acquisition):
             if part is not None:
                 part.stop()
-        if self.sim is not None:
-            self.sim.close()
+        if self.twin is not None:
+            self.twin.close()
