@@ -8,8 +8,9 @@ process does what a live view does to a thread sender: a thread that holds the G
 stretches (sorting a Python list, as a decoder, recorder or display does in pure Python). The
 send times are those the sender stamped on each frame. Reported per sender, over all runs:
 runs with a gap longer than the actuator's 50 ms heartbeat timeout (a trip), the largest gap
-and the p99 of |period - T| (jitter). The baseline is the thread sender
-(:class:`rigdaq.bus.sender.ThreadSender`, a :class:`SetpointStream`) measured in the same run.
+and the p99 of |period - T| (jitter). The baseline is a thread sender (a
+:class:`rigdaq.bus.setpoint.SetpointStream` fed from a bounded queue, what the in-process virtual
+rig used before every real-time link got the sender process) measured in the same run.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from __future__ import annotations
 import argparse
 import multiprocessing as mp
 import os
+import queue
 import random
 import tempfile
 import threading
@@ -27,7 +29,7 @@ import numpy as np
 from _common import RIG
 
 from rigdaq.bus.sender import open_sender
-from rigdaq.bus.setpoint import Mode
+from rigdaq.bus.setpoint import Mode, SetpointStream
 from rigdaq.config import load_rig
 
 HEARTBEAT_TIMEOUT = 0.05
@@ -54,6 +56,43 @@ def _gil_holder(stop: threading.Event) -> None:
         sorted(data)  # list.sort holds the GIL for its whole run (tens of ms)
 
 
+class ThreadSender:
+    """The baseline: a SetpointStream thread fed from a bounded queue (80 ms of values)."""
+
+    def __init__(self, cfg, buffer: float) -> None:
+        self.queue: queue.Queue = queue.Queue(maxsize=max(2, round(buffer * cfg.setpoint.rate)))
+        self.closed = threading.Event()
+        self.stream = SetpointStream.from_config(
+            cfg, self._values(), lookahead=4, keep_sent=True, mode=Mode.HOLD
+        )
+        self.period = self.stream.period
+
+    def _values(self):
+        while not self.closed.is_set():
+            try:
+                yield self.queue.get(timeout=0.05)
+            except queue.Empty:
+                continue
+
+    def start(self):
+        self.stream.start()
+        return self
+
+    def put(self, value: float, mode: int) -> bool:
+        try:
+            self.queue.put_nowait((value, mode))
+        except queue.Full:
+            return False
+        return True
+
+    def take_sent(self):
+        return self.stream.take_sent()
+
+    def stop(self) -> None:
+        self.closed.set()
+        self.stream.stop()
+
+
 def one_run(
     process: bool, rate: float, duration: float, channel: str
 ) -> tuple[np.ndarray, int, int | None]:
@@ -62,7 +101,7 @@ def one_run(
     cfg = rig.can
     bus = replace(cfg.bus(cfg.setpoint.bus), interface="udp_multicast", channel=channel)
     cfg = replace(cfg, buses=(bus,), setpoint=replace(cfg.setpoint, rate=rate))
-    sender = open_sender(cfg, 0.08, process=process).start()
+    sender = (open_sender(cfg, 0.08) if process else ThreadSender(cfg, 0.08)).start()
     stop = threading.Event()
     hog = threading.Thread(target=_gil_holder, args=(stop,), daemon=True)
     hog.start()

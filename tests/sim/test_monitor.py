@@ -1,8 +1,10 @@
-"""``rigdaq monitor --virtual``: live view and summary, no loss, dropped display updates only."""
+"""``rigdaq monitor --virtual``: live view and summary, no loss, dropped display updates only; the
+virtual rig runs as ``rigdaq emulate`` in its own process and the setpoints from the sender's."""
 
 from __future__ import annotations
 
 import io
+import re
 import time
 
 from rigdaq.commands.monitor import Display, main
@@ -29,9 +31,12 @@ def test_monitor_virtual_sine_summary(capsys):
     assert rc == 0
     assert "summary: multileaf-spring-only" in out and "frames lost 0" in out
     assert "6clc     Fx [N]" in out and "bus load" in out and "link: missing 0" in out
-    # no assertion on trips: on a starved CPU the setpoint thread may really miss 50 ms, and
-    # then the virtual actuator trips exactly as the real one must
+    # no assertion on trips: on a starved CPU the rig's processes may really miss 50 ms, and
+    # then the virtual actuator trips exactly as the real one must (bench/bench_live_load.py
+    # measures it under load)
     assert "actuator tripped in" in out
+    sent = re.search(r"setpoints: (\d+) frames sent, largest gap ([\d.]+) ms", out)
+    assert sent is not None and int(sent.group(1)) > 0.8 * 3 * 500  # the whole view at 500 Hz
 
 
 class SlowTerminal(io.StringIO):

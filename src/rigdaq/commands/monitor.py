@@ -339,9 +339,7 @@ class _Session:
         self.acq: Acquisition | None = None
         self.cfg: CanConfig = rig.can
         self.setpoints = SetpointStats(rig.can.setpoint.rate)
-        self._drive: Iterator[float] | None = None
-        self._holding = False
-        self._last = 0.0
+        self.feeder: Feeder | None = None
 
     def start(self) -> Acquisition:
         from rigdaq.bus.acquire import Acquisition
@@ -359,35 +357,72 @@ class _Session:
 
     def drive(self) -> None:
         a = self.args
-        self._drive = sine(a.amplitude * 1e-3, a.period, self.cfg.setpoint.rate, drive_cycles(a))
+        if self.driver is not None:
+            rate = self.cfg.setpoint.rate
+            values = sine(a.amplitude * 1e-3, a.period, rate, drive_cycles(a))
+            self.feeder = Feeder(self.driver, values).start()
 
     def feed(self) -> None:
-        """The drive's next values (a block of ``FEED_S``; this paces the loop on the sender),
-        then its last value in hold; a steady wait without a drive."""
-        import numpy as np
-
-        from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN
-
-        driver = self.driver
-        if driver is None or self._drive is None or self._holding:
-            time.sleep(FEED_S)
-        else:
-            block = list(itertools.islice(self._drive, max(1, round(FEED_S * driver.rate))))
-            if block:
-                driver.advance(np.asarray(block), MODE_RUN)
-                self._last = block[-1]
-            else:
-                driver.advance(np.full(1, self._last), MODE_HOLD)
-                self._holding = True
-        if driver is not None:
-            self.setpoints.add(driver.sent())
+        """A steady wait; the setpoints sent meanwhile go to the statistics."""
+        time.sleep(FEED_S)
+        if self.driver is not None:
+            self.setpoints.add(self.driver.sent())
+        if self.feeder is not None and self.feeder.error is not None:
+            raise self.feeder.error
 
     def stop(self) -> None:
+        if self.feeder is not None:
+            self.feeder.stop()
         if self.driver is not None:
             self.setpoints.add(self.driver.sent())
             self.driver.close()  # the stream ends in hold
         elif self.acq is not None:
             self.acq.stop()
+
+
+class Feeder:
+    """The drive's values into the real-time driver from a thread of their own, with
+    ``SCHED_FIFO`` where permitted, then its last value in hold.
+
+    The driver's counter advances only with the values fed, and at most 80 ms of them wait:
+    polling, converting and drawing in the live view's main thread, starved of CPU by a loaded
+    machine, would otherwise hold the counter and trip the actuator. Putting a value into the
+    sender's shared ring takes microseconds, so the thread needs the GIL only briefly.
+    """
+
+    def __init__(self, driver: RealtimeDriver, values: Iterator[float]) -> None:
+        self.driver, self.values = driver, values
+        self.error: BusError | None = None
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="rigdaq-drive", daemon=True)
+
+    def start(self) -> Feeder:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        import numpy as np
+
+        from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN, REALTIME_PRIORITY, realtime
+
+        realtime(REALTIME_PRIORITY - 1)
+        n = max(1, round(FEED_S * self.driver.rate))
+        last = 0.0
+        try:
+            while not self._stop.is_set():
+                block = list(itertools.islice(self.values, n))
+                if not block:
+                    break
+                self.driver.advance(np.asarray(block), MODE_RUN)
+                last = block[-1]
+            self.driver.advance(np.full(1, last), MODE_HOLD)
+        except BusError as exc:
+            self.error = exc
+
+    def stop(self) -> None:
+        """Stop feeding (the stream switches to hold at the last value)."""
+        self._stop.set()
+        self._thread.join(5.0)
 
 
 def _try_tare(session: _Session, parts: list[dict[str, np.ndarray]], started: float) -> bool:
@@ -417,9 +452,10 @@ def run(args: argparse.Namespace) -> int:
     prev: dict[str, int] = {}
     last_draw = time.monotonic()
     tare_parts: list[dict[str, np.ndarray]] = []
-    fox = start_foxglove(rig, args)
+    fox = None
     try:
         acq = session.start()
+        fox = start_foxglove(rig, args)  # once the rig is up: a client sees data at once
         stats.started = time.monotonic()  # the view's time runs from the first poll
         while args.duration is None or time.monotonic() - stats.started < args.duration:
             session.feed()
