@@ -1,4 +1,4 @@
-"""Live views under load: ``rigdaq monitor --virtual --drive sine`` beside CPU hogs and a disk writer.
+"""Live views under load: ``rigdaq monitor --virtual --drive sine`` beside CPU hogs and an fsync.
 
     python bench/bench_live_load.py [--runs 20] [--duration 3] [--quiet-runs 5]
 
@@ -116,7 +116,8 @@ def main() -> None:
         for p in load:
             p.kill()
         os.unlink(tmp)
-    print(f"rigdaq monitor --virtual --drive sine, {a.duration:g} s each, on {os.cpu_count()} cores")
+    cores = os.cpu_count()
+    print(f"rigdaq monitor --virtual --drive sine, {a.duration:g} s each, on {cores} cores")
     g_quiet = report("quiet", quiet)
     print(f"then beside {len(load) - 1} busy processes and 1 fsync writer:")
     g_load = report("loaded", loaded)
