@@ -6,13 +6,18 @@ ramped back to the start position) or ``fail`` (the bus was lost: nothing can be
 actuator trips on the missing heartbeat, which is the safe state). The data is kept in every
 case: the MCAP is the source of truth and the HDF5 is finished or re-derivable.
 
+The runner reports only by emitting typed records (:mod:`rigdaq.sequence.records`: run start,
+step start/end, tare, zero check, limit, ramp-down, abort, run stop) to its subscribers: the
+recording, the live limits and the progress display subscribe, and more can be given
+(``subscribers``).
+
 These are software limits on top of the rig's hardware interlock, never instead of it.
 """
 
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,6 +39,25 @@ from rigdaq.record.run import RunDir, open_run
 from rigdaq.sequence.drivers import Driver
 from rigdaq.sequence.limits import Action, LimitMonitor, rig_limits
 from rigdaq.sequence.plan import PlannedStep, build_plan, check_plan
+from rigdaq.sequence.records import (
+    Chunk,
+    LimitBreach,
+    LimitSubscriber,
+    Progress,
+    ProgressSubscriber,
+    RampDown,
+    Record,
+    RecordingSubscriber,
+    Resume,
+    RunAbort,
+    RunStart,
+    RunStop,
+    StepEnd,
+    StepStart,
+    Subscriber,
+    Tare,
+    ZeroCheck,
+)
 from rigdaq.signals import SignalLibrary, smooth_steps
 
 CHUNK = 0.1
@@ -42,21 +66,6 @@ RAMP_DOWN_SPEED = 0.02
 """[m/s] mean speed of the ramp back to the start position after a stop."""
 HOLD_TIMEOUT = 10.0
 """[s] a hold that does not clear within this becomes a stop."""
-
-
-@dataclass
-class Progress:
-    """What a progress display is told after every chunk."""
-
-    step: PlannedStep
-    steps: int
-    step_time: float
-    step_duration: float
-    run_time: float
-    run_duration: float
-    action: Action
-    reason: str
-    samples: int
 
 
 @dataclass
@@ -109,6 +118,7 @@ class Runner:
         resume: str | Path | None = None,
         keep_converted: bool = False,
         hold_timeout: float = HOLD_TIMEOUT,
+        subscribers: Iterable[Subscriber] = (),
     ) -> None:
         self.rig, self.sequence, self.driver = rig, sequence, driver
         self.rate = rig.can.setpoint.rate
@@ -130,7 +140,6 @@ class Runner:
                 rig.limits.tracking_error,
             )
         )
-        self.progress = progress
         self.keep_converted = keep_converted
         self.hold_timeout = hold_timeout
         self.recording = LiveRecording(
@@ -149,6 +158,22 @@ class Runner:
         self._bus_off_before = 0
         self._last_sample: int | None = None
         self._step: PlannedStep | None = None
+        self.subscribers: list[Subscriber] = [
+            RecordingSubscriber(lambda: self.recording),
+            LimitSubscriber(self.monitor),
+            *([] if progress is None else [ProgressSubscriber(progress)]),
+            *subscribers,
+        ]
+
+    def emit(self, record: Record, *, stopping: bool = False) -> None:
+        """Hand ``record`` to every subscriber in order. While the run stops (``stopping``), a
+        subscriber's RecordingError is not allowed to keep the record from the others."""
+        for sub in self.subscribers:
+            if stopping:
+                with contextlib.suppress(RecordingError):
+                    sub(record)
+            else:
+                sub(record)
 
     # --- one chunk
     def _channels(self, block: SampleBlock, conv: list[ConvertedBlock]) -> dict[str, NDArray]:
@@ -207,35 +232,27 @@ class Runner:
             t = block.sample.astype(float) / self.rate
             ch = self._channels(block, conv)
             n = ch["displacement"].size
-            self.monitor.update(t[-n:] if n else t[:0], ch)
+            self.emit(Chunk(t[-n:] if n else t[:0], ch))
         for b in self.monitor.breaches[self._breaches_seen :]:
-            self.recording.event(
-                "limit",
-                f"{b.limit}: {b.value:.6g} ({b.action.name.lower()})",
-                limit=b.limit,
-                channel=b.channel,
-                value=b.value,
-                action=b.action.name.lower(),
-                time=b.time,
-            )
+            action = b.action.name.lower()
+            self.emit(LimitBreach(b.limit, b.channel, b.value, action, b.time))
         self._breaches_seen = len(self.monitor.breaches)
         return self.monitor.action
 
     def _show(self, step: PlannedStep, t_step: float) -> None:
-        if self.progress is not None:
-            self.progress(
-                Progress(
-                    step,
-                    len(self.plan),
-                    t_step,
-                    step.duration,
-                    self._t_run,
-                    self._run_duration,
-                    self.monitor.action,
-                    self.monitor.reason(),
-                    self.samples,
-                )
+        self.emit(
+            Progress(
+                step,
+                len(self.plan),
+                t_step,
+                step.duration,
+                self._t_run,
+                self._run_duration,
+                self.monitor.action,
+                self.monitor.reason(),
+                self.samples,
             )
+        )
 
     # --- steps
     def _run_step(self, step: PlannedStep) -> None:
@@ -281,14 +298,14 @@ class Runner:
                 c: float(a - b)
                 for c, a, b in zip(self.rig.cells, z["after"], z["before"], strict=True)
             }
-            entry = {"signal": signal, "drift": drift, "max_abs": max(map(abs, drift.values()))}
-            self._drift.append(entry)
-            self.recording.event("zero_drift", f"zero drift over signal {signal}", **entry)
+            largest = max(map(abs, drift.values()))
+            self._drift.append({"signal": signal, "drift": drift, "max_abs": largest})
+            self.emit(ZeroCheck(signal, drift, largest))
             del self._zero[signal]
 
     def _after_step(self, step: PlannedStep) -> None:
         if step.kind == "tare":
-            self.recording.tare(*self._window())
+            self.emit(Tare(*self._window()))
         elif step.kind == "zero-check":
             self._zero_check(step)
         if step.kind == "signal":
@@ -302,7 +319,7 @@ class Runner:
         n = max(1, int(duration * self.rate))
         t = np.arange(1, n + 1) / self.rate
         x = smooth_steps(t, [0.0, n / self.rate], [self.position, target])
-        self.recording.event("ramp_down", f"ramp to {target * 1e3:g} mm: {reason}", reason=reason)
+        self.emit(RampDown(target, reason))
         c = max(1, round(CHUNK * self.rate))
         for i in range(0, n, c):
             self.driver.advance(x[i : i + c], STOP)
@@ -339,15 +356,13 @@ class Runner:
         return status, "; ".join([reason, *notes]) if notes else reason
 
     def _steps(self, done: list[int]) -> None:
-        rec = self.recording
         for step in self.plan[self.first :]:
             nxt = None if self._last_sample is None else self._last_sample + 1
-            rec.step_start(step.index, step.label, step.kind, sample=nxt)
+            self.emit(StepStart(step.index, step.label, step.kind, nxt))
             self._step = step
             self._run_step(step)
             self._after_step(step)
-            rec.step_end(step.index, "done", "", sample=self._last_sample)
-            rec.event("cycles", "", index=step.index, cycles_total=self.cycles)
+            self.emit(StepEnd(step.index, "done", "", self._last_sample, self.cycles))
             done.append(step.index)
             self._step = None
 
@@ -363,15 +378,10 @@ class Runner:
         done: list[int] = []
         rec = self.recording
         unexpected: Exception | None = None
-        if self.resumed_from:
-            rec.event(
-                "resume",
-                f"resumed from {self.resumed_from} at step {self.first}",
-                run=self.resumed_from,
-                step=self.first,
-                cycles=self.cycles,
-            )
         try:
+            if self.resumed_from:
+                self.emit(Resume(self.resumed_from, self.first, self.cycles))
+            self.emit(RunStart(rec.run.id, len(self.plan), self.first, self._run_duration))
             self._steps(done)
         except _Stop as stop:
             status, reason = "abort", str(stop)
@@ -387,21 +397,12 @@ class Runner:
             status, reason, unexpected = "fail", f"{type(exc).__name__}: {exc}", exc
         step = self._step
         if step is not None:
-            with contextlib.suppress(RecordingError):
-                rec.step_end(
-                    step.index,
-                    "aborted" if status == "abort" else "failed",
-                    reason,
-                    sample=self._last_sample,
-                )
+            ended = "aborted" if status == "abort" else "failed"
+            self.emit(StepEnd(step.index, ended, reason, self._last_sample), stopping=True)
         if status == "abort":
-            with contextlib.suppress(RecordingError):
-                rec.event("abort", reason, reason=reason)
+            self.emit(RunAbort(reason), stopping=True)
         status, reason = self._stop_safely(status, reason)
-        with contextlib.suppress(RecordingError):
-            rec.event(
-                "stop", f"run {status}", exit_status=status, reason=reason, steps_done=len(done)
-            )
+        self.emit(RunStop(status, reason, len(done)), stopping=True)
         health = self._health()
         health["recorder"] = rec.stats().as_dict()
         run = rec.run

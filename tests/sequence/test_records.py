@@ -1,0 +1,129 @@
+"""Runs as documents: the runner emits typed, frozen records to its subscribers, in order; the
+recording writes them (read back from the MCAP), the limits and the progress display take theirs,
+and whatever a subscriber raises, every subscriber still gets the run's stop record."""
+
+import dataclasses
+import itertools
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+import yaml
+
+from rigdaq.config import load_rig
+from rigdaq.config.sequence import load_sequence
+from rigdaq.record.mcap_reader import read_events
+from rigdaq.record.run import run_info
+from rigdaq.sequence import records as R
+from rigdaq.sequence.runner import Runner
+from rigdaq.sequence.virtual import SteppedDriver
+
+ROOT = Path(__file__).resolve().parents[2]
+_channels = itertools.count()
+STEPS = [
+    {"tare": {"duration": "0.5 s"}},
+    {"ramp": {"position": "-20 mm", "duration": "1 s"}},
+    {"ramp": {"position": "0 mm", "duration": "1 s"}},
+]
+
+
+@pytest.fixture
+def rig():
+    return load_rig(ROOT / "rigs" / "multileaf-spring-only.yaml")
+
+
+def sequence(tmp_path):
+    p = tmp_path / "seq.yaml"
+    p.write_text(yaml.safe_dump({"rigdaq": "sequence/1", "name": "docs", "steps": STEPS}))
+    return load_sequence(p)
+
+
+def run(rig, tmp_path, *subscribers, progress=None):
+    seen: list = []
+    driver = SteppedDriver(rig, channel=f"test-records-{next(_channels)}")
+    try:
+        runner = Runner(
+            rig,
+            sequence(tmp_path),
+            driver,
+            root=tmp_path / "rec",
+            progress=progress,
+            subscribers=[seen.append, *subscribers],
+        )
+        try:
+            result = runner.run()
+        except ZeroDivisionError:
+            result = None
+    finally:
+        driver.close()
+    return result, seen
+
+
+def kinds(seen, *types):
+    return [type(r).__name__ for r in seen if not types or isinstance(r, types)]
+
+
+def test_a_run_is_one_closed_stream_of_frozen_records(rig, tmp_path):
+    r, seen = run(rig, tmp_path)
+    assert r.status == "success"
+    assert isinstance(seen[0], R.RunStart) and seen[0].steps == 3 and seen[0].run_id == r.run.id
+    assert isinstance(seen[-1], R.RunStop) and seen[-1].exit_status == "success"
+    assert seen[-1].steps_done == 3
+    steps = kinds(seen, R.StepStart, R.StepEnd, R.Tare)
+    assert steps == ["StepStart", "Tare", "StepEnd"] + ["StepStart", "StepEnd"] * 2
+    tare = next(x for x in seen if isinstance(x, R.Tare))
+    assert 0 <= tare.start < tare.stop <= 250  # the tare's samples, less its settling fifth
+    ends = [x for x in seen if isinstance(x, R.StepEnd)]
+    assert [e.status for e in ends] == ["done"] * 3 and ends[-1].cycles_total == 0.0
+    assert sum(isinstance(x, R.Chunk) for x in seen) >= 20  # 2.5 s in 0.1 s chunks
+    assert all(len(x.t) == len(x.channels["displacement"]) for x in seen if isinstance(x, R.Chunk))
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        seen[-1].exit_status = "abort"
+    # the recording subscribed: the same story in the MCAP, as rigdaq info reads it
+    ev = [e["kind"] for e in read_events(r.run.mcap)]
+    assert ev.count("step_start") == 3 and ev.count("tare") == 1 and ev[-1] == "stop"
+    assert run_info(r.run.path).exit_status == "success"
+
+
+def test_a_limit_is_a_record_then_ramp_down_abort_and_stop(rig, tmp_path):
+    tight = replace(rig, limits=replace(rig.limits, spring_force=(-5000.0, 5000.0)))
+    r, seen = run(tight, tmp_path)
+    assert r.status == "abort"
+    breaches = [x for x in seen if isinstance(x, R.LimitBreach)]
+    assert [(b.limit, b.action) for b in breaches][:2] == [
+        ("spring force warning", "indicate"),
+        ("spring force", "stop"),
+    ]
+    assert breaches[1].value < -5000 < breaches[0].value < -4500
+    tail = kinds(seen, R.LimitBreach, R.StepEnd, R.RunAbort, R.RampDown, R.RunStop)
+    assert tail[-4:] == ["StepEnd", "RunAbort", "RampDown", "RunStop"]
+    stop = seen[-1]
+    assert stop.exit_status == "abort" and "spring force" in stop.reason
+    info = run_info(r.run.path)
+    assert info.exit_status == "abort" and "spring force" in info.stop_reason
+    limits = [e["data"]["limit"] for e in read_events(r.run.mcap) if e["kind"] == "limit"]
+    assert limits[:2] == ["spring force warning", "spring force"]
+
+
+def test_a_subscriber_that_raises_still_gets_the_stop_record_and_the_files_finish(rig, tmp_path):
+    def broken(record):
+        if isinstance(record, R.Progress) and record.step.index == 1 and record.step_time > 0.5:
+            raise ZeroDivisionError("a bug in a display")
+
+    r, seen = run(rig, tmp_path, broken)
+    assert r is None  # the bug is raised again once the files are finished
+    assert isinstance(seen[-1], R.RunStop) and seen[-1].exit_status == "fail"
+    assert "ZeroDivisionError" in seen[-1].reason
+    assert any(isinstance(x, R.RampDown) for x in seen)
+    (path,) = (p for p in (tmp_path / "rec").iterdir() if p.is_dir())
+    info = run_info(path)
+    assert info.exit_status == "fail" and [s["status"] for s in info.steps] == ["done", "failed"]
+
+
+def test_the_progress_display_is_a_subscriber_of_progress_records(rig, tmp_path):
+    shown = []
+    r, seen = run(rig, tmp_path, progress=shown.append)
+    assert r.status == "success"
+    assert shown == [x for x in seen if isinstance(x, R.Progress)] and len(shown) >= 20
+    assert shown[-1].run_time == pytest.approx(shown[-1].run_duration)
+    assert {p.step.index for p in shown} == {0, 1, 2}
