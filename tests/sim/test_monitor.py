@@ -4,6 +4,7 @@ virtual rig runs as ``rigdaq emulate`` in its own process and the setpoints from
 from __future__ import annotations
 
 import io
+import os
 import re
 import time
 
@@ -11,6 +12,7 @@ from rigdaq.commands.monitor import Display, main
 
 
 def test_monitor_virtual_sine_summary(capsys):
+    policy = os.sched_getscheduler(0)
     rc = main(
         [
             "rigs/multileaf-spring-only.yaml",
@@ -29,6 +31,7 @@ def test_monitor_virtual_sine_summary(capsys):
     )
     out = capsys.readouterr().out
     assert rc == 0
+    assert os.sched_getscheduler(0) == policy  # the view's real-time priority ends with it
     assert "summary: multileaf-spring-only" in out and "frames lost 0" in out
     assert "6clc     Fx [N]" in out and "bus load" in out and "link: missing 0" in out
     # no assertion on trips: on a starved CPU the rig's processes may really miss 50 ms, and

@@ -18,8 +18,10 @@ ramp-down, recording).
 from __future__ import annotations
 
 import argparse
+import contextlib
 import itertools
 import math
+import os
 import sys
 import threading
 import time
@@ -438,12 +440,37 @@ def _try_tare(session: _Session, parts: list[dict[str, np.ndarray]], started: fl
     return True
 
 
+@contextlib.contextmanager
+def _realtime_view(drive: bool) -> Iterator[None]:
+    """``SCHED_FIFO`` for the whole live view (where permitted) while it drives, then the
+    calling thread's policy as it was: the view's threads (poll, display, acquisition, all
+    started inside and inheriting it) share the GIL with the drive's feeder, and a holder the
+    OS preempts for a busy process holds the feeder off past the counter timeout. The view
+    sleeps between polls, so it never spins."""
+    if not drive:
+        yield
+        return
+    from rigdaq.bus.setpoint import REALTIME_PRIORITY, realtime
+
+    policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    realtime(REALTIME_PRIORITY - 2)
+    try:
+        yield
+    finally:
+        os.sched_setscheduler(0, policy, param)
+
+
 def run(args: argparse.Namespace) -> int:
     from rigdaq.config.rig import load_rig
 
     rig = load_rig(args.rig)
     if args.drive != "none":
         check_drive(rig, args)
+    with _realtime_view(args.drive != "none"):
+        return _view(rig, args)
+
+
+def _view(rig: Rig, args: argparse.Namespace) -> int:
     session = _Session(rig, args)
     out = sys.stdout
     display = Display(out, clear=out.isatty())
