@@ -25,11 +25,12 @@ import pytest
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.config import load_rig
-from rigdaq.sequence.drivers import RealtimeDriver, SteppedDriver
+from rigdaq.sequence.drivers import RealtimeDriver
 from rigdaq.sequence.runner import Runner
+from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
 from rigdaq.sim.emulator import amplifier_messages
 
-from ..contract import ROOT, Emulated, load, rig_file, scaled_truth, sequence
+from ..contract import ROOT, Emulated, load, rig_file, sequence
 
 RATE, SCALE = 10.0, 40.0
 KINDS = {
@@ -63,8 +64,7 @@ def kind_rig(tmp: Path, kind: str, interface: str = "udp_multicast") -> Path:
 def characterise(rig_path: Path, tmp: Path, *, virtual: bool):
     """The run's result and the acquisition's link health."""
     rig = load_rig(rig_path)
-    truth = scaled_truth(rig, SCALE) if virtual else None
-    driver = RealtimeDriver(rig, virtual=virtual, truth=truth)
+    driver = realtime_driver(rig) if virtual else RealtimeDriver(rig)
     try:
         result = Runner(rig, load(sequence(tmp, STEPS)), driver, root=tmp / "rec").run()
         assert driver.acquisition is not None

@@ -55,7 +55,7 @@ def _characterise(tmp, kind, channel, interface="socketcan"):
         if p.step.index == 1 and p.step_time > 1.0 and not fired:
             fired.append(emu.proc.send_signal(signal.SIGUSR1))
 
-    driver = RealtimeDriver(rig, virtual=False, sender="thread")
+    driver = RealtimeDriver(rig)
     try:
         seq = load(sequence(tmp, STEPS))
         result = Runner(rig, seq, driver, root=tmp / f"rec-{kind}", progress=fire).run()

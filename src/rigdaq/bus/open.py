@@ -11,10 +11,10 @@ sockets: its ``capture_message`` sizes its ancillary buffer for the timestamp al
 kernel's drop count message would be truncated away (MSG_CTRUNC) without any error. The
 acquisition's own raw socket (:mod:`rigdaq.bus.rawcan`) has it on.
 
-On ``udp_multicast`` the socket (bound by python-can to the wildcard address) is limited to its
-own group: Linux otherwise delivers to it the datagrams of every group any socket of the host
-joined on that port (``IP_MULTICAST_ALL``, on by default), so two rigs, or two tests, on one
-host in different groups would hear each other's frames.
+On ``udp_multicast`` (python-can's bus between processes of one host) each socket is kept to its
+own group (Linux otherwise delivers every group joined on the host to a socket bound to the
+port, so parallel links would hear each other) and its receive buffer is raised the same way
+(the ~280-datagram default holds 70 ms of a 500 Hz rig's frames).
 """
 
 from __future__ import annotations
@@ -54,6 +54,7 @@ _SK_MEMINFO_DROPS = 8
 _IP_MULTICAST_ALL = 49  # linux/in.h
 _SOL_CAN_RAW = 101  # SOL_CAN_BASE + CAN_RAW (linux/can/raw.h)
 _CAN_RAW_FILTER = 1
+_IP_MULTICAST_ALL = 49  # linux/in.h; not in Python's socket module
 #: Receive buffer asked for on SocketCAN [bytes]; the kernel doubles it and caps SO_RCVBUF at
 #: net.core.rmem_max unless the process may use SO_RCVBUFFORCE (CAP_NET_ADMIN).
 DEFAULT_RCVBUF = 8 * 1024 * 1024
@@ -81,13 +82,15 @@ def open_bus(cfg: BusConfig, **kwargs: Any) -> can.BusABC:
     return bus
 
 
-def own_group_only(bus: can.BusABC) -> None:
-    """A ``udp_multicast`` bus receives only its own group.
+def own_group_only(bus: can.BusABC, rcvbuf: int = DEFAULT_RCVBUF) -> None:
+    """A ``udp_multicast`` bus receives only its own group, with a large receive buffer.
 
     python-can binds every such bus to the same port on any address, and Linux then delivers
     to it the datagrams of every group any socket of the machine has joined on that port
     (``IP_MULTICAST_ALL``, on by default): two rigs on two groups would hear each other's
-    frames. Clearing the option (Linux only; elsewhere nothing changes) keeps them apart.
+    frames. Clearing the option (Linux only; elsewhere nothing changes) keeps them apart; what
+    other groups queued before it was cleared is drained. The receive buffer is raised as on
+    SocketCAN (the ~280-datagram default holds 70 ms of a 500 Hz rig's frames).
     """
     option = getattr(socket, "IP_MULTICAST_ALL", _IP_MULTICAST_ALL)  # linux/in.h: 49
     try:
@@ -95,9 +98,21 @@ def own_group_only(bus: can.BusABC) -> None:
     except (OSError, NotImplementedError, ValueError):
         return
     with sock:
-        if sock.family == socket.AF_INET:
-            with contextlib.suppress(OSError):
-                sock.setsockopt(socket.IPPROTO_IP, option, 0)
+        if sock.family != socket.AF_INET:
+            return
+        with contextlib.suppress(OSError):
+            sock.setsockopt(socket.IPPROTO_IP, option, 0)
+        for opt in (_SO_RCVBUFFORCE, socket.SO_RCVBUF):
+            try:
+                sock.setsockopt(socket.SOL_SOCKET, opt, rcvbuf)
+                break
+            except OSError:
+                continue
+        while True:  # what other groups put in the queue before the option was cleared
+            try:
+                sock.recv(65536, socket.MSG_DONTWAIT)
+            except (BlockingIOError, InterruptedError):
+                return
 
 
 def _can_socket(bus: can.BusABC | RawCanReader) -> socket.socket | None:

@@ -41,7 +41,7 @@ from numpy.typing import NDArray
 
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.sender import Sender, open_sender
+from rigdaq.bus.sender import SetpointProcess, open_sender
 from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN, MODE_STOP
 from rigdaq.calibrate.bench import on_bus, phase_data, reference_overload_column
 from rigdaq.calibrate.phases import Phase, PhaseData
@@ -105,19 +105,18 @@ class BusBench:
         self._heard = time.monotonic()
         self._started = False
         self.acquisition: Acquisition | None = None
-        self.sender: Sender | None = None
+        self.sender: SetpointProcess | None = None
         horizon = max(4, min(64, round(HORIZON * self.rate)))
-        in_process = self.config.bus(sp.bus).interface == "virtual"
         try:
             self.acquisition = Acquisition(self.config, horizon=horizon).start()
-            self.sender = open_sender(self.config, buffer, process=not in_process).start()
+            self.sender = open_sender(self.config, buffer, source=calrig.path).start()
         except BaseException:
             self.close()
             raise
         self.columns = self.acquisition.columns
 
     # --- the sender
-    def _sender(self) -> Sender:
+    def _sender(self) -> SetpointProcess:
         sender = self.sender
         if sender is None or not sender.running:
             error = sender.error if sender is not None else None
