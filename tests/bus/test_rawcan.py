@@ -159,7 +159,7 @@ def test_raw_headers_equal_python_can(method: str, frames: list[bytes], width: i
     _assert_same(_raw(frames, width, method), want)
 
 
-@given(st.integers(0, 2**40), st.integers(0, 999_999_999))
+@given(st.integers(0, 2**33), st.integers(0, 999_999_999))  # int64 ns: up to the year 2242
 def test_timestamp_as_python_can_computes_it(sec: int, nsec: int) -> None:
     slots = np.zeros((1, CANFD_MTU), np.uint8)
     block = parse_frames(slots, np.array([CAN_MTU]), np.array([[sec, nsec]], np.int64))

@@ -84,7 +84,8 @@ def parse_frames(
     stamps : (n, 2) int64
         Each frame's ``struct timespec`` (seconds, nanoseconds) from ``SO_TIMESTAMPNS``.
     width : int
-        Data bytes kept per frame (8 classic, 64 FD); longer frames are cut, ``dlc`` kept.
+        The bus's data width (8 classic, 64 FD); a block holding a longer frame is 64 wide
+        (the decoder counts such frames, never decodes them).
 
     Notes
     -----
@@ -106,7 +107,10 @@ def parse_frames(
     remote = (can_id & _CAN_RTR_FLAG) != 0
     dlc = np.where(~is_fd & (data_len == 8) & (len8 > 8) & (len8 <= 15), len8, data_len)
     avail = np.where(is_fd, CANFD_MTU - 8, CAN_MTU - 8)
-    keep = np.where(remote, 0, np.minimum(np.minimum(data_len, avail), width))
+    whole = np.where(remote, 0, np.minimum(data_len, avail))
+    if n and int(np.maximum(whole, dlc).max()) > width:
+        width = CANFD_MTU - 8  # a longer frame is kept whole, as Frames.from_messages keeps it
+    keep = np.minimum(whole, width)
     cols = min(width, CANFD_MTU - 8)
     data = np.zeros((n, width), np.uint8)
     data[:, :cols] = slots[:n, 8 : 8 + cols]

@@ -152,7 +152,7 @@ class BusBench:
             raise BusError(
                 f"no sample from the calibration rig for {now - self._heard:.2f} s (link "
                 f"timeout {timeout:g} s): rig or emulator stopped, or the bus is down "
-                f"(link health: {acq.health})"
+                f"({_health(acq)})"
             )
         return got.samples
 
@@ -227,7 +227,7 @@ class BusBench:
             acq = self.acquisition
             raise BusError(
                 f"phase {phase.name}: {lost} of {len(s)} samples incomplete, {gaps} gaps in the "
-                f"sample numbers (link health: {acq.health if acq else 'closed'})"
+                f"sample numbers ({_health(acq)})"
             )
 
     # --- the end
@@ -271,3 +271,12 @@ class BusBench:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+def _health(acq: Acquisition | None) -> str:
+    """The link health in one phrase, for an error message."""
+    if acq is None:
+        return "acquisition closed"
+    h = acq.health
+    causes = ", ".join(f"{k} {v}" for k, v in h.lost_by_cause.items() if v) or "none"
+    return f"frames lost {h.frames_lost}: {causes}"
