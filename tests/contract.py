@@ -110,6 +110,8 @@ def rig_file(
     for bus in d["can"]["buses"].values():
         bus.update(interface=interface, channel=channel, dbc=str((here / bus["dbc"]).resolve()))
         bus.update(bus_options or {})
+        for node in (bus.get("canopen") or {}).get("nodes", {}).values():
+            node["eds"] = str((here / node["eds"]).resolve())
     p = tmp / f"rig-{interface}-{next(_ids)}.yaml"
     p.write_text(yaml.safe_dump(d, sort_keys=False))
     return p

@@ -6,9 +6,10 @@ frames counted by the acquisition in each mode (the ``time`` framing with a drif
 The kinds: the default BRIDGE frames with their counters (``counter``), the counter-less
 4 x int16 amplifier (``time``, rigs/amp4-time.yaml), the float32 amplifier released by the
 emulator's own SYNC (``sync``, rigs/ampf-sync.yaml) and by rigdaq's (``rigdaq-sync``: the same
-rig with ``produce_sync: SYNC``). 10 Hz with watchdogs 40 times the real ones, as in the VM
-(tests/socketcan/test_contract_vcan.py): what is checked is what each mode decodes and counts,
-not timing on a shared machine.
+rig with ``produce_sync: SYNC``), and the CANopen nodes of rigs/amp-canopen.yaml served by the
+emulator (mapping read by SDO, NMT start, TPDOs after each SYNC). 10 Hz with watchdogs 40 times
+the real ones, as in the VM (tests/socketcan/test_contract_vcan.py): what is checked is what
+each mode decodes and counts, not timing on a shared machine.
 """
 
 from __future__ import annotations
@@ -167,3 +168,23 @@ def test_emulated_lost_late_and_duplicate_frames_are_counted(kind, tmp_path) -> 
         assert all(abs(v - DRIFT) < 300.0 for v in drift_ppm.values()), drift_ppm
     if kind == "rigdaq-sync":
         assert h["messages"]["SYNC"] >= len(s)
+
+
+def test_canopen_nodes_characterised_against_rigdaq_emulate(tmp_path) -> None:
+    """The CANopen kind (rigs/amp-canopen.yaml): ``rigdaq emulate`` serves both nodes (SDO
+    server over the EDS, NMT, heartbeat, TPDOs after its SYNC); rigdaq reads their mapping by
+    SDO, starts them by NMT and characterises the spring through them."""
+    source = ROOT / "rigs" / "amp-canopen.yaml"
+    rig_path = rig_file(tmp_path, "udp_multicast", group(), RATE, SCALE, source=source)
+    emu = Emulated(rig_path)
+    try:
+        result, health = characterise(rig_path, tmp_path, virtual=False)
+    finally:
+        summary = emu.stop()
+    check_characterisation(result, health)
+    assert "faults: 0 frames dropped" in summary, summary
+    nodes = health["canopen"]
+    assert sorted(nodes) == ["AMP1", "AMP2"]
+    for node in nodes.values():
+        mapped = [t for t in node["tpdos"] if "disabled" not in t]
+        assert node["fault"] is None and node["heartbeats"] > 0 and len(mapped) == 3

@@ -412,10 +412,12 @@ class Acquisition:
         if self._started:
             return self
         try:
-            for rx in self._rx.values():
-                rx.open()
+            # CANopen nodes first: each is OPERATIONAL before a frame is received, so no sample
+            # falls between two nodes' NMT starts (one node's TPDOs there, not the other's)
             for master in self._canopen:
                 master.start()
+            for rx in self._rx.values():
+                rx.open()
             for sync in self._sync:
                 sync.start()
         except BusError:

@@ -206,7 +206,7 @@ class Emulator:
         self._interlocks: list[Interlock] = []
         self._lock = threading.Lock()
         self.amplifiers = amplifier_messages(rig)
-        twin = amplifier_twin(rig)
+        twin = amplifier_twin(rig, self.config)  # CANopen nodes served on the emulated bus
         truth = load_truth(rig.simulation)
         self.rig = VirtualRig(
             truth,
