@@ -4,6 +4,8 @@ on ``sys.path``)."""
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
+import os
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -34,3 +36,28 @@ def fast_rig() -> tuple[Rig, str]:
     data = yaml.safe_load(RIG.read_text())
     data["can"]["sample_rate"] = f"{BUS_RATE / 8:g} Hz"
     return parse_rig(RIG, data), yaml.safe_dump(data)
+
+
+def _busy() -> None:
+    while True:
+        pass
+
+
+def _fsync_writer(path: str) -> None:
+    block = os.urandom(1 << 20)
+    with open(path, "wb") as f:
+        while True:
+            f.write(block)
+            f.flush()
+            os.fsync(f.fileno())
+            f.seek(0)
+
+
+def start_load(path: str) -> list[mp.Process]:
+    """The load the real-time benches run beside: two busy processes per core and a disk
+    writer that fsyncs 1 MiB at a time into ``path``, started (``kill()`` each to stop)."""
+    load = [mp.Process(target=_busy, daemon=True) for _ in range(2 * (os.cpu_count() or 1))]
+    load.append(mp.Process(target=_fsync_writer, args=(path,), daemon=True))
+    for p in load:
+        p.start()
+    return load

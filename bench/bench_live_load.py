@@ -14,7 +14,6 @@ command on the same machine without the load (``--quiet-runs``), measured in the
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import os
 import re
 import subprocess
@@ -22,7 +21,7 @@ import sys
 import tempfile
 from dataclasses import dataclass
 
-from _common import RIG
+from _common import RIG, start_load
 
 SETPOINTS = re.compile(
     r"setpoints: (\d+) frames sent, largest gap ([\d.]+) ms, gaps over 50 ms (\d+), "
@@ -41,21 +40,6 @@ class Run:
     trips: int
     trip_by: str | None
     samples_lost: int
-
-
-def _busy() -> None:
-    while True:
-        pass
-
-
-def _fsync_writer(path: str) -> None:
-    block = os.urandom(1 << 20)
-    with open(path, "wb") as f:
-        while True:
-            f.write(block)
-            f.flush()
-            os.fsync(f.fileno())
-            f.seek(0)
 
 
 def monitor(duration: float) -> Run:
@@ -104,12 +88,9 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=3.0)
     a = ap.parse_args()
     quiet = [monitor(a.duration) for _ in range(a.quiet_runs)]
-    load = [mp.Process(target=_busy, daemon=True) for _ in range(2 * (os.cpu_count() or 1))]
     fd, tmp = tempfile.mkstemp(prefix="rigdaq-bench-")
     os.close(fd)
-    load.append(mp.Process(target=_fsync_writer, args=(tmp,), daemon=True))
-    for p in load:
-        p.start()
+    load = start_load(tmp)
     try:
         loaded = [monitor(a.duration) for _ in range(a.runs)]
     finally:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
-import os
 import signal
 import subprocess
 import sys
@@ -25,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from _common import RIG
+from _common import RIG, start_load
 
 from rigdaq.bus.frames import Frames
 from rigdaq.record.mcap_reader import McapRunReader
@@ -37,21 +36,6 @@ STEPS = [
     {"ramp": {"position": "-10 mm", "duration": "4 s"}},
     {"ramp": {"position": "0 mm", "duration": "4 s"}},
 ]
-
-
-def _busy() -> None:
-    while True:
-        pass
-
-
-def _fsync_writer(path: str) -> None:
-    block = os.urandom(1 << 20)
-    with open(path, "wb") as f:
-        while True:
-            f.write(block)
-            f.flush()
-            os.fsync(f.fileno())
-            f.seek(0)
 
 
 def rig_file(tmp: Path, interface: str, channel: str) -> Path:
@@ -114,10 +98,7 @@ def main() -> None:
     try:
         for i in range(a.runs + 1):
             if i == 1:
-                load = [mp.Process(target=_busy, daemon=True) for _ in range(2 * os.cpu_count())]
-                load.append(mp.Process(target=_fsync_writer, args=(str(tmp / "w"),), daemon=True))
-                for p in load:
-                    p.start()
+                load = start_load(str(tmp / "w"))
             status, t = one_run(rig, seq, tmp / f"rec{i}")
             gaps = np.diff(t)
             results.append((i > 0, status, gaps))

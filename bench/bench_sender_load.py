@@ -16,7 +16,6 @@ rig used before every real-time link got the sender process) measured in the sam
 from __future__ import annotations
 
 import argparse
-import multiprocessing as mp
 import os
 import queue
 import random
@@ -26,28 +25,13 @@ import time
 from dataclasses import replace
 
 import numpy as np
-from _common import RIG
+from _common import RIG, start_load
 
 from rigdaq.bus.sender import open_sender
 from rigdaq.bus.setpoint import Mode, SetpointStream
 from rigdaq.config import load_rig
 
 HEARTBEAT_TIMEOUT = 0.05
-
-
-def _busy() -> None:
-    while True:
-        pass
-
-
-def _fsync_writer(path: str) -> None:
-    block = os.urandom(1 << 20)
-    with open(path, "wb") as f:
-        while True:
-            f.write(block)
-            f.flush()
-            os.fsync(f.fileno())
-            f.seek(0)
 
 
 def _gil_holder(stop: threading.Event) -> None:
@@ -134,12 +118,9 @@ def main() -> None:
     ap.add_argument("--duration", type=float, default=3.0)
     ap.add_argument("--rate", type=float, default=500.0)
     a = ap.parse_args()
-    load = [mp.Process(target=_busy, daemon=True) for _ in range(2 * (os.cpu_count() or 1))]
     fd, tmp = tempfile.mkstemp(prefix="rigdaq-bench-")
     os.close(fd)
-    load.append(mp.Process(target=_fsync_writer, args=(tmp,), daemon=True))
-    for p in load:
-        p.start()
+    load = start_load(tmp)
     period = 1.0 / a.rate
     try:
         print(f"{len(load) - 1} busy processes + 1 fsync writer on {os.cpu_count()} cores")
