@@ -2,7 +2,8 @@
 process and rigdaq (the real-time driver, or ``rigdaq run`` without ``--virtual``) in another.
 
 The driver contract (normal run, runner stall, emulator killed, bus-off, Ctrl-C, kill -9 of
-rigdaq) and the end-to-end path (emulate; run; info, process, fit, report).
+rigdaq) and the end-to-end path (emulate; run, with a `rigdaq monitor` live view beside it;
+info, process, fit, report).
 
 The rig file is the spring-only rig at ``RATE`` = 10 Hz with its simulated actuator's watchdogs
 ``SCALE`` = 40 times the real ones (heartbeat 2 s, counter 4 s). Why: the VM of
@@ -13,6 +14,7 @@ What is checked is the behaviour (what trips, when, what is recorded), not timin
 figures and the real timeouts belong to the host (tests/sequence/test_contract.py, bench/).
 """
 
+import re
 import time
 
 import pytest
@@ -154,13 +156,20 @@ def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path):
     seq = sequence(tmp_path, [{"tare": {"duration": "3 s"}}, {"signal": {"name": "e2e-sine-slow"}}])
     emu = Emulated(rig)
     try:
+        view = Proc("monitor", str(rig), "--duration", "5", "--refresh", "1")  # beside the run
         rc, out = _command("run", str(seq), "--rig", str(rig), "--out", str(tmp_path / "rec"),
                            "--signals", str(lib), "--force")  # fmt: skip
         assert rc == 0, out
+        assert view.proc.wait(HANG) == 0, view.lines
+        view.stop()
         emu.wait_for("released: the link fell silent in hold", HANG)
         assert emu.trips() == []
     finally:
         emu.stop()
+    (seen,) = [
+        m for ln in view.lines if (m := re.search(r"(\d+) samples .*samples lost (\d+)", ln))
+    ]
+    assert int(seen[1]) > 0 and seen[2] == "0", view.lines  # the live view saw the rig, whole
     (run_dir,) = [p for p in (tmp_path / "rec").iterdir() if p.is_dir()]  # beside: the catalog
     rc, out = _command("info", str(run_dir))
     assert rc == 0 and "exit status: success" in out, out
