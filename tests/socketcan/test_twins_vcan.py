@@ -1,13 +1,13 @@
 """The amplifier twins as a separate process on real SocketCAN vcan0: ``rigdaq emulate`` of each
 amplifier kind, and a short characterisation (tare, compress, release) through the sequence
-runner in this process, with two frames sent twice on SIGUSR1 mid-run, counted.
+runner in this process, with two frames sent twice on SIGUSR1 mid-run, counted (the DBC kinds).
 
 One test for the kinds (one VM boot): the counter-less 4 x int16 amplifier framed by time on the
 emulator's clock, the float32 amplifier released by its own SYNC, and the same released by
-rigdaq's SYNC (``produce_sync``). 5 Hz with watchdogs 40 times the real ones: the VM runs Python
-50-75 times slower than the host (docs/vcan.md), and the time framing needs each sample's frames
-within half a period of its slot. The setpoint sender is a thread here (a process of its own
-would cost another minute of imports in the VM). The counter kind runs in
+rigdaq's SYNC (``produce_sync``), and the two CANopen nodes of rigs/amp-canopen.yaml (mapping
+read by SDO, NMT start, TPDOs after the emulator's SYNC). 5 Hz with watchdogs 40 times the real
+ones: the VM runs Python 50-75 times slower than the host (docs/vcan.md), and the time framing
+needs each sample's frames within half a period of its slot. The counter kind runs in
 tests/socketcan/test_contract_vcan.py; lost and late frames are counted on the host
 (tests/sim/test_twins_emulated.py).
 """
@@ -32,6 +32,7 @@ KINDS = {
     "time": ("amp4-time.yaml", None),
     "sync": ("ampf-sync.yaml", None),
     "rigdaq-sync": ("ampf-sync.yaml", {"produce_sync": "SYNC"}),
+    "canopen": ("amp-canopen.yaml", None),
 }
 STEPS = [
     {"tare": {"duration": "3 s"}},
@@ -48,11 +49,12 @@ def _characterise(tmp, kind, channel, interface="socketcan"):
         tmp, interface, channel, RATE, SCALE, source=ROOT / "rigs" / source, bus_options=options
     )
     rig = load_rig(path)
-    emu = Emulated(path, "--on-signal=duplicate:count=2", timeout=HANG)
+    dup = kind != "canopen"  # the emulator's frame faults act on DBC messages, not on TPDOs
+    emu = Emulated(path, *(["--on-signal=duplicate:count=2"] if dup else []), timeout=HANG)
     fired = []
 
     def fire(p):
-        if p.step.index == 1 and p.step_time > 1.0 and not fired:
+        if dup and p.step.index == 1 and p.step_time > 1.0 and not fired:
             fired.append(emu.proc.send_signal(signal.SIGUSR1))
 
     driver = RealtimeDriver(rig)
@@ -76,8 +78,9 @@ def check_kinds(tmp_path, channel, interface="socketcan"):
         rig, r, h, summary = _characterise(tmp_path, kind, channel, interface)
         first = f"rig/{amplifier_messages(rig)['front'][0]}"
         assert r.status == "success", (kind, r.reason, summary)
-        assert "2 duplicated" in summary, (kind, summary)
-        assert h["duplicate_frames"] == {first: 2}, (kind, h["duplicate_frames"])
+        dup = kind != "canopen"
+        assert f"{2 * dup} duplicated" in summary, (kind, summary)
+        assert h["duplicate_frames"] == ({first: 2} if dup else {}), (kind, h["duplicate_frames"])
         assert h["missing_frames"] == {} and h["late_frames"] == {}, (kind, h)
         with h5py.File(r.run.hdf5) as f:
             actuator, spring = f["actuator_force"][:], f["loadcell_spring_force"][:]
