@@ -156,7 +156,7 @@ def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path):
     seq = sequence(tmp_path, [{"tare": {"duration": "3 s"}}, {"signal": {"name": "e2e-sine-slow"}}])
     emu = Emulated(rig)
     try:
-        view = Proc("monitor", str(rig), "--duration", "5", "--refresh", "1")  # beside the run
+        view = Proc("monitor", str(rig), "--duration", "8", "--refresh", "1")  # beside the run
         rc, out = _command("run", str(seq), "--rig", str(rig), "--out", str(tmp_path / "rec"),
                            "--signals", str(lib), "--force")  # fmt: skip
         assert rc == 0, out
