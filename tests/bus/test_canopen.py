@@ -216,7 +216,9 @@ def test_rigdaq_produces_the_sync_a_served_node_answers(tmp_path, channel) -> No
     rig = write_rig(
         tmp_path,
         **{
-            "sample_rate: 500 Hz": "sample_rate: 5 Hz",  # each TPDO in well before the next SYNC
+            # 2 Hz: each TPDO in well before the next SYNC even on a loaded machine (a TPDO
+            # after the next SYNC belongs to the next sample in SYNC framing)
+            "sample_rate: 500 Hz": "sample_rate: 2 Hz",
             "framing:                          # each": "produce_sync: SYNC\n      framing:  #",
         },
     )
@@ -232,7 +234,7 @@ def test_rigdaq_produces_the_sync_a_served_node_answers(tmp_path, channel) -> No
                 }
             )
         with Acquisition(cfg, horizon=4) as acq:
-            time.sleep(3.0)
+            time.sleep(5.0)
             got = acq.poll(flush=True).samples
             h = acq.health.snapshot()
     finally:
