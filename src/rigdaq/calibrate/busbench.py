@@ -47,6 +47,7 @@ from rigdaq.calibrate.bench import on_bus, phase_data, reference_overload_column
 from rigdaq.calibrate.phases import Phase, PhaseData
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.errors import BusError, CalibrationError
+from rigdaq.sequence.drivers import horizon
 
 FrameSink = Callable[[str, Any, str], object]
 
@@ -58,8 +59,6 @@ LINK_TIMEOUT = 0.5
 """[s] without any sample from the rig before the session fails (at least 25 sample periods)."""
 START_TIMEOUT = 3.0
 """[s] for the first sample (at least 60 sample periods)."""
-HORIZON = 0.128
-"""[s] the acquisition waits this long for a missing frame."""
 
 
 class BusBench:
@@ -106,9 +105,8 @@ class BusBench:
         self._started = False
         self.acquisition: Acquisition | None = None
         self.sender: SetpointProcess | None = None
-        horizon = max(4, min(64, round(HORIZON * self.rate)))
         try:
-            self.acquisition = Acquisition(self.config, horizon=horizon).start()
+            self.acquisition = Acquisition(self.config, horizon=horizon(self.config)).start()
             self.sender = open_sender(self.config, buffer, source=calrig.path).start()
         except BaseException:
             self.close()
