@@ -165,7 +165,7 @@ def test_emulated_lost_late_and_duplicate_frames_are_counted(kind, tmp_path) -> 
     if kind == "time":
         drift_ppm = h["clock_drift_ppm"]
         assert len(drift_ppm) == 4  # the three amplifier messages and ACTUATOR_FB
-        assert all(abs(v - DRIFT) < 300.0 for v in drift_ppm.values()), drift_ppm
+        assert all(abs(v - DRIFT) < 300.0 for v in drift_ppm.values()), (drift_ppm, summary)
     if kind == "rigdaq-sync":
         assert h["messages"]["SYNC"] >= len(s)
 

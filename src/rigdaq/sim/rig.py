@@ -23,7 +23,9 @@ In real time an amplifier twin (:mod:`rigdaq.sim.twins`) decides how samples lea
 ``block_period`` (counter framing, or a SYNC of the twin's own ahead of each sample), one
 sample at a time on the rig's clock (counter-less frames placed by timestamp: ``paced``; each
 stamped with its sample's time, which a bus opened with ``preserve_timestamps`` keeps: the
-in-process virtual bus, a wire without latency; a real bus stamps it on arrival), or
+in-process virtual bus, a wire without latency; a real bus stamps it on arrival; simulated one
+period ahead and sent at its slot, a sample more than half a period late counted in
+``late_blocks``), or
 one sample per SYNC frame of another node (rigdaq's ``produce_sync``: ``released_by``), the
 actuator's clock running on without sending while no SYNC comes. ``clock_drift`` [ppm] makes
 the rig's clock run slow (positive) or fast against the nominal sample rate, as a device's
@@ -194,6 +196,7 @@ class VirtualRig:
         self.history: collections.deque[TruthBlock] = collections.deque(maxlen=keep)
         self.frames_sent = 0
         self.late_blocks = 0
+        self._ahead: list[list[can.Message]] = []  # the paced sample simulated ahead
         self._lock = threading.Lock()
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
@@ -251,7 +254,11 @@ class VirtualRig:
             )
         return self._advance(n, simulated_time=True)
 
-    def _advance(self, n: int, simulated_time: bool, *, send: bool = True) -> TruthBlock:
+    def _advance(
+        self, n: int, simulated_time: bool, *, send: bool = True, hold: bool = False
+    ) -> TruthBlock:
+        """Simulate ``n`` samples and send their frames (``hold``: keep them in ``_ahead``
+        for the paced clock to send at their slot)."""
         if n < 1:
             raise ValueError(f"step needs n >= 1 samples, got {n}")
         with self._lock:
@@ -260,7 +267,11 @@ class VirtualRig:
             x, bits = self._move(t, by_time=not simulated_time)
             block = self._simulate(k, t, x, bits)
             if send:  # paced frames carry their sample's time on the rig's clock
-                self._send(block, bits, t if simulated_time or self._paced else None)
+                frames = self._frames(block, bits, t if simulated_time or self._paced else None)
+                if hold:
+                    self._ahead = frames
+                else:
+                    self._send_all(frames)
             self.sample += n
             self.history.append(block)
             return block
@@ -321,23 +332,36 @@ class VirtualRig:
             rear_cells=self.rear.read(hangers.rear),
         )
 
-    def _send(self, b: TruthBlock, bits: NDArray[np.int64], t: NDArray[np.float64] | None) -> None:
+    def _frames(
+        self, b: TruthBlock, bits: NDArray[np.int64], t: NDArray[np.float64] | None
+    ) -> list[list[can.Message]]:
+        """Each sample's frames as sent, faults applied: the twin's SYNC frames, the
+        actuator's, the twin's rest (or the default BRIDGE frames)."""
         fb = self.actuator.frames(b.sample, b.measured_displacement, b.measured_force, bits, t)
         if self.amplifiers is not None:
-            self._send_frames(b, self.amplifiers.lead, fb, self._twin_frames(b, t), t)
-            return
-        front = self.front_amp.frames(
-            b.sample, b.front_cells.ratios, b.front_cells.overload, timestamps=t
-        )
-        rear = self.rear_amp.frames(
-            b.sample, b.rear_cells.ratios, b.rear_cells.overload, timestamps=t
-        )
-        for i in range(len(b)):
+            amps = self._twin_frames(b, t)
+            lead = self.amplifiers.lead
+            devices = [[*amps[i][:lead], fb[i], *amps[i][lead:]] for i in range(len(b))]
+        else:
+            front = self.front_amp.frames(
+                b.sample, b.front_cells.ratios, b.front_cells.overload, timestamps=t
+            )
+            rear = self.rear_amp.frames(
+                b.sample, b.rear_cells.ratios, b.rear_cells.overload, timestamps=t
+            )
+            devices = [[fb[i], *front[i], *rear[i]] for i in range(len(b))]
+        out = []
+        for i, frames in enumerate(devices):
             stamp = time.time() if t is None else float(t[i])
-            frames = self.faults.apply(int(b.sample[i]), [fb[i], *front[i], *rear[i]], stamp)
+            sent = self.faults.apply(int(b.sample[i]), frames, stamp)
+            for msg in sent if t is None else ():
+                msg.timestamp = stamp
+            out.append(sent)
+        return out
+
+    def _send_all(self, samples: list[list[can.Message]]) -> None:
+        for frames in samples:
             for msg in frames:
-                if t is None:
-                    msg.timestamp = stamp
                 self._send_one(msg)
 
     def _twin_frames(self, b: TruthBlock, t: NDArray[np.float64] | None) -> list[list[can.Message]]:
@@ -347,23 +371,6 @@ class VirtualRig:
         ratios = np.hstack([b.front_cells.ratios, b.rear_cells.ratios])
         forces = np.hstack([b.front_cells.cell_forces, b.rear_cells.cell_forces])
         return twin.frames(b.sample, ratios, forces, t)
-
-    def _send_frames(
-        self,
-        b: TruthBlock,
-        lead: int,
-        fb: list[can.Message],
-        amps: list[list[can.Message]],
-        t: NDArray[np.float64] | None,
-    ) -> None:
-        """Send each sample's frames: the twin's SYNC frames, the actuator's, the twin's rest."""
-        for i in range(len(b)):
-            stamp = time.time() if t is None else float(t[i])
-            frames = [*amps[i][:lead], fb[i], *amps[i][lead:]]
-            for msg in self.faults.apply(int(b.sample[i]), frames, stamp):
-                if t is None:
-                    msg.timestamp = stamp
-                self._send_one(msg)
 
     def _send_one(self, msg: can.Message) -> None:
         for _ in range(_SEND_RETRIES):
@@ -414,8 +421,11 @@ class VirtualRig:
         if self._release:
             self._run_on_sync()
             return
+        if self._paced:
+            self._run_paced()
+            return
         dt = self.period
-        block = 1 if self._paced else max(1, round(self.block_period * self.sample_rate))
+        block = max(1, round(self.block_period * self.sample_rate))
         t0 = time.monotonic() - self.sample * dt
         self.start_time = time.time() - self.sample * dt
         try:
@@ -428,6 +438,38 @@ class VirtualRig:
                 wait = t0 + (self.sample + block - 1) * dt - time.monotonic()
                 if wait > 0:
                     self._stop.wait(wait)
+        except (can.CanError, BusError, OSError) as exc:
+            self.error = exc
+
+    def _run_paced(self) -> None:
+        """Real time for counter-less frames placed by their timestamp (``paced``): each
+        sample is simulated one period ahead and its frames leave at its slot, so when they
+        leave is the sample clock's, not how long simulating took (0.9 ms on a desktop and
+        50-75 times that in a VM, against the half period within which such a frame must
+        arrive). The servo takes the setpoints received up to the slot before: one sample of
+        latency, as an amplifier's conversion has. A sample sent more than half a period after
+        its slot counts in ``late_blocks``: a receiver places it on the next sample."""
+        dt = self.period
+        self.start_time = time.time() - self.sample * dt
+        try:
+            self._advance(1, simulated_time=False, hold=True)
+            t0 = time.monotonic() - (self.sample - 1) * dt  # the clock starts when it is ready
+            while not self._stop.is_set():
+                slot = t0 + (self.sample - 1) * dt
+                wait = slot - time.monotonic()
+                if wait > 0 and self._stop.wait(wait):
+                    break
+                with self._lock:
+                    self._send_all(self._ahead)
+                    self._ahead = []
+                if time.monotonic() - slot > dt / 2:
+                    self.late_blocks += 1
+                self._advance(1, simulated_time=False, hold=True)
+            # stopped: the sample simulated ahead leaves at its slot too (at most one period)
+            time.sleep(max(0.0, t0 + (self.sample - 1) * dt - time.monotonic()))
+            with self._lock:
+                self._send_all(self._ahead)
+                self._ahead = []
         except (can.CanError, BusError, OSError) as exc:
             self.error = exc
 
