@@ -55,7 +55,7 @@ def group() -> str:
 
 
 def kind_rig(tmp: Path, kind: str, interface: str = "udp_multicast") -> Path:
-    source, options = KINDS[kind]
+    source, options = {**KINDS, "canopen": ("amp-canopen.yaml", None)}[kind]
     channel = group() if interface == "udp_multicast" else f"twins-{os.getpid()}-{kind}"
     return rig_file(
         tmp, interface, channel, RATE, SCALE, source=ROOT / "rigs" / source, bus_options=options
@@ -121,12 +121,12 @@ def test_stepped_rig_refuses_to_answer_rigdaq_sync_in_one_line(tmp_path) -> None
         driver.close()
 
 
-@pytest.mark.parametrize("kind", list(KINDS))
+@pytest.mark.parametrize("kind", [*KINDS, "canopen"])
 def test_emulated_lost_late_and_duplicate_frames_are_counted(kind, tmp_path) -> None:
     """Three samples of the front amplifier lost, one frame 1.5 s late, two sent twice: each
     counted once. A late frame with a counter is counted late (its sample was emitted without
-    it); without one (SYNC, time) it lands in a later sample: a gap in its own, a duplicate
-    there."""
+    it); without one (SYNC, time, CANopen TPDOs after a SYNC) it lands in a later sample: a gap
+    in its own, a duplicate there."""
     rig_path = kind_rig(tmp_path, kind)
     rig = load_rig(rig_path)
     front = amplifier_messages(rig)["front"]
@@ -153,7 +153,7 @@ def test_emulated_lost_late_and_duplicate_frames_are_counted(kind, tmp_path) -> 
     s = SampleBlock.concatenate(blocks, acq.columns)
     h = acq.health.snapshot()
     assert f"{3 * len(front)} frames dropped, 2 duplicated, 1 delayed" in summary, summary
-    timed = kind in ("sync", "rigdaq-sync", "time")
+    timed = kind in ("sync", "rigdaq-sync", "time", "canopen")
     member = f"rig/{first}"
     missing = {f"rig/{m}": 3 for m in front}
     missing[member] += 1

@@ -1,6 +1,6 @@
 """The amplifier twins as a separate process on real SocketCAN vcan0: ``rigdaq emulate`` of each
 amplifier kind, and a short characterisation (tare, compress, release) through the sequence
-runner in this process, with two frames sent twice on SIGUSR1 mid-run, counted (the DBC kinds).
+runner in this process, with two frames sent twice on SIGUSR1 mid-run, counted (every kind).
 
 One test for the kinds (one VM boot): the counter-less 4 x int16 amplifier framed by time on the
 emulator's clock, the float32 amplifier released by its own SYNC, and the same released by
@@ -49,12 +49,11 @@ def _characterise(tmp, kind, channel, interface="socketcan"):
         tmp, interface, channel, RATE, SCALE, source=ROOT / "rigs" / source, bus_options=options
     )
     rig = load_rig(path)
-    dup = kind != "canopen"  # the emulator's frame faults act on DBC messages, not on TPDOs
-    emu = Emulated(path, *(["--on-signal=duplicate:count=2"] if dup else []), timeout=HANG)
+    emu = Emulated(path, "--on-signal=duplicate:count=2", timeout=HANG)
     fired = []
 
     def fire(p):
-        if dup and p.step.index == 1 and p.step_time > 1.0 and not fired:
+        if p.step.index == 1 and p.step_time > 1.0 and not fired:
             fired.append(emu.proc.send_signal(signal.SIGUSR1))
 
     driver = RealtimeDriver(rig)
@@ -78,9 +77,8 @@ def check_kinds(tmp_path, channel, interface="socketcan"):
         rig, r, h, summary = _characterise(tmp_path, kind, channel, interface)
         first = f"rig/{amplifier_messages(rig)['front'][0]}"
         assert r.status == "success", (kind, r.reason, summary)
-        dup = kind != "canopen"
-        assert f"{2 * dup} duplicated" in summary, (kind, summary)
-        assert h["duplicate_frames"] == ({first: 2} if dup else {}), (kind, h["duplicate_frames"])
+        assert "2 duplicated" in summary, (kind, summary)
+        assert h["duplicate_frames"] == {first: 2}, (kind, h["duplicate_frames"])
         assert h["missing_frames"] == {} and h["late_frames"] == {}, (kind, h)
         with h5py.File(r.run.hdf5) as f:
             actuator, spring = f["actuator_force"][:], f["loadcell_spring_force"][:]

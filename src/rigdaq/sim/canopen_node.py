@@ -192,6 +192,14 @@ class CanopenAmplifiers:
         owner = {
             n.message(t.number): n.name for b in config.buses for n in b.canopen for t in n.tpdos
         }
+        #: COB-ID -> message name of every enabled TPDO (what the frame faults name)
+        self.messages = {
+            t.cob_id: n.message(t.number)
+            for b in config.buses
+            for n in b.canopen
+            for t in n.tpdos
+            if t.enabled
+        }
         # per node: (signal, cell index, input) of its cells
         self.cells: dict[str, list[tuple[str, int, CellInput]]] = {}
         try:

@@ -192,6 +192,8 @@ class VirtualRig:
                 why = "the BRIDGE frames of rigs/rigdaq.dbc, or an amplifier twin (from_rig)"
                 raise ConfigError(dbc, "", str(exc), why) from None
         names = {m.frame_id: m.name for m in decoder.layouts.values()}
+        if isinstance(amplifiers, CanopenAmplifiers):  # frame faults act on TPDOs too
+            names |= amplifiers.messages
         self.faults = FaultInjector(faults, names=names, seed=self.truth.seed + 1)
         self.history: collections.deque[TruthBlock] = collections.deque(maxlen=keep)
         self.frames_sent = 0
