@@ -288,6 +288,36 @@ def test_time_framing_follows_drift_and_detects_faults(clock_dbc) -> None:
     assert h["clock_drift_ppm"]["amp/AMP4"] == pytest.approx(80, abs=5)
 
 
+def test_time_framing_fit_ignores_frames_far_off_the_clock(clock_dbc) -> None:
+    """Three frames of a hundred arriving 0.45 periods late (still on their own sample) would
+    pull a plain least-squares fit of a 2000 ppm clock by about 700 ppm; left out of the fit,
+    the drift is still estimated within 50 ppm, and every frame is placed."""
+    bus = BusConfig("amp", "virtual", "x", 1_000_000, False, clock_dbc, timed=("AMP4",))
+    chans = tuple(ChannelSource(f"L{i}", "amp", "AMP4", f"c{i}") for i in range(1, 5))
+    dec = SampleDecoder(
+        CanConfig((bus,), chans, SetpointConfig("amp", "SETPOINT", 10.0), 10.0), horizon=4
+    )
+    enc = BlockEncoder(clock_dbc)
+    n, period = 100, (1 + 2000e-6) / 10.0
+    data = enc.encode("AMP4", {f"c{i}": np.arange(n) for i in range(1, 5)}, scaling=False)
+    rng = np.random.default_rng(5)
+    t = 50.0 + np.arange(n) * period + rng.uniform(-0.01, 0.01, n) * period
+    t[[85, 90, 95]] += 0.45 * period
+    msgs = [
+        can.Message(
+            timestamp=t[i], arbitration_id=385, is_extended_id=False, data=data[i].tobytes()
+        )
+        for i in range(n)
+    ]
+    s = _block(msgs, 5, dec)
+    h = dec.health.snapshot()
+    assert s.sample.tolist() == list(range(n)) and h["frames_lost"] == 0
+    assert h["clock_drift_ppm"]["amp/AMP4"] == pytest.approx(2000, abs=50)
+    k = np.arange(n)
+    plain = (np.polyfit(k, t, 1)[0] * 10.0 - 1) * 1e6
+    assert abs(plain - 2000) > 300  # what the outliers do to a fit that keeps them
+
+
 def test_rigdaq_produces_sync_at_the_sample_rate(clock_dbc) -> None:
     """With ``produce_sync``, rigdaq sends the SYNC; a node answering each SYNC with its
     float frame gives complete samples, numbered by the SYNC frames."""

@@ -35,6 +35,9 @@ _Arrays = tuple[NDArray[np.int64], NDArray[np.float64], NDArray[np.float64]]
 EXACT_BITS = 62
 #: Frames a time-framed device must have sent before its clock period is estimated.
 _MIN_FIT = 16
+#: A frame further than this fraction of a period from the fitted clock is placed but left out
+#: of the fit: one frame half a period off (late, or a burst) would otherwise pull it.
+_OUTLIER = 0.3
 
 
 @dataclass(frozen=True)
@@ -54,8 +57,9 @@ class _Clock:
 
     Sample n = n0 + rint((t - t0 - a) / p), with the device's period p and offset a fitted by
     least squares to every frame placed so far (nominal 1 / sample rate until ``_MIN_FIT``
-    frames): the device clock's drift is followed, and a missing or extra frame still shows
-    as a gap or a repeat of n.
+    frames; once fitted, a frame more than ``_OUTLIER`` periods off the fit is left out of it):
+    the device clock's drift is followed, and a missing or extra frame still shows as a gap or
+    a repeat of n.
     """
 
     def __init__(self, period: float) -> None:
@@ -73,7 +77,11 @@ class _Clock:
         rel = t - self.t0
         k = np.rint((rel - self.offset) / self.period).astype(np.int64)
         kf = k.astype(np.float64)
-        self._sums += (k.size, kf.sum(), rel.sum(), (kf * kf).sum(), (kf * rel).sum())
+        fit, kfit = rel, kf
+        if self._sums[0] >= _MIN_FIT:
+            near = np.abs(rel - self.offset - self.period * kf) <= _OUTLIER * self.period
+            fit, kfit = rel[near], kf[near]
+        self._sums += (kfit.size, kfit.sum(), fit.sum(), (kfit * kfit).sum(), (kfit * fit).sum())
         n, sk, st, skk, skt = self._sums
         var = skk - sk * sk / n
         if n >= _MIN_FIT and var > 0:
