@@ -79,7 +79,8 @@ def served_in_another_process(
         },
     )
     cfg = on_channel(rig.can, interface, channel)
-    argv = [sys.executable, "-m", "rigdaq.sim.canopen_node", str(base / "rig.yaml")]
+    node = ["-m", "rigdaq._startup", "rigdaq.sim.canopen_node"]  # without can's MF4 logger
+    argv = [sys.executable, *node, str(base / "rig.yaml")]
     argv += ["--interface", interface, "--channel", channel, "--seconds", str(hang)]
     proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out: list[str] = []

@@ -60,6 +60,9 @@ def _missing(exc: ImportError) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from rigdaq._startup import skip_can_mf4
+
+    skip_can_mf4()  # python-can's MF4 logger (asammdf, pandas): 0.5 s of every start
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

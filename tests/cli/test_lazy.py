@@ -111,3 +111,30 @@ def test_model_names_match_the_fitting_code():
     from rigdaq.commands.fit import MODEL_NAMES
 
     assert tuple(MODELS) == MODEL_NAMES
+
+
+def test_rigdaq_processes_skip_python_cans_mf4_logger() -> None:
+    """A rigdaq command imports can without asammdf and pandas (python-can's MF4 logger, which
+    rigdaq does not use: 0.5 s of every start; rigdaq._startup); asammdf still imports after,
+    for rigdaq's own MDF4 export; and the setpoint sender child starts the same way."""
+    code = (
+        "import sys\n"
+        "from rigdaq.cli import main\n"
+        f"assert main(['check', {str(RIG)!r}]) == 0\n"
+        "print(sorted(m for m in ('can', 'asammdf', 'pandas') if m in sys.modules))\n"
+        "import asammdf, can.io.mf4\n"
+        "print(can.io.mf4.asammdf, asammdf.MDF.__name__)\n"
+    )
+    r = python(code)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.splitlines()[-2:] == ["['can']", "None MDF"], r.stdout
+    from rigdaq.bus.sender import CHILD
+
+    child = python(
+        "import runpy, sys\n"
+        "sys.argv = ['x', 'rigdaq.bus.rawcan']\n"  # any module importing can, run as the child
+        "runpy.run_module('rigdaq._startup', run_name='__main__')\n"
+        "print(sorted(m for m in ('can', 'asammdf', 'pandas') if m in sys.modules))\n"
+    )
+    assert CHILD[1:3] == ("-m", "rigdaq._startup") and child.returncode == 0, child.stderr
+    assert child.stdout.splitlines()[-1] == "['can']", child.stdout

@@ -88,6 +88,10 @@ class _Shared:
         return _WORDS * 8 + size * 16 + sent_size * _SENT_FIELDS * 8
 
 
+#: The sender child's command line (then its shared-memory name and its spec as JSON).
+CHILD = (sys.executable, "-m", "rigdaq._startup", "rigdaq.bus.sender")
+
+
 class SetpointProcess:
     """Stream setpoints [m] from a child process at a fixed rate (see the module docstring).
 
@@ -144,7 +148,8 @@ class SetpointProcess:
         """Start the child and wait until its first frame went out (``timeout`` only bounds a
         hang: a child that dies is seen at once; under CPU emulation its imports take a minute).
 
-        The child is a fresh interpreter (``python -m rigdaq.bus.sender``), not a fork of this
+        The child is a fresh interpreter (``python -m rigdaq._startup rigdaq.bus.sender``:
+        without python-can's MF4 logger, see :mod:`rigdaq._startup`), not a fork of this
         threaded process and not multiprocessing's spawn, which would import the caller's main
         script again.
         """
@@ -156,7 +161,7 @@ class SetpointProcess:
             "sent_size": self.sent_size, "priority": self._priority, "parent": os.getpid(),
         }  # fmt: skip
         self._proc = subprocess.Popen(
-            [sys.executable, "-m", "rigdaq.bus.sender", self._shm.name, json.dumps(spec)],
+            [*CHILD, self._shm.name, json.dumps(spec)],
             stdin=subprocess.DEVNULL,
         )
         deadline = time.monotonic() + timeout
