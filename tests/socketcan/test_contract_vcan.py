@@ -2,8 +2,9 @@
 process and rigdaq (the real-time driver, or ``rigdaq run`` without ``--virtual``) in another.
 
 The driver contract (normal run, runner stall, emulator killed, bus-off, Ctrl-C, kill -9 of
-rigdaq) and the end-to-end path (emulate; run, with a `rigdaq monitor` live view beside it;
-info, process, fit, report).
+rigdaq) and the end-to-end path (emulate; run, with a `rigdaq monitor` live view beside it,
+each in its own process; then info, process, fit and report of the recording, through the
+CLI in the test's process).
 
 The rig file is the spring-only rig at ``RATE`` = 10 Hz with its simulated actuator's watchdogs
 ``SCALE`` = 40 times the real ones (heartbeat 2 s, counter 4 s). Why: the VM of
@@ -14,11 +15,14 @@ What is checked is the behaviour (what trips, when, what is recorded), not timin
 figures and the real timeouts belong to the host (tests/sequence/test_contract.py, bench/).
 """
 
+import contextlib
+import io
 import re
 import time
 
 import pytest
 
+from rigdaq.cli import main
 from rigdaq.record.run import run_info
 from rigdaq.sequence.runner import Runner
 
@@ -142,12 +146,21 @@ def test_sigint_of_rigdaq_ramps_down_and_holds(vcan_channel, tmp_path):
 
 
 def _command(*argv):
-    """A rigdaq command in its own process (no capsys: its temporary file cannot be truncated
-    on the VM's 9p /tmp once unlinked); its exit status and output."""
+    """A rigdaq command in its own process; its exit status and output."""
     proc = Proc(*argv)
     rc = proc.proc.wait(HANG)
     proc.stop()
     return rc, "\n".join(proc.lines)
+
+
+def _in_process(*argv):
+    """A rigdaq command of the post-processing, in this process (its start alone takes a
+    minute in the VM); its exit status and output, kept in memory (no capsys: its temporary
+    file cannot be truncated on the VM's 9p /tmp once unlinked)."""
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(out):
+        rc = main(list(argv))
+    return rc, out.getvalue()
 
 
 def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path):
@@ -171,10 +184,10 @@ def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path):
     ]
     assert int(seen[1]) > 0 and seen[2] == "0", view.lines  # the live view saw the rig, whole
     (run_dir,) = [p for p in (tmp_path / "rec").iterdir() if p.is_dir()]  # beside: the catalog
-    rc, out = _command("info", str(run_dir))
+    rc, out = _in_process("info", str(run_dir))
     assert rc == 0 and "exit status: success" in out, out
     assert "signal e2e-sine-slow (signal) done" in out
     for argv in (["process", str(run_dir)], ["fit", str(run_dir)], ["report", str(run_dir)]):
-        rc, out = _command(*argv)
+        rc, out = _in_process(*argv)
         assert rc == 0, out
     assert (run_dir / "analysis" / "report").is_dir()
