@@ -5,7 +5,13 @@ PRE-OPERATIONAL, its TPDO mapping is read by SDO (``mapping: write``: first writ
 EDS by SDO) and must equal the EDS's, which the bus's decoder was built from (the same layouts
 decode the recording again later); its producer heartbeat time (0x1017) is written, then it is
 started by NMT and the master waits for a heartbeat saying OPERATIONAL. A mapping that differs
-is refused naming the node, each TPDO as the node has it and as the EDS has it.
+is refused naming the node, each TPDO as the node has it and as the EDS has it. Then each
+mapped integer AI Input PV (0x7130/0x9130 sub i) whose EDS declares the node's own scaling
+(CiA 404: 0x6131 sub i unit, 0x6132 sub i decimal digits; :mod:`rigdaq.bus.scaling`) has both
+read by SDO and compared with the EDS entry's ``Unit`` and ``Factor``, which the decoder uses: a
+difference is refused naming the node, the input, what the node has and what the EDS has; the
+outcome lands in the node's health record (``scaling``: checked, not reported by the node, not
+in the EDS).
 
 While the acquisition runs, the node's heartbeats (its NMT state) and EMCY messages land in
 the link-health record (:class:`rigdaq.bus.health.NodeHealth`); :meth:`CanopenMaster.check`
@@ -32,7 +38,8 @@ from canopen.emcy import EmcyError
 from canopen.nmt import NMT_STATES, NmtError
 
 from rigdaq.bus.health import LinkHealth, NodeHealth
-from rigdaq.bus.pdo import CanopenNode, tpdos_of
+from rigdaq.bus.pdo import CanopenNode, Tpdo, tpdos_of
+from rigdaq.bus.scaling import NOT_IN_EDS, NOT_REPORTED, check, scaling_objects
 from rigdaq.config.can import BusConfig
 from rigdaq.errors import BusError
 
@@ -41,6 +48,8 @@ __all__ = ["SDO_TIMEOUT", "CanopenMaster"]
 #: [s] an SDO request waits this long for the node's answer (twice, then gives up).
 SDO_TIMEOUT = 2.0
 _OPERATIONAL = 5
+#: SDO abort codes saying the object or subindex does not exist (CiA 301): scaling not reported.
+_NOT_IN_OD = (0x06020000, 0x06090011)
 _ERRORS = (canopen.SdoAbortedError, canopen.SdoCommunicationError, NmtError, can.CanError, KeyError)
 
 
@@ -121,6 +130,54 @@ class CanopenMaster:
                 f"{self._where(n)}: its TPDO mapping ({node_has}) is not the one of "
                 f"{n.eds.name} ({eds_has}); give its mapping in the EDS/DCF, or mapping: write"
             )
+        h.scaling = self._check_scaling(n, node, got)
+
+    def _read_scaling(
+        self, n: CanopenNode, node: canopen.RemoteNode, index: int, sub: int
+    ) -> int | str:
+        """Object ``index`` sub ``sub`` read by SDO; NOT_IN_EDS where the EDS does not declare
+        it, NOT_REPORTED where the node answers that it does not exist."""
+        if sub not in getattr(node.object_dictionary.get(index), "subindices", {}):
+            return NOT_IN_EDS
+        try:
+            return int(node.sdo[index][sub].raw)
+        except canopen.SdoAbortedError as exc:
+            if exc.code in _NOT_IN_OD:
+                return NOT_REPORTED
+            raise BusError(f"{self._where(n)}: SDO read of 0x{index:04X}sub{sub}: {exc}") from exc
+        except _ERRORS as exc:
+            raise BusError(
+                f"{self._where(n)}: SDO read of 0x{index:04X}sub{sub}: {type(exc).__name__}: {exc}"
+            ) from exc
+
+    def _check_scaling(
+        self, n: CanopenNode, node: canopen.RemoteNode, got: tuple[Tpdo, ...]
+    ) -> str:
+        """Each mapped input's scaling on the node against the EDS's (module docstring): the
+        health record's text, or BusError naming the node and input where they differ."""
+        results: dict[str, str] = {}
+        for e in (e for t in got if t.enabled for e in t.entries):
+            objs = scaling_objects(e)
+            if objs is None:
+                results[e.name] = NOT_IN_EDS
+                continue
+            (ui, us), (di, ds) = objs
+            try:
+                results[e.name] = check(
+                    e, self._read_scaling(n, node, ui, us), self._read_scaling(n, node, di, ds)
+                )
+            except ValueError as exc:
+                raise BusError(
+                    f"{self._where(n)}: input {e.name} (0x{e.index:04X}sub{e.subindex}, its "
+                    f"scaling 0x{ui:04X}sub{us} and 0x{di:04X}sub{ds}): "
+                    + str(exc).replace("the EDS has", f"{n.eds.name} has")
+                    + "; set the node's scaling back (SDO, the vendor's tool) or give the EDS"
+                    " the node's"
+                ) from exc
+        texts = set(results.values())
+        if len(texts) == 1:
+            return texts.pop()
+        return "; ".join(f"{name}: {text}" for name, text in results.items())
 
     def _start(self, n: CanopenNode) -> None:
         node = self.nodes[n.name]

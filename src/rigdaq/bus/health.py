@@ -129,7 +129,9 @@ class NodeHealth:
 
     ``state`` is the NMT state its last heartbeat gave, ``heartbeats`` how many arrived,
     ``heartbeat_lost`` how often none came for the node's heartbeat timeout, ``emcy`` every EMCY
-    it sent (code, error register, text), ``tpdos`` its TPDO mapping as read by SDO at start;
+    it sent (code, error register, text), ``tpdos`` its TPDO mapping as read by SDO at start,
+    ``scaling`` the check of its inputs' CiA 404 unit and digits against the EDS at start
+    (``checked: mV/V, 6 digits``, ``not reported by the node``, ``not in the EDS``);
     ``fault`` the first of: an EMCY reporting an error, its heartbeat lost, its leaving
     OPERATIONAL while the run goes on (latched: a faulted node stops the run, named).
     """
@@ -142,6 +144,7 @@ class NodeHealth:
     heartbeat_lost: int = 0
     emcy: list[dict[str, Any]] = field(default_factory=list)
     tpdos: list[str] = field(default_factory=list)
+    scaling: str = ""
     fault: str | None = None
 
     def as_dict(self) -> dict[str, Any]:
@@ -154,6 +157,7 @@ class NodeHealth:
             "heartbeat_lost": self.heartbeat_lost,
             "emcy": [dict(e) for e in self.emcy],
             "tpdos": list(self.tpdos),
+            "scaling": self.scaling,
             "fault": self.fault,
         }
 

@@ -44,6 +44,13 @@ def summary(info: RunInfo) -> str:
             f"{info.count('link_health', 'samples_lost')} samples lost, "
             f"{info.count('link_health', 'samples_incomplete')} incomplete"
         )
+        nodes = info.link_health.get("canopen")
+        for name, node in (nodes if isinstance(nodes, dict) else {}).items():
+            h = node if isinstance(node, dict) else {}
+            lines.append(
+                f"  CANopen node {name}: {h.get('state') or '?'}, fault {h.get('fault') or 'none'}"
+                f", scaling {h.get('scaling') or '?'}"
+            )
     if info.recorder:
         lines.append(
             f"recorder: {info.count('recorder', 'frames_written')} frames written, "
