@@ -294,3 +294,38 @@ def test_an_eds_without_the_scaling_objects_records_not_in_the_eds(tmp_path, cha
     finally:
         close(nodes)
     assert h["AMP1"]["scaling"] == h["AMP2"]["scaling"] == "not in the EDS"
+
+
+SEQUENCE = "rigdaq: sequence/1\nname: short\nsteps:\n  - tare: {duration: 0.5 s}\n"
+DIGITS_4 = (
+    "[6132sub4]\nParameterName=AI Decimal Digits PV 4\nObjectType=0x7\nDataType=0x0005\n"
+    "AccessType=rw\nDefaultValue="
+)
+
+
+def test_rigdaq_info_shows_the_check_and_a_changed_node_makes_run_exit_2(tmp_path, capsys) -> None:
+    from rigdaq.cli import main
+
+    seq = tmp_path / "seq.yaml"
+    seq.write_text(SEQUENCE)
+    out = tmp_path / "rec"
+    assert main(["run", str(seq), "--rig", str(RIG), "--virtual", "--out", str(out)]) == 0
+    (run,) = [p for p in out.iterdir() if p.is_dir()]
+    capsys.readouterr()
+    assert main(["info", str(run)]) == 0
+    text = capsys.readouterr().out
+    for node in ("AMP1", "AMP2"):
+        assert re.search(rf"\n  CANopen node {node}: .*, scaling checked: mV/V, 6 digits\n", text)
+    # a node (served over this EDS) whose input 4 holds 3 decimal digits, the EDS's 0x9130
+    # entry still Factor=0.000001: the start is refused, one line, exit 2, nothing recorded
+    eds = tmp_path / "amp404.eds"
+    assert DIGITS_4 + "6\n" in EDS.read_text()
+    eds.write_text(EDS.read_text().replace(DIGITS_4 + "6\n", DIGITS_4 + "3\n"))
+    write_rig(tmp_path, **{f"eds: {ROOT}/rigs/amp404.eds": f"eds: {eds}"})
+    argv = ["run", str(seq), "--rig", str(tmp_path / "rig.yaml"), "--virtual"]
+    assert main([*argv, "--out", str(tmp_path / "refused")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("rigdaq run: error: CANopen node AMP1 (id 1) on bus 'rig': input ")
+    assert "AI_Input_PV_4" in err[0] and "3 digits; amp404.eds has mV/V" in err[0]
+    assert not (tmp_path / "refused").exists()
