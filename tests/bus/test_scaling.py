@@ -270,6 +270,24 @@ def test_a_node_with_an_unknown_unit_code_is_refused_naming_the_code(channel) ->
         close(nodes)
 
 
+def test_any_other_sdo_abort_is_a_named_bus_error(tmp_path, channel) -> None:
+    cfg = on_channel(load_rig(RIG).can, "virtual", channel)
+    wo = tmp_path / "wo.eds"  # the node's 0x6132sub2 write-only: it aborts the read 0x06010001
+    block = "[6132sub2]\nParameterName=AI Decimal Digits PV 2\nObjectType=0x7\nDataType=0x0005\n"
+    wo.write_text(
+        EDS.read_text().replace(block + "AccessType=rw", block + "AccessType=wo"), "latin-1"
+    )
+    nodes = served(cfg, wo)
+    try:
+        with pytest.raises(BusError) as err:
+            Acquisition(cfg).start()
+    finally:
+        close(nodes)
+    assert str(err.value).startswith(
+        "CANopen node AMP1 (id 1) on bus 'rig': SDO read of 0x6132sub2: Code 0x06010001"
+    ), err.value
+
+
 def test_a_node_that_does_not_report_its_scaling_is_accepted_and_recorded(
     tmp_path, channel
 ) -> None:

@@ -163,16 +163,13 @@ class CanopenMaster:
                 continue
             (ui, us), (di, ds) = objs
             try:
-                results[e.name] = check(
-                    e, self._read_scaling(n, node, ui, us), self._read_scaling(n, node, di, ds)
-                )
+                unit, digits = (self._read_scaling(n, node, i, s) for i, s in objs)
+                results[e.name] = check(e, unit, digits, n.eds.name)
             except ValueError as exc:
                 raise BusError(
                     f"{self._where(n)}: input {e.name} (0x{e.index:04X}sub{e.subindex}, its "
-                    f"scaling 0x{ui:04X}sub{us} and 0x{di:04X}sub{ds}): "
-                    + str(exc).replace("the EDS has", f"{n.eds.name} has")
-                    + "; set the node's scaling back (SDO, the vendor's tool) or give the EDS"
-                    " the node's"
+                    f"scaling 0x{ui:04X}sub{us} and 0x{di:04X}sub{ds}): {exc}; set the node's "
+                    "scaling back (SDO, the vendor's tool) or give the EDS the node's"
                 ) from exc
         texts = set(results.values())
         if len(texts) == 1:

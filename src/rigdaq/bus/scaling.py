@@ -167,10 +167,12 @@ def digits_of(factor: float) -> int | None:
     return d if 0 <= d <= 255 and math.isclose(factor, 10.0**-d, rel_tol=1e-9) else None
 
 
-def mismatch(entry: PdoEntry, code: int | None, digits: int | None) -> str | None:
+def mismatch(
+    entry: PdoEntry, code: int | None, digits: int | None, eds: str = "the EDS"
+) -> str | None:
     """What differs between the node's scaling of ``entry`` (its 0x6131 ``code`` and 0x6132
-    ``digits``, None where the node does not report one) and the EDS's ``Unit`` and
-    ``Factor``: None where they agree, else one line ``the node has ...; the EDS has ...``.
+    ``digits``, None where the node does not report one) and the ``Unit`` and ``Factor`` of
+    ``eds``: None where they agree, else one line ``the node has ...; EDS has ...``.
     ValueError where the node's code is unknown or the EDS unit has no code."""
     unit_ok = code is None or unit_matches(code, entry.unit)
     digits_ok = digits is None or math.isclose(entry.factor, 10.0**-digits, rel_tol=1e-9)
@@ -181,24 +183,25 @@ def mismatch(entry: PdoEntry, code: int | None, digits: int | None) -> str | Non
         "digits not reported" if digits is None else f"{digits} digits",
     ]
     want = digits_of(entry.factor)
-    eds = [
+    want_text = [
         f"{entry.unit} (0x{unit_code(entry.unit):08X})",
         f"factor {entry.factor:g} ("
         + ("not 10^-digits" if want is None else f"{want} digits")
         + ")",
     ]
-    return f"the node has {', '.join(node)}; the EDS has {', '.join(eds)}"
+    return f"the node has {', '.join(node)}; {eds} has {', '.join(want_text)}"
 
 
 def _known(value: int | str) -> int | None:
     return value if isinstance(value, int) else None
 
 
-def check(entry: PdoEntry, unit: int | str, digits: int | str) -> str:
+def check(entry: PdoEntry, unit: int | str, digits: int | str, eds: str = "the EDS") -> str:
     """The outcome of the scaling check of ``entry``: ``unit`` and ``digits`` are what the
     node's 0x6131/0x6132 sub i held (an int) or :data:`NOT_IN_EDS` / :data:`NOT_REPORTED`.
     Returns the health record's text (``checked: mV/V, 6 digits``, ``not reported by the
-    node``, ``not in the EDS``); ValueError with :func:`mismatch`'s line where they differ.
+    node``, ``not in the EDS``); ValueError with :func:`mismatch`'s line (naming ``eds``)
+    where they differ.
     An entry whose EDS unit is no cell unit (a raw value a two-point scale converts) is not
     compared: the text says what the node has.
 
@@ -218,7 +221,7 @@ def check(entry: PdoEntry, unit: int | str, digits: int | str) -> str:
             node = f"unit 0x{code:08X}"
         node += ", " + (f"{places} digits" if places is not None else f"digits {digits}")
         return f"not checked (the EDS gives no cell unit): the node has {node}"
-    why = mismatch(entry, code, places)
+    why = mismatch(entry, code, places, eds)
     if why is not None:
         raise ValueError(why)
     checked = ([entry.unit] if code is not None else []) + (
