@@ -137,10 +137,10 @@ class BusBench:
             raise BusError("acquisition stopped" if acq else "acquisition closed")
         if self.sink is not None and self.sender is not None:
             self.sink(self.bus_name, self.sender.take_sent(), "tx")
+        now = time.monotonic()  # silence is measured to the poll, not past a slow recorder
         got = acq.poll()
         if self.sink is not None:
             self.sink(self.bus_name, got.frames[self.bus_name], "rx")
-        now = time.monotonic()
         if len(got.samples):
             self._heard, self._started = now, True
             self._check(got.samples)

@@ -152,8 +152,8 @@ class RealtimeDriver:
         if not acq.running:
             stopped = {b: acq.health.bus(b).stopped for b in (c.name for c in self.config.buses)}
             raise BusError(f"acquisition stopped: {stopped}")
+        now = time.monotonic()  # silence is measured to the poll
         got = acq.poll()
-        now = time.monotonic()
         if len(got.samples):
             self._heard, self._started = now, True
             return got
