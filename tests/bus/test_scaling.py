@@ -219,14 +219,18 @@ def test_the_shipped_eds_declares_the_scaling_of_its_factor() -> None:
         assert node.object_dictionary[0x9130][i].unit == "mV/V"
 
 
-def test_the_shipped_nodes_pass_and_their_record_says_checked(channel) -> None:
-    cfg = on_channel(load_rig(RIG).can, "virtual", channel)
-    nodes = served(cfg)
+def nodes_health(cfg, eds: Path | None = None):
+    """The CANopen nodes' health records once an acquisition started against served nodes."""
+    nodes = served(cfg, eds)
     try:
         with Acquisition(cfg, arrival_hints=False) as acq:
-            h = acq.health.snapshot()["canopen"]
+            return acq.health.snapshot()["canopen"]
     finally:
         close(nodes)
+
+
+def test_the_shipped_nodes_pass_and_their_record_says_checked(channel) -> None:
+    h = nodes_health(on_channel(load_rig(RIG).can, "virtual", channel))
     assert h["AMP1"]["scaling"] == h["AMP2"]["scaling"] == "checked: mV/V, 6 digits"
 
 
@@ -292,25 +296,14 @@ def test_a_node_that_does_not_report_its_scaling_is_accepted_and_recorded(
     tmp_path, channel
 ) -> None:
     cfg = on_channel(load_rig(RIG).can, "virtual", channel)
-    nodes = served(cfg, without_scaling(tmp_path / "old.eds"))  # the EDS declares, the node not
-    try:
-        with Acquisition(cfg, arrival_hints=False) as acq:
-            h = acq.health.snapshot()["canopen"]
-    finally:
-        close(nodes)
+    h = nodes_health(cfg, without_scaling(tmp_path / "old.eds"))  # the EDS declares, the node not
     assert h["AMP1"]["scaling"] == "not reported by the node"
 
 
 def test_an_eds_without_the_scaling_objects_records_not_in_the_eds(tmp_path, channel) -> None:
     eds = without_scaling(tmp_path / "bare.eds")
     rig = write_rig(tmp_path, **{f"eds: {ROOT}/rigs/amp404.eds": f"eds: {eds}"})
-    cfg = on_channel(rig.can, "virtual", channel)
-    nodes = served(cfg)
-    try:
-        with Acquisition(cfg, arrival_hints=False) as acq:
-            h = acq.health.snapshot()["canopen"]
-    finally:
-        close(nodes)
+    h = nodes_health(on_channel(rig.can, "virtual", channel))
     assert h["AMP1"]["scaling"] == h["AMP2"]["scaling"] == "not in the EDS"
 
 
