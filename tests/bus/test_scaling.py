@@ -33,7 +33,7 @@ from rigdaq.errors import BusError
 from rigdaq.sim.canopen_node import SimulatedNode
 from rigdaq.sim.loopback import on_channel
 
-from ..canopen_rig import EDS, RIG, ROOT, write_rig
+from ..canopen_rig import EDS, RIG, ROOT, rig_text, write_rig
 
 _ids = itertools.count()
 
@@ -314,7 +314,9 @@ DIGITS_4 = (
 )
 
 
-def test_rigdaq_info_shows_the_check_and_a_changed_node_makes_run_exit_2(tmp_path, capsys) -> None:
+def test_rigdaq_info_shows_the_check_and_an_inconsistent_eds_makes_run_exit_2(
+    tmp_path, capsys
+) -> None:
     from rigdaq.cli import main
 
     seq = tmp_path / "seq.yaml"
@@ -327,16 +329,21 @@ def test_rigdaq_info_shows_the_check_and_a_changed_node_makes_run_exit_2(tmp_pat
     text = capsys.readouterr().out
     for node in ("AMP1", "AMP2"):
         assert re.search(rf"\n  CANopen node {node}: .*, scaling checked: mV/V, 6 digits\n", text)
-    # a node (served over this EDS) whose input 4 holds 3 decimal digits, the EDS's 0x9130
-    # entry still Factor=0.000001: the start is refused, one line, exit 2, nothing recorded
+    # an EDS whose input 4 holds 3 decimal digits, its 0x9130 entry still Factor=0.000001:
+    # the rig file is refused at load (before a node could be configured from it), one line
+    # naming the file and both objects, exit 2, nothing recorded
     eds = tmp_path / "amp404.eds"
     assert DIGITS_4 + "6\n" in EDS.read_text()
     eds.write_text(EDS.read_text().replace(DIGITS_4 + "6\n", DIGITS_4 + "3\n"))
-    write_rig(tmp_path, **{f"eds: {ROOT}/rigs/amp404.eds": f"eds: {eds}"})
+    (tmp_path / "rig.yaml").write_text(rig_text(**{f"eds: {ROOT}/rigs/amp404.eds": f"eds: {eds}"}))
     argv = ["run", str(seq), "--rig", str(tmp_path / "rig.yaml"), "--virtual"]
     assert main([*argv, "--out", str(tmp_path / "refused")]) == 2
     err = capsys.readouterr().err.splitlines()
     assert len(err) == 1, err
-    assert err[0].startswith("rigdaq run: error: CANopen node AMP1 (id 1) on bus 'rig': input ")
-    assert "AI_Input_PV_4" in err[0] and "3 digits; amp404.eds has mV/V" in err[0]
+    assert err[0].startswith(f"rigdaq run: error: {eds}: 0x6131sub4, 0x6132sub4: ")
+    assert "got 'unit 0xFD000000, 3 digits'" in err[0]
+    assert (
+        "expected unit 0xFD000000 (mV/V), 6 digits: the Unit and Factor of AI_Input_PV_4"
+        in (err[0])
+    )
     assert not (tmp_path / "refused").exists()

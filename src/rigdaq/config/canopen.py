@@ -28,7 +28,15 @@ from pathlib import Path
 
 from rigdaq.bus.codec import BlockDecoder
 from rigdaq.bus.dbc import load_dbc
-from rigdaq.bus.pdo import CanopenNode, pdo_messages, read_eds, service_messages, with_pdos
+from rigdaq.bus.pdo import (
+    CanopenNode,
+    Tpdo,
+    pdo_messages,
+    read_eds,
+    service_messages,
+    with_pdos,
+)
+from rigdaq.bus.scaling import NOT_IN_EDS, check, digits_of, scaling_objects, unit_code
 from rigdaq.config._reader import Node, check_name
 from rigdaq.config.can import BusConfig, ChannelSource
 from rigdaq.errors import ConfigError
@@ -49,6 +57,7 @@ def _node(n: Node, name: str, base: Path) -> CanopenNode:
     if eds is None:
         raise n.error("eds", "an EDS file describing the node")
     tpdos, sync = read_eds(eds, node_id)
+    _check_eds_scaling(eds, node_id, tpdos)
     heartbeat = n.quantity("heartbeat", "time", default=0.1, positive=True)
     timeout = n.quantity("heartbeat_timeout", "time", default=max(1.0, 3 * heartbeat))
     if timeout <= heartbeat:
@@ -63,6 +72,48 @@ def _node(n: Node, name: str, base: Path) -> CanopenNode:
         heartbeat_timeout=timeout,
         sync_cob_id=sync,
     )
+
+
+def _held(od: object, index: int, sub: int) -> int | str:
+    """The value an EDS/DCF gives object ``index`` sub ``sub`` (its ``ParameterValue``, else
+    its ``DefaultValue``), or NOT_IN_EDS."""
+    obj = od.get(index)  # type: ignore[attr-defined]
+    var = obj.get(sub) if obj is not None and hasattr(obj, "subindices") else None
+    value = None if var is None else (var.value if var.value is not None else var.default)
+    return NOT_IN_EDS if value is None else int(value)
+
+
+def _check_eds_scaling(eds: Path, node_id: int, tpdos: tuple[Tpdo, ...]) -> None:
+    """An EDS or DCF whose own CiA 404 scaling of a mapped input (0x6131 unit, 0x6132 digits
+    sub i; :mod:`rigdaq.bus.scaling`) disagrees with that input's ``Unit`` and ``Factor``,
+    which the decoder uses, is refused naming both: a node configured from the file would be
+    refused at start, and ``rigdaq check`` says so before any bus is opened."""
+    import canopen
+
+    od = canopen.import_od(str(eds), node_id)
+    for e in (e for t in tpdos if t.enabled for e in t.entries):
+        objs = scaling_objects(e)
+        if objs is None:
+            continue
+        (ui, us), (di, ds) = objs
+        unit, digits = _held(od, ui, us), _held(od, di, ds)
+        try:
+            check(e, unit, digits, eds.name)
+        except ValueError:
+            held = [
+                "unit not given" if isinstance(unit, str) else f"unit 0x{unit:08X}",
+                "digits not given" if isinstance(digits, str) else f"{digits} digits",
+            ]
+            want = digits_of(e.factor)
+            raise ConfigError(
+                eds,
+                f"0x{ui:04X}sub{us}, 0x{di:04X}sub{ds}",
+                ", ".join(held),
+                f"unit 0x{unit_code(e.unit):08X} ({e.unit}), "
+                + (f"factor {e.factor:g}" if want is None else f"{want} digits")
+                + f": the Unit and Factor of {e.name} (0x{e.index:04X}sub{e.subindex}) in "
+                "this file, which rigdaq decodes with",
+            ) from None
 
 
 def canopen_bus(
