@@ -29,7 +29,7 @@ from rigdaq.bus.scaling import (
     unit_text,
 )
 from rigdaq.config import load_rig
-from rigdaq.errors import BusError
+from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.canopen_node import SimulatedNode
 from rigdaq.sim.loopback import on_channel
 
@@ -347,3 +347,21 @@ def test_rigdaq_info_shows_the_check_and_an_inconsistent_eds_makes_run_exit_2(
         in (err[0])
     )
     assert not (tmp_path / "refused").exists()
+
+
+def test_a_vendor_eds_without_unit_keys_is_refused_naming_the_eds_and_the_keys(tmp_path) -> None:
+    """A vendor's EDS has no ``Unit``/``Factor`` keys: the channel is refused at load, naming
+    the EDS and node (not the bus's DBC) and where the unit goes."""
+    import re
+
+    from rigdaq.config import load_rig
+
+    eds = tmp_path / "vendor.eds"
+    eds.write_text(re.sub(r"^(Unit|Factor)=.*\n", "", EDS.read_text(), flags=re.M))
+    path = tmp_path / "rig.yaml"
+    path.write_text(rig_text(**{f"eds: {ROOT}/rigs/amp404.eds": f"eds: {eds}"}))
+    with pytest.raises(ConfigError) as err:
+        load_rig(path)
+    text = str(err.value)
+    assert "can.channels.L1.signal" in text and "of vendor.eds (CANopen node AMP1), unit ''" in text
+    assert "in the EDS entry's Unit and Factor keys (Unit=mV/V, Factor=0.000001) or a scale" in text

@@ -339,11 +339,12 @@ def _check_dbc_references(path: Path, can_cfg: CanConfig, cells: Sequence[str] =
     for c in can_cfg.channels:
         unit = units[f"can.channels.{c.name}"]
         where = f"can.channels.{c.name}.signal"
-        what = f"{c.message}.{c.signal} of {can_cfg.bus(c.bus).dbc.name}, unit {unit!r}"
+        source, hint = _signal_source(can_cfg.bus(c.bus), c.message)
+        what = f"{c.message}.{c.signal} of {source}, unit {unit!r}"
         if c.name in cells and c.input == CellInput():
             if unit not in CELL_UNITS:
                 units_ok = ", ".join(CELL_UNITS)
-                raise ConfigError(path, where, what, f"a cell unit ({units_ok}) or a scale")
+                raise ConfigError(path, where, what, f"a cell unit ({units_ok}){hint} or a scale")
             c = dataclasses.replace(c, input=cell_input(unit))
         elif c.name in cells and unit not in DIGIT_UNITS:
             raise ConfigError(path, where, what, f"digits (unit {DIGIT_UNITS}) for a scale")
@@ -351,6 +352,16 @@ def _check_dbc_references(path: Path, can_cfg: CanConfig, cells: Sequence[str] =
             raise ConfigError(path, where, what, f"unit {ACTUATOR_UNITS[c.name]!r}")
         channels.append(c)
     return dataclasses.replace(can_cfg, channels=tuple(channels))
+
+
+def _signal_source(bus: BusConfig, message: str) -> tuple[str, str]:
+    """Where the signals of ``message`` on ``bus`` come from, for an error: the EDS of the
+    CANopen node whose TPDO it is (with where its unit goes), else the bus's DBC."""
+    for n in bus.canopen:
+        if any(message == n.message(t.number) for t in n.tpdos):
+            keys = ", in the EDS entry's Unit and Factor keys (Unit=mV/V, Factor=0.000001)"
+            return f"{n.eds.name} (CANopen node {n.name})", keys
+    return bus.dbc.name, ""
 
 
 #: DBC units of an amplifier's raw digits, the only ones a two-point ``scale`` applies to.
