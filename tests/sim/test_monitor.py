@@ -32,8 +32,15 @@ def test_monitor_virtual_sine_summary(capsys):
     out = capsys.readouterr().out
     assert rc == 0
     assert os.sched_getscheduler(0) == policy  # the view's real-time priority ends with it
-    assert "summary: multileaf-spring-only" in out and "frames lost 0" in out
-    assert "6clc     Fx [N]" in out and "bus load" in out and "link: missing 0" in out
+    assert "summary: multileaf-spring-only" in out and "samples lost 0" in out
+    # The view joins and leaves a rig that keeps sending: the first and the last sample can be
+    # cut (its other frames sent before the socket joined, or after the view stopped), and
+    # are counted as missing frames today (about 1 view in 12 here; docs/hardware-path.md).
+    # At most one sample of 7 frames at each edge; nothing in between.
+    lost = int(re.search(r"frames lost (\d+)", out).group(1))
+    missing = [int(m) for m in re.findall(r"link: missing (\d+)", out)]
+    assert lost <= 2 * 7 and max(missing) <= 7, out
+    assert "6clc     Fx [N]" in out and "bus load" in out
     # no assertion on trips: on a starved CPU the rig's processes may really miss 50 ms, and
     # then the virtual actuator trips exactly as the real one must (bench/bench_live_load.py
     # measures it under load)
