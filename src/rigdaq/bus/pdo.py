@@ -17,6 +17,7 @@ import configparser
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import cantools
 from cantools.database.can import Message
@@ -116,10 +117,22 @@ def tpdos_of(pdo: object) -> tuple[Tpdo, ...]:
     return tuple(out)
 
 
-def read_eds(eds: Path, node_id: int) -> tuple[tuple[Tpdo, ...], int]:
+def od_value(od: Any, index: int, sub: int | None = None) -> int | None:
+    """The value an EDS/DCF gives object ``index`` (sub ``sub``): its ``ParameterValue``,
+    else its ``DefaultValue``; None where the file gives neither or lacks the object."""
+    var = od.get(index)
+    if sub is not None:
+        var = var.get(sub) if var is not None and hasattr(var, "subindices") else None
+    if var is None or not hasattr(var, "default"):
+        return None
+    value = var.value if var.value is not None else var.default
+    return None if value is None else int(value)
+
+
+def read_eds(eds: Path, node_id: int) -> tuple[tuple[Tpdo, ...], int, Any]:
     """The TPDO mapping an EDS (or DCF: its ``ParameterValue`` where given) describes for node
-    ``node_id``, and its SYNC COB-ID (0x1005, 0x80 where absent); ConfigError naming the file
-    where canopen cannot read it."""
+    ``node_id``, its SYNC COB-ID (0x1005, 0x80 where absent) and its object dictionary;
+    ConfigError naming the file where canopen cannot read it."""
     import canopen
 
     try:
@@ -137,12 +150,9 @@ def read_eds(eds: Path, node_id: int) -> tuple[tuple[Tpdo, ...], int]:
         node.tpdo.read(from_od=True)
     except (OSError, ValueError, KeyError, TypeError, configparser.Error) as exc:
         raise ConfigError(eds, "", f"{type(exc).__name__}: {exc}", "a readable EDS file") from exc
-    sync = SYNC_COB_ID
-    obj = node.object_dictionary.get(0x1005)
-    if isinstance(obj, canopen.objectdictionary.ODVariable):
-        value = obj.value if obj.value is not None else obj.default
-        sync = int(value) & 0x7FF if value is not None else SYNC_COB_ID
-    return tpdos_of(node.tpdo), sync
+    value = od_value(node.object_dictionary, 0x1005)
+    sync = value & 0x7FF if value is not None else SYNC_COB_ID
+    return tpdos_of(node.tpdo), sync, node.object_dictionary
 
 
 def _signal(entry: PdoEntry, start: int, where: str) -> cantools.database.can.Signal:

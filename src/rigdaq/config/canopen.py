@@ -25,12 +25,14 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
+from typing import Any
 
 from rigdaq.bus.codec import BlockDecoder
 from rigdaq.bus.dbc import load_dbc
 from rigdaq.bus.pdo import (
     CanopenNode,
     Tpdo,
+    od_value,
     pdo_messages,
     read_eds,
     service_messages,
@@ -56,8 +58,8 @@ def _node(n: Node, name: str, base: Path) -> CanopenNode:
     eds = n.existing_file("eds", base, "EDS file")
     if eds is None:
         raise n.error("eds", "an EDS file describing the node")
-    tpdos, sync = read_eds(eds, node_id)
-    _check_eds_scaling(eds, node_id, tpdos)
+    tpdos, sync, od = read_eds(eds, node_id)
+    _check_eds_scaling(eds, od, tpdos)
     heartbeat = n.quantity("heartbeat", "time", default=0.1, positive=True)
     timeout = n.quantity("heartbeat_timeout", "time", default=max(1.0, 3 * heartbeat))
     if timeout <= heartbeat:
@@ -74,33 +76,22 @@ def _node(n: Node, name: str, base: Path) -> CanopenNode:
     )
 
 
-def _held(od: object, index: int, sub: int) -> int | str:
-    """The value an EDS/DCF gives object ``index`` sub ``sub`` (its ``ParameterValue``, else
-    its ``DefaultValue``), or NOT_IN_EDS."""
-    obj = od.get(index)  # type: ignore[attr-defined]
-    var = obj.get(sub) if obj is not None and hasattr(obj, "subindices") else None
-    value = None if var is None else (var.value if var.value is not None else var.default)
-    return NOT_IN_EDS if value is None else int(value)
-
-
-def _check_eds_scaling(eds: Path, node_id: int, tpdos: tuple[Tpdo, ...]) -> None:
+def _check_eds_scaling(eds: Path, od: Any, tpdos: tuple[Tpdo, ...]) -> None:
     """An EDS or DCF whose own CiA 404 scaling of a mapped input (0x6131 unit, 0x6132 digits
     sub i; :mod:`rigdaq.bus.scaling`) disagrees with that input's ``Unit`` and ``Factor``,
     which the decoder uses, is refused naming both: a node configured from the file would be
     refused at start, and ``rigdaq check`` says so before any bus is opened."""
-    import canopen
-
-    od = canopen.import_od(str(eds), node_id)
     for e in (e for t in tpdos if t.enabled for e in t.entries):
         objs = scaling_objects(e)
         if objs is None:
             continue
         (ui, us), (di, ds) = objs
-        unit, digits = _held(od, ui, us), _held(od, di, ds)
+        held = [od_value(od, index, sub) for index, sub in objs]
+        unit, digits = (NOT_IN_EDS if v is None else v for v in held)
         try:
             check(e, unit, digits, eds.name)
         except ValueError:
-            held = [
+            given = [
                 "unit not given" if isinstance(unit, str) else f"unit 0x{unit:08X}",
                 "digits not given" if isinstance(digits, str) else f"{digits} digits",
             ]
@@ -108,7 +99,7 @@ def _check_eds_scaling(eds: Path, node_id: int, tpdos: tuple[Tpdo, ...]) -> None
             raise ConfigError(
                 eds,
                 f"0x{ui:04X}sub{us}, 0x{di:04X}sub{ds}",
-                ", ".join(held),
+                ", ".join(given),
                 f"unit 0x{unit_code(e.unit):08X} ({e.unit}), "
                 + (f"factor {e.factor:g}" if want is None else f"{want} digits")
                 + f": the Unit and Factor of {e.name} (0x{e.index:04X}sub{e.subindex}) in "

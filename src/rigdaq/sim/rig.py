@@ -356,8 +356,9 @@ class VirtualRig:
         for i, frames in enumerate(devices):
             stamp = time.time() if t is None else float(t[i])
             sent = self.faults.apply(int(b.sample[i]), frames, stamp)
-            for msg in sent if t is None else ():
-                msg.timestamp = stamp
+            if t is None:
+                for msg in sent:
+                    msg.timestamp = stamp
             out.append(sent)
         return out
 
@@ -461,19 +462,21 @@ class VirtualRig:
                 wait = slot - time.monotonic()
                 if wait > 0 and self._stop.wait(wait):
                     break
-                with self._lock:
-                    self._send_all(self._ahead)
-                    self._ahead = []
+                self._send_ahead()
                 if time.monotonic() - slot > dt / 2:
                     self.late_blocks += 1
                 self._advance(1, simulated_time=False, hold=True)
             # stopped: the sample simulated ahead leaves at its slot too (at most one period)
             time.sleep(max(0.0, t0 + (self.sample - 1) * dt - time.monotonic()))
-            with self._lock:
-                self._send_all(self._ahead)
-                self._ahead = []
+            self._send_ahead()
         except (can.CanError, BusError, OSError) as exc:
             self.error = exc
+
+    def _send_ahead(self) -> None:
+        """Send the paced sample simulated ahead (``_advance(..., hold=True)``)."""
+        with self._lock:
+            self._send_all(self._ahead)
+            self._ahead = []
 
     def _run_on_sync(self) -> None:
         """Real time on another node's SYNC: one sample sent per SYNC frame as it arrives;
