@@ -110,6 +110,28 @@ def test_scheduled_interlock_and_a_signalled_stall_are_applied_and_reported():
     assert f"{emu.rig.fault_log.frames_dropped} frames dropped" in emu.summary()
 
 
+def test_each_signal_fires_its_faults_on_whole_samples_while_the_rig_simulates():
+    """The signal's faults count from the next sample in the same step as they are scheduled:
+    a block simulated in between would miss them (on vcan0 in CI, 1 duplicate of 2 went out).
+    A switch interval of 1 us hands the GIL to the rig's thread in that gap."""
+    emu = Emulator(
+        load_rig(RIG),
+        channel=f"test-emulator-fire-{os.getpid()}-{next(_n)}",
+        on_signal=[parse_fault("duplicate:count=2")],
+    ).start()
+    interval = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)
+    try:
+        for _ in range(40):
+            emu.fire()
+            time.sleep(0.013)  # > the 2 samples of each at 500 Hz
+        time.sleep(0.05)
+    finally:
+        sys.setswitchinterval(interval)
+        emu.close()
+    assert emu.rig.fault_log.duplicated == {"BRIDGE_F1": 80}
+
+
 def test_the_command_fires_its_signal_faults_on_sigusr1_and_ends_on_sigterm():
     proc = subprocess.Popen(
         [sys.executable, "-m", "rigdaq.cli", "emulate", str(RIG), "--channel",

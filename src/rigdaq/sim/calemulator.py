@@ -19,7 +19,7 @@ from rigdaq.config.calrig import CalibrationRig
 from rigdaq.errors import ConfigError
 from rigdaq.sim.calrig import CalibrationRigSim, load_calsim
 from rigdaq.sim.emulator import Emulator, FaultSpec, Interlock
-from rigdaq.sim.faults import DropFrames
+from rigdaq.sim.faults import DropFrames, Fault
 
 AMPLIFIERS = {"cell": "CAL_AMP", "reference": "REF_CELL"}
 """``amplifier-stop`` targets on the calibration rig: the cell's amplifier and the reference's."""
@@ -72,19 +72,18 @@ class CalibrationEmulator(Emulator):
         self.rig = CalibrationRigSim(
             truth, cell, open_bus(self.bus_cfg), self.bus_cfg.dbc, self.rate
         )
-        for spec in faults:
-            self._add(spec, 0)
+        for fault in self._add(faults, 0):
+            self.rig.inject(fault)
         self._state: tuple[object, ...] = ()
         self.events: list[str] = []
 
-    def _add(self, spec: FaultSpec, first: int) -> None:
+    def _faults(self, spec: FaultSpec, first: int) -> list[Fault | Interlock]:
         message = _amplifier(spec)
         if message is None:
-            super()._add(spec, first)
-            return
+            return super()._faults(spec, first)
         start = first + round(spec.at * self.rate)
         n = round(spec.duration * self.rate) if spec.duration > 0 else _FOREVER
-        self.rig.inject(DropFrames(message, start, n))
+        return [DropFrames(message, start, n)]
 
 
 def _amplifier(spec: FaultSpec) -> str | None:

@@ -29,7 +29,7 @@ import itertools
 import math
 import threading
 import time
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -250,6 +250,12 @@ class CalibrationRigSim:
         """Schedule a link fault (its sample numbers count from sample 0)."""
         with self._lock:
             self.faults.add(fault)
+
+    def inject_from_now(self, build: Callable[[int], Iterable[Fault]]) -> None:
+        """Schedule ``build(sample)`` from the next sample, in one step (VirtualRig's)."""
+        with self._lock:
+            for fault in build(self.sample):
+                self.faults.add(fault)
 
     def step(self, n: int = 1) -> CalTruthBlock:
         """Advance ``n`` samples as fast as possible and send their frames."""

@@ -221,8 +221,8 @@ class Emulator:
         try:
             for spec in self.on_signal:
                 self._faults(spec, 0)  # a bad one is refused now, not when the signal comes
-            for spec in faults:
-                self._add(spec, 0)
+            for fault in self._add(faults, 0):
+                self.rig.inject(fault)
         except ConfigError:
             self.rig.close()
             raise
@@ -238,20 +238,22 @@ class Emulator:
                 raise ConfigError("--fault", f"{spec.text}: message", f.message, expected)
         return out
 
-    def _add(self, spec: FaultSpec, first: int) -> None:
-        for f in self._faults(spec, first):
-            if isinstance(f, Interlock):
-                with self._lock:
-                    self._interlocks.append(f)
-            else:
-                self.rig.inject(f)
+    def _add(self, specs: Iterable[FaultSpec], first: int) -> list[Fault]:
+        """The rig's faults of ``specs`` from sample ``first``; their interlocks scheduled here."""
+        out: list[Fault] = []
+        for spec in specs:
+            for f in self._faults(spec, first):
+                if isinstance(f, Interlock):
+                    with self._lock:
+                        self._interlocks.append(f)
+                else:
+                    out.append(f)
+        return out
 
     def fire(self) -> None:
-        """Inject the ``on_signal`` faults now (``at`` counted from this moment)."""
-        now = self.rig.sample
+        """Inject the ``on_signal`` faults now (``at`` counted from the next sample)."""
         self.say(f"signal: injecting {', '.join(s.text for s in self.on_signal) or 'nothing'}")
-        for spec in self.on_signal:
-            self._add(spec, now)
+        self.rig.inject_from_now(lambda now: self._add(self.on_signal, now))
 
     def say(self, text: str) -> None:
         """One event line, stamped with the emulation time."""

@@ -125,12 +125,14 @@ def wait_received(
     *,
     reopens_seen: int | None = None,
     settle: float = 0.2,
+    quiet: float = 0.005,
 ) -> int:
     """Wait until ``bus`` of ``acq`` has received at least ``frames`` frames in all.
 
     With ``reopens_seen``: frames sent while the acquisition reopened its bus after a bus-off
     never arrive; once the bus was reopened more often than that and nothing has arrived for
-    ``settle`` seconds, return the (smaller) count instead of waiting for them.
+    ``settle`` seconds, return the (smaller) count instead of waiting for them. Where more
+    have arrived than ``frames``, wait until none has arrived for ``quiet`` seconds.
     """
     h = acq.health.bus(bus)
     deadline = time.monotonic() + timeout
@@ -150,7 +152,15 @@ def wait_received(
         ):
             break
         time.sleep(0.002)
-    return h.frames
+    # more than were sent: other senders' frames (a CANopen node's heartbeat, on its own
+    # thread) made the count, and the rig's last frames may still be queued behind them
+    n = h.frames
+    while n > frames:
+        time.sleep(quiet)
+        n, before = h.frames, n
+        if n == before:
+            break
+    return n
 
 
 def collect(

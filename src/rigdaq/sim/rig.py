@@ -37,7 +37,7 @@ from __future__ import annotations
 import collections
 import threading
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from types import TracebackType
@@ -241,6 +241,13 @@ class VirtualRig:
         """Schedule a fault (its sample numbers count from the rig's sample 0)."""
         with self._lock:
             self.faults.add(fault)
+
+    def inject_from_now(self, build: Callable[[int], Iterable[Fault]]) -> None:
+        """Schedule the faults ``build(sample)``, counted from the next sample to simulate: read
+        and scheduled in one step, or a block simulated in between would miss them."""
+        with self._lock:
+            for fault in build(self.sample):
+                self.faults.add(fault)
 
     def step(self, n: int = 1) -> TruthBlock:
         """Advance ``n`` sample periods as fast as possible (stepped mode); their truth."""
