@@ -111,7 +111,13 @@ def test_monitor_serves_the_virtual_rig_to_foxglove():
     rows = got["/rigdaq/channels"]
     assert len(rows) > 20  # 50 Hz for 3 s, less the start-up
     assert all(r["cells"]["L1"] is not None for r in rows)
-    assert len(got["/rigdaq/loads/front"]) == len(rows)
+    # a tick's channels and loads go out as two messages: the 3 s window may cut a tick's pair
+    # at either end, never in between
+    times = {r["log_time"] for r in rows}
+    loads = {r["log_time"] for r in got["/rigdaq/loads/front"]}
+    both = sorted(times & loads)
+    assert len(both) > 20 and len(times ^ loads) <= 2
+    assert all(t < both[0] or t > both[-1] for t in times ^ loads)
     assert got["/rigdaq/link"][-1]["samples_lost"] == 0
 
 
