@@ -155,7 +155,7 @@ def wait_received(
     # more than were sent: other senders' frames (a CANopen node's heartbeat, on its own
     # thread) made the count, and the rig's last frames may still be queued behind them
     n = h.frames
-    while n > frames:
+    while n > frames and time.monotonic() < deadline:
         time.sleep(quiet)
         n, before = h.frames, n
         if n == before:
