@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.align import Aligner, Member, unwrap_counter
+from rigdaq.bus.align import REASON_JOINED, Aligner, Member, unwrap_counter
 
 
 def _members(k: int) -> list[Member]:
@@ -73,11 +73,18 @@ def test_reordering_and_gaps(first, n, k, p_drop, jitter, rnd) -> None:
         assert sample.size == 0
         return
     lo, hi = first_seen[0], first_seen[-1]
+    h = al.health
+    full = np.all([keep[i] for i in range(k)], axis=0)
+    if not full[lo] and lo < hi and full[lo + 1]:  # the first sample as if joined mid-way
+        joined = {f"m{i}: {REASON_JOINED}": 1 for i in range(k) if keep[i][lo]}
+        assert h.rejected_frames == joined
+        lo += 1
+    else:
+        assert h.rejected_frames == {}
     expected_rows = np.flatnonzero(any_kept[lo : hi + 1]) + lo
     # sample numbers are defined up to a multiple of 4096 (the first frame may be reordered)
     assert (sample - sample[0]).tolist() == (expected_rows - lo).tolist()
     assert ((sample - first - expected_rows) % 4096 == 0).all()
-    h = al.health
     for i in range(k):
         col = np.concatenate([o.values[f"c{i}"] for o in out])
         kept = keep[i][expected_rows]
@@ -250,3 +257,24 @@ def test_healthy_blocks_take_the_fast_path() -> None:
         )
     sample = np.concatenate([g.sample for g in got])
     assert sample.tolist() == s[: sample.size].tolist() and sample.size > 90
+
+
+def test_a_first_sample_joined_mid_way_is_left_out_not_lost() -> None:
+    """A rig already sending when rigdaq opens its socket: the first sample's earlier frames
+    went out before, so it is incomplete where the next is complete. It is left out and its
+    frames counted as rejected, with the reason; a device missing at the start stays a loss."""
+    al = Aligner(_members(3), horizon=4)
+    n = np.arange(1, 10)
+    frames = {f"m{i}": (n, 0.0, {"v": n * 1.0}) for i in range(3)}
+    frames["m0"] = (np.arange(2, 10), 0.0, {"v": np.arange(2.0, 10)})  # sample 1 cut
+    out = al.push(frames)
+    assert out.sample.tolist() == list(range(2, 10)) and out.complete.all()
+    h = al.health
+    assert h.rejected_frames == {f"m{i}: {REASON_JOINED}": 1 for i in (1, 2)}
+    assert h.missing_frames == {} and h.samples_lost == 0 and h.samples_incomplete == 0
+
+    dead = Aligner(_members(3), horizon=4)  # m0 sends nothing for its first two samples
+    frames["m0"] = (np.arange(3, 10), 0.0, {"v": np.arange(3.0, 10)})
+    out = dead.push(frames)
+    assert out.sample.tolist() == list(range(1, 10)) and out.complete.tolist()[:3] == [0, 0, 1]
+    assert dead.health.missing_frames == {"m0": 2} and dead.health.rejected_frames == {}

@@ -24,7 +24,7 @@ import numpy as np
 import pytest
 
 from rigdaq.bus.acquire import Acquisition
-from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.align import REASON_JOINED, SampleBlock
 from rigdaq.config import load_rig
 from rigdaq.sequence.drivers import RealtimeDriver
 from rigdaq.sequence.runner import Runner
@@ -160,7 +160,9 @@ def test_emulated_lost_late_and_duplicate_frames_are_counted(kind, tmp_path) -> 
     assert h["missing_frames"] == missing
     assert h["duplicate_frames"] == {member: 2 + timed}
     assert h["late_frames"] == ({} if timed else {member: 1})
-    assert h["frames_lost"] == sum(missing.values()) and h["rejected_frames"] == {}
+    assert h["frames_lost"] == sum(missing.values())
+    # joining the running emulator may cut its first sample: left out, never counted lost
+    assert [k for k in h["rejected_frames"] if not k.endswith(REASON_JOINED)] == []
     assert len(s) > 45 and np.array_equal(s.sample, np.arange(s.sample[0], s.sample[-1] + 1))
     if kind == "time":
         drift_ppm = h["clock_drift_ppm"]

@@ -10,7 +10,10 @@ Rule for incomplete samples (documented in docs/bus.md): a sample of which some 
 frames arrived within the horizon is emitted NaN-filled in the missing columns with
 ``complete = False``; a sample of which no frame arrived is not emitted (its sample number is
 simply absent). Both are counted in the link-health record, per message, so loss is never
-hidden and the time base (sample number / sample rate) stays exact.
+hidden and the time base (sample number / sample rate) stays exact. One exception: a first
+sample that is incomplete where the next one is complete is the sample rigdaq joined mid-way
+(a rig already sending when the socket opened); it is left out and its frames are counted in
+``rejected_frames`` with :data:`REASON_JOINED`, not as lost.
 """
 
 from __future__ import annotations
@@ -23,7 +26,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from rigdaq.bus.health import LinkHealth
 
-__all__ = ["Aligner", "Member", "SampleBlock", "unwrap_counter"]
+__all__ = ["REASON_JOINED", "Aligner", "Member", "SampleBlock", "unwrap_counter"]
+
+#: why the frames of a first sample cut by joining a running bus are left out
+REASON_JOINED = "before the first complete sample (joined mid-sample)"
 
 
 def _nearest(delta: NDArray[np.int64], hint: NDArray[np.int64], modulus: int) -> NDArray[np.int64]:
@@ -477,6 +483,11 @@ class Aligner:
                 young_gap[:1] = uniq[:1] > old
             final = (complete | (uniq <= old)) & ~young_gap
             n = int(np.argmin(final)) if not final.all() else uniq.size
+        joined = self._emitted is None and n > 1 and not complete[0] and complete[1]
+        if joined and uniq[1] == uniq[0] + 1:  # a running bus joined mid-sample: not a loss
+            self._cut_first(present[:, 0])
+            uniq, vals, present = uniq[1:], vals[:, 1:], present[:, 1:]
+            arrival, complete, n = arrival[1:], complete[1:], n - 1
         self._pend_sample, self._pend_vals = uniq[n:], vals[:, n:]
         self._pend_present, self._pend_arrival = present[:, n:], arrival[n:]
         out_seq = uniq[:n]
@@ -488,6 +499,14 @@ class Aligner:
             complete=complete[:n],
             values={c: vals[i, :n] for i, c in enumerate(self.columns)},
         )
+
+    def _cut_first(self, present: NDArray[np.bool_]) -> None:
+        """The first sample, incomplete where the next is complete, is one that rigdaq joined
+        mid-way (its other frames went out before the socket was open): left out, its frames
+        counted in ``rejected_frames``, not as lost."""
+        for mem, here in zip(self.members, present.tolist(), strict=True):
+            if here:
+                self.health.count("rejected_frames", f"{mem.key}: {REASON_JOINED}", 1)
 
     def _account(self, seq: NDArray[np.int64], present: NDArray, complete: NDArray) -> None:
         if seq.size == 0:
