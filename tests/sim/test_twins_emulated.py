@@ -162,7 +162,8 @@ def test_emulated_lost_late_and_duplicate_frames_are_counted(kind, tmp_path) -> 
     assert h["late_frames"] == ({} if timed else {member: 1})
     assert h["frames_lost"] == sum(missing.values())
     # joining the running emulator may cut its first sample: left out, never counted lost
-    assert [k for k in h["rejected_frames"] if not k.endswith(REASON_JOINED)] == []
+    joined = (REASON_JOINED, "before the first SYNC")
+    assert [k for k in h["rejected_frames"] if not k.endswith(joined)] == []
     assert len(s) > 45 and np.array_equal(s.sample, np.arange(s.sample[0], s.sample[-1] + 1))
     if kind == "time":
         drift_ppm = h["clock_drift_ppm"]
