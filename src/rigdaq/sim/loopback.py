@@ -10,6 +10,7 @@ counter, new heartbeat) every ``every`` samples and steps the rig in between;
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Iterable
 from dataclasses import replace
@@ -20,6 +21,7 @@ import can
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.codec import BlockEncoder
+from rigdaq.bus.health import BusHealth
 from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.bus.pipeline import converter_for
 from rigdaq.bus.setpoint import SetpointCodec
@@ -154,8 +156,13 @@ def wait_received(
         time.sleep(0.002)
     # more than were sent: other senders' frames (a CANopen node's heartbeat, on its own
     # thread) made the count, and the rig's last frames may still be queued behind them
+    return _until_quiet(h, quiet, deadline) if h.frames > frames else h.frames
+
+
+def _until_quiet(h: BusHealth, quiet: float, deadline: float = math.inf) -> int:
+    """Sleep ``quiet`` [s] at a time until none arrived in one (or ``deadline``); the count."""
     n = h.frames
-    while n > frames and time.monotonic() < deadline:
+    while time.monotonic() < deadline:
         time.sleep(quiet)
         n, before = h.frames, n
         if n == before:
@@ -176,13 +183,8 @@ def collect(
 
     The poll is flushed by default, so incomplete trailing samples are emitted too.
     """
-    n = wait_received(acq, bus, expected_frames, timeout)
-    while True:
-        time.sleep(settle)
-        now = acq.health.bus(bus).frames
-        if now == n:
-            break
-        n = now
+    wait_received(acq, bus, expected_frames, timeout)
+    _until_quiet(acq.health.bus(bus), settle)
     return acq.poll(flush=flush).samples
 
 
