@@ -64,4 +64,12 @@ def run(args: argparse.Namespace) -> int:
     lost = res.link_health.get("frames_lost", 0)
     print(f"run {result.run.id}: {frames} frames from {args.log}")
     print(f"wrote {res.path}: {res.rows} samples, {lost} frames lost")
-    return 0
+    if not result.damage:
+        return 0
+    from rigdaq.record.losses import DATA_LOST
+
+    read = result.damage[-1].frames_read
+    print(f"DATA LOST reading {args.log}: the log is cut or damaged; the {read} frames read "
+          "before are imported")  # fmt: skip
+    print("\n".join(f"  damaged: {d.describe()}" for d in result.damage))
+    return DATA_LOST

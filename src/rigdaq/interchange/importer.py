@@ -19,7 +19,7 @@ from pathlib import Path
 from rigdaq import __version__
 from rigdaq.config import Rig
 from rigdaq.errors import ConfigError, RecordingError
-from rigdaq.interchange.logs import LogBlock, log_format, read_log
+from rigdaq.interchange.logs import LogBlock, LogDamage, log_format, read_log
 from rigdaq.record.mcap_writer import FrameRecorder
 from rigdaq.record.metadata import run_metadata
 from rigdaq.record.process import ProcessResult, process_run
@@ -30,11 +30,14 @@ __all__ = ["ImportResult", "import_log"]
 
 @dataclass(frozen=True)
 class ImportResult:
-    """The run made from a log: its directory, frames per bus and direction, the processing."""
+    """The run made from a log: its directory, frames per bus and direction, the processing,
+    and the parts of the log that could not be read (``damage``: the log was cut or damaged,
+    the frames before are imported)."""
 
     run: RunDir
     frames: dict[str, int]
     processed: ProcessResult
+    damage: tuple[LogDamage, ...] = ()
 
 
 def _sha256(path: Path) -> str:
@@ -99,11 +102,15 @@ def import_log(
         The log's format is unknown, it is missing, or a channel has no bus.
     RecordingError
         The log holds no frames, or the run cannot be written (the new run is removed then).
+
+    A log cut or damaged after some frames is imported up to there; ``damage`` says what was
+    not read.
     """
     path = Path(log)
     fmt = log_format(path)
     bus_of = _BusMap(rig, path, buses or {})
-    first, blocks = _first(read_log(path), path)
+    read = read_log(path)
+    first, blocks = _first(read, path)
     rd = new_run(root)
     meta = run_metadata(
         rig,
@@ -135,4 +142,4 @@ def import_log(
         shutil.rmtree(rd.path, ignore_errors=True)
         raise
     finish_file(rd.mcap_partial)
-    return ImportResult(rd, counts, process_run(rd.path))
+    return ImportResult(rd, counts, process_run(rd.path), tuple(read.damage))

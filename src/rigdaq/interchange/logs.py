@@ -9,10 +9,14 @@ Each block is the frames of one log channel and direction, in the log's order.
 
 from __future__ import annotations
 
+import logging
+import math
+import sys
 from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -27,7 +31,7 @@ from rigdaq.bus.frames import (
 )
 from rigdaq.errors import ConfigError
 
-__all__ = ["FORMATS", "LogBlock", "log_format", "read_log"]
+__all__ = ["FORMATS", "LogBlock", "LogDamage", "LogRead", "log_format", "read_log"]
 
 #: File suffix -> format name.
 FORMATS = {
@@ -38,6 +42,22 @@ FORMATS = {
     ".csv": "python-can csv",
     ".mf4": "mf4",
 }
+#: Format -> what a file of it holds, for a refusal's "expected ...".
+EXPECTED = {
+    "blf": "a Vector BLF (binary logging file, starting 'LOGG')",
+    "asc": "a Vector ASC log: a `date` header, then `time channel id Rx|Tx d dlc bytes` lines",
+    "candump": "a candump -l log: `(time) channel id#data` lines",
+    "trc": "a PEAK TRC log (file version 1.0 to 2.1)",
+    "python-can csv": "a python-can CSV log: `timestamp,arbitration_id,extended,remote,error,"
+    "dlc,data` lines",
+    "mf4": "an MDF4 file (starting 'MDF     ') with CAN bus logging channel groups",
+}
+#: Text formats whose writers end every line: an unterminated last line is the file cut short.
+#: (PEAK's TRC files leave the last line unterminated: a TRC's last line is parsed as it is.)
+_LINES_END = {"asc", "candump", "python-can csv"}
+#: How a binary log starts (a CANedge logger's unfinalised MF4 starts 'UnFinMF ').
+_MAGIC = {"blf": (b"LOGG",), "mf4": (b"MDF     ", b"UnFinMF ")}
+_LONGEST_LINE = 1 << 16
 _KIND_FLAGS = {"CAN_DataFrame": 0, "CAN_ErrorFrame": FLAG_ERROR, "CAN_RemoteFrame": FLAG_REMOTE}
 
 
@@ -50,6 +70,30 @@ class LogBlock:
     frames: Frames
 
 
+@dataclass(frozen=True)
+class LogDamage:
+    """A part of a log that could not be read: ``reason`` in words, the frames read until then
+    (``frames_read``, spanning ``seconds_read`` [s] of the log), the file's bytes left unread
+    where known and the frames (or objects) the file's own header says it holds where it says."""
+
+    reason: str
+    frames_read: int
+    seconds_read: float = 0.0
+    unread_bytes: int | None = None
+    expected: int | None = None
+
+    def describe(self) -> str:
+        """One line."""
+        text = f"{self.reason}; {self.frames_read} frames read"
+        if self.frames_read:
+            text += f" over {self.seconds_read:.3f} s"
+        if self.expected is not None:
+            text += f" of the {self.expected} the file's header counts"
+        if self.unread_bytes:
+            text += f", {self.unread_bytes} bytes of the file not read"
+        return text
+
+
 def log_format(path: Path) -> str:
     """The format of a log file, by its suffix (ConfigError if rigdaq reads no such log)."""
     fmt = FORMATS.get(path.suffix.lower())
@@ -60,58 +104,362 @@ def log_format(path: Path) -> str:
     return fmt
 
 
-def read_log(path: Path, block: int = 1 << 16) -> Iterator[LogBlock]:
-    """The log's frames in blocks of at most ``block`` frames."""
-    if log_format(path) == "mf4":
-        yield from _read_mf4(path, block)
-    else:
-        yield from _read_python_can(path, block)
+class LogRead:
+    """The frames of one log, an iterator of :class:`LogBlock` of at most ``block`` frames;
+    ``damage`` lists what could not be read once it is spent.
+
+    A file that is not of its suffix's format (no frame read before the reader fails) raises
+    :class:`ConfigError` naming the file, the format and what it should hold. A reader failing
+    after some frames, or a file shorter than its own header says, keeps the frames read and
+    adds a :class:`LogDamage`: no exception of python-can or asammdf leaves the iterator.
+    """
+
+    def __init__(self, path: Path, block: int = 1 << 16) -> None:
+        self.path = Path(path)
+        self.format = log_format(self.path)
+        self.damage: list[LogDamage] = []
+        self.frames_read = 0
+        self.first_ns: int | None = None
+        self.last_ns: int | None = None
+        magic = _MAGIC.get(self.format)
+        if magic is not None:
+            with self.path.open("rb") as f:
+                head = f.read(len(magic[0]))
+            if head not in magic:
+                self.refuse(f"first bytes {head!r}")
+        read = _read_mf4 if self.format == "mf4" else _read_python_can
+        self._blocks = read(self, block)
+
+    def __iter__(self) -> LogRead:
+        return self
+
+    def __next__(self) -> LogBlock:
+        block = next(self._blocks)
+        self.frames_read += len(block.frames)
+        if len(block.frames):
+            t = block.frames.t_ns
+            lo, hi = int(t.min()), int(t.max())
+            self.first_ns = lo if self.first_ns is None else min(lo, self.first_ns)
+            self.last_ns = hi if self.last_ns is None else max(hi, self.last_ns)
+        return block
+
+    def refuse(self, found: str) -> NoReturn:
+        """Raise the ConfigError of a file that is not of its format."""
+        raise ConfigError(self.path, "", found, EXPECTED[self.format])
+
+    def failed(self, exc: BaseException, where: str, read: int, **known: Any) -> None:
+        """A reader raised ``exc`` at ``where`` having yielded ``read`` frames of its own: a
+        refusal if no frame of the file was read yet, else damage (the frames are kept)."""
+        what = f"{type(exc).__name__}: {exc}".strip().rstrip(":")
+        if self.frames_read + read == 0 and not self.damage:
+            self.refuse(f"{what} ({where})")
+        self.lost(f"{what} ({where})", read, **known)
+
+    def lost(self, reason: str, read: int, **known: Any) -> None:
+        """Record damage met with ``read`` frames yielded but not yet counted."""
+        span = 0 if self.first_ns is None else (self.last_ns or 0) - self.first_ns
+        self.damage.append(LogDamage(reason, self.frames_read + read, span / 1e9, **known))
 
 
-def _reader(path: Path) -> Any:
+def read_log(path: Path, block: int = 1 << 16) -> LogRead:
+    """The log's frames in blocks of at most ``block`` frames (see :class:`LogRead`)."""
+    return LogRead(path, block)
+
+
+class _Lines:
+    """A text log's lines for python-can's readers: UTF-8 (a line that is not is damage, not a
+    guess), ``offset`` where the last line handed out starts, an unterminated last line held back
+    in ``cut`` (and not handed out where ``hold_cut``)."""
+
+    def __init__(self, path: Path, hold_cut: bool) -> None:
+        self._file = path.open("rb")
+        self.name = str(path)
+        self.hold_cut = hold_cut
+        self.offset = self._next = 0
+        self.cut = b""
+
+    def __iter__(self) -> _Lines:
+        return self
+
+    def __next__(self) -> str:
+        raw = self._file.readline(_LONGEST_LINE)
+        self.offset, self._next = self._next, self._next + len(raw)
+        if not raw:
+            raise StopIteration
+        if not raw.endswith(b"\n"):
+            if len(raw) == _LONGEST_LINE:
+                raise ValueError(f"a line longer than {_LONGEST_LINE} bytes")
+            self.cut = raw
+            if self.hold_cut:
+                raise StopIteration
+            return raw.decode("utf-8")
+        return raw.decode("utf-8").rstrip("\r\n") + "\n"
+
+    def readline(self) -> str:
+        return next(self, "")
+
+    @property
+    def closed(self) -> bool:
+        return self._file.closed
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _reader(path: Path, fmt: str, lines: Any) -> Any:
     import can
 
-    if path.suffix.lower() == ".asc":  # absolute times from the header's date, not from 0
-        return can.ASCReader(path, relative_timestamp=False)
-    return can.LogReader(path)
+    if fmt == "blf":
+        return can.BLFReader(path)
+    if fmt == "asc":  # absolute times from the header's date, not from 0
+        return can.ASCReader(lines, relative_timestamp=False)
+    readers: dict[str, Any] = {
+        "candump": can.CanutilsLogReader, "trc": can.TRCReader, "python-can csv": can.CSVReader,
+    }  # fmt: skip
+    return readers[fmt](lines)
 
 
-def _read_python_can(path: Path, block: int) -> Iterator[LogBlock]:
+def _span(log: LogRead, pending: dict[tuple[str, bool], list[Any]]) -> None:
+    """Widen ``log``'s time span by the frames read but not yet yielded."""
+    t = [int(m.timestamp * 1e9) for msgs in pending.values() for m in msgs]
+    if t:
+        log.first_ns = min(min(t), log.first_ns if log.first_ns is not None else min(t))
+        log.last_ns = max(max(t), log.last_ns if log.last_ns is not None else max(t))
+
+
+def _read_python_can(log: LogRead, block: int) -> Iterator[LogBlock]:
     pending: dict[tuple[str, bool], list[Any]] = {}
-    reader = _reader(path)
+    path, fmt = log.path, log.format
+    lines = None if fmt == "blf" else _Lines(path, fmt in _LINES_END)
+    size = path.stat().st_size
+    reader: Any = None
+    waiting = 0  # frames read into pending, not yet yielded
+    line_of_last = -1  # where the line of the last frame starts
+    skipped = _Skipped()
     try:
+        skipped.__enter__()
+        reader = _reader(path, fmt, lines)
         for msg in reader:
+            if len(msg.data) > 64 or not math.isfinite(msg.timestamp):
+                raise ValueError(f"a frame of {len(msg.data)} bytes at {msg.timestamp} s")
+            line_of_last = lines.offset if lines is not None else 0
             key = (str(msg.channel), not msg.is_rx)
             msgs = pending.setdefault(key, [])
             msgs.append(msg)
+            waiting += 1
             if len(msgs) >= block:
+                waiting -= len(msgs)
                 yield LogBlock(key[0], key[1], Frames.from_messages(pending.pop(key), width=None))
+    except Exception as exc:  # whatever python-can raises: refusal or damage
+        if lines is not None:
+            where, unread = f"line at byte {lines.offset}", size - lines.offset
+        else:
+            at = reader.file.tell() if reader is not None and not reader.file.closed else 0
+            where, unread = f"near byte {at}", size - at
+        _span(log, pending)  # the frames read before the damage are kept
+        skipped.report(log, waiting)
+        log.failed(exc, where, waiting, unread_bytes=unread, **_blf_count(reader))
+    else:
+        _span(log, pending)
+        skipped.report(log, waiting)
+        if lines is not None and lines.cut and (lines.hold_cut or line_of_last != lines.offset):
+            log.lost(
+                f"the last line is cut (no end of line): {lines.cut[:40]!r}", waiting,
+                unread_bytes=len(lines.cut),
+            )  # fmt: skip
+        elif fmt == "blf":
+            _blf_check(log, reader, size, waiting)
     finally:
-        reader.stop()
+        skipped.__exit__()
+        if reader is not None:
+            reader.stop()
+        elif lines is not None:
+            lines.close()
+    if not log.frames_read and not waiting:
+        known = "; ".join(d.reason for d in log.damage)
+        count = _blf_count(reader).get("expected")
+        log.refuse(known or (f"no frame of the {count} objects its header counts" if count
+                             else f"no frame in its {size} bytes"))  # fmt: skip
     for (channel, tx), msgs in pending.items():
         yield LogBlock(channel, tx, Frames.from_messages(msgs, width=None))
 
 
-def _read_mf4(path: Path, block: int) -> Iterator[LogBlock]:
+def _blf_count(reader: Any) -> dict[str, int]:
+    count = getattr(reader, "object_count", 0)
+    return {"expected": int(count)} if count else {}
+
+
+def _blf_check(log: LogRead, reader: Any, size: int, waiting: int) -> None:
+    """A BLF that python-can read to its end: damage if it is shorter than its header says or
+    its last object is incomplete (the file cut short)."""
+    header_size = int(getattr(reader, "file_size", 0) or 0)
+    tail = len(getattr(reader, "_tail", b"") or b"")
+    if header_size > size or tail:
+        log.lost(
+            f"the file ends early: {size} bytes of the {header_size} its header gives"
+            + (f", an object of {tail} bytes incomplete" if tail else ""),
+            waiting, unread_bytes=max(0, header_size - size) or None, **_blf_count(reader),
+        )  # fmt: skip
+
+
+class _Skipped(logging.Handler):
+    """The log records of python-can's and asammdf's readers while a log is read: kept from
+    stderr (a root handler, as ``--debug`` sets, still gets them), and python-can's reports of
+    a line or object it skipped counted (``skipped``, ``first``)."""
+
+    NAMES = ("can.io", "asammdf")
+
+    def __init__(self) -> None:
+        super().__init__(logging.WARNING)
+        self.skipped = 0
+        self.first = ""
+        self.saved: dict[str, list[logging.Handler]] = {}
+
+    def emit(self, record: logging.LogRecord) -> None:
+        if record.name.startswith("can.io") and not record.name.endswith(".asc"):
+            self.skipped += 1  # TRC: "Failed to parse message"; BLF: an unknown object
+            self.first = self.first or record.getMessage()[:80]
+
+    def __enter__(self) -> _Skipped:
+        for name in self.NAMES:  # asammdf has a stderr handler of its own: set aside meanwhile
+            logger = logging.getLogger(name)
+            self.saved[name], logger.handlers = logger.handlers, [self]
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        for name, handlers in self.saved.items():
+            logging.getLogger(name).handlers = handlers
+
+    def report(self, log: LogRead, read: int) -> None:
+        """Add the lines skipped to ``log``'s damage."""
+        if self.skipped:
+            log.lost(f"python-can skipped {self.skipped} lines or objects ({self.first})", read)
+
+
+def _unfinished_check(log: LogRead, groups: list[Any]) -> None:
+    """Damage if an unfinalised MF4 (a CANedge's: its records run to the end of the file and
+    no header counts them) holds bytes after the last record asammdf sorted (a record damaged
+    or cut; asammdf stops there)."""
+    with log.path.open("rb") as f:
+        if f.read(8) != b"UnFinMF ":
+            return
+    addresses = {int(g.data_group.data_block_addr) for g in groups} - {0}
+    if len(addresses) != 1:
+        return
+    used = 0
+    for g in groups:
+        cg, id_len = g.channel_group, int(g.data_group.record_id_len)
+        used += int(cg.cycles_nr) * (
+            id_len + int(cg.samples_byte_nr) + int(cg.invalidation_bytes_nr)
+        )
+        for info in (b for sd in (g.signal_data or []) if sd for b in sd):
+            used += int(cg.cycles_nr) * id_len + int(info.original_size)
+    unread = log.path.stat().st_size - addresses.pop() - 24 - used  # 24: the DT block header
+    if unread > 0:
+        log.lost("the unfinalised MF4's records stop before the end of the file", 0,
+                 unread_bytes=unread)  # fmt: skip
+
+
+@contextmanager
+def _quiet_mdf_del() -> Iterator[None]:
+    """asammdf's MDF4 that failed to open raises in its ``__del__`` (Python prints that as an
+    "Exception ignored" traceback): those are dropped while the file is opened."""
+    hook = sys.unraisablehook
+
+    def drop_mdf(unraisable: Any) -> None:
+        if "MDF4" not in repr(unraisable.object):
+            hook(unraisable)
+
+    sys.unraisablehook = drop_mdf
+    try:
+        yield
+    finally:
+        sys.unraisablehook = hook
+
+
+def _read_mf4(log: LogRead, block: int) -> Iterator[LogBlock]:
     from asammdf import MDF
     from asammdf.blocks import v4_constants as v4c
 
-    mdf = MDF(path)
+    refused = None
+    with _Skipped(), _quiet_mdf_del():
+        try:
+            mdf = MDF(log.path)
+            start = int(mdf.header.abs_time)
+            groups: list[Any] = list(mdf.groups)
+        except Exception as exc:  # asammdf's MdfException is a bare Exception
+            refused = f"{type(exc).__name__}: {exc}"
+    if refused is not None:
+        log.refuse(refused)
+    quiet = _Skipped().__enter__()  # asammdf's log records of damaged blocks
     try:
-        start = int(mdf.header.abs_time)
-        groups: list[Any] = list(mdf.groups)
-        for index, group in enumerate(groups):
-            cg = group.channel_group
+        bus = [
+            (i, g) for i, g in enumerate(groups)
+            if g.channel_group.flags & v4c.FLAG_CG_BUS_EVENT
+            and _KIND_FLAGS.keys() & {c.name for c in g.channels}
+        ]  # fmt: skip
+        if not bus:
+            log.refuse(f"no CAN bus logging channel group among its {len(groups)}")
+        for index, group in bus:
+            cycles = int(group.channel_group.cycles_nr)
             names = {c.name for c in group.channels}
-            if not cg.flags & v4c.FLAG_CG_BUS_EVENT or cg.cycles_nr == 0:
-                continue
-            for kind in _KIND_FLAGS:
-                if kind in names:
-                    for lo in range(0, int(cg.cycles_nr), block):
+            for kind in (k for k in _KIND_FLAGS if k in names):
+                got = 0
+                try:
+                    bad = _vlsd_damage(mdf, index, group)
+                    if bad:
+                        raise ValueError(bad)
+                    for lo in range(0, cycles, block):
                         sig = mdf.get(kind, index, record_offset=lo, record_count=block, raw=True)
-                        yield from _mf4_blocks(kind, sig, start)
+                        blocks = list(_mf4_blocks(kind, sig, start))
+                        n = sum(len(b.frames) for b in blocks)
+                        got += n
+                        yield from blocks
+                        if n < min(block, cycles - lo):
+                            break
+                except Exception as exc:  # this group is damaged; the others may be intact
+                    log.lost(f"channel group {index} ({kind}): {type(exc).__name__}: {exc}", 0)
+                    continue
+                if got < cycles:
+                    log.lost(f"channel group {index} ({kind}): {got} of its {cycles} records", 0)
+        _unfinished_check(log, groups)
     finally:
+        quiet.__exit__()
         mdf.close()
+    if not log.frames_read and log.damage:
+        log.refuse("; ".join(d.reason for d in log.damage))
+
+
+def _vlsd_damage(mdf: Any, index: int, group: Any) -> str | None:
+    """What is wrong with the variable-length data (a CANedge's ``DataBytes``) of a channel
+    group, None if every record's offset and length lie in the data.
+
+    asammdf's C extension reads those offsets unchecked (a damaged one is a segmentation fault),
+    so they are checked here first and the checked maximum length handed to asammdf's cache.
+    """
+    from asammdf.blocks import v4_constants as v4c
+
+    inner = getattr(mdf, "_mdf", mdf)
+    for ci, ch in enumerate(group.channels):
+        if ch.channel_type != v4c.CHANNEL_TYPE_VLSD:
+            continue
+        offsets, *_ = inner._get_scalar(
+            ch, group, index, ci, group.channel_dependencies[ci], raster=None, data=None,
+            ignore_invalidation_bits=True, record_offset=0, record_count=None,
+            master_is_required=False, skip_vlsd=True,
+        )  # fmt: skip
+        data = np.frombuffer(inner._load_signal_data(group, ci), np.uint8)
+        offs = np.asarray(offsets).astype(np.uint64)
+        if len(offs) == 0:
+            continue
+        if (np.diff(offs.astype(np.int64)) < 0).any() or int(offs.max()) + 4 > len(data):
+            return f"{ch.name}: record offsets outside its {len(data)} bytes of data"
+        head = offs.astype(np.int64)[:, None] + np.arange(4)
+        sizes = data[head].copy().view("<u4")[:, 0].astype(np.int64)
+        if (offs.astype(np.int64) + 4 + sizes > len(data)).any():
+            return f"{ch.name}: records longer than its {len(data)} bytes of data"
+        inner.vlsd_max_length[(index, ch.name)] = int(sizes.max())
+    return None
 
 
 def _field(samples: Any, kind: str, name: str, default: int = 0) -> np.ndarray:
