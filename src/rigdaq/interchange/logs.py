@@ -9,6 +9,7 @@ Each block is the frames of one log channel and direction, in the log's order.
 
 from __future__ import annotations
 
+import gc
 import logging
 import math
 import sys
@@ -183,9 +184,9 @@ class _Lines:
 
     def __next__(self) -> str:
         raw = self._file.readline(_LONGEST_LINE)
-        self.offset, self._next = self._next, self._next + len(raw)
         if not raw:
             raise StopIteration
+        self.offset, self._next = self._next, self._next + len(raw)
         if not raw.endswith(b"\n"):
             if len(raw) == _LONGEST_LINE:
                 raise ValueError(f"a line longer than {_LONGEST_LINE} bytes")
@@ -240,8 +241,12 @@ def _read_python_can(log: LogRead, block: int) -> Iterator[LogBlock]:
         skipped.__enter__()
         reader = _reader(path, fmt, lines)
         for msg in reader:
-            if len(msg.data) > 64 or not math.isfinite(msg.timestamp):
-                raise ValueError(f"a frame of {len(msg.data)} bytes at {msg.timestamp} s")
+            if msg.is_error_frame and msg.dlc > len(msg.data):
+                msg.dlc = len(msg.data)  # a BLF error frame's DLC field (102 seen) is no length
+            if max(msg.dlc, len(msg.data)) > 64 or not math.isfinite(msg.timestamp):
+                raise ValueError(f"a frame of DLC {msg.dlc} at {msg.timestamp} s")
+            if _short(msg):  # a text line cut in its data bytes: python-can takes what is left
+                raise ValueError(f"a frame of DLC {msg.dlc} with {len(msg.data)} data bytes")
             line_of_last = lines.offset if lines is not None else 0
             key = (str(msg.channel), not msg.is_rx)
             msgs = pending.setdefault(key, [])
@@ -282,6 +287,15 @@ def _read_python_can(log: LogRead, block: int) -> Iterator[LogBlock]:
                              else f"no frame in its {size} bytes"))  # fmt: skip
     for (channel, tx), msgs in pending.items():
         yield LogBlock(channel, tx, Frames.from_messages(msgs, width=None))
+
+
+def _short(msg: Any) -> bool:
+    """Whether a data frame has fewer data bytes than its DLC gives."""
+    if msg.is_remote_frame or msg.is_error_frame:
+        return False
+    from can.util import dlc2len
+
+    return len(msg.data) < (dlc2len(msg.dlc) if msg.is_fd else min(msg.dlc, 8))
 
 
 def _blf_count(reader: Any) -> dict[str, int]:
@@ -389,6 +403,8 @@ def _read_mf4(log: LogRead, block: int) -> Iterator[LogBlock]:
             groups: list[Any] = list(mdf.groups)
         except Exception as exc:  # asammdf's MdfException is a bare Exception
             refused = f"{type(exc).__name__}: {exc}"
+        if refused is not None:
+            gc.collect()  # the half-opened MDF4 goes now, its __del__ still quiet
     if refused is not None:
         log.refuse(refused)
     quiet = _Skipped().__enter__()  # asammdf's log records of damaged blocks
@@ -406,22 +422,21 @@ def _read_mf4(log: LogRead, block: int) -> Iterator[LogBlock]:
             for kind in (k for k in _KIND_FLAGS if k in names):
                 got = 0
                 try:
-                    bad = _vlsd_damage(mdf, index, group)
-                    if bad:
-                        raise ValueError(bad)
-                    for lo in range(0, cycles, block):
-                        sig = mdf.get(kind, index, record_offset=lo, record_count=block, raw=True)
+                    good, bad = _vlsd_intact(mdf, index, group)
+                    for lo in range(0, good, block):
+                        count = min(block, good - lo)
+                        sig = mdf.get(kind, index, record_offset=lo, record_count=count, raw=True)
                         blocks = list(_mf4_blocks(kind, sig, start))
                         n = sum(len(b.frames) for b in blocks)
                         got += n
                         yield from blocks
-                        if n < min(block, cycles - lo):
+                        if n < count:
                             break
                 except Exception as exc:  # this group is damaged; the others may be intact
-                    log.lost(f"channel group {index} ({kind}): {type(exc).__name__}: {exc}", 0)
-                    continue
+                    bad = f"{type(exc).__name__}: {exc}"
                 if got < cycles:
-                    log.lost(f"channel group {index} ({kind}): {got} of its {cycles} records", 0)
+                    log.lost(f"channel group {index} ({kind}): {got} of its {cycles} records read"
+                             + (f" ({bad})" if bad else ""), 0)  # fmt: skip
         _unfinished_check(log, groups)
     finally:
         quiet.__exit__()
@@ -430,16 +445,17 @@ def _read_mf4(log: LogRead, block: int) -> Iterator[LogBlock]:
         log.refuse("; ".join(d.reason for d in log.damage))
 
 
-def _vlsd_damage(mdf: Any, index: int, group: Any) -> str | None:
-    """What is wrong with the variable-length data (a CANedge's ``DataBytes``) of a channel
-    group, None if every record's offset and length lie in the data.
+def _vlsd_intact(mdf: Any, index: int, group: Any) -> tuple[int, str]:
+    """How many of a channel group's first records have their variable-length data (a
+    CANedge's ``DataBytes``) inside the data, and what is wrong with the next ("" if none).
 
     asammdf's C extension reads those offsets unchecked (a damaged one is a segmentation fault),
-    so they are checked here first and the checked maximum length handed to asammdf's cache.
+    so they are checked here first and the checked longest record handed to asammdf's cache.
     """
     from asammdf.blocks import v4_constants as v4c
 
     inner = getattr(mdf, "_mdf", mdf)
+    good, reason = int(group.channel_group.cycles_nr), ""
     for ci, ch in enumerate(group.channels):
         if ch.channel_type != v4c.CHANNEL_TYPE_VLSD:
             continue
@@ -449,17 +465,20 @@ def _vlsd_damage(mdf: Any, index: int, group: Any) -> str | None:
             master_is_required=False, skip_vlsd=True,
         )  # fmt: skip
         data = np.frombuffer(inner._load_signal_data(group, ci), np.uint8)
-        offs = np.asarray(offsets).astype(np.uint64)
-        if len(offs) == 0:
-            continue
-        if (np.diff(offs.astype(np.int64)) < 0).any() or int(offs.max()) + 4 > len(data):
-            return f"{ch.name}: record offsets outside its {len(data)} bytes of data"
-        head = offs.astype(np.int64)[:, None] + np.arange(4)
-        sizes = data[head].copy().view("<u4")[:, 0].astype(np.int64)
-        if (offs.astype(np.int64) + 4 + sizes > len(data)).any():
-            return f"{ch.name}: records longer than its {len(data)} bytes of data"
-        inner.vlsd_max_length[(index, ch.name)] = int(sizes.max())
-    return None
+        offs = np.asarray(offsets).astype(np.uint64).astype(np.int64)[:good]
+        inside = (offs >= 0) & (offs + 4 <= len(data))
+        inside &= np.concatenate([[True], np.diff(offs) >= 0])
+        head = np.where(inside, offs, 0)[:, None] + np.arange(4)
+        sizes = np.zeros(len(offs), np.int64)
+        if len(data) >= 4:
+            sizes = data[np.minimum(head, len(data) - 1)].copy().view("<u4")[:, 0].astype(np.int64)
+        inside &= offs + 4 + sizes <= len(data)
+        ok = int(np.argmin(inside)) if not inside.all() else len(offs)
+        if ok < good:
+            good, reason = ok, f"{ch.name} of record {ok} lies outside its {len(data)} bytes"
+        if ok:
+            inner.vlsd_max_length[(index, ch.name)] = int(np.max(sizes[:ok]))
+    return good, reason
 
 
 def _field(samples: Any, kind: str, name: str, default: int = 0) -> np.ndarray:
