@@ -73,11 +73,11 @@ def _copy(log: Path, how: str, into: Path) -> Path:
 @pytest.fixture(scope="module")
 def intact() -> dict[str, tuple[int, list[str]]]:
     """Frames of each field log as rigdaq reads it (0 if refused) and its channels."""
-    out = {}
+    out: dict[str, tuple[int, list[str]]] = {}
     for log in LOGS:
         try:
             blocks = list(read_log(log))
-        except RigdaqError:
+        except (RigdaqError, ValueError):  # (ValueError: python-can's, before this rule)
             out[log.name] = (0, [])
             continue
         out[log.name] = (sum(len(b.frames) for b in blocks), sorted({b.channel for b in blocks}))
@@ -95,7 +95,11 @@ def tally() -> Iterator[None]:
 @pytest.mark.timeout(30)
 @pytest.mark.parametrize(("name", "how"), list(_cases()))
 def test_a_field_log_imports_or_is_refused_in_one_line(
-    name: str, how: str, intact: dict[str, tuple[int, list[str]]], tmp_path: Path, capsys
+    name: str,
+    how: str,
+    intact: dict[str, tuple[int, list[str]]],
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
 ) -> None:
     log = _copy(FIELD / name, how, tmp_path)
     frames, channels = intact[name]
