@@ -132,3 +132,56 @@ def test_a_log_of_unknown_format_is_refused_in_one_line(tmp_path, capsys):
     assert main(["import", str(log), "--rig", str(RIG), "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "demo.txt" in err and ".blf" in err
+
+
+def test_the_demo_blf_cut_to_a_third_says_data_lost(messages, tmp_path, capsys):
+    log = tmp_path / "demo.blf"
+    with can.Logger(log) as writer:
+        for m in messages:
+            writer.on_message_received(m)
+    data = log.read_bytes()
+    log.write_bytes(data[: len(data) // 3])
+    out = tmp_path / "runs"
+    assert main(["import", str(log), "--rig", str(RIG), "--out", str(out)]) == 3
+    text = capsys.readouterr().out
+    assert "DATA LOST" in text and "ends early" in text and f"of the {len(messages)}" in text
+    kept = sum(len(r.frames) for r in McapRunReader(next(out.glob("*/run.mcap"))).frame_runs())
+    assert 0 < kept < len(messages) and f"{kept} frames read" in text
+
+
+def test_a_candump_log_cut_mid_line_keeps_its_complete_lines(messages, tmp_path, capsys):
+    log = tmp_path / "demo.log"
+    with can.Logger(log) as writer:
+        for m in messages[:1000]:
+            writer.on_message_received(m)
+    lines = log.read_bytes().splitlines(keepends=True)
+    log.write_bytes(b"".join(lines[:600]) + lines[600][:30])  # 600 lines and a cut one
+    out = tmp_path / "runs"
+    assert main(["import", str(log), "--rig", str(RIG), "--out", str(out)]) == 3
+    text = capsys.readouterr().out
+    assert "DATA LOST" in text and "the last line is cut" in text and "600 frames read" in text
+    kept = sum(len(r.frames) for r in McapRunReader(next(out.glob("*/run.mcap"))).frame_runs())
+    assert kept == 600
+
+
+@pytest.mark.parametrize("suffix", [".blf", ".asc", ".log", ".trc", ".csv", ".mf4"])
+def test_random_bytes_are_refused_in_one_line_naming_the_format(suffix, tmp_path, capsys):
+    log = tmp_path / f"noise{suffix}"
+    log.write_bytes(np.random.default_rng(5).integers(0, 256, 20_000, np.uint8).tobytes())
+    out = tmp_path / "runs"
+    assert main(["import", str(log), "--rig", str(RIG), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("rigdaq import: error:") and log.name in err
+    assert "expected a" in err and not out.exists()
+
+
+def test_an_mdf4_without_bus_logging_is_refused(tmp_path, capsys):
+    from asammdf import MDF, Signal
+
+    mf4 = tmp_path / "plain.mf4"
+    with MDF(version="4.10") as mdf:
+        mdf.append([Signal(np.arange(5.0), np.arange(5) / 10, name="force")])
+        mdf.save(mf4)
+    assert main(["import", str(mf4), "--rig", str(RIG), "--out", str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "no CAN bus logging channel group" in err
