@@ -347,7 +347,7 @@ class _Skipped(logging.Handler):
     def report(self, log: LogRead, read: int) -> None:
         """Add the lines skipped to ``log``'s damage."""
         if self.skipped:
-            log.lost(f"python-can skipped {self.skipped} lines or objects ({self.first})", read)
+            log.lost(f"{self.skipped} lines or objects python-can skipped ({self.first})", read)
 
 
 def _unfinished_check(log: LogRead, groups: list[Any]) -> None:
