@@ -52,6 +52,16 @@ _MESSAGE_FLAGS = (
     ("error_state_indicator", FLAG_ESI),
 )
 _FIELDS = ("t_ns", "id", "flags", "dlc", "data")
+
+
+def _length(m: can.Message) -> int:
+    """A message's dlc as a frame's length: an error frame's DLC field carries no length of
+    bytes it holds (Vector's BLF error frames hold 8 bytes with a DLC of 102), so it is cut to
+    ``len(m.data)``: the error frame is kept, counted, never refused for a field nothing reads.
+    A remote frame keeps its dlc (the length it requests, with no data)."""
+    return min(m.dlc, len(m.data)) if m.is_error_frame else m.dlc
+
+
 #: Data width of a block holding a frame longer than 8 bytes (CAN FD).
 _FD_WIDTH = 64
 
@@ -201,10 +211,12 @@ class Frames:
 
         ``width`` is the bus's data width (8 classic, 64 CAN FD); a block holding a longer
         frame is 64 wide (a decoder given the bus's width counts such frames, never decodes
-        them). ``None``: 8, or 64 where any frame is CAN FD.
+        them). ``None``: 8, or 64 where any frame is CAN FD. An error frame's dlc is at most
+        the bytes it holds (see :func:`_length`).
         """
         n = len(messages)
-        longest = max((max(len(m.data), m.dlc) for m in messages), default=0)
+        dlc = [_length(m) for m in messages]
+        longest = max((max(len(m.data), k) for m, k in zip(messages, dlc, strict=True)), default=0)
         w = width or (_FD_WIDTH if any(m.is_fd for m in messages) else 8)
         if longest > w:
             w = _FD_WIDTH
@@ -220,7 +232,7 @@ class Frames:
             t_ns=nanoseconds(np.fromiter((m.timestamp for m in messages), np.float64, n)),
             id=np.fromiter((m.arbitration_id for m in messages), np.uint32, n),
             flags=flags,
-            dlc=np.fromiter((m.dlc for m in messages), np.uint8, n),
+            dlc=np.fromiter(dlc, np.uint8, n),
             data=np.frombuffer(bytes(buf), np.uint8).reshape(n, w).copy(),
         )
 

@@ -23,8 +23,9 @@ def register(sub: Any) -> None:
         action="append",
         default=[],
         metavar="BUS=CHANNEL",
-        help="the rig bus of a log channel (repeatable; default: the bus whose channel the log "
-        "names, or the rig's only bus)",
+        help="the rig bus of a log channel (repeatable; the channels not given are left out and "
+        "counted; default: the bus whose channel the log names, or the rig's only bus for a log "
+        "of one channel)",
     )
     p.add_argument(
         "--tare",
@@ -63,5 +64,8 @@ def run(args: argparse.Namespace) -> int:
     res = result.processed
     lost = res.link_health.get("frames_lost", 0)
     print(f"run {result.run.id}: {frames} frames from {args.log}")
+    if result.left_out:
+        out = ", ".join(f"channel {c} {n}" for c, n in sorted(result.left_out.items()))
+        print(f"left out (no --bus): {out} frames")
     print(f"wrote {res.path}: {res.rows} samples, {lost} frames lost")
     return 0

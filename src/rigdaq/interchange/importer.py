@@ -16,10 +16,14 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+import h5py
+
 from rigdaq import __version__
+from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import Rig
 from rigdaq.errors import ConfigError, RecordingError
 from rigdaq.interchange.logs import LogBlock, log_format, read_log
+from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.mcap_writer import FrameRecorder
 from rigdaq.record.metadata import run_metadata
 from rigdaq.record.process import ProcessResult, process_run
@@ -30,11 +34,14 @@ __all__ = ["ImportResult", "import_log"]
 
 @dataclass(frozen=True)
 class ImportResult:
-    """The run made from a log: its directory, frames per bus and direction, the processing."""
+    """The run made from a log: its directory, frames per bus and direction, the processing,
+    the frames of channels left out."""
 
     run: RunDir
     frames: dict[str, int]
     processed: ProcessResult
+    left_out: dict[str, int]
+    """The log's channels left out (no ``--bus`` for them) -> their frames."""
 
 
 def _sha256(path: Path) -> str:
@@ -46,8 +53,14 @@ def _sha256(path: Path) -> str:
 
 
 class _BusMap:
-    """Log channel -> rig bus: ``--bus BUS=CHANNEL`` first, then a bus whose configured channel
-    the log names, then the only bus of a one-bus rig (for a log of one channel)."""
+    """Log channel -> rig bus, and the frames of every channel of the log.
+
+    With ``--bus`` (``given``: channel -> bus) exactly the given channels are imported; every
+    other channel is left out and its frames counted (``left_out``). Without it a channel goes
+    to the bus whose configured channel it names, and a log of one channel to the only bus of a
+    one-bus rig; a channel that neither places makes :meth:`check` refuse the log, naming every
+    channel with its frames (so the log is read to its end first, in blocks, keeping nothing).
+    """
 
     def __init__(self, rig: Rig, log: Path, given: Mapping[str, str]) -> None:
         names = [b.name for b in rig.can.buses]
@@ -57,20 +70,40 @@ class _BusMap:
         self.log, self.given = log, dict(given)
         self.by_channel = {str(b.channel): b.name for b in rig.can.buses}
         self.only = names[0] if len(names) == 1 else None
-        self.seen: set[str] = set()
+        self.frames: dict[str, int] = {}
+        """Every channel of the log read so far -> its frames."""
+        self.left_out: dict[str, int] = {}
+        """The channels left out (not given to ``--bus``) -> their frames."""
 
-    def __call__(self, channel: str) -> str:
-        if channel in self.given:
-            return self.given[channel]
-        if channel in self.by_channel:
-            return self.by_channel[channel]
-        self.seen.add(channel)
-        if self.only is None or len(self.seen) > 1:
+    @property
+    def refused(self) -> bool:
+        """Without ``--bus``: some channel is neither configured nor the one of a one-channel
+        log on a one-bus rig (once true, true for the rest of the log)."""
+        unknown = self.frames.keys() - self.by_channel.keys()
+        return not self.given and bool(unknown) and (self.only is None or len(self.frames) > 1)
+
+    def __call__(self, channel: str, frames: int) -> str | None:
+        """The bus of ``channel``'s next ``frames`` frames (None: not written)."""
+        self.frames[channel] = self.frames.get(channel, 0) + frames
+        if self.given:
+            if channel not in self.given:
+                self.left_out[channel] = self.left_out.get(channel, 0) + frames
+            return self.given.get(channel)
+        if self.refused:
+            return None  # refused by check() once the whole log is counted
+        return self.by_channel.get(channel, self.only)
+
+    def check(self) -> None:
+        """Refuse, once the whole log is read, a log with a channel no rule placed or a
+        ``--bus`` channel the log does not hold: ConfigError naming every channel."""
+        absent = sorted(self.given.keys() - self.frames.keys())
+        if self.refused or absent:
+            channels = ", ".join(f"{c} ({n} frames)" for c, n in self.frames.items())
             raise ConfigError(
-                self.log, "--bus", sorted(self.seen),
-                "a --bus BUS=CHANNEL for each channel of the log",
+                self.log, "--bus", absent or sorted(self.frames.keys() - self.by_channel.keys()),
+                "a --bus BUS=CHANNEL for each channel to import (the others are left out); "
+                f"the log's channels: {channels}",
             )  # fmt: skip
-        return self.only
 
 
 def _first(blocks: Iterator[LogBlock], log: Path) -> tuple[LogBlock, Iterator[LogBlock]]:
@@ -91,12 +124,17 @@ def import_log(
     """Make a run under ``root`` from the bus log ``log`` recorded on ``rig``.
 
     ``buses`` maps the log's channel names (as python-can reads them: ``"0"`` for BLF channel 1,
-    ``"can0"`` for candump, the bus number for MF4) to the rig's bus names.
+    ``"can0"`` for candump, the bus number for MF4) to the rig's bus names; the channels it
+    does not name are left out (counted in ``left_out`` and the ``import`` event). The run is
+    a finished run in the log's time: it starts at the log's first frame, and its ``stop``
+    event (exit status ``success``) and any ``tare`` event are at its last.
 
     Raises
     ------
     ConfigError
-        The log's format is unknown, it is missing, or a channel has no bus.
+        The log's format is unknown, it is missing, a channel has no bus (without ``buses``:
+        every channel is named with its frames), a channel of ``buses`` is not in the log, or
+        the ``tare`` window holds no sample of the run (the new run is removed then).
     RecordingError
         The log holds no frames, or the run cannot be written (the new run is removed then).
     """
@@ -114,25 +152,83 @@ def import_log(
     )  # fmt: skip
     recorder = FrameRecorder(rd.mcap_partial, buses=[b.name for b in rig.can.buses], metadata=meta)
     counts: dict[str, int] = {}
+    span = [int(first.frames.t_ns[0])] * 2  # the log's first and last frame [ns]
     try:
         for block in blocks:
-            bus = bus_of(block.channel)
+            if len(block.frames):
+                span = [min(span[0], int(block.frames.t_ns.min())),
+                        max(span[1], int(block.frames.t_ns.max()))]  # fmt: skip
+            bus = bus_of(block.channel, len(block.frames))
+            if bus is None:
+                continue
             direction = "tx" if block.tx else "rx"
             recorder.wait_room(len(block.frames))
             if not recorder.put_frames(bus, block.frames, direction):
                 recorder.check()
             key = f"{bus} {direction}"
             counts[key] = counts.get(key, 0) + len(block.frames)
+        bus_of.check()
+        # The run is the log's time: from its first frame to its last, stopped as a recorded
+        # run stops (its events never carry the import's wall clock).
+        recorder.put_event(
+            "import", f"imported {path.name} ({fmt})", t_ns=span[0],
+            frames=counts, left_out=bus_of.left_out,
+        )  # fmt: skip
         if tare is not None:
             recorder.put_event(
-                "tare", "cells zeroed (import --tare)",
+                "tare", "cells zeroed (import --tare)", t_ns=span[1],
                 sample_start=tare[0], sample_stop=tare[1], applies_from=tare[1],
             )  # fmt: skip
-        recorder.put_event("import", f"imported {path.name} ({fmt})", frames=counts)
-        recorder.close()
-    except BaseException:
+        recorder.put_event(
+            "stop", "run success", t_ns=span[1],
+            exit_status="success", reason=f"imported {path.name}", steps_done=0,
+        )  # fmt: skip
+        # The first block is not always the log's first frame (blocks are per channel): the
+        # run record again, with the start found (a run's metadata is the last of each name).
+        recorder.close(metadata={"run": {**meta["run"], "start_ns": str(span[0])}})
+    except BaseException as exc:
         recorder.abandon()
         shutil.rmtree(rd.path, ignore_errors=True)
+        if isinstance(exc, RecordingError) and recorder.failed:  # a frame the writer refused
+            raise RecordingError(f"{path}: {exc}") from exc
         raise
     finish_file(rd.mcap_partial)
-    return ImportResult(rd, counts, process_run(rd.path))
+    try:
+        processed = process_run(rd.path)
+    except RecordingError:
+        if tare is None:
+            raise
+        processed = None  # a tare window before the first sample: refused below
+    if tare is not None:
+        _check_tare(rd, rig, path, tare, processed)
+    assert processed is not None
+    return ImportResult(rd, counts, processed, dict(bus_of.left_out))
+
+
+def _decoded_range(rd: RunDir, rig: Rig) -> tuple[int, int] | None:
+    """The first and last sample number the run's frames decode to (None: no samples)."""
+    decoder = SampleDecoder(rig.can)
+    runs = McapRunReader(rd.mcap).frame_runs(("rx",))
+    blocks = [decoder.process({r.bus: r.frames}).sample for r in runs] + [decoder.flush().sample]
+    numbers = [int(n) for b in blocks if len(b) for n in (b.min(), b.max())]
+    return (min(numbers), max(numbers)) if numbers else None
+
+
+def _check_tare(
+    rd: RunDir, rig: Rig, log: Path, tare: tuple[int, int], processed: ProcessResult | None
+) -> None:
+    """Refuse (removing the new run) a ``--tare`` window that holds no sample of the run:
+    one the processing did not apply, or one it failed on (``processed`` None)."""
+    if processed is None:
+        span = _decoded_range(rd, rig)
+    else:
+        with h5py.File(processed.path) as f:
+            if len(f["tare"]) == 1:
+                return
+            sample = f["sample"]
+            span = (int(sample[0]), int(sample[-1])) if len(sample) else None
+    shutil.rmtree(rd.path, ignore_errors=True)
+    have = "the import holds no samples" if span is None else f"samples {span[0]}:{span[1] + 1}"
+    raise ConfigError(
+        log, "--tare", f"{tare[0]}:{tare[1]}", f"a window START:STOP within the import's ({have})"
+    )

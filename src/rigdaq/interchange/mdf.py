@@ -12,8 +12,9 @@ The file holds, as CANape, asammdf and DIAdem expect (ASAM MDF 4.1 bus logging):
 - ``processed``: every processed channel of the run's HDF5 file (see
   :mod:`rigdaq.interchange.channels`) with its unit and description.
 
-Times are seconds from the header's start time, the first frame's time rounded down to the
-microsecond (a ``datetime`` holds no more, so readers that go through one lose nothing).
+Times are seconds from the header's start time, the earliest frame's time (not the run's start:
+frames received before it would get negative times) rounded down to the microsecond (a
+``datetime`` holds no more, so readers that go through one lose nothing); no time is negative.
 Groups are appended with their first block and extended block by block, so a long run is never
 held in memory whole.
 """
@@ -42,7 +43,7 @@ from rigdaq.bus.frames import (
 )
 from rigdaq.interchange.channels import open_columns
 from rigdaq.interchange.output import new_file
-from rigdaq.record.mcap_reader import McapRunReader, read_metadata
+from rigdaq.record.mcap_reader import FrameNumbers, McapRunReader, read_metadata
 
 __all__ = ["FD_LENGTHS", "export_mdf", "frame_dtype"]
 
@@ -212,13 +213,16 @@ def export_mdf(mcap: Path, h5: Path, target: Path) -> tuple[Path, int, int]:
     """
     meta = read_metadata(mcap)
     reader = McapRunReader(mcap)
-    start = int(meta.get("run", {}).get("start_ns", "0") or 0)
-    if start <= 0:
-        start = _first_frame_ns(reader)
+    start = _first_frame_ns(McapRunReader(mcap))
+    if start is None:  # a run without frames: its recorded start
+        start = int(meta.get("run", {}).get("start_ns", "0") or 0)
     t0 = start - start % 1000
     mdf = MDF(version="4.10")
     mdf.header.abs_time = t0
-    mdf.header.comment = f"rigdaq run {meta.get('run', {}).get('id', mcap.parent.name)}"
+    mdf.header.comment = (
+        f"rigdaq run {meta.get('run', {}).get('id', mcap.parent.name)}; "
+        "times [s] from the first frame"
+    )
     groups = _Groups(mdf)
     try:
         frames = _write_frames(groups, reader, meta, t0)
@@ -230,8 +234,10 @@ def export_mdf(mcap: Path, h5: Path, target: Path) -> tuple[Path, int, int]:
     return target, frames, rows
 
 
-def _first_frame_ns(reader: McapRunReader) -> int:
-    for run in reader.frame_runs():
-        if len(run.frames):
-            return int(run.frames.t_ns[0])
-    return 0
+def _first_frame_ns(reader: McapRunReader) -> int | None:
+    """The time [ns] of the run's earliest frame (a frame received before the run's start
+    included), from the messages' log times (a block's is its earliest frame's): no frame is
+    decoded. None: the run holds no frame."""
+    runs = reader.can_runs(decode=())
+    first = [int(r.log_time.min()) for r in runs if isinstance(r, FrameNumbers) and len(r.log_time)]
+    return min(first) if first else None

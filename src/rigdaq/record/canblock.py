@@ -136,10 +136,13 @@ def encode_block(frames: Frames) -> bytes:
         return b""
     t0 = int(frames.t_ns.min())
     dt = frames.t_ns - t0
-    if t0 < 0 or int(dt.max()) >= _SPAN or int(frames.dlc.max()) > width:
+    bad = np.flatnonzero((frames.t_ns < 0) | (frames.dlc > width) | (dt >= _SPAN))
+    if bad.size:
+        k = int(bad[0])
         raise RecordingError(
-            "frames with negative timestamps, a dlc above the data width or spanning 4.29 s "
-            "cannot be one block"
+            f"frame 0x{int(frames.id[k]):X} at {int(frames.t_ns[k]) / 1e9:.6f} s (dlc "
+            f"{int(frames.dlc[k])}) cannot be recorded: a recorded frame has a time >= 0 and a "
+            f"dlc of at most the data width ({width}), a block spans under 4.29 s"
         )
     planes = np.ascontiguousarray(frames.data.T).tobytes()
     return b"".join(
