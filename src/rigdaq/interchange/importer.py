@@ -98,7 +98,8 @@ class _BusMap:
         ``--bus`` channel the log does not hold: ConfigError naming every channel."""
         absent = sorted(self.given.keys() - self.frames.keys())
         if self.refused or absent:
-            channels = ", ".join(f"{c} ({n} frames)" for c, n in self.frames.items())
+            names = sorted(self.frames, key=lambda c: (len(c), c))  # 2 before 10
+            channels = ", ".join(f"{c} ({self.frames[c]} frames)" for c in names)
             raise ConfigError(
                 self.log, "--bus", absent or sorted(self.frames.keys() - self.by_channel.keys()),
                 "a --bus BUS=CHANNEL for each channel to import (the others are left out); "
