@@ -6,7 +6,6 @@ counted independently (python-can for BLF/ASC, asammdf for the CANedge MF4 files
 from __future__ import annotations
 
 import collections
-import json
 from pathlib import Path
 
 import can
@@ -32,7 +31,8 @@ def two_bus_rig(tmp_path_factory: pytest.TempPathFactory) -> Path:
     bus = "{interface: virtual, channel: %s, bitrate: 1 Mbit/s, fd: false, dbc: %s}"
     old = "    rig: " + bus % ("rigdaq", "rigdaq.dbc")
     assert old in text
-    new = f"    rig: {bus % ('rigdaq', rigs / 'rigdaq.dbc')}\n    aux: {bus % ('aux0', rigs / 'rigdaq.dbc')}"
+    dbc = rigs / "rigdaq.dbc"
+    new = f"    rig: {bus % ('rigdaq', dbc)}\n    aux: {bus % ('aux0', dbc)}"
     path = tmp_path_factory.mktemp("rig") / "two-bus.yaml"
     path.write_text(text.replace(old, new))
     return path
@@ -173,4 +173,4 @@ def test_a_canedge_mf4_maps_each_channel_to_its_bus(log, two_bus_rig, tmp_path, 
         run = one_run(one)
         assert mcap_counts(run) == {"rig": counts["1"]}
         (event,) = [e for e in read_events(run / "run.mcap") if e["kind"] == "import"]
-        assert json.dumps(event["data"]["left_out"]) == json.dumps({"2": counts["2"]})
+        assert event["data"]["left_out"] == {"2": counts["2"]}
