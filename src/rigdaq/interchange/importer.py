@@ -135,7 +135,7 @@ def import_log(
     ConfigError
         The log's format is unknown, it is missing, a channel has no bus (without ``buses``:
         every channel is named with its frames), a channel of ``buses`` is not in the log, or
-        the ``tare`` window holds no sample of the run (the new run is removed then).
+        the ``tare`` window is not within the run's samples (the new run is removed then).
     RecordingError
         The log holds no frames, or the run cannot be written (the new run is removed then).
     """
@@ -218,18 +218,20 @@ def _decoded_range(rd: RunDir, rig: Rig) -> tuple[int, int] | None:
 def _check_tare(
     rd: RunDir, rig: Rig, log: Path, tare: tuple[int, int], processed: ProcessResult | None
 ) -> None:
-    """Refuse (removing the new run) a ``--tare`` window that holds no sample of the run:
-    one the processing did not apply, or one it failed on (``processed`` None)."""
+    """Refuse (removing the new run) a ``--tare`` window not wholly within the run's samples
+    (``processed`` None: its processing failed, on a window before the first sample)."""
     if processed is None:
         span = _decoded_range(rd, rig)
     else:
         with h5py.File(processed.path) as f:
-            if len(f["tare"]) == 1:
-                return
             sample = f["sample"]
             span = (int(sample[0]), int(sample[-1])) if len(sample) else None
+    if span is not None and span[0] <= tare[0] and tare[1] <= span[1] + 1 and processed:
+        return
     shutil.rmtree(rd.path, ignore_errors=True)
-    have = "the import holds no samples" if span is None else f"samples {span[0]}:{span[1] + 1}"
-    raise ConfigError(
-        log, "--tare", f"{tare[0]}:{tare[1]}", f"a window START:STOP within the import's ({have})"
+    expected = (
+        "a window START:STOP of samples, and the import holds none"
+        if span is None
+        else f"a window START:STOP within the import's samples {span[0]}:{span[1] + 1}"
     )
+    raise ConfigError(log, "--tare", f"{tare[0]}:{tare[1]}", expected)
