@@ -197,12 +197,11 @@ def import_log(
     try:
         processed = process_run(rd.path)
     except RecordingError:
-        if tare is None:
-            raise
-        processed = None  # a tare window before the first sample: refused below
+        if tare is not None:  # a tare window before the first sample fails the processing
+            _check_tare(rd, rig, path, tare, None)
+        raise
     if tare is not None:
         _check_tare(rd, rig, path, tare, processed)
-    assert processed is not None
     return ImportResult(rd, counts, processed, dict(bus_of.left_out))
 
 
@@ -218,15 +217,15 @@ def _decoded_range(rd: RunDir, rig: Rig) -> tuple[int, int] | None:
 def _check_tare(
     rd: RunDir, rig: Rig, log: Path, tare: tuple[int, int], processed: ProcessResult | None
 ) -> None:
-    """Refuse (removing the new run) a ``--tare`` window not wholly within the run's samples
-    (``processed`` None: its processing failed, on a window before the first sample)."""
+    """Refuse (removing the new run) a ``--tare`` window not wholly within the run's samples,
+    those of its HDF5 (``processed``) or, where its processing failed, of its frames."""
     if processed is None:
         span = _decoded_range(rd, rig)
     else:
         with h5py.File(processed.path) as f:
             sample = f["sample"]
             span = (int(sample[0]), int(sample[-1])) if len(sample) else None
-    if span is not None and span[0] <= tare[0] and tare[1] <= span[1] + 1 and processed:
+    if span is not None and span[0] <= tare[0] and tare[1] <= span[1] + 1:
         return
     shutil.rmtree(rd.path, ignore_errors=True)
     expected = (
