@@ -6,15 +6,20 @@ code. A command module imports only light things (argparse, the standard library
 ``rigdaq.errors``) at its top; numpy, scipy, numba, matplotlib, python-can and the rest are
 imported inside its handlers, so ``rigdaq --help`` and ``--version`` start at once and a broken
 optional dependency breaks only the commands that use it (one line, exit 2). A RigdaqError
-prints as one line and exits 2; ``--debug`` shows the traceback instead.
+prints as one line and exits 2; ``--debug`` shows the traceback instead. The libraries' log
+lines (canopen, cantools, python-can, asammdf) and warnings (numpy's RuntimeWarning of empty
+or NaN data among them) are shown only with ``--debug``: what rigdaq has to say it prints.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import logging
 import sys
-from collections.abc import Sequence
+import warnings
+from collections.abc import Iterator, Sequence
 
 from rigdaq import __version__
 from rigdaq.errors import RigdaqError
@@ -59,6 +64,41 @@ def _missing(exc: ImportError) -> str:
     )
 
 
+#: The loggers of the libraries rigdaq drives, silent unless ``--debug``.
+LIBRARY_LOGGERS = ("canopen", "cantools", "can", "asammdf")
+
+
+@contextlib.contextmanager
+def quiet_libraries(debug: bool) -> Iterator[None]:
+    """Within: the libraries' log lines and warnings reach stderr only with ``debug`` (then
+    their INFO lines too). Their log records stop at a silent handler, and warnings are ignored
+    but those rigdaq issues itself (module ``rigdaq``), save RuntimeWarning, which numpy
+    attributes to rigdaq's line that called it; all is as before on leaving."""
+    loggers = [logging.getLogger(name) for name in LIBRARY_LOGGERS]
+    saved = [(log.handlers[:], log.propagate, log.level) for log in loggers]
+    silent = logging.NullHandler()
+    with warnings.catch_warnings():
+        for log in loggers:
+            if debug:
+                log.setLevel(logging.INFO)
+                log.addHandler(logging.StreamHandler())
+                log.propagate = False
+            else:
+                log.addHandler(silent)
+                log.propagate = False
+        if not debug:
+            warnings.simplefilter("ignore")
+            warnings.filterwarnings("default", module=r"rigdaq(\.|$)")
+            warnings.filterwarnings("ignore", category=RuntimeWarning)
+        try:
+            yield
+        finally:
+            for log, (handlers, propagate, level) in zip(loggers, saved, strict=True):
+                log.handlers[:] = handlers
+                log.propagate = propagate
+                log.setLevel(level)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     from rigdaq._startup import skip_can_mf4
 
@@ -68,6 +108,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
+    with quiet_libraries(args.debug):
+        return _run(args)
+
+
+def _run(args: argparse.Namespace) -> int:
     try:
         return int(args.func(args))
     except RigdaqError as exc:

@@ -105,7 +105,7 @@ class CanopenMaster:
 
     def _configure(self, n: CanopenNode) -> None:
         assert self.network is not None
-        node = canopen.RemoteNode(n.node_id, str(n.eds))
+        node = canopen.RemoteNode(n.node_id, n.object_dictionary())
         node.sdo.RESPONSE_TIMEOUT = SDO_TIMEOUT
         self.network.add_node(node)
         self.nodes[n.name] = node

@@ -14,6 +14,8 @@ message and acquisition, alignment and recording do not change.
 from __future__ import annotations
 
 import configparser
+import dataclasses
+import io
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,11 +32,15 @@ __all__ = [
     "CanopenNode",
     "PdoEntry",
     "Tpdo",
+    "eds_object_dictionary",
+    "eds_text",
     "pdo_messages",
     "read_eds",
+    "read_eds_text",
     "service_messages",
     "signal_name",
     "tpdos_of",
+    "unique_names",
     "with_pdos",
 ]
 
@@ -45,12 +51,6 @@ SYNC_COB_ID = 0x80
 _SIGNED = {0x02, 0x03, 0x04, 0x10, 0x12, 0x13, 0x14, 0x15}  # INTEGER8..64
 _UNSIGNED = {0x01, 0x05, 0x06, 0x07, 0x16, 0x18, 0x19, 0x1A, 0x1B}  # BOOLEAN, UNSIGNED8..64
 _FLOAT = {0x08: 32, 0x11: 64}  # REAL32, REAL64
-
-
-def signal_name(od_name: str) -> str:
-    """The signal name of an object dictionary entry: its name with every run of characters
-    other than letters, digits and ``_`` made one ``_`` (``AI Input PV 1`` -> ``AI_Input_PV_1``)."""
-    return re.sub(r"\W+", "_", od_name).strip("_")
 
 
 @dataclass(frozen=True)
@@ -94,9 +94,34 @@ class Tpdo:
         return f"TPDO{self.number} 0x{self.cob_id:03X} type {self.trans_type} [{mapped}]"
 
 
+def signal_name(od_name: str) -> str:
+    """The signal name of an object dictionary entry: its name with every run of characters
+    other than letters, digits and ``_`` made one ``_`` (``AI Input PV 1`` -> ``AI_Input_PV_1``)."""
+    return re.sub(r"\W+", "_", od_name).strip("_")
+
+
+def unique_names(tpdos: tuple[Tpdo, ...]) -> tuple[Tpdo, ...]:
+    """The TPDOs of one node with each mapped object named uniquely in the node: its
+    :func:`signal_name` where no other object mapped in the node's TPDOs has that name, else
+    that name with its index and subindex (``Input_6000sub1``, ``Input_6000sub2``: CiA 401
+    arrays name every sub alike); an object mapped twice keeps one name."""
+    objects: dict[str, set[tuple[int, int]]] = {}
+    for e in (e for t in tpdos for e in t.entries):
+        objects.setdefault(e.name, set()).add((e.index, e.subindex))
+
+    def named(e: PdoEntry) -> PdoEntry:
+        if len(objects[e.name]) == 1 and e.name:
+            return e
+        base = f"{e.name}_" if e.name else "object_"
+        return dataclasses.replace(e, name=f"{base}{e.index:04X}sub{e.subindex}")
+
+    return tuple(dataclasses.replace(t, entries=tuple(map(named, t.entries))) for t in tpdos)
+
+
 def tpdos_of(pdo: object) -> tuple[Tpdo, ...]:
     """The mapping held by a canopen ``TPDO`` object after its ``read()`` (from the node by
-    SDO, or ``from_od=True`` from the object dictionary)."""
+    SDO, or ``from_od=True`` from the object dictionary), its objects named by
+    :func:`unique_names`."""
     out = []
     for number, m in sorted(pdo.map.items()):  # type: ignore[attr-defined]
         entries = tuple(
@@ -114,45 +139,262 @@ def tpdos_of(pdo: object) -> tuple[Tpdo, ...]:
         out.append(
             Tpdo(number, int(m.cob_id or 0), bool(m.enabled), int(m.trans_type or 0), entries)
         )
-    return tuple(out)
+    return unique_names(tuple(out))
 
 
 def od_value(od: Any, index: int, sub: int | None = None) -> int | None:
     """The value an EDS/DCF gives object ``index`` (sub ``sub``): its ``ParameterValue``,
-    else its ``DefaultValue``; None where the file gives neither or lacks the object."""
+    else its ``DefaultValue``; None where the file gives neither (nor an integer) or lacks the
+    object."""
     var = od.get(index)
     if sub is not None:
         var = var.get(sub) if var is not None and hasattr(var, "subindices") else None
     if var is None or not hasattr(var, "default"):
         return None
     value = var.value if var.value is not None else var.default
-    return None if value is None else int(value)
+    return int(value) if isinstance(value, int) else None
+
+
+#: The encodings an EDS/DCF is read in, in order (CiA 306 names none; Windows tools write
+#: cp1252): the first that decodes its bytes. Latin-1 decodes any byte.
+EDS_ENCODINGS = ("utf-8", "cp1252", "latin-1")
+
+#: Keys canopen's EDS reader parses as integers (``int(text, 0)``: decimal without leading
+#: zeros, or ``0x`` hexadecimal), by section: ``objects`` stands for every object section.
+_INTEGER_KEYS = {
+    "DeviceInfo": (
+        "VendorNumber",
+        "ProductNumber",
+        "RevisionNumber",
+        "SimpleBootUpMaster",
+        "SimpleBootUpSlave",
+        "Granularity",
+        "DynamicChannelsSupported",
+        "GroupMessaging",
+        "NrOfRXPDO",
+        "NrOfTXPDO",
+        "LSS_Supported",
+        *(f"BaudRate_{r}" for r in (10, 20, 50, 125, 250, 500, 800, 1000)),
+    ),
+    "Comments": ("Lines",),
+    "objects": ("ObjectType", "DataType", "PDOMapping", "SubNumber", "CompactSubObj"),
+}
+_OBJECT = re.compile(r"^([0-9A-Fa-f]{4})(?:[Ss]ub([0-9A-Fa-f]+))?$")
+_INTEGER = "an integer (decimal without leading zeros, or 0x hexadecimal), as canopen reads it"
+
+
+def eds_text(eds: Path) -> tuple[str, str]:
+    """The text of EDS/DCF file ``eds``, read once, and the encoding it was read in: the first
+    of :data:`EDS_ENCODINGS` that decodes its bytes (a UTF-8 byte order mark dropped);
+    ConfigError naming the file where it cannot be read."""
+    try:
+        data = eds.read_bytes()
+    except OSError as exc:
+        raise ConfigError(eds, "", exc.strerror or str(exc), "a readable EDS file") from exc
+    for encoding in EDS_ENCODINGS:
+        try:
+            return data.decode(encoding).removeprefix("\ufeff"), encoding
+        except UnicodeDecodeError:
+            continue
+    raise AssertionError("Latin-1 decodes any byte")  # pragma: no cover
+
+
+def _sections(eds: Path, text: str) -> configparser.RawConfigParser:
+    """``text`` parsed as canopen's EDS reader parses it; ConfigError naming the file, line,
+    section and key where it is no INI file canopen reads, or lacks or misspells what canopen
+    needs (CiA 306: ``[DeviceInfo]``, ``[Comments]`` ``Line1..LineN``, integer keys)."""
+    sections = configparser.RawConfigParser(inline_comment_prefixes=(";",))
+    sections.optionxform = str  # type: ignore[assignment,method-assign]  # canopen's: keys keep case
+    try:
+        sections.read_string(text, source=eds.name)
+    except configparser.MissingSectionHeaderError as exc:
+        raise ConfigError(
+            eds, f"line {exc.lineno}", exc.line.strip(), "a [SECTION] line before any key (CiA 306)"
+        ) from None
+    except configparser.ParsingError as exc:
+        line, got = exc.errors[0]
+        raise ConfigError(eds, f"line {line}", got, "a KEY=VALUE line (CiA 306)") from None
+    except (configparser.DuplicateSectionError, configparser.DuplicateOptionError) as exc:
+        option = getattr(exc, "option", None)
+        raise ConfigError(
+            eds,
+            f"line {exc.lineno}",
+            f"[{exc.section}]" + (f" {option}" if option else "") + " again",
+            "each section, and each key of a section, once (CiA 306)",
+        ) from None
+    except configparser.Error as exc:  # pragma: no cover - no other error of a read
+        raise ConfigError(eds, "", str(exc), "an EDS file (CiA 306)") from None
+    if not sections.has_section("DeviceInfo"):
+        raise ConfigError(
+            eds, "[DeviceInfo]", "missing", "an EDS file with its [DeviceInfo] (CiA 306)"
+        )
+    for section in sections.sections():
+        match = _OBJECT.match(section)
+        keys = _INTEGER_KEYS.get("objects" if match else section, ())
+        for key in (k for k in keys if sections.has_option(section, k)):
+            value = sections.get(section, key)
+            try:
+                int(value, 0)
+            except ValueError:
+                raise ConfigError(eds, f"[{section}] {key}", value, _INTEGER) from None
+        if match and match[2] is not None and not sections.has_section(match[1]):
+            has = [s for s in sections.sections() if s.lower() == match[1].lower()]
+            raise ConfigError(
+                eds,
+                f"[{section}]",
+                f"no [{match[1]}]" + (f" (the file has [{has[0]}])" if has else ""),
+                f"a sub-entry of an object [{match[1]}] the file describes",
+            )
+    if sections.has_option("Comments", "Lines"):
+        lines = int(sections.get("Comments", "Lines"), 0)
+        for n in range(1, lines + 1):
+            if not sections.has_option("Comments", f"Line{n}"):
+                has = [k for k in sections.options("Comments") if k.lower() == f"line{n}"]
+                raise ConfigError(
+                    eds,
+                    f"[Comments] Line{n}",
+                    "missing" + (f" (the file has {has[0]})" if has else ""),
+                    f"Line1..Line{lines} as its Lines={lines} says (canopen reads keys as "
+                    "written, case and all)",
+                )
+    return sections
+
+
+def _library_error(eds: Path, exc: Exception) -> ConfigError:
+    """What canopen's error reading ``eds`` means: the section and key it missed where it
+    says, else its own words and what rigdaq expected."""
+    if isinstance(exc, configparser.NoOptionError):
+        return ConfigError(
+            eds, f"[{exc.section}] {exc.option}", "missing", "the key (CiA 306, case as written)"
+        )
+    if isinstance(exc, configparser.NoSectionError):
+        return ConfigError(eds, f"[{exc.section}]", "missing", "the section (CiA 306)")
+    return ConfigError(
+        eds,
+        "",
+        f"{type(exc).__name__}: {exc}",
+        "an EDS/DCF file canopen's reader accepts (CiA 306)",
+    )
+
+
+def _value(od: Any, index: int, sub: int, what: str, eds: Path, compact: set[int]) -> int:
+    """Object ``index`` sub ``sub`` as :func:`od_value` reads it; ConfigError naming the
+    file's section where it has none (``what``: what the value is; ``compact``: the objects
+    the file gives as ``CompactSubObj``)."""
+    value = od_value(od, index, sub)
+    if value is None:
+        raise ConfigError(
+            eds,
+            f"[{index:04X}sub{sub:X}]",
+            "no integer DefaultValue or ParameterValue",
+            f"{what}: a [{index:04X}sub{sub:X}] section with its DefaultValue"
+            + (" (canopen reads no CompactSubObj values)" if index in compact else ""),
+        )
+    return value
+
+
+def _mapped(od: Any, index: int, sub: int) -> Any:
+    """The object ``index`` sub ``sub`` of ``od`` as canopen maps it; None where it has none."""
+    obj = od.get(index)
+    if obj is not None and hasattr(obj, "subindices"):
+        try:
+            obj = obj[sub]
+        except KeyError:
+            return None
+    return obj
+
+
+def _check_mapping(eds: Path, od: Any, compact: set[int]) -> None:
+    """The TPDO parameters of ``od`` complete, as canopen's ``read(from_od=True)`` needs them
+    (a COB-ID, transmission type and count of mapped objects, each mapped object's entry) and
+    each enabled TPDO mapping objects the file describes, at most 64 bits, each object once:
+    ConfigError naming the file and section, where canopen would fail or leave objects out
+    (the frame's other objects then decoded from the wrong bits)."""
+    for n in range(512):
+        com, mapping = 0x1800 + n, 0x1A00 + n
+        if com not in od:
+            continue
+        tpdo = f"TPDO{n + 1}"
+        if mapping not in od:
+            raise ConfigError(
+                eds, f"[{mapping:04X}]", "missing", f"the mapping of {tpdo}, as [{com:04X}] says"
+            )
+        cob_id = _value(od, com, 1, f"the COB-ID of {tpdo}", eds, compact)
+        _value(od, com, 2, f"the transmission type of {tpdo}", eds, compact)
+        count = _value(od, mapping, 0, f"the number of objects {tpdo} maps", eds, compact)
+        bits, seen = 0, set()
+        for sub in range(1, count + 1):
+            value = _value(od, mapping, sub, f"object {sub} that {tpdo} maps", eds, compact)
+            index, subindex, size = value >> 16, (value >> 8) & 0xFF, value & 0x7F
+            if cob_id & 0x80000000 or not (index and size):
+                continue  # a disabled TPDO; an empty entry canopen skips
+            key = f"[{mapping:04X}sub{sub:X}]"
+            if _mapped(od, index, subindex) is None:
+                raise ConfigError(
+                    eds,
+                    key,
+                    f"0x{value:08X}, object 0x{index:04X}sub{subindex}",
+                    f"an object the file describes, mapped by enabled {tpdo}",
+                )
+            if (index, subindex) in seen:
+                raise ConfigError(
+                    eds, key, f"0x{value:08X}", f"each object once in {tpdo}, which maps it twice"
+                )
+            seen.add((index, subindex))
+            bits += size
+        if bits > 64:
+            raise ConfigError(
+                eds,
+                f"[{mapping:04X}]",
+                f"{bits} bits mapped",
+                f"at most 64 bits in {tpdo} (8 data bytes of a CAN frame)",
+            )
+
+
+def eds_object_dictionary(text: str, eds: Path, node_id: int) -> Any:
+    """canopen's object dictionary of EDS/DCF text ``text`` (of file ``eds``, as
+    :func:`eds_text` read it) for node ``node_id``, its TPDO parameters checked
+    (:func:`_check_mapping`); ConfigError naming the file and, where it can, the section and key
+    rigdaq expected, where canopen cannot read it."""
+    import canopen
+
+    sections = _sections(eds, text)
+    compact = {
+        int(m[1], 16)
+        for m in map(_OBJECT.match, sections.sections())
+        if m and m[2] is None and sections.has_option(m[0], "CompactSubObj")
+    }
+    source = io.StringIO(text)
+    source.name = "od.eds"  # canopen picks its EDS/DCF reader by the name
+    try:
+        od = canopen.import_od(source, node_id)
+    except Exception as exc:  # whatever canopen raises of a file it cannot read
+        raise _library_error(eds, exc) from exc
+    _check_mapping(eds, od, compact)
+    return od
 
 
 def read_eds(eds: Path, node_id: int) -> tuple[tuple[Tpdo, ...], int, Any]:
     """The TPDO mapping an EDS (or DCF: its ``ParameterValue`` where given) describes for node
-    ``node_id``, its SYNC COB-ID (0x1005, 0x80 where absent) and its object dictionary;
-    ConfigError naming the file where canopen cannot read it."""
+    ``node_id``, its SYNC COB-ID (0x1005, 0x80 where absent) and its object dictionary, the file
+    read once (:func:`eds_text`, :func:`eds_object_dictionary`); ConfigError naming the file where
+    it cannot be read."""
+    return read_eds_text(eds, eds_text(eds)[0], node_id)
+
+
+def read_eds_text(eds: Path, text: str, node_id: int) -> tuple[tuple[Tpdo, ...], int, Any]:
+    """:func:`read_eds` of the text ``text`` of file ``eds``."""
     import canopen
 
+    od = eds_object_dictionary(text, eds, node_id)
+    node = canopen.Network().add_node(node_id, od)
     try:
-        sections = configparser.RawConfigParser(strict=False)
-        sections.read(eds, encoding="latin-1")
-    except (OSError, configparser.Error) as exc:
-        raise ConfigError(eds, "", f"{type(exc).__name__}: {exc}", "a readable EDS file") from exc
-    if not sections.has_section("DeviceInfo"):
-        raise ConfigError(
-            eds, "DeviceInfo", "missing", "an EDS file with its [DeviceInfo] (CiA 306)"
-        )
-    try:
-        network = canopen.Network()
-        node = network.add_node(node_id, str(eds))
         node.tpdo.read(from_od=True)
-    except (OSError, ValueError, KeyError, TypeError, configparser.Error) as exc:
-        raise ConfigError(eds, "", f"{type(exc).__name__}: {exc}", "a readable EDS file") from exc
-    value = od_value(node.object_dictionary, 0x1005)
+    except Exception as exc:  # canopen's PDO reader, past _check_mapping's checks
+        raise _library_error(eds, exc) from exc
+    value = od_value(od, 0x1005)
     sync = value & 0x7FF if value is not None else SYNC_COB_ID
-    return tpdos_of(node.tpdo), sync, node.object_dictionary
+    return tpdos_of(node.tpdo), sync, od
 
 
 def _signal(entry: PdoEntry, start: int, where: str) -> cantools.database.can.Signal:
@@ -266,6 +508,25 @@ class CanopenNode:
     heartbeat: float = 0.1
     heartbeat_timeout: float = 1.0
     sync_cob_id: int = SYNC_COB_ID
+    #: the EDS's text and encoding (:func:`eds_text`) as read when the rig was loaded, by path
+    eds_read: tuple[Path, str, str] | None = dataclasses.field(
+        default=None, repr=False, compare=False
+    )
+
+    def _text(self) -> tuple[str, str]:
+        if self.eds_read is not None and self.eds_read[0] == self.eds:
+            return self.eds_read[1:]
+        return eds_text(self.eds)
+
+    @property
+    def eds_encoding(self) -> str:
+        """The encoding the EDS was read in (:data:`EDS_ENCODINGS`)."""
+        return self._text()[1]
+
+    def object_dictionary(self) -> Any:
+        """A new canopen object dictionary of the node's EDS, from the text read when the rig
+        was loaded (where ``eds`` is still that file; else the file is read)."""
+        return eds_object_dictionary(self._text()[0], self.eds, self.node_id)
 
     def message(self, number: int) -> str:
         """The message name of TPDO ``number``."""

@@ -64,7 +64,9 @@ def summary(rig: Rig) -> str:
             f"frames/s, worst case {100 * load.load:.1f} % (limit {100 * MAX_LOAD:.0f} %)"
         )
         lines += [
-            f"  CANopen node {n.name}: id {n.node_id}, EDS {n.eds.name}, mapping {n.mapping}, "
+            f"  CANopen node {n.name}: id {n.node_id}, EDS {n.eds.name}"
+            + ("" if n.eds_encoding == "utf-8" else f" (read as {n.eds_encoding}, not UTF-8)")
+            + f", mapping {n.mapping}, "
             f"heartbeat {n.heartbeat * 1e3:g} ms (lost after {n.heartbeat_timeout:g} s); "
             + "; ".join(t.describe() for t in n.tpdos)
             for n in b.canopen

@@ -32,9 +32,10 @@ from rigdaq.bus.dbc import load_dbc
 from rigdaq.bus.pdo import (
     CanopenNode,
     Tpdo,
+    eds_text,
     od_value,
     pdo_messages,
-    read_eds,
+    read_eds_text,
     service_messages,
     with_pdos,
 )
@@ -58,7 +59,8 @@ def _node(n: Node, name: str, base: Path) -> CanopenNode:
     eds = n.existing_file("eds", base, "EDS file")
     if eds is None:
         raise n.error("eds", "an EDS file describing the node")
-    tpdos, sync, od = read_eds(eds, node_id)
+    text, encoding = eds_text(eds)
+    tpdos, sync, od = read_eds_text(eds, text, node_id)
     _check_eds_scaling(eds, od, tpdos)
     heartbeat = n.quantity("heartbeat", "time", default=0.1, positive=True)
     timeout = n.quantity("heartbeat_timeout", "time", default=max(1.0, 3 * heartbeat))
@@ -73,6 +75,7 @@ def _node(n: Node, name: str, base: Path) -> CanopenNode:
         heartbeat=heartbeat,
         heartbeat_timeout=timeout,
         sync_cob_id=sync,
+        eds_read=(eds, text, encoding),
     )
 
 
@@ -107,6 +110,24 @@ def _check_eds_scaling(eds: Path, od: Any, tpdos: tuple[Tpdo, ...]) -> None:
             ) from None
 
 
+def _node_messages(bus: str, nodes: list[CanopenNode]) -> list[Any]:
+    """The TPDO and service messages of ``nodes``; ConfigError naming the EDS where two of
+    them share a COB-ID (a decoder would keep one and decode the other's frames as it)."""
+    out: list[Any] = []
+    for n in nodes:
+        for m in (*pdo_messages(n.name, n.tpdos, str(n.eds)), *service_messages(n.name, n.node_id)):
+            other = next((o for o in out if o.frame_id == m.frame_id), None)
+            if other is not None:
+                raise ConfigError(
+                    n.eds,
+                    f"node {n.name}",
+                    f"{m.name} COB-ID 0x{m.frame_id:03X}",
+                    f"a COB-ID no other message of bus {bus} has ({other.name} has it)",
+                )
+            out.append(m)
+    return out
+
+
 def canopen_bus(
     b: Node, base: Path, dbc: Path
 ) -> tuple[tuple[CanopenNode, ...], BlockDecoder | None, list[tuple[str, str]]]:
@@ -134,11 +155,7 @@ def canopen_bus(
         nodes.append(node)
     if not nodes:
         raise co.error("nodes", "at least one CANopen node")
-    messages = [
-        m
-        for n in nodes
-        for m in (*pdo_messages(n.name, n.tpdos, str(n.eds)), *service_messages(n.name, n.node_id))
-    ]
+    messages = _node_messages(b.path.rsplit(".", 1)[-1], nodes)
     db, sync = with_pdos(load_dbc(dbc), messages, nodes[0].sync_cob_id)
     syncs = [
         (n.message(t.number), sync)
@@ -169,7 +186,10 @@ def canopen_channels(
         if not found:
             names = ", ".join(e.name for _, e in mapped) or "none"
             raise ConfigError(
-                file, key, c.signal, f"an object mapped in a TPDO of node {node.name} ({names})"
+                file,
+                key,
+                c.signal,
+                f"an object mapped in a TPDO of node {node.name} in {node.eds} ({names})",
             )
         tpdo = found[0]
         if tpdo.trans_type != 1:

@@ -55,7 +55,7 @@ class SimulatedNode:
 
     def __init__(self, spec: CanopenNode, bus: can.BusABC) -> None:
         self.spec = spec
-        self.local = canopen.LocalNode(spec.node_id, str(spec.eds))
+        self.local = canopen.LocalNode(spec.node_id, spec.object_dictionary())
         ids = [0x000, 0x600 + spec.node_id, spec.sync_cob_id]
         bus.set_filters([CanFilter(can_id=i, can_mask=0x7FF, extended=False) for i in ids])
         self.bus = bus
