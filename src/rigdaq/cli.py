@@ -81,7 +81,9 @@ def quiet_libraries(debug: bool) -> Iterator[None]:
         for log in loggers:
             if debug:
                 log.setLevel(logging.INFO)
-                log.addHandler(logging.StreamHandler())
+                shown = logging.StreamHandler()
+                shown.setFormatter(logging.Formatter("%(name)s: %(levelname)s: %(message)s"))
+                log.addHandler(shown)
                 log.propagate = False
             else:
                 log.addHandler(silent)

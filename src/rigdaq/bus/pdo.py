@@ -159,28 +159,37 @@ def od_value(od: Any, index: int, sub: int | None = None) -> int | None:
 #: cp1252): the first that decodes its bytes. Latin-1 decodes any byte.
 EDS_ENCODINGS = ("utf-8", "cp1252", "latin-1")
 
-#: Keys canopen's EDS reader parses as integers (``int(text, 0)``: decimal without leading
-#: zeros, or ``0x`` hexadecimal), by section: ``objects`` stands for every object section.
+#: Keys canopen's EDS reader parses as integers, by section (``objects``: every object
+#: section): the base it reads them in (0: decimal without leading zeros, or ``0x`` hex).
 _INTEGER_KEYS = {
     "DeviceInfo": (
-        "VendorNumber",
-        "ProductNumber",
-        "RevisionNumber",
-        "SimpleBootUpMaster",
-        "SimpleBootUpSlave",
-        "Granularity",
-        "DynamicChannelsSupported",
-        "GroupMessaging",
-        "NrOfRXPDO",
-        "NrOfTXPDO",
-        "LSS_Supported",
-        *(f"BaudRate_{r}" for r in (10, 20, 50, 125, 250, 500, 800, 1000)),
+        0,
+        (
+            "VendorNumber",
+            "ProductNumber",
+            "RevisionNumber",
+            "SimpleBootUpMaster",
+            "SimpleBootUpSlave",
+            "Granularity",
+            "DynamicChannelsSupported",
+            "GroupMessaging",
+            "NrOfRXPDO",
+            "NrOfTXPDO",
+            "LSS_Supported",
+            *(f"BaudRate_{r}" for r in (10, 20, 50, 125, 250, 500, 800, 1000)),
+        ),
     ),
-    "Comments": ("Lines",),
-    "objects": ("ObjectType", "DataType", "PDOMapping", "SubNumber", "CompactSubObj"),
+    "Comments": (0, ("Lines",)),
+    "DummyUsage": (10, tuple(f"Dummy{i:04d}" for i in range(1, 8))),
+    "objects": (0, ("ObjectType", "DataType", "PDOMapping", "SubNumber", "CompactSubObj")),
 }
+#: the object types whose sub-entries canopen reads: DOMAIN, VAR, ARRAY, RECORD
+_OBJECT_TYPES = (0x2, 0x7, 0x8, 0x9)
 _OBJECT = re.compile(r"^([0-9A-Fa-f]{4})(?:[Ss]ub([0-9A-Fa-f]+))?$")
-_INTEGER = "an integer (decimal without leading zeros, or 0x hexadecimal), as canopen reads it"
+_INTEGER = {
+    0: "an integer (decimal without leading zeros, or 0x hexadecimal), as canopen reads it",
+    10: "a decimal integer, as canopen reads it",
+}
 
 
 def eds_text(eds: Path) -> tuple[str, str]:
@@ -228,22 +237,30 @@ def _sections(eds: Path, text: str) -> configparser.RawConfigParser:
         raise ConfigError(
             eds, "[DeviceInfo]", "missing", "an EDS file with its [DeviceInfo] (CiA 306)"
         )
+    kinds: dict[int, int] = {}  # the object type of each object given so far
     for section in sections.sections():
         match = _OBJECT.match(section)
-        keys = _INTEGER_KEYS.get("objects" if match else section, ())
+        base, keys = _INTEGER_KEYS.get("objects" if match else section, (0, ()))
         for key in (k for k in keys if sections.has_option(section, k)):
             value = sections.get(section, key)
             try:
-                int(value, 0)
+                int(value, base)
             except ValueError:
-                raise ConfigError(eds, f"[{section}] {key}", value, _INTEGER) from None
-        if match and match[2] is not None and not sections.has_section(match[1]):
-            has = [s for s in sections.sections() if s.lower() == match[1].lower()]
+                raise ConfigError(eds, f"[{section}] {key}", value, _INTEGER[base]) from None
+        if match is None:
+            continue
+        index = int(match[1], 16)
+        if match[2] is None:
+            kinds[index] = int(sections.get(section, "ObjectType", fallback="7"), 0)
+        elif kinds.get(index) not in _OBJECT_TYPES:
             raise ConfigError(
                 eds,
                 f"[{section}]",
-                f"no [{match[1]}]" + (f" (the file has [{has[0]}])" if has else ""),
-                f"a sub-entry of an object [{match[1]}] the file describes",
+                f"[{match[1]}] not given before it"
+                if index not in kinds
+                else f"[{match[1]}] ObjectType=0x{kinds[index]:X}",
+                f"a sub-entry of an object given before it, of ObjectType "
+                f"{', '.join(f'0x{t:X}' for t in _OBJECT_TYPES)} (canopen reads no other)",
             )
     if sections.has_option("Comments", "Lines"):
         lines = int(sections.get("Comments", "Lines"), 0)
@@ -304,21 +321,31 @@ def _mapped(od: Any, index: int, sub: int) -> Any:
     return obj
 
 
+#: (communication, mapping) parameter objects of PDO 1: RPDOs, TPDOs (CiA 301)
+_PDO_OBJECTS = ((0x1400, 0x1600), (0x1800, 0x1A00))
+
+
 def _check_mapping(eds: Path, od: Any, compact: set[int]) -> None:
     """The TPDO parameters of ``od`` complete, as canopen's ``read(from_od=True)`` needs them
-    (a COB-ID, transmission type and count of mapped objects, each mapped object's entry) and
+    (a COB-ID, transmission type and count of mapped objects, each mapped object's entry; the
+    mapping object of each RPDO and TPDO canopen's node looks for) and
     each enabled TPDO mapping objects the file describes, at most 64 bits, each object once:
     ConfigError naming the file and section, where canopen would fail or leave objects out
     (the frame's other objects then decoded from the wrong bits)."""
+    for n, (com, mapping) in ((n, p) for n in range(512) for p in _PDO_OBJECTS):
+        pdo = f"{'T' if com >= 0x1800 else 'R'}PDO{n + 1}"
+        if com + n in od and mapping + n not in od:
+            raise ConfigError(
+                eds,
+                f"[{mapping + n:04X}]",
+                "missing",
+                f"the mapping of {pdo}, whose communication parameters [{com + n:04X}] it gives",
+            )
     for n in range(512):
         com, mapping = 0x1800 + n, 0x1A00 + n
         if com not in od:
             continue
         tpdo = f"TPDO{n + 1}"
-        if mapping not in od:
-            raise ConfigError(
-                eds, f"[{mapping:04X}]", "missing", f"the mapping of {tpdo}, as [{com:04X}] says"
-            )
         cob_id = _value(od, com, 1, f"the COB-ID of {tpdo}", eds, compact)
         _value(od, com, 2, f"the transmission type of {tpdo}", eds, compact)
         count = _value(od, mapping, 0, f"the number of objects {tpdo} maps", eds, compact)
@@ -387,8 +414,8 @@ def read_eds_text(eds: Path, text: str, node_id: int) -> tuple[tuple[Tpdo, ...],
     import canopen
 
     od = eds_object_dictionary(text, eds, node_id)
-    node = canopen.Network().add_node(node_id, od)
     try:
+        node = canopen.Network().add_node(node_id, od)
         node.tpdo.read(from_od=True)
     except Exception as exc:  # canopen's PDO reader, past _check_mapping's checks
         raise _library_error(eds, exc) from exc
