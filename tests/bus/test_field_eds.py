@@ -322,3 +322,21 @@ def test_an_eds_refusal_names_the_file_section_and_key(tmp_path, replace, key, e
     text = str(err.value)
     assert text.startswith(f"{eds}: ") and key in text and expected in text, text
     assert "\n" not in text
+
+
+def test_a_run_records_the_latin1_eds_it_loaded_and_rebuilds_the_rig_from_it(tmp_path) -> None:
+    from rigdaq.record.metadata import rebuild_rig, run_metadata
+
+    sys.path.insert(0, str(ROOT / "tests"))
+    from canopen_rig import write_rig
+
+    eds = tmp_path / "amp404.eds"
+    eds.write_bytes(EDS.read_text().replace("[FileInfo]", MICRO, 1).encode("latin-1"))
+    rig = write_rig(tmp_path, **{f"eds: {ROOT}/rigs/amp404.eds": f"eds: {eds}"})
+    meta = run_metadata(rig)
+    assert "1 µV/V" in meta["eds/rig/AMP1"]["text"]
+    (tmp_path / "rebuilt").mkdir()
+    again = rebuild_rig(meta, tmp_path / "rebuilt")
+    nodes = {n.name: n for n in again.can.bus("rig").canopen}
+    assert nodes["AMP1"].tpdos == rig.can.bus("rig").canopen[0].tpdos
+    assert nodes["AMP1"].eds_encoding == "utf-8"  # the recording holds the text, as UTF-8

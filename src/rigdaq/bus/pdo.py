@@ -540,7 +540,9 @@ class CanopenNode:
         default=None, repr=False, compare=False
     )
 
-    def _text(self) -> tuple[str, str]:
+    def text(self) -> tuple[str, str]:
+        """The EDS's text and encoding as read when the rig was loaded (where ``eds`` is still
+        that file; else the file read now): what canopen parses and a recording carries."""
         if self.eds_read is not None and self.eds_read[0] == self.eds:
             return self.eds_read[1:]
         return eds_text(self.eds)
@@ -548,12 +550,12 @@ class CanopenNode:
     @property
     def eds_encoding(self) -> str:
         """The encoding the EDS was read in (:data:`EDS_ENCODINGS`)."""
-        return self._text()[1]
+        return self.text()[1]
 
     def object_dictionary(self) -> Any:
         """A new canopen object dictionary of the node's EDS, from the text read when the rig
         was loaded (where ``eds`` is still that file; else the file is read)."""
-        return eds_object_dictionary(self._text()[0], self.eds, self.node_id)
+        return eds_object_dictionary(self.text()[0], self.eds, self.node_id)
 
     def message(self, number: int) -> str:
         """The message name of TPDO ``number``."""

@@ -89,7 +89,12 @@ def run_metadata(
     for b in rig.can.buses:
         out[f"dbc/{b.name}"] = _file_record(b.dbc)
         for node in b.canopen:
-            out[f"eds/{b.name}/{node.name}"] = _file_record(node.eds)
+            text = node.text()[0]  # the text the node was loaded from, in any encoding
+            out[f"eds/{b.name}/{node.name}"] = {
+                "path": str(node.eds),
+                "sha256": sha256_text(text),
+                "text": text,
+            }
     for cell, cal in sorted(rig.calibrations.items()):
         out[f"calibration/{cell}"] = {**_file_record(cal.path, "yaml"), "sha256": cal.sha256}
     for lc in rig.loadcells:
