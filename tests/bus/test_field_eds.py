@@ -260,6 +260,29 @@ def test_field_sample_eds_is_one_line_of_stderr(tmp_path) -> None:
     assert proc.returncode == 2 and len(proc.stderr.splitlines()) == 1, proc.stderr
 
 
+def test_fit_of_an_empty_import_is_one_line_without_numpys_warnings(tmp_path) -> None:
+    log = tmp_path / "empty.log"  # two frames of no rig message: a run of no samples
+    log.write_text("(1.000000) vcan0 123#00\n(1.001000) vcan0 124#00\n")
+    rigdaq = [sys.executable, "-m", "rigdaq"]
+    rig = ROOT / "rigs" / "multileaf-spring-only.yaml"
+    out = tmp_path / "rec"
+    subprocess.run(
+        [*rigdaq, "import", str(log), "--rig", str(rig), "--out", str(out)],
+        check=True,
+        capture_output=True,
+        timeout=120,
+    )
+    (run,) = out.iterdir()
+    proc = subprocess.run(
+        [*rigdaq, "fit", str(run), "--out", str(tmp_path / "fit")],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
+    assert "no signal steps" in proc.stderr and "RuntimeWarning" not in proc.stderr
+
+
 def test_libraries_lines_and_warnings_show_only_with_debug_rigdaqs_own_always(capsys) -> None:
     own = compile("import warnings; warnings.warn('rigdaq says')", "rigdaq/x.py", "exec")
     loggers = [logging.getLogger(name) for name in cli.LIBRARY_LOGGERS]
