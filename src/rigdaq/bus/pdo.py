@@ -195,11 +195,11 @@ _INTEGER = {
 def eds_text(eds: Path) -> tuple[str, str]:
     """The text of EDS/DCF file ``eds``, read once, and the encoding it was read in: the first
     of :data:`EDS_ENCODINGS` that decodes its bytes (a UTF-8 byte order mark dropped);
-    ConfigError naming the file where it cannot be read."""
-    try:
-        data = eds.read_bytes()
-    except OSError as exc:
-        raise ConfigError(eds, "", exc.strerror or str(exc), "a readable EDS file") from exc
+    ConfigError naming the file where it cannot be read (or is no regular file of at most
+    :data:`~rigdaq.config._reader.MAX_FILE_BYTES`)."""
+    from rigdaq.config._reader import read_bytes  # deferred: rigdaq.config imports this module
+
+    data = read_bytes(eds)
     for encoding in EDS_ENCODINGS:
         try:
             return data.decode(encoding).removeprefix("\ufeff"), encoding
