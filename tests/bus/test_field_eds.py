@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import logging
 import os
+import random
 import subprocess
 import sys
 import warnings
@@ -27,9 +28,13 @@ ROOT = Path(__file__).resolve().parents[2]
 EDS = ROOT / "rigs" / "amp404.eds"
 FIELD = Path(os.environ.get("RIGDAQ_FIELD_DATA", "/work/shared/data/field")) / "eds"
 FIELD_FILES = sorted(FIELD.glob("*.[ed][dc][sf]")) if FIELD.is_dir() else []
-#: each field file as given, cut at a quarter, half and three quarters, and with 64 bytes
-#: inverted at a quarter, half and three quarters (a copy each)
-DAMAGE = ("whole", "cut 1/4", "cut 1/2", "cut 3/4", "inverted 1/4", "inverted 1/2", "inverted 3/4")
+#: each field file as given, cut at a quarter, half and three quarters, with 64 bytes
+#: inverted at a quarter, half and three quarters, and with 3 bytes at random places (seeds 1-3)
+#: made characters that mean something to an INI reader or a number (a copy each)
+DAMAGE = (
+    *("whole", "cut 1/4", "cut 1/2", "cut 3/4", "inverted 1/4", "inverted 1/2", "inverted 3/4"),
+    *("syntax 1", "syntax 2", "syntax 3"),
+)
 
 
 def damaged(src: Path, how: str, folder: Path) -> Path:
@@ -37,10 +42,14 @@ def damaged(src: Path, how: str, folder: Path) -> Path:
     data = bytearray(src.read_bytes())
     if how != "whole":
         kind, frac = how.split()
-        at = len(data) * int(frac[0]) // int(frac[2])
-        if kind == "cut":
-            data = data[:at]
+        if kind == "syntax":
+            rng = random.Random(f"{src.name} {frac}")
+            for at in rng.sample(range(len(data)), 3):
+                data[at] = rng.choice(b"0123456789abcdefxX=[];\n\xb5 $+")
+        elif kind == "cut":
+            data = data[: len(data) * int(frac[0]) // int(frac[2])]
         else:
+            at = len(data) * int(frac[0]) // int(frac[2])
             data[at : at + 64] = bytes(b ^ 0xFF for b in data[at : at + 64])
     out = folder / src.name
     out.write_bytes(bytes(data))
