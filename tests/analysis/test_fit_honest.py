@@ -6,12 +6,19 @@ rigdaq.sim.springs), from a purely elastic spring, a drifting one and a noisy on
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.analysis.epls import ElasticNonlinear
+from rigdaq.analysis.epls import MODELS, ElasticNonlinear
 from rigdaq.analysis.fit import FitResult, fit_epls
-from rigdaq.analysis.fit_status import OWNER, fy_plateau, sigmas
+from rigdaq.analysis.fit_status import (
+    LOOP_PARAMETERS,
+    OWNER,
+    UNDETERMINED_FRACTION,
+    fy_plateau,
+    sigmas,
+    undetermined_reasons,
+)
 from rigdaq.sim.springs import BoucWenSpring, StickSlipSpring
 
 from .test_fit import MULTI_LEAF, signal1_like
@@ -128,3 +135,100 @@ def test_sigmas_are_the_ols_standard_errors_of_a_linear_model(seed: int) -> None
     assert np.isfinite(sd[[0, 2, 3]]).all()
     sd, _ = sigmas(jac, r, np.eye(4), np.array([False, True, False, False]))
     assert np.isnan(sd[OWNER[1]]) and np.isfinite(sd[[0, 2, 3]]).all()
+
+
+FORMULATIONS = ("elastic-linear", "smooth", "elastic-nonlinear")
+
+
+def _loop_parameters(model: str) -> set[str]:
+    return {"k", "fy"} if model == "elastic-nonlinear" else {"k"}
+
+
+@pytest.mark.parametrize("noise_seed", [None, 0, 1, 2], ids=["exact", "seed0", "seed1", "seed2"])
+@pytest.mark.parametrize("model", FORMULATIONS)
+def test_elastic_data_leave_the_loop_parameters_undetermined(
+    model: str, noise_seed: int | None
+) -> None:
+    """F = k x, exact or with 50 N noise: every formulation flags k (and fy) undetermined.
+    The issue's case: with noise the fit finds a spurious loop of tens of N/m, k got a finite
+    sigma (2 % to 13000 %) and, in elastic-linear and smooth, no warning at all."""
+    x = signal1_like()
+    f = 1.4e6 * x + (0.0 if noise_seed is None else _noise(x, 50.0, noise_seed))
+    fit = fit_epls(x, f, model=model, bootstrap=10)  # type: ignore[arg-type]
+    assert set(fit.status.undetermined) == _loop_parameters(model)
+    assert "undetermined" in fit.causes
+    text = next(w.message for w in fit.warnings if w.cause == "undetermined")
+    assert text.startswith("the data do not determine k (") and text.endswith(
+        "do not quote it" if model != "elastic-nonlinear" else "do not quote them"
+    )
+    assert fit.params["kUL"] == pytest.approx(1.4e6, rel=1e-3)  # the line itself is measured
+    _no_zero_sigma(fit)
+
+
+@pytest.mark.parametrize("model", FORMULATIONS)
+def test_identifiable_spring_flags_nothing(model: str) -> None:
+    """Data of the formulation itself, every parameter identifiable: none undetermined."""
+    keys = ("k", "kL", "kUL", "fy") if model == "elastic-nonlinear" else ("k", "kL", "kUL")
+    truth = MODELS[model](**{k: getattr(MULTI_LEAF, k) for k in keys})
+    x = signal1_like()
+    fit = fit_epls(x, truth.force(x) + _noise(x, 50.0, 8), model=model, bootstrap=10)  # type: ignore[arg-type]
+    assert fit.status.undetermined == () and fit.warnings == ()
+
+
+@settings(max_examples=12)
+@given(
+    model=st.sampled_from(FORMULATIONS),
+    kL=st.floats(0.8e6, 2.0e6),
+    unloading=st.floats(0.7, 0.9),
+    solid=st.floats(2.0, 4.0),
+    above=st.floats(0.05, 1.0),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_identifiable_parameter_sets_flag_nothing(
+    model: str, kL: float, unloading: float, solid: float, above: float, seed: int
+) -> None:
+    """Over EPLS parameter sets with a loop well above the noise (kUL 70-90 % of kL, k 2-4 x
+    kL, fy above its plateau): no parameter flagged, each sigma well under the fraction."""
+    k, kUL = solid * kL, unloading * kL
+    params = {"k": k, "kL": kL, "kUL": kUL}
+    if model == "elastic-nonlinear":
+        star = fy_plateau(k, kL, kUL)
+        params["fy"] = min(star + 0.05 + above * (0.99 - star - 0.05), 0.99)
+    x = signal1_like()
+    f = MODELS[model](**params).force(x) + _noise(x, 50.0, seed)
+    fit = fit_epls(x, f, model=model, halves=False)  # type: ignore[arg-type]
+    assert fit.status.undetermined == (), fit.warnings
+    for key, sd in fit.uncertainty.items():
+        assert sd < 0.1 * UNDETERMINED_FRACTION * fit.params[key], key
+
+
+@settings(max_examples=12)
+@given(
+    model=st.sampled_from(FORMULATIONS),
+    stiffness=st.floats(0.3e6, 5.0e6),
+    scale=st.floats(0.3, 1.5),
+)
+def test_elastic_parameter_sets_flag_the_loop_parameters(
+    model: str, stiffness: float, scale: float
+) -> None:
+    """F = k x for any stiffness and amplitude: k (and fy) undetermined in every formulation."""
+    x = scale * signal1_like()
+    fit = fit_epls(x, stiffness * x, model=model, halves=False)  # type: ignore[arg-type]
+    assert set(fit.status.undetermined) == _loop_parameters(model)
+
+
+def test_undetermined_reasons_apply_the_fraction_to_either_sigma() -> None:
+    """Above the fraction of the value (Jacobian or bootstrap) is undetermined, below is not;
+    nan (pinned) says nothing; a loop within 2 sigma of 0 takes the loop parameters along."""
+    p = {"k": 4.0e6, "kL": 1.5e6, "kUL": 1.2e6, "fy": 0.8}
+    f = UNDETERMINED_FRACTION
+    jac = {"k": 0.99 * f * 4.0e6, "kL": 1.01 * f * 1.5e6, "kUL": float("nan"), "fy": 0.01}
+    boot = {"k": 0.5 * f * 4.0e6, "kL": 10.0, "kUL": 10.0, "fy": 1.01 * f * 0.8}
+    wide = (3.0e5, 100.0)
+    assert undetermined_reasons(p, [jac, {}], wide) == {"kL": "sigma 50.5 % of its value"}
+    assert set(undetermined_reasons(p, [jac, boot], wide)) == {"kL", "fy"}
+    assert set(undetermined_reasons(p, [{"k": float("inf")}], wide)) == {"k"}
+    loopless = undetermined_reasons(p, [{}], (100.0, 1.01 * f * 100.0))
+    assert set(loopless) == set(LOOP_PARAMETERS) and "no loop" in loopless["k"]
+    assert undetermined_reasons(p, [{}], (100.0, 0.99 * f * 100.0)) == {}
+    assert undetermined_reasons(p, [{}], (0.0, float("nan"))) == {}  # pinned: said by pinned

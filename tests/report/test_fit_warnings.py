@@ -27,3 +27,5 @@ def test_sigma_text_names_undetermined_and_pinned() -> None:
     assert sigma_text(float("inf")) == "inf (undetermined)"
     assert sigma_text(float("nan")) == "nan (pinned)"
     assert sigma_text(12.345) == "12.3"
+    assert sigma_text(12.345, undetermined=True) == "12.3 (undetermined)"
+    assert sigma_text(float("inf"), undetermined=True) == "inf (undetermined)"

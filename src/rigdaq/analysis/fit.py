@@ -48,8 +48,10 @@ class FitResult:
         Convergence, iterations, cost, active bounds, undetermined parameters, the halves' fits.
     warnings : tuple of FitWarning
         Named reasons not to trust the fit (:mod:`rigdaq.analysis.fit_status`); a sigma is
-        ``inf`` for a parameter the data cannot determine and ``nan`` for one held at a bound,
-        never 0.
+        ``inf`` along a direction the data do not constrain and ``nan`` for a parameter held at
+        a bound, never 0. ``status.undetermined`` also holds the parameters whose sigma
+        (Jacobian or bootstrap) is above ``fit_status.UNDETERMINED_FRACTION`` of their value, and
+        k and fy where the loop kL - kUL is not established (their sigma is then as computed).
     """
 
     model: str
@@ -276,11 +278,18 @@ def fit_epls(
     params = _from_theta(sol.x, scale)
     a = _jacobian_map(th0.size, scale)
     active = _at_bound(sol, bounds)
-    sd, undetermined = fs.sigmas(sol.jac, sol.fun, a, active)
+    sd, _ = fs.sigmas(sol.jac, sol.fun, a, active)
     boot = _bootstrap(residual, sol.x, bounds, record, bootstrap, seed, progress)
     r = sol.fun
     rms = float(np.sqrt(np.mean(r**2)))
     keys = list(params)
+    boot_sd: dict[str, float] = {}
+    if boot is not None:
+        spread = np.std(boot @ a.T, axis=0, ddof=1)
+        spread = np.where(np.isfinite(sd), spread, sd)  # undetermined / pinned stay so
+        boot_sd = dict(zip(keys, (float(v) for v in spread), strict=True))
+    jac_sd = dict(zip(keys, (float(v) for v in sd), strict=True))
+    why = fs.undetermined_reasons(params, [jac_sd, boot_sd], _loop(sol, active, boot, scale))
     status = fs.FitStatus(
         converged=bool(sol.status > 0),
         message=str(sol.message),
@@ -289,18 +298,13 @@ def fit_epls(
         starts=starts,
         noise=float(np.hypot(_noise_sigma(fa), params["k"] * _noise_sigma(xa))),
         pinned=tuple(fs.constraint(int(i), float(sol.x[i])) for i in np.flatnonzero(active)),
-        undetermined=tuple(k for k, u in zip(keys, undetermined, strict=True) if u),
+        undetermined=tuple(why),
         halves=_halves(residual, sol.x, bounds, record, a, keys) if halves else {},
     )
-    boot_sd: dict[str, float] = {}
-    if boot is not None:
-        spread = np.std(boot @ a.T, axis=0, ddof=1)
-        spread = np.where(np.isfinite(sd), spread, sd)  # undetermined / pinned stay so
-        boot_sd = dict(zip(keys, (float(v) for v in spread), strict=True))
     return FitResult(
         model=model,
         params=params,
-        uncertainty=dict(zip(keys, (float(v) for v in sd), strict=True)),
+        uncertainty=jac_sd,
         initial=p0,
         rms=rms,
         max_error=float(np.max(np.abs(r))),
@@ -309,8 +313,20 @@ def fit_epls(
         bootstrap=boot_sd,
         bootstrap_rounds=0 if boot is None else boot.shape[0],
         status=status,
-        warnings=_warnings(status, rms, params, float(np.max(np.abs(fa)))),
+        warnings=_warnings(status, rms, float(np.max(np.abs(fa))), why),
     )
+
+
+def _loop(
+    sol: Any, active: NDArray[np.bool_], boot: FloatArray | None, scale: float
+) -> tuple[float, float]:
+    """The loop width kL - kUL (free variable 1) and the larger of its Jacobian and bootstrap
+    sigmas (``nan`` where it is held at its bound)."""
+    sd, _ = fs.sigmas(sol.jac, sol.fun, np.eye(sol.x.size), active)
+    width_sd = float(sd[1]) * scale
+    if boot is not None and np.isfinite(width_sd):
+        width_sd = max(width_sd, float(np.std(boot[:, 1], ddof=1)) * scale)
+    return float(sol.x[1]) * scale, width_sd
 
 
 def _solve(
@@ -388,7 +404,7 @@ def _halves(
 
 
 def _warnings(
-    status: fs.FitStatus, rms: float, params: dict[str, float], peak: float
+    status: fs.FitStatus, rms: float, peak: float, undetermined: dict[str, str]
 ) -> tuple[fs.FitWarning, ...]:
     """The named causes not to trust a fit (:mod:`rigdaq.analysis.fit_status`)."""
     out = []
@@ -429,11 +445,14 @@ def _warnings(
                 "model forbids; its sigma is undefined)",
             )
         )
-    if status.undetermined:
+    if undetermined:
         out.append(
             fs.FitWarning(
                 "undetermined",
-                f"the data do not determine {', '.join(status.undetermined)} (sigma infinite)",
+                "the data do not determine "
+                + ", ".join(f"{key} ({why})" for key, why in undetermined.items())
+                + ": do not quote "
+                + ("it" if len(undetermined) == 1 else "them"),
             )
         )
     return tuple(out)

@@ -13,7 +13,9 @@ and every fit carries warnings with a machine-readable cause:
   than :data:`DRIFT_RELATIVE` (the spring changed during the record, or the model error depends
   on the amplitude);
 - ``pinned``: a constraint of the fit is active (``kL = kUL``, ``k = kL``, a bound on kUL or fy);
-- ``undetermined``: the data do not constrain a parameter (sigma infinite);
+- ``undetermined``: the data do not constrain a parameter: its sigma is infinite, or its sigma
+  (Jacobian or bootstrap) is above :data:`UNDETERMINED_FRACTION` of its value, or it acts only
+  through a hysteresis loop (:data:`LOOP_PARAMETERS`) the data do not establish;
 - ``not-converged``: the optimiser stopped without meeting its tolerances.
 """
 
@@ -28,12 +30,15 @@ __all__ = [
     "DRIFT_PARAMETERS",
     "DRIFT_RELATIVE",
     "DRIFT_SIGMAS",
+    "LOOP_PARAMETERS",
     "MODEL_ERROR_RATIO",
+    "UNDETERMINED_FRACTION",
     "FitStatus",
     "FitWarning",
     "constraint",
     "fy_plateau",
     "sigmas",
+    "undetermined_reasons",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -49,6 +54,16 @@ DRIFT_RELATIVE = 0.01
 """...and the relative difference above which it does: the Jacobian sigma is a lower bound when
 the residuals are correlated (servo lag, transducer noise through k at a reversal), so on the
 virtual rig the halves of one constant spring differ by several of them, though by under 0.5 %."""
+UNDETERMINED_FRACTION = 0.5
+"""A one-sigma (Jacobian or bootstrap) above this fraction of a parameter's value makes it
+``undetermined``: a value known to worse than +-50 % at one sigma has neither its size nor, at
+two sigma, its sign established. The loop width kL - kUL is held to the same rule."""
+LOOP_PARAMETERS = ("k", "fy")
+"""The parameters that act only through the hysteresis loop: the solid beam after a reversal
+(k) and where it yields (fy) bridge the layered lines, kL - kUL apart. Where that width is not
+established (within 2 sigma of 0, :data:`UNDETERMINED_FRACTION`) they are not measured, whatever
+their own sigma says (on elastic data with noise a spurious loop of a few N/m can give k a sigma
+of 2 %)."""
 RANK_RTOL = 1e-6
 """Singular values of the column-scaled Jacobian below this fraction of the largest are null."""
 
@@ -93,7 +108,7 @@ class FitStatus:
     pinned : tuple of str
         Active constraints (:data:`CONSTRAINTS`).
     undetermined : tuple of str
-        Parameters the data do not determine (sigma inf).
+        Parameters the data do not determine (:func:`undetermined_reasons`).
     halves : dict
         (value, sigma, value, sigma) of each parameter fitted to the first and to the second
         half of the record (empty if not made).
@@ -189,3 +204,45 @@ def sigmas(
     pinned_owner = np.zeros(a.shape[0], bool)
     pinned_owner[[OWNER[i] for i in np.flatnonzero(active)]] = True
     return np.where(pinned_owner & ~undetermined, np.nan, sd), undetermined
+
+
+def undetermined_reasons(
+    params: dict[str, float],
+    spreads: list[dict[str, float]],
+    loop: tuple[float, float],
+) -> dict[str, str]:
+    """The parameters the data do not determine, each with the reason (in ``params`` order).
+
+    Parameters
+    ----------
+    params : dict
+        Fitted values.
+    spreads : list of dict
+        One-sigma uncertainties by parameter (the Jacobian's, the bootstrap's where made); a
+        missing key or ``nan`` (pinned) says nothing.
+    loop : (float, float)
+        The loop width kL - kUL [N/m] and its largest one-sigma (``nan`` where it is pinned).
+
+    Returns
+    -------
+    dict
+        ``name -> reason``: ``sigma infinite``; ``sigma P % of its value`` above
+        :data:`UNDETERMINED_FRACTION`; for :data:`LOOP_PARAMETERS`, the loop not established.
+
+    Examples
+    --------
+    >>> undetermined_reasons({"k": 2.0e6, "kL": 1.4e6}, [{"k": 1.4e7, "kL": 30.0}], (1e4, 60.0))
+    {'k': 'sigma 700 % of its value'}
+    """
+    width, width_sd = loop
+    loopless = bool(np.isfinite(width_sd) and width_sd > UNDETERMINED_FRACTION * abs(width))
+    out: dict[str, str] = {}
+    for key, value in params.items():
+        sds = [d[key] for d in spreads if key in d and not np.isnan(d[key])]
+        if any(np.isinf(sd) for sd in sds):
+            out[key] = "sigma infinite"
+        elif sds and max(sds) > UNDETERMINED_FRACTION * abs(value):
+            out[key] = f"sigma {100.0 * max(sds) / abs(value):.3g} % of its value"
+        elif loopless and key in LOOP_PARAMETERS:
+            out[key] = f"no loop: kL - kUL = {width:.3g} +- {width_sd:.3g} N/m"
+    return out

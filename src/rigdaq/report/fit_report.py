@@ -131,13 +131,15 @@ def fit_run(
     return RunFit(data, rows, result, step)
 
 
-def sigma_text(sd: float) -> str:
-    """A one-sigma value as printed: ``inf (undetermined)``, ``nan (pinned)`` or the number."""
+def sigma_text(sd: float, undetermined: bool = False) -> str:
+    """A one-sigma value as printed: ``inf (undetermined)``, ``nan (pinned)`` or the number,
+    marked ``(undetermined)`` where the fit says so of a finite one (too large a sigma, no loop:
+    :func:`rigdaq.analysis.fit_status.undetermined_reasons`)."""
     if np.isinf(sd):
         return "inf (undetermined)"
     if np.isnan(sd):
         return "nan (pinned)"
-    return f"{sd:.3g}"
+    return f"{sd:.3g} (undetermined)" if undetermined else f"{sd:.3g}"
 
 
 def status_lines(r: FitResult) -> list[str]:
@@ -166,12 +168,13 @@ def parameter_rows(f: RunFit) -> list[list[object]]:
     rows: list[list[object]] = []
     for key, value in f.fit.params.items():
         t = truth.get(key)
+        loose = key in f.fit.status.undetermined
         rows.append(
             [
                 f"{key} [{UNITS.get(key, '')}]",
                 f"{value:.6g}",
-                sigma_text(f.fit.uncertainty[key]),
-                sigma_text(f.fit.bootstrap[key]) if key in f.fit.bootstrap else "",
+                sigma_text(f.fit.uncertainty[key], loose),
+                sigma_text(f.fit.bootstrap[key], loose) if key in f.fit.bootstrap else "",
                 f"{f.fit.initial[key]:.6g}",
                 "" if t is None else f"{t:.6g}",
                 _relative(value, t),
