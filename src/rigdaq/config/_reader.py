@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
+import datetime as dt
 import hashlib
 import math
 import os
 import re
 import stat
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -229,6 +231,40 @@ class Node:
             raise self.error(name, "true or false")
         return v
 
+    def parsed_file(
+        self, name: str, base: Path, what: str, parse: Callable[[Path], object]
+    ) -> Path | None:
+        """The existing file named by key ``name`` that ``parse`` accepts; None if absent.
+
+        ``what`` says what such a file is and holds; a ConfigError of ``parse`` becomes one
+        naming this file and key, ``what``, and where the named file failed.
+        """
+        path = self.existing_file(name, base, what)
+        if path is not None:
+            try:
+                parse(path)
+            except ConfigError as exc:
+                where = f"{exc.key}: " if exc.key else ""
+                raise self.error(
+                    name, f"{what}; {shown(str(path), 60)} is not one ({where}{exc.expected})"
+                ) from None
+        return path
+
+    def date(self, name: str, latest: dt.date | None = None) -> str:
+        """An ISO date ``YYYY-MM-DD`` (a YAML date or a string), not after ``latest`` if given."""
+        v = self.raw(name)
+        day: dt.date | None = v if isinstance(v, dt.date) else None
+        if isinstance(v, str):
+            with contextlib.suppress(ValueError):
+                day = dt.date.fromisoformat(v)
+        if day is None:
+            raise self.error(name, "a date YYYY-MM-DD")
+        if latest is not None and (day.date() if isinstance(day, dt.datetime) else day) > latest:
+            raise ConfigError(
+                self.file, self.key(name), day.isoformat(), f"a date not later than {latest}"
+            )
+        return day.isoformat()
+
     def integer(self, name: str, default: int | None = None) -> int:
         if default is not None and name not in self.data:
             return default
@@ -245,8 +281,10 @@ class Node:
         positive: bool = False,
         value: Any = None,
         key: str | None = None,
+        between: tuple[float, float] | None = None,
     ) -> float:
-        """A number in SI units, or a string '<number> <unit>' with a unit of ``dimension``."""
+        """A number in SI units, or a string '<number> <unit>' with a unit of ``dimension``;
+        within ``between`` (SI, inclusive) where given."""
         if value is None:
             if default is not None and name not in self.data:
                 return default
@@ -280,7 +318,24 @@ class Node:
             raise ConfigError(self.file, k, value, f"a finite {dimension}")
         if positive and number <= 0:
             raise ConfigError(self.file, k, value, f"a {dimension} > 0")
+        if between is not None and not between[0] <= number <= between[1]:
+            lo, hi = between
+            raise ConfigError(self.file, k, value, f"a {dimension} in [{lo:g}, {hi:g}] {si}")
         return number
+
+    def quantities(
+        self, name: str, dimension: str, count: int, between: tuple[float, float]
+    ) -> tuple[float, ...]:
+        """A flat list of ``count`` quantities of ``dimension``, each within ``between`` (SI)."""
+        v = self.raw(name)
+        lo, hi = between
+        what = f"a list of {count} {dimension}s, each in [{lo:g}, {hi:g}] {SI_UNIT[dimension]}"
+        if not isinstance(v, list) or len(v) != count or any(isinstance(x, list | dict) for x in v):
+            raise self.error(name, what)
+        return tuple(
+            self.quantity(name, dimension, value=x, key=f"{self.key(name)}[{i}]", between=between)
+            for i, x in enumerate(v)
+        )
 
     def pair(self, name: str, dimension: str) -> tuple[float, float]:
         """A [low, high] list of two quantities with low < high."""

@@ -14,6 +14,15 @@ from rigdaq.errors import ConfigError
 SCHEMA = "calibration/1"
 CELL_NAME = re.compile(rf"^{NAME.pattern}$")
 METHODS = ("minimax", "lstsq", "none")
+DIMENSION_RANGE = (1e-4, 1.0)
+"""[m] a cell's section dimensions: under 0.1 mm a bar cannot carry a strain gauge (the grids
+are wider) and over 1 m it is no cell of a spring rig (the whole spring is about that long);
+either is a unit slip (1e-300, mm written as m)."""
+AREA_TOLERANCE = 0.02
+"""Relative difference allowed between ``area`` and Dim1 x Dim2: micrometer readings to 0.01 mm
+of a 10 mm section round the product by about 0.2 %, a wrong cell or unit is off by far more."""
+FUTURE_DAYS = 1
+"""A calibration date may be at most this many days after today (UTC): time zones, not more."""
 
 
 @dataclass(frozen=True)
@@ -60,15 +69,23 @@ class CellCalibration:
 
 
 def _date(node: Node, name: str) -> str:
-    v = node.raw(name)
-    if isinstance(v, dt.date):
-        return v.isoformat()
-    if isinstance(v, str):
-        try:
-            return dt.date.fromisoformat(v).isoformat()
-        except ValueError:
-            pass
-    raise node.error(name, "a date YYYY-MM-DD")
+    """A calibration date, not later than :data:`FUTURE_DAYS` after today (UTC)."""
+    latest = dt.datetime.now(dt.UTC).date() + dt.timedelta(days=FUTURE_DAYS)
+    return node.date(name, latest)
+
+
+def _dimensions(n: Node, area: float) -> tuple[float, float] | None:
+    """Dim1, Dim2 of the section, which must give ``area`` within :data:`AREA_TOLERANCE`."""
+    if not n.has("dimensions"):
+        return None
+    d1, d2 = n.quantities("dimensions", "length", 2, DIMENSION_RANGE)
+    if abs(area - d1 * d2) > AREA_TOLERANCE * d1 * d2:
+        raise n.error(
+            "area",
+            f"the section of its dimensions, {d1 * 1e3:.4g} mm x {d2 * 1e3:.4g} mm = "
+            f"{d1 * d2 * 1e6:.4g} mm^2, within {AREA_TOLERANCE:.0%}",
+        )
+    return d1, d2
 
 
 def _modulus(node: Node, name: str) -> float | None:
@@ -122,20 +139,13 @@ def parse_calibration(path: Path, data: Any) -> CellCalibration:
         raise n.error("cell", "a cell name such as L4")
     if path.stem != cell:
         raise n.error("cell", f"the file's own name {path.stem!r}")
-    dims = None
-    if n.has("dimensions"):
-        raw = n.raw("dimensions")
-        if not isinstance(raw, list) or len(raw) != 2:
-            raise n.error("dimensions", "a list [Dim1, Dim2] of two lengths")
-        dims = (
-            n.quantity("dimensions", "length", value=raw[0], key="dimensions[0]", positive=True),
-            n.quantity("dimensions", "length", value=raw[1], key="dimensions[1]", positive=True),
-        )
+    area = n.quantity("area", "area", positive=True)
+    dims = _dimensions(n, area)
     method = n.text("method", choices=METHODS)
     return CellCalibration(
         cell=cell,
         youngs_modulus=_modulus(n, "youngs_modulus"),
-        area=n.quantity("area", "area", positive=True),
+        area=area,
         dimensions=dims,
         area_nominal=n.flag("area_nominal", False),
         source=n.text("source"),

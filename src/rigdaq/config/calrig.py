@@ -17,6 +17,17 @@ if TYPE_CHECKING:
 
 SCHEMA = "calrig/1"
 CHANNELS = ("cell", "reference")
+SIMULATION_FILE = (
+    "a calibration-rig simulation file (rigs/sim/calibration.sim.yaml: rigdaq: calsim/1, seed, "
+    "bridge, reference, actuator, residual_offset, cells; docs/calibration.md)"
+)
+
+
+def _calsim(path: Path) -> None:
+    """Refuse a file that is not a calibration-rig simulation truth (``load_calsim``)."""
+    from rigdaq.sim.calrig import load_calsim  # the simulator sits above config
+
+    load_calsim(path)
 
 
 @dataclass(frozen=True)
@@ -106,7 +117,7 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
                 + ("cell under calibration" if ch == "cell" else "reference cell"),
             )
     _check_dbc_references(path, can_cfg)
-    sim = n.existing_file("simulation", base, "simulation file")
+    sim = n.parsed_file("simulation", base, SIMULATION_FILE, _calsim)
     return CalibrationRig(
         name=n.text("name"),
         description=n.text("description", default=""),

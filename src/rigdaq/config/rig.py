@@ -368,6 +368,17 @@ def _signal_source(bus: BusConfig, message: str) -> tuple[str, str]:
 DIGIT_UNITS = ("", "digits", "digit", "counts", "-")
 #: The actuator channels pass through unconverted: their DBC unit must be the SI one.
 ACTUATOR_UNITS = {"displacement": "m", "actuator_force": "N"}
+SIMULATION_FILE = (
+    "a simulation file (rigs/sim/*.sim.yaml: seed, spring, suspension, actuator, bridge, "
+    "six_axis, cells; docs/virtual-rig.md)"
+)
+
+
+def _truth(path: Path) -> None:
+    """Refuse a file that is not a virtual rig's simulation truth (``load_truth``)."""
+    from rigdaq.sim.truth import load_truth  # the simulator sits above config
+
+    load_truth(path)
 
 
 def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig:
@@ -434,7 +445,7 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
             )
         )
     can_cfg = _check_dbc_references(path, _can(n.node("can"), base), tuple(calibrations))
-    sim = n.existing_file("simulation", base, "simulation file")
+    sim = n.parsed_file("simulation", base, SIMULATION_FILE, _truth)
     return Rig(
         name=n.text("name"),
         description=n.text("description", default=""),

@@ -6,7 +6,8 @@ assigned cell and the actuator have a CAN channel, no two channels read one sign
 setpoint rate divides the sample clock, and every physical quantity is plausible. A value
 outside its hard range is refused; one outside its usual range (a user may really mean it) is
 a warning, and refused unless ``force``. :func:`validate_sequence` bounds a sequence's size
-against the rig's setpoint rate. The ranges are tabled in the README ("Plausible values").
+against the rig's setpoint rate and its tares against the sample clock. The ranges are tabled
+in the README ("Plausible values").
 """
 
 from __future__ import annotations
@@ -52,6 +53,9 @@ RANGES: dict[str, Range] = {
 
 MAX_SETPOINTS = 36_000_000
 """Most setpoints a sequence's fixed-length steps may plan (20 h at 500 Hz, 288 MB)."""
+MIN_TARE_SAMPLES = 10
+"""Fewest samples at the rig's sample clock a tare may average: the zero is their mean, so 10
+samples hold its noise to a third of one sample's; fewer is a slip of the unit (1 ns for 1 s)."""
 
 
 def _quantities(rig: Rig) -> Iterator[tuple[Path, str, str, float]]:
@@ -157,8 +161,20 @@ def signal_library(path: str | Path) -> tuple[SignalLibrary | None, Path | None]
 def validate_sequence(seq: SequenceConfig, rig: Rig, library: SignalLibrary | None = None) -> None:
     """Refuse a sequence ``run`` would refuse: more than MAX_SETPOINTS in its fixed-length
     steps, an unknown signal, or a setpoint history leaving the rig's stroke, velocity or
-    acceleration (the plan is built and checked as the runner builds it)."""
+    acceleration (the plan is built and checked as the runner builds it), or a tare shorter
+    than MIN_TARE_SAMPLES samples at the rig's sample clock."""
     from rigdaq.sequence.plan import build_plan, check_plan  # the planner sits above config
+
+    rate = rig.can.sample_rate
+    for i, s in enumerate(seq.steps):
+        if s.kind == "tare" and s.duration * rate < MIN_TARE_SAMPLES:
+            raise ConfigError(
+                seq.path,
+                f"steps[{i}].tare.duration",
+                f"{s.duration:g} s",
+                f"a tare of at least {MIN_TARE_SAMPLES / rate:g} s ({MIN_TARE_SAMPLES} samples "
+                f"at the rig's {rate:g} Hz, {rig.path.name})",
+            )
 
     seconds = sum(s.duration + s.ramp for s in seq.steps)
     planned = seconds * rig.can.setpoint.rate
