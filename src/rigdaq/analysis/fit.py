@@ -91,10 +91,11 @@ def _long_branches(x: FloatArray, record: Record) -> list[Branch]:
 
 def _layered_slope(x: FloatArray, force: FloatArray, picked: list[NDArray[np.intp]]) -> float:
     """Least-squares slope of a line through the origin over the picked samples."""
-    if not picked:
+    idx = np.concatenate(picked) if picked else np.empty(0, np.intp)
+    norm = float(np.dot(x[idx], x[idx]))
+    if not norm > 0.0:
         raise CalibrationError("no layered branch long enough to fit a layered stiffness")
-    idx = np.concatenate(picked)
-    return float(np.dot(force[idx], x[idx]) / np.dot(x[idx], x[idx]))
+    return float(np.dot(force[idx], x[idx])) / norm
 
 
 def _layered_samples(x: FloatArray, b: Branch, loading: bool) -> NDArray[np.intp]:
@@ -258,6 +259,8 @@ def fit_epls(
     fa = np.asarray(force, dtype=np.float64)
     if model not in MODELS:
         raise SignalError(f"unknown EPLS model {model!r}; valid: {', '.join(MODELS)}")
+    if xa.size == 0 or fa.size == 0:
+        raise SignalError("no samples to fit")
     if xa.shape != fa.shape or xa.ndim != 1:
         raise SignalError(f"x and force must be equal 1-D histories, got {xa.shape}, {fa.shape}")
     if not (np.isfinite(xa).all() and np.isfinite(fa).all()):

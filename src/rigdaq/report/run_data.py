@@ -197,6 +197,11 @@ def _truth_file(meta: dict[str, dict[str, str]]) -> Path | None:
     return path if path.is_relative_to(base) and path.is_file() else None
 
 
+def _rate(t: FloatArray) -> float:
+    """The sample rate [Hz] of a time column of at least 2 samples (median interval)."""
+    return float(1.0 / np.median(np.diff(t)))
+
+
 def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
     """Read a run for analysis.
 
@@ -212,6 +217,8 @@ def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
     ------
     RecordingError
         The file is missing or not a rigdaq run file.
+    SignalError
+        The run holds fewer than 2 samples ("no samples to fit in RUN"), before any numerics.
     """
     path = resolve_run_file(run)
     try:
@@ -226,7 +233,12 @@ def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
         except (OSError, ValueError, UnicodeDecodeError) as exc:
             raise damaged(path, "meta", exc) from None
         t = read_dataset(f, "time")
-        rate = float(f.attrs.get("sample_rate", 1.0 / np.median(np.diff(t))))
+        if t.size < 2:  # nothing to fit or report, and no interval to take a rate from
+            raise SignalError(
+                f"no samples to fit in {path.parent}: {path.name} holds {t.size} sample"
+                f"{'' if t.size == 1 else 's'} (nothing to fit or report)"
+            )
+        rate = float(f.attrs["sample_rate"]) if "sample_rate" in f.attrs else _rate(t)
         steps = _table_windows(f, t)
         health_json = "{}"
         if "link_health/json" in f:
