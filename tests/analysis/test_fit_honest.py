@@ -144,7 +144,7 @@ def _loop_parameters(model: str) -> set[str]:
     return {"k", "fy"} if model == "elastic-nonlinear" else {"k"}
 
 
-@pytest.mark.parametrize("noise_seed", [None, 0, 1, 2], ids=["exact", "seed0", "seed1", "seed2"])
+@pytest.mark.parametrize("noise_seed", [None, 0, 1, 2, 15], ids=lambda s: f"seed{s}")
 @pytest.mark.parametrize("model", FORMULATIONS)
 def test_elastic_data_leave_the_loop_parameters_undetermined(
     model: str, noise_seed: int | None
@@ -219,7 +219,8 @@ def test_elastic_parameter_sets_flag_the_loop_parameters(
 
 def test_undetermined_reasons_apply_the_fraction_to_either_sigma() -> None:
     """Above the fraction of the value (Jacobian or bootstrap) is undetermined, below is not;
-    nan (pinned) says nothing; a loop within 2 sigma of 0 takes the loop parameters along."""
+    nan (pinned) says nothing; a loop within 2 sigma of 0, or held at kL = kUL, takes the loop
+    parameters along."""
     p = {"k": 4.0e6, "kL": 1.5e6, "kUL": 1.2e6, "fy": 0.8}
     f = UNDETERMINED_FRACTION
     jac = {"k": 0.99 * f * 4.0e6, "kL": 1.01 * f * 1.5e6, "kUL": float("nan"), "fy": 0.01}
@@ -231,4 +232,5 @@ def test_undetermined_reasons_apply_the_fraction_to_either_sigma() -> None:
     loopless = undetermined_reasons(p, [{}], (100.0, 1.01 * f * 100.0))
     assert set(loopless) == set(LOOP_PARAMETERS) and "no loop" in loopless["k"]
     assert undetermined_reasons(p, [{}], (100.0, 0.99 * f * 100.0)) == {}
-    assert undetermined_reasons(p, [{}], (0.0, float("nan"))) == {}  # pinned: said by pinned
+    pinned = undetermined_reasons(p, [{}], (0.0, float("nan")))  # kL = kUL held: no loop
+    assert pinned == {"k": "no loop: kL = kUL", "fy": "no loop: kL = kUL"}

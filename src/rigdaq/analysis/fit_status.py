@@ -221,7 +221,8 @@ def undetermined_reasons(
         One-sigma uncertainties by parameter (the Jacobian's, the bootstrap's where made); a
         missing key or ``nan`` (pinned) says nothing.
     loop : (float, float)
-        The loop width kL - kUL [N/m] and its largest one-sigma (``nan`` where it is pinned).
+        The loop width kL - kUL [N/m] and its largest one-sigma (``nan`` where it is held at
+        its bound, kL = kUL: no loop at all).
 
     Returns
     -------
@@ -235,7 +236,11 @@ def undetermined_reasons(
     {'k': 'sigma 700 % of its value'}
     """
     width, width_sd = loop
-    loopless = bool(np.isfinite(width_sd) and width_sd > UNDETERMINED_FRACTION * abs(width))
+    pinned = bool(np.isnan(width_sd))
+    loopless = pinned or bool(width_sd > UNDETERMINED_FRACTION * abs(width))
+    no_loop = (
+        "no loop: kL = kUL" if pinned else f"no loop: kL - kUL = {width:.3g} +- {width_sd:.3g} N/m"
+    )
     out: dict[str, str] = {}
     for key, value in params.items():
         sds = [d[key] for d in spreads if key in d and not np.isnan(d[key])]
@@ -244,5 +249,5 @@ def undetermined_reasons(
         elif sds and max(sds) > UNDETERMINED_FRACTION * abs(value):
             out[key] = f"sigma {100.0 * max(sds) / abs(value):.3g} % of its value"
         elif loopless and key in LOOP_PARAMETERS:
-            out[key] = f"no loop: kL - kUL = {width:.3g} +- {width_sd:.3g} N/m"
+            out[key] = no_loop
     return out
