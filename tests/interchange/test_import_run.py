@@ -260,7 +260,8 @@ def test_the_field_blf_of_dlc_102_error_frames_imports(tmp_path, capsys):
     assert r.frames.dlc.tolist() == [8, 8]
 
 
-def test_a_frame_the_recorder_refuses_is_named_with_its_log(tmp_path, capsys):
+def test_a_data_frame_longer_than_can_allows_is_damage_named_with_its_log(tmp_path, capsys):
+    """The reader, not the recorder, meets it: the frames before are kept, DATA LOST, exit 3."""
     log = tmp_path / "long-dlc.blf"  # a data frame with a DLC of 100: no CAN frame is so long
     with can.Logger(log) as writer:
         writer.on_message_received(can.Message(timestamp=T0, arbitration_id=0x11, data=bytes(8)))
@@ -268,6 +269,8 @@ def test_a_frame_the_recorder_refuses_is_named_with_its_log(tmp_path, capsys):
             can.Message(timestamp=T0 + 1, arbitration_id=0x124, dlc=100, data=bytes(8), check=False)
         )
     out = tmp_path / "runs"
-    err = refused(["import", str(log), "--rig", str(RIG), "--out", str(out)], capsys)
-    assert "long-dlc.blf" in err and "frame 0x124" in err and "dlc 100" in err
-    assert not any(out.iterdir())
+    assert main(["import", str(log), "--rig", str(RIG), "--out", str(out)]) == 3
+    printed = capsys.readouterr().out
+    assert "DATA LOST reading" in printed and "long-dlc.blf" in printed and "DLC 100" in printed
+    assert "1 frames read" in printed
+    assert len(list(out.iterdir())) == 1  # the run of the frame before is kept
