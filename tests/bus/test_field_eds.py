@@ -289,7 +289,7 @@ def test_fit_of_an_empty_import_is_one_line_without_numpys_warnings(tmp_path) ->
         timeout=120,
     )
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1, proc.stderr
-    assert "no signal steps" in proc.stderr and "RuntimeWarning" not in proc.stderr
+    assert "no samples to fit" in proc.stderr and "RuntimeWarning" not in proc.stderr
 
 
 def test_libraries_lines_and_warnings_show_only_with_debug_rigdaqs_own_always(capsys) -> None:
