@@ -158,6 +158,20 @@ class MessageRun:
         counts = [canblock.block_frame_count(row.tobytes()) for row in self.payload]
         return np.array(counts, np.int64)
 
+    def last_frame_ns(self) -> int:
+        """[ns] the time of the last frame of these messages (a block's own log time is that
+        of its first frame; the recorder writes a channel's frames in time order, so the
+        last frame is the latest of the last block; a block that does not parse counts by its
+        log time)."""
+        first = int(self.log_time.max())
+        if self.channel.message_encoding != canblock.MESSAGE_ENCODING:
+            return first
+        try:
+            t = canblock.decode_block(self.payload[-1].tobytes()).t_ns
+        except RecordingError:
+            return first
+        return max(first, int(t.max())) if t.size else first
+
     def frame_numbers(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
         """The sequence number and message log time [ns] of every frame in these messages,
         without decoding them (frames are numbered per channel; a block message's sequence is

@@ -34,8 +34,12 @@ class RecoveryReport:
     ``frames`` and ``messages`` per topic; ``losses`` the frame channels' sequence gaps (with
     their time spans) and the damaged regions skipped; ``first_ns``/``last_ns`` the time span
     kept; ``trailing_bytes`` what followed the last complete record (the torn write, if any);
-    ``file_mtime_ns`` the last time the crashed file was written, so ``unflushed_s`` =
-    mtime - last frame bounds the span lost after the last flush.
+    ``last_frame_ns`` the time of the last frame kept per frame channel (a block message's log
+    time is its first frame's); ``file_mtime_ns`` the last time the crashed file was written,
+    so ``unflushed_s`` = mtime - last frame kept is the span the writer had received but not
+    yet written when it last wrote. It is what a crash at that write lost; a process killed
+    later lost that and the time since (the kill's time is not in the file: a caller who knows
+    it measures the loss as kill time - ``last_frame_ns``).
     """
 
     source: str
@@ -49,6 +53,7 @@ class RecoveryReport:
     last_ns: int | None = None
     trailing_bytes: int = 0
     file_mtime_ns: int = 0
+    last_frame_ns: dict[str, int] = field(default_factory=dict)
 
     @property
     def contiguous(self) -> bool:
@@ -62,10 +67,10 @@ class RecoveryReport:
 
     @property
     def unflushed_s(self) -> float:
-        """[s] between the last frame kept and the file's last write (the loss bound seen)."""
-        if self.last_ns is None:
+        """[s] between the last frame kept and the file's last write (see the class)."""
+        if not self.last_frame_ns:
             return 0.0
-        return max(0.0, (self.file_mtime_ns - self.last_ns) / 1e9)
+        return max(0.0, (self.file_mtime_ns - max(self.last_frame_ns.values())) / 1e9)
 
     def summary(self) -> str:
         """A few lines for the terminal."""
@@ -95,6 +100,7 @@ class RecoveryReport:
         report = cls(**{k: d[k] for k in names})
         report.first_ns, report.last_ns = d["first_ns"], d["last_ns"]
         report.trailing_bytes, report.file_mtime_ns = d["trailing_bytes"], d["file_mtime_ns"]
+        report.last_frame_ns = dict(d.get("last_frame_ns", {}))
         report.losses = Losses(
             gaps=[Gap(**g) for g in d["gaps"]], damage=[Damage(**x) for x in d["damage"]]
         )
@@ -112,6 +118,7 @@ class RecoveryReport:
 def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
     ids: dict[int, int] = {}
     schema_ids: dict[int, int] = {0: 0}
+    last: dict[str, MessageRun] = {}  # the last run of each frame channel
     for rec in reader.records():
         if isinstance(rec, Schema) and rec.id not in schema_ids:
             schema_ids[rec.id] = out.register_schema(rec.name, bytes(rec.data), rec.encoding)
@@ -136,6 +143,9 @@ def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
                     rec.channel.message_encoding,
                 )
             _copy_run(rec, ids, out, report)
+            if rec.channel.topic.startswith("/can/"):
+                last[rec.channel.topic] = rec
+    report.last_frame_ns = {t: run.last_frame_ns() for t, run in sorted(last.items())}
 
 
 def _copy_run(run: MessageRun, ids: dict[int, int], out: McapFile, report: RecoveryReport) -> None:
