@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import errno
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -21,6 +22,8 @@ from rigdaq.errors import RecordingError
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.recover import recover_mcap, recover_run
 from rigdaq.record.run import open_run, run_info
+
+from .realtime_kill import RunEnded, kill_once
 
 HERE = Path(__file__).resolve().parent
 RATE = 16000.0  # frames/s received: four times the rig's 4,000 at 500 Hz
@@ -81,6 +84,8 @@ def test_kill9_then_recover(rig: Rig, tmp_path: Path) -> None:
     reader = McapRunReader(rd.mcap)
     rx = Frames.concatenate(r.frames for r in reader.frame_runs() if r.direction == "rx")
     assert reader.finished and len(rx) == got
+    # the last frame kept is the last of its block, not the block's first (its log time)
+    assert report.last_frame_ns["/can/rig/rx"] == int(rx.t_ns.max()) > report.last_ns - 10**9
     dec = BlockDecoder(rig.can.buses[0].dbc)
     fb = rx.take(rx.id == 0x080)
     counter = dec.decode_message("ACTUATOR_FB", fb.data)["counter"]
@@ -94,6 +99,30 @@ def test_kill9_then_recover(rig: Rig, tmp_path: Path) -> None:
     assert info.state == "recovered" and info.steps[0]["status"] == "open"
     with pytest.raises(RecordingError, match="nothing to recover"):
         recover_run(run_dir)
+
+
+def test_realtime_kill9_loses_under_a_second(tmp_path: Path) -> None:
+    """kill -9 of ``rigdaq run --virtual --realtime`` at random times after recording began,
+    then ``rigdaq recover``: each kill loses under 1 s of received frames (kill time - last
+    frame recovered; docs/recording.md). bench/kill_loss.py measures ten.
+
+    A run that stops on its own first (on a machine too busy for the real-time rig its
+    actuator trips) was not killed and is tried again, up to 8 runs for the 3 kills."""
+    rng = random.Random(19)
+    kills, ended = [], []
+    for attempt in range(8):
+        try:
+            kills.append(kill_once(tmp_path / str(attempt), rng.uniform(0.3, 3.0)))
+        except RunEnded as exc:
+            ended.append(str(exc).strip().splitlines()[-4:])
+        if len(kills) == 3:
+            break
+    for kill in kills:
+        assert kill.recover == 0 and kill.report["contiguous"], kill.report
+        assert kill.frames > 0
+        assert 0.0 < kill.lost_s < 1.0, (kill.delay_s, kill.lost_s, kill.report)
+    if len(kills) < 2:
+        pytest.skip(f"{len(ended)} real-time runs stopped on their own before the kill: {ended}")
 
 
 def _mount_tmpfs(path: Path, size: str) -> bool:

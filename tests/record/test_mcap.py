@@ -196,6 +196,58 @@ def test_chunks_close_on_time(tmp_path: Path) -> None:
     rec.close()
 
 
+def _live(n: int, age: float) -> Frames:
+    """``n`` frames received over the last ``age`` seconds (times on the wall clock)."""
+    f = _frames(n)
+    now = time.time_ns()
+    return Frames(now - np.linspace(age * 1e9, 0, n).astype(np.int64), f.id, f.flags, f.dlc, f.data)
+
+
+def _until_synced(rec: FrameRecorder, frames: int, timeout: float = 5.0) -> float:
+    """[s] until ``frames`` rx frames are fsynced (timeout if never)."""
+    t0 = time.monotonic()
+    while rec.stats().frames_synced.get("/can/rig/rx", 0) < frames:
+        assert time.monotonic() - t0 < timeout, "never synced"
+        time.sleep(0.005)
+    return time.monotonic() - t0
+
+
+def test_steady_stream_is_durable_within_flush_interval(tmp_path: Path) -> None:
+    """A frame stream handed over every 20 ms: every frame is written and fsynced within
+    about ``flush_interval`` of being received, however the hand-overs fall against the writer's
+    wake-ups (a frame queued while the writer slept used to wait a whole interval there before
+    its chunk's own interval began: twice the bound)."""
+    interval = 0.3
+    rec = FrameRecorder(tmp_path / "s.mcap", flush_interval=interval)
+    sent: list[tuple[int, int]] = []  # (frames so far, receive time of the last one)
+    worst, synced = 0.0, 0
+    t_end = time.monotonic() + 2.5
+    while time.monotonic() < t_end:
+        block = _live(20, 0.02)
+        rec.put_frames("rig", block)
+        sent.append(((sent[-1][0] if sent else 0) + len(block), int(block.t_ns[-1])))
+        now, got = time.time_ns(), rec.stats().frames_synced.get("/can/rig/rx", 0)
+        for total, t in sent:
+            if synced < total <= got:
+                worst = max(worst, (now - t) / 1e9)
+        synced = got
+        time.sleep(0.02)
+    rec.close()
+    assert synced > 0
+    assert worst < interval + 0.2, worst
+
+
+def test_frames_age_from_their_receive_time(tmp_path: Path) -> None:
+    """Frames received 0.8 s before they are handed over are written within the rest of the
+    1 s interval; frames whose times are not on this clock (an import) age from the hand-over."""
+    rec = FrameRecorder(tmp_path / "a.mcap", flush_interval=1.0)
+    rec.put_frames("rig", _live(100, 0.8))
+    assert _until_synced(rec, 100) < 0.6
+    rec.put_frames("rig", _frames(100))  # 2025: an imported log's times
+    assert _until_synced(rec, 200) > 0.9
+    rec.close()
+
+
 def test_never_overwrites(tmp_path: Path) -> None:
     path = tmp_path / "x.mcap"
     path.write_bytes(b"precious")

@@ -3,14 +3,18 @@
 :class:`FrameRecorder` never blocks its callers (the receive path and the setpoint stream):
 ``put_*`` appends to a queue bounded in frames and returns at once; a full queue refuses the
 block and counts the frames as lost (``stats().frames_lost``, an event in the file, and the
-``recorder`` metadata record at the end). The writer thread closes a chunk whenever it holds
-``chunk_size`` uncompressed bytes or has been open ``flush_interval`` seconds, writes it and
-fsyncs the file, so a kill -9 or a power loss costs at most the frames of the last
-``flush_interval`` (plus what waited in the queue: the writer takes the queue in batches, when
-``WAKE_FRAMES`` frames or an event are queued or the oldest item has waited a quarter of
-``flush_interval``, so under 1.25 ``flush_interval`` in all). A write error (a full disk) stops the
-writer; ``check()`` then raises :class:`~rigdaq.errors.RecordingError` in the caller, and
-everything written before stays readable.
+``recorder`` metadata record at the end). The writer thread closes a chunk, writes it and
+fsyncs the file whenever the chunk holds ``chunk_size`` uncompressed bytes, or when the oldest
+item not yet written (queued, or in the open chunk) is ``flush_interval`` seconds old: one age,
+in wall-clock time, for the queue and the chunk together, counted from the frame's own time
+where that is a receive time on this machine's clock (a live acquisition's: the time the
+acquisition's poll took is then counted too), else from the hand-over. So a kill -9 or a power
+loss costs at most the frames received in the last ``flush_interval``, plus the time the writer
+takes to write one chunk, at any rate it sustains. (It takes the queue in batches: when the
+oldest item is due, or when ``WAKE_FRAMES`` frames or an event are queued, so it holds the GIL
+in few, longer turns.) A write error (a full disk)
+stops the writer; ``check()`` then raises :class:`~rigdaq.errors.RecordingError` in the caller,
+and everything written before stays readable.
 
 Channels (each with its schema embedded, so Foxglove opens them):
 
@@ -80,9 +84,12 @@ SAMPLES_SCHEMA: dict[str, Any] = {
     "additionalProperties": {"type": ["number", "null"]},
 }
 DIRECTIONS = ("rx", "tx")
-#: Queued frames that wake the writer at once; fewer wait for it (a quarter of the flush
-#: interval at most), so it writes in batches and holds the GIL in few, longer turns.
+#: Queued frames that wake the writer at once; fewer wait for it (until the oldest was handed
+#: over ``flush_interval`` ago), so it writes in batches and holds the GIL in few, longer turns.
 WAKE_FRAMES = 4096
+#: [s] frames whose times lie this far back on the wall clock at most are taken as received
+#: live, and age from their own time (see :func:`_received_age`).
+LOG_TIME_WINDOW = 10.0
 FrameInput = Frames | Sequence[can.Message]
 
 
@@ -136,6 +143,14 @@ def _as_frames(frames: FrameInput) -> Frames:
     return Frames.from_messages(list(frames), width=None)
 
 
+def _received_age(frames: Frames) -> float:
+    """[s] since the oldest of ``frames`` was received, where their times are on this machine's
+    wall clock (within the last ``LOG_TIME_WINDOW``: a live acquisition's receive times); 0
+    for other times (an imported log, an adapter's own clock): they age from the hand-over."""
+    age = (now_ns() - int(frames.t_ns.min())) / 1e9
+    return age if 0.0 < age <= LOG_TIME_WINDOW else 0.0
+
+
 def _json_value(v: float) -> float | None:
     return None if not math.isfinite(v) else v
 
@@ -159,7 +174,9 @@ class FrameRecorder:
     chunk_size : int
         Uncompressed bytes per chunk at most.
     flush_interval : float
-        [s] a chunk is closed, written and fsynced at least this often.
+        [s] the oldest a frame gets (queued or in the open chunk, from its receive time where
+        it has one on this machine's clock, else from its hand-over) before its chunk is
+        closed, written and fsynced.
     queue_frames : int
         Frames the queue holds before refusing (loss is counted, never hidden).
     compression : str
@@ -208,9 +225,9 @@ class FrameRecorder:
         self._channels: dict[str, int] = {}
         self._next_tick: dict[str, int] = {}
         self._reported_lost: dict[str, int] = {}
-        self._chunk_opened: float | None = None
+        self._chunk_since: float | None = None  # hand-over of the open chunk's oldest item
         self._written: set[int] = set()
-        self._queued_since = 0.0
+        self._queued_since: float | None = None  # hand-over of the oldest queued item
         self._closed = False
         self._thread = threading.Thread(target=self._run, name="rigdaq-recorder", daemon=True)
         try:
@@ -244,19 +261,24 @@ class FrameRecorder:
         f.sync()
 
     # --- producer side (any thread, never blocks)
-    def _offer(self, item: tuple[Any, ...], frames: int, topic: str | None) -> bool:
+    def _offer(
+        self, item: tuple[Any, ...], frames: int, topic: str | None, age: float = 0.0
+    ) -> bool:
+        """Queue ``item`` (``frames`` of ``topic``), ``age`` [s] old already; False if refused."""
         with self._cond:
             if self._error is not None or self._stop or self._queued + frames > self.queue_frames:
                 if topic is not None:
                     lost = self._stats.frames_lost
                     lost[topic] = lost.get(topic, 0) + frames
                 return False
-            if not self._queue:
-                self._queued_since = time.monotonic()
+            since = time.monotonic() - age
+            older = self._queued_since is None or since < self._queued_since
+            if older:  # the writer's deadline moves earlier
+                self._queued_since = since
             self._queue.append(item)
             self._queued += frames
             self._stats.queue_high_water = max(self._stats.queue_high_water, self._queued)
-            if item[0] in ("event", "metadata") or self._queued >= WAKE_FRAMES:
+            if older or item[0] in ("event", "metadata") or self._queued >= WAKE_FRAMES:
                 self._cond.notify()
             return True
 
@@ -271,7 +293,7 @@ class FrameRecorder:
         fr = _as_frames(frames)
         if len(fr) == 0:
             return True
-        return self._offer(("frames", topic, fr), len(fr), topic)
+        return self._offer(("frames", topic, fr), len(fr), topic, _received_age(fr))
 
     def put_sent(self, bus: str, messages: FrameInput) -> bool:
         """Queue frames sent on ``bus`` (the setpoint stream)."""
@@ -350,15 +372,20 @@ class FrameRecorder:
     def _run(self) -> None:
         while True:
             with self._cond:
-                if not self._stop and not self._urgent():
-                    self._cond.wait(self._wait_time())
+                while not self._stop and not self._urgent() and (wait := self._wait_time()) > 0:
+                    self._cond.wait(wait)
                 items = list(self._queue)
+                since, self._queued_since = self._queued_since, None
                 self._queue.clear()
                 stop = self._stop
             self._written = set()
             if self._error is None:
                 try:
                     self._write_items(items)
+                    if not self._file.chunk_pending:
+                        self._chunk_since = None
+                    elif self._chunk_since is None:  # opened (or re-opened by size) by these
+                        self._chunk_since = time.monotonic() if since is None else since
                     self._maybe_flush(stop)
                 except (OSError, RecordingError) as exc:
                     self._fail(exc)
@@ -380,15 +407,12 @@ class FrameRecorder:
         )
 
     def _wait_time(self) -> float:
-        """Until the open chunk is due, or the oldest queued item has waited a quarter of the
-        flush interval (so nothing waits longer than the documented bound)."""
-        now = time.monotonic()
-        due = [self.flush_interval]
-        if self._chunk_opened is not None:
-            due.append(self._chunk_opened + self.flush_interval - now)
-        if self._queue:
-            due.append(self._queued_since + self.flush_interval / 4 - now)
-        return max(0.0, min(due))
+        """[s] until the oldest item not yet written (queued or in the open chunk) was handed
+        over ``flush_interval`` ago (<= 0: due now); ``flush_interval`` when there is none."""
+        since = [t for t in (self._queued_since, self._chunk_since) if t is not None]
+        if not since:
+            return self.flush_interval
+        return min(since) + self.flush_interval - time.monotonic()
 
     def _write_items(self, items: list[tuple[Any, ...]]) -> None:
         """Write a batch; the frames of each channel go out as one run of blocks (items of
@@ -410,18 +434,15 @@ class FrameRecorder:
             self._write_frames(topic, Frames.concatenate(items[k][2] for k in ks))
             self._written.update(ks)
         self._report_loss()
-        if self._file.chunk_pending and self._chunk_opened is None:
-            self._chunk_opened = time.monotonic()
-        elif not self._file.chunk_pending:
-            self._chunk_opened = None
 
     def _maybe_flush(self, stop: bool) -> None:
-        due = self._chunk_opened is not None and (
-            time.monotonic() - self._chunk_opened >= self.flush_interval
+        """Close, write and fsync the open chunk if its oldest item is due (or at the end)."""
+        due = self._chunk_since is not None and (
+            time.monotonic() - self._chunk_since >= self.flush_interval
         )
         if due or stop:
             self._file.flush()
-            self._chunk_opened = None
+            self._chunk_since = None
             self._stats.frames_synced = dict(self._stats.frames_written)
 
     def _write_frames(self, topic: str, frames: Frames) -> None:
