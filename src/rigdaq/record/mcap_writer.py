@@ -228,6 +228,7 @@ class FrameRecorder:
         self._chunk_since: float | None = None  # hand-over of the open chunk's oldest item
         self._written: set[int] = set()
         self._queued_since: float | None = None  # hand-over of the oldest queued item
+        self._wake_at = 0.0  # when the writer's current wait ends
         self._closed = False
         self._thread = threading.Thread(target=self._run, name="rigdaq-recorder", daemon=True)
         try:
@@ -272,13 +273,13 @@ class FrameRecorder:
                     lost[topic] = lost.get(topic, 0) + frames
                 return False
             since = time.monotonic() - age
-            older = self._queued_since is None or since < self._queued_since
-            if older:  # the writer's deadline moves earlier
+            if self._queued_since is None or since < self._queued_since:
                 self._queued_since = since
             self._queue.append(item)
             self._queued += frames
             self._stats.queue_high_water = max(self._stats.queue_high_water, self._queued)
-            if older or item[0] in ("event", "metadata") or self._queued >= WAKE_FRAMES:
+            due_earlier = since + self.flush_interval < self._wake_at  # than the writer sleeps
+            if due_earlier or item[0] in ("event", "metadata") or self._queued >= WAKE_FRAMES:
                 self._cond.notify()
             return True
 
@@ -373,6 +374,7 @@ class FrameRecorder:
         while True:
             with self._cond:
                 while not self._stop and not self._urgent() and (wait := self._wait_time()) > 0:
+                    self._wake_at = time.monotonic() + wait
                     self._cond.wait(wait)
                 items = list(self._queue)
                 since, self._queued_since = self._queued_since, None
