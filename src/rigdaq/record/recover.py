@@ -1,8 +1,8 @@
 """Recovery of an unfinished MCAP (kill -9, power loss, full disk) into a valid file.
 
-The writer closes and fsyncs a chunk at least every ``flush_interval``; what a crash leaves is a
-file whose complete records end somewhere before a half-written or missing chunk, with no
-summary or footer. :func:`recover_mcap` reads every complete record with
+The writer closes and fsyncs a chunk once its oldest frame is ``flush_interval`` old; what a
+crash leaves is a file whose complete records end somewhere before a half-written or missing
+chunk, with no summary or footer. :func:`recover_mcap` reads every complete record with
 :class:`~rigdaq.record.mcap_reader.McapRunReader`, writes them unchanged (same payload bytes,
 times and sequence numbers) into a new, finished MCAP, checks that each frame channel's
 sequence numbers run without a gap, and reports what was lost.
