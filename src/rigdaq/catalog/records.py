@@ -19,9 +19,9 @@ import h5py
 import yaml
 
 from rigdaq.config.calibration import load_calibration
-from rigdaq.errors import ConfigError, RecordingError
+from rigdaq.errors import ConfigError, RecordingError, shown
 from rigdaq.record.mcap_reader import read_metadata
-from rigdaq.record.metadata import sha256_text
+from rigdaq.record.metadata import plain_name, sha256_text
 from rigdaq.record.run import HDF5_NAME, MCAP_NAME, RunDir, RunInfo, run_info
 
 __all__ = ["Derivation", "FileRecord", "FitRecord", "RunRecord", "run_record", "run_status"]
@@ -108,10 +108,11 @@ def run_status(info: RunInfo) -> str:
 @functools.lru_cache(maxsize=4096)
 def _calibration_values(cell: str, text: str) -> tuple[tuple[str, Any], ...]:
     """E, A, date and method of an embedded calibration, validated as the file would be
-    (cached: a lab has few distinct calibrations and many runs using each)."""
+    (cached: a lab has few distinct calibrations and many runs using each). ``cell`` has
+    passed :func:`~rigdaq.record.metadata.plain_name`."""
     with tempfile.TemporaryDirectory(prefix="rigdaq-catalog-") as tmp:
         path = Path(tmp) / f"{cell}.yaml"
-        path.write_text(text)
+        path.write_text(text, encoding="utf-8")
         try:
             cal = load_calibration(path)
         except ConfigError:
@@ -124,13 +125,17 @@ def _calibration_values(cell: str, text: str) -> tuple[tuple[str, Any], ...]:
     )
 
 
-def _files(meta: dict[str, dict[str, str]]) -> tuple[FileRecord, ...]:
+def _files(meta: dict[str, dict[str, str]], source: Path) -> tuple[FileRecord, ...]:
+    """The embedded file records of ``meta`` (read from ``source``); a calibration's cell name
+    must be a plain name (:func:`~rigdaq.record.metadata.plain_name`)."""
     out = []
     for key, rec in sorted(meta.items()):
         kind, _, name = key.partition("/")
         if kind not in _KINDS or "sha256" not in rec:
             continue
         cal = kind == "calibration"
+        if cal:
+            plain_name(name, source=source, key=f"record {shown(key)}")
         values = dict(_calibration_values(name, rec.get("yaml", ""))) if cal else {}
         out.append(FileRecord(kind, name, rec.get("path", ""), rec["sha256"], **values))
     return tuple(out)
@@ -162,7 +167,7 @@ def _derived(run_dir: Path, started: str) -> list[Derivation]:
         if not p.is_file():
             continue
         meta = _h5_meta(p)
-        fr = _files(meta)
+        fr = _files(meta, p)
         proc = meta.get("processing", {})
         d = Derivation(
             str(p.relative_to(run_dir)),
@@ -218,7 +223,7 @@ def run_record(path: str | Path) -> RunRecord:
     meta = read_metadata(RunDir(rd).source_mcap)
     rig: Any = yaml.safe_load(meta.get("rig", {}).get("yaml", "") or "{}") or {}
     seq: Any = yaml.safe_load(meta.get("sequence", {}).get("yaml", "") or "{}") or {}
-    files = _files(meta)
+    files = _files(meta, RunDir(rd).source_mcap)
     recorded = Derivation(MCAP_NAME, _cal_hash(files), _calibration_dir(files), info.started, files)
     derived = _derived(rd, info.started)
     return RunRecord(

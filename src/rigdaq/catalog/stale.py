@@ -16,6 +16,7 @@ from rigdaq.catalog.records import FileRecord
 from rigdaq.config._reader import file_hash
 from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.errors import CatalogError
+from rigdaq.record.metadata import plain_name
 
 __all__ = ["Change", "StaleRun", "find_stale", "reference_file"]
 
@@ -39,9 +40,10 @@ class StaleRun:
 
 
 def reference_file(used: FileRecord, calibration_dir: Path | None) -> Path:
-    """Where today's calibration of ``used.name`` is."""
+    """Where today's calibration of ``used.name`` is (a plain name: never outside the DIR)."""
     if calibration_dir is not None:
-        return calibration_dir / f"{used.name}.yaml"
+        name = plain_name(used.name, source="the run catalog", key="calibration cell")
+        return calibration_dir / f"{name}.yaml"
     return Path(used.path).resolve()
 
 

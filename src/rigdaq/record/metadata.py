@@ -22,7 +22,7 @@ from rigdaq.config._reader import NAME, parse_yaml, read_text
 from rigdaq.config.rig import parse_rig
 from rigdaq.errors import ConfigError, RecordingError, shown
 
-__all__ = ["Metadata", "rebuild_rig", "run_metadata", "sha256_text"]
+__all__ = ["Metadata", "plain_name", "rebuild_rig", "run_metadata", "sha256_text"]
 
 Metadata = dict[str, dict[str, str]]
 
@@ -115,12 +115,23 @@ def _record_text(meta: Mapping[str, Mapping[str, str]], name: str, key: str) -> 
     return rec[key]
 
 
-def _safe_name(name: object, what: str) -> str:
-    """A name from a recording, fit to become a file name (every name in a recording is data)."""
+def plain_name(name: object, *, source: object, key: str) -> str:
+    """``name`` if it is a :data:`~rigdaq.config._reader.NAME`, fit to become a file name.
+
+    Every name taken from a recording is data: each use of one as (part of) a file name goes
+    through this check first, so nothing is written or read outside the run (or the reader's
+    own folder). ``source`` is the run file read and ``key`` where in its metadata the name is.
+
+    Raises
+    ------
+    RecordingError
+        ``name`` is not a name (a path, absolute or with ``..``, an empty or odd string).
+    """
     if not isinstance(name, str) or not NAME.fullmatch(name):
         raise RecordingError(
-            f"the run's metadata names a {what} {shown(name)}: not a name "
-            "(a letter, then letters, digits, '_' or '-'); refused, nothing written"
+            f"{source}: metadata {key}: got {shown(name)}: not a name; expected a plain file "
+            "name inside the run (a letter, then letters, digits, '_' or '-'); refused, "
+            "nothing written"
         )
     return name
 
@@ -141,7 +152,10 @@ def _mapping(value: Any, what: str) -> dict[str, Any]:
 
 
 def rebuild_rig(
-    meta: Mapping[str, Mapping[str, str]], workdir: Path, calibration_dir: Path | None = None
+    meta: Mapping[str, Mapping[str, str]],
+    workdir: Path,
+    calibration_dir: Path | None = None,
+    source: str | Path = "the run's metadata",
 ) -> Rig:
     """The rig a run was recorded with, from its embedded metadata.
 
@@ -149,8 +163,9 @@ def rebuild_rig(
     ``calibration_dir`` is given) the calibrations of the cells it assigns are written under
     ``workdir`` (which must outlive the returned rig: its DBC and EDS paths point there) and
     loaded from there; the virtual-rig simulation file is not
-    needed and dropped. Every bus, 6clc and cell name taken from the recording must be a
-    :data:`~rigdaq.config._reader.NAME`, so no file is written outside ``workdir``.
+    needed and dropped. Every bus, node, 6clc and cell name taken from the recording must pass
+    :func:`plain_name`, so no file is written outside ``workdir``; ``source`` (the run file)
+    is named in a refusal.
 
     Raises
     ------
@@ -166,13 +181,13 @@ def rebuild_rig(
     data.pop("simulation", None)
     base = Path(workdir)
     for name, bus in _mapping(_mapping(data.get("can"), "can").get("buses"), "buses").items():
-        _safe_name(name, "bus")
+        plain_name(name, source=source, key="rig (can.buses)")
         _write_inside(base, f"{name}.dbc", _record_text(meta, f"dbc/{name}", "text"))
         _mapping(bus, f"can.buses.{name}")["dbc"] = f"{name}.dbc"
         if "canopen" in bus:
             where = f"can.buses.{name}.canopen.nodes"
             for node, spec in _mapping(_mapping(bus["canopen"], where).get("nodes"), where).items():
-                _safe_name(node, "CANopen node")
+                plain_name(node, source=source, key=f"rig ({where})")
                 text = _record_text(meta, f"eds/{name}/{node}", "text")
                 _write_inside(base, f"{name}-{node}.eds", text)
                 _mapping(spec, f"{where}.{node}")["eds"] = f"{name}-{node}.eds"
@@ -183,13 +198,13 @@ def rebuild_rig(
         cal_dir.mkdir()
         for lc in loadcells.values():
             for cell in _mapping(_mapping(lc, "6clc").get("cells"), "cells").values():
-                _safe_name(cell, "cell")
+                plain_name(cell, source=source, key="rig (a 6clc's cells)")
                 text = _record_text(meta, f"calibration/{cell}", "yaml")
                 if not (cal_dir / f"{cell}.yaml").exists():
                     _write_inside(cal_dir, f"{cell}.yaml", text)
     for name, lc in loadcells.items():
         if "matrix" in lc:  # a fitted 6clc matrix: the one recorded, not today's file
-            _safe_name(name, "6clc")
+            plain_name(name, source=source, key="rig (loadcells)")
             _write_inside(base, f"matrix-{name}.yaml", _record_text(meta, f"matrix/{name}", "yaml"))
             lc["matrix"] = f"matrix-{name}.yaml"
     rig_path = base / "rig.yaml"

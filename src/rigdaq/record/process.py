@@ -346,7 +346,7 @@ def process_mcap(
         lost.append(Damage(0, 0, f"{skipped} event records unreadable, skipped"))
     cal = Path(calibration_dir).resolve() if calibration_dir else None
     with tempfile.TemporaryDirectory(prefix="rigdaq-process-") as tmp:
-        rig = rebuild_rig(meta, Path(tmp), cal)
+        rig = rebuild_rig(meta, Path(tmp), cal, source=src)
         out_meta = _metadata(meta, rig, source_name or src.name, cal)
         if target is None:
             target = _output(run_dir, out_meta["processing"]["calibration_sha256"])
