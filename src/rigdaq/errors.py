@@ -22,13 +22,17 @@ class ConfigError(RigdaqError, ValueError):
     The message names the file, the key path, the value found and what was expected.
     """
 
-    def __init__(self, file: object, key: str, value: object, expected: str) -> None:
+    def __init__(
+        self, file: object, key: str, value: object, expected: str, *, limit: int = MAX_SHOWN
+    ) -> None:
+        """``limit``: characters of ``value`` shown (raise it for a library's one-line
+        explanation, which must reach the line whole; file contents keep the default)."""
         self.file = str(file)
         self.key = key
         self.value = value
         self.expected = expected
         where = f"{self.file}: {key}" if key else self.file
-        super().__init__(f"{where}: got {shown(value)}, expected {expected}")
+        super().__init__(f"{where}: got {shown(value, limit)}, expected {expected}")
 
 
 class GeometryError(RigdaqError, ValueError):

@@ -27,6 +27,7 @@ __all__ = [
     "id_text",
     "load_dbc",
     "message_keys",
+    "read_dbc_text",
 ]
 
 
@@ -116,19 +117,46 @@ def _one_line(text: str) -> str:
     return " | ".join(line.strip() for line in text.splitlines() if line.strip())
 
 
+#: Characters of a library's error text a DBC refusal shows: its whole one-line message (the
+#: message and signal names it gives), bounded only against a DBC written on one line.
+LIBRARY_TEXT_SHOWN = 1000
+
+
+def read_dbc_text(path: str | Path) -> str:
+    """The text of a DBC file: UTF-8 where it decodes so, else cp1252 (cantools' own default
+    for DBC files, which Windows tools write).
+
+    Raises
+    ------
+    ConfigError
+        Not a regular file of a bounded size, or neither UTF-8 nor cp1252.
+    """
+    # Deferred: rigdaq.config imports this module. read_bytes takes regular files of a
+    # bounded size only, so a FIFO or a device never reaches cantools.
+    from rigdaq.config._reader import read_bytes
+
+    data = read_bytes(Path(path))
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError:
+        pass
+    try:
+        return data.decode("cp1252")
+    except UnicodeDecodeError as exc:
+        raise ConfigError(
+            path, "", f"byte {exc.start} (0x{data[exc.start]:02X})", "UTF-8 or cp1252 text"
+        ) from None
+
+
 @lru_cache(maxsize=16)
 def _load_cached(path: str, mtime_ns: int) -> cantools.database.can.Database:
     del mtime_ns  # part of the cache key only: an edited file is read again
-    # Deferred: rigdaq.config imports this module. read_text takes regular UTF-8 files of a
-    # bounded size only, so a FIFO or a device never reaches cantools.
-    from rigdaq.config._reader import read_text
-
-    text = read_text(Path(path))
+    text = read_dbc_text(path)
     try:
         db = cantools.database.load_string(text, database_format="dbc", strict=True)
     except _PARSE_ERRORS as exc:
-        text = _one_line(str(exc) or type(exc).__name__)
-        raise ConfigError(path, "", text, "a valid DBC file") from None
+        why = _one_line(str(exc) or type(exc).__name__)
+        raise ConfigError(path, "", why, "a valid DBC file", limit=LIBRARY_TEXT_SHOWN) from None
     if not isinstance(db, cantools.database.can.Database):
         raise ConfigError(path, "", type(db).__name__, "a CAN database (DBC)")
     return db
@@ -153,7 +181,8 @@ def load_dbc(path: str | Path) -> cantools.database.can.Database:
     Raises
     ------
     ConfigError
-        The file is missing or not a valid CAN database (cantools' whole message, one line).
+        The file is missing, neither UTF-8 nor cp1252 (:func:`read_dbc_text`) or not a valid
+        CAN database (cantools' whole message, on one line, uncut).
     """
     p = Path(path)
     try:
@@ -225,7 +254,8 @@ def _signal_sets(msg: cantools.database.can.Message) -> list[tuple[list, list[tu
     """Every signal set a frame of ``msg`` can decode to, with its multiplexer selector.
 
     Follows cantools' decoding: the root signals, then for each multiplexer among the signals
-    so far, one branch per id it selects (extended multiplexing nests these).
+    so far, one branch per id it selects (extended multiplexing nests these); a multiplexer
+    that selects no id (no multiplexed signals, no named values) is a plain signal.
     """
     out: list[tuple[list, list[tuple[str, int]]]] = []
 
@@ -236,9 +266,13 @@ def _signal_sets(msg: cantools.database.can.Message) -> list[tuple[list, list[tu
             out.append((signals, selector))
             return
         mux, rest = pending[0], pending[1:]
+        values = _mux_values(msg, mux)
+        if not values:  # selects nothing: cantools decodes it as a plain signal
+            walk(signals, rest, selector)
+            return
         if mux.is_float or mux.scale != 1 or mux.offset != 0:
             raise _Unsupported(f"multiplexer {mux.name} is scaled or float")
-        for v in _mux_values(msg, mux):
+        for v in values:
             kids = _children(msg, mux.name, v)
             walk(
                 signals + kids,

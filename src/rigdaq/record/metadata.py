@@ -10,13 +10,14 @@ from __future__ import annotations
 import hashlib
 import platform
 import sys
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 import yaml
 
 from rigdaq import __version__
+from rigdaq.bus.dbc import read_dbc_text
 from rigdaq.config import Rig
 from rigdaq.config._reader import NAME, parse_yaml, read_text
 from rigdaq.config.rig import parse_rig
@@ -33,8 +34,10 @@ def sha256_text(text: str | bytes) -> str:
     return "sha256:" + hashlib.sha256(data).hexdigest()
 
 
-def _file_record(path: Path, key: str = "text") -> dict[str, str]:
-    text = read_text(path)
+def _file_record(
+    path: Path, key: str = "text", read: Callable[[Path], str] = read_text
+) -> dict[str, str]:
+    text = read(path)
     return {"path": str(path), "sha256": sha256_text(text), key: text}
 
 
@@ -87,7 +90,7 @@ def run_metadata(
         "rig": {"name": rig.name, **_file_record(rig.path, "yaml"), "sha256": rig.sha256},
     }
     for b in rig.can.buses:
-        out[f"dbc/{b.name}"] = _file_record(b.dbc)
+        out[f"dbc/{b.name}"] = _file_record(b.dbc, read=read_dbc_text)
         for node in b.canopen:
             out[f"eds/{b.name}/{node.name}"] = _file_record(node.eds)
     for cell, cal in sorted(rig.calibrations.items()):
