@@ -15,11 +15,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import h5py
 import yaml
 
 from rigdaq.config.calibration import load_calibration
-from rigdaq.errors import ConfigError, RecordingError, shown
+from rigdaq.errors import ConfigError, shown
+from rigdaq.record.hdf5 import read_meta, reading
 from rigdaq.record.mcap_reader import read_metadata
 from rigdaq.record.metadata import plain_name, sha256_text
 from rigdaq.record.run import HDF5_NAME, MCAP_NAME, RunDir, RunInfo, run_info
@@ -151,13 +151,8 @@ def _calibration_dir(files: tuple[FileRecord, ...]) -> str:
 
 
 def _h5_meta(path: Path) -> dict[str, dict[str, str]]:
-    from rigdaq.report.run_data import _meta
-
-    try:
-        with h5py.File(path, "r") as f:
-            return _meta(f)
-    except OSError as exc:
-        raise RecordingError(f"{path}: not an HDF5 run file ({exc})") from exc
+    with reading(path, "meta") as f:
+        return read_meta(f)
 
 
 def _derived(run_dir: Path, started: str) -> list[Derivation]:

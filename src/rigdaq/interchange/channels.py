@@ -18,6 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.errors import RecordingError
+from rigdaq.record.hdf5 import H5_READ_ERRORS, damaged
 
 __all__ = ["FIRST", "Column", "RunColumns", "open_columns"]
 
@@ -81,7 +82,10 @@ class RunColumns:
             out = {}
             for c in self.columns:
                 if c.dataset not in cache:
-                    cache[c.dataset] = self.f[c.dataset][lo:hi]
+                    try:
+                        cache[c.dataset] = self.f[c.dataset][lo:hi]
+                    except H5_READ_ERRORS as exc:
+                        raise damaged(self.path, c.dataset, exc) from None
                 v = cache[c.dataset]
                 out[c.name] = v if c.index is None else np.ascontiguousarray(v[:, c.index])
             yield out
@@ -98,10 +102,13 @@ def open_columns(path: str | Path) -> tuple[h5py.File, RunColumns]:
     p = Path(path)
     try:
         f = h5py.File(p, "r")
-    except OSError as exc:
-        raise RecordingError(f"cannot read {p}: {exc}") from exc
+    except H5_READ_ERRORS as exc:
+        raise damaged(p, "", exc) from None
     try:
         return f, RunColumns(f, p)
     except RecordingError:
         f.close()
         raise
+    except H5_READ_ERRORS as exc:
+        f.close()
+        raise damaged(p, "(its structure)", exc) from None

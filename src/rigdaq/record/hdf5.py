@@ -34,12 +34,14 @@ reads either.
 from __future__ import annotations
 
 import errno
+import hashlib
 import importlib
 import json
 import os
 import zlib
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -64,7 +66,16 @@ def _load_deflate() -> Any:
 
 _deflate = _load_deflate()
 
-__all__ = ["HANGER_COLUMNS", "RENAMED", "RunFile", "read_dataset", "read_run_file"]
+__all__ = [
+    "H5_READ_ERRORS",
+    "HANGER_COLUMNS",
+    "RENAMED",
+    "RunFile",
+    "read_dataset",
+    "read_meta",
+    "read_run_file",
+    "reading",
+]
 
 #: Datasets renamed since files were first written: new name -> the name older files use.
 RENAMED = {"loadcell_spring_force": "spring_force"}
@@ -451,8 +462,14 @@ class RunFile:
         return RecordingError(f"cannot write {self.path}: {text.splitlines()[0]}")
 
 
-def damaged(path: str | Path, name: str, exc: BaseException) -> RecordingError:
-    """The one-line error for a run file that cannot be read (``name``: the dataset)."""
+#: What h5py (and HDF5 under it) raises reading a damaged file: a failed filter, a bad object
+#: header, B-tree or heap, a length past the end; and text that is not UTF-8 once decoded.
+H5_READ_ERRORS = (OSError, KeyError, ValueError, RuntimeError, TypeError, UnicodeError)
+
+
+def damaged(path: str | Path, name: str, exc: BaseException | str) -> RecordingError:
+    """The one-line error for a run file that cannot be read (``name``: the dataset or group;
+    empty: the file itself)."""
     first = (str(exc).splitlines() or [type(exc).__name__])[0][:120]
     what = f"{path}:/{name.lstrip('/')} is damaged" if name else f"{path} is not an HDF5 run file"
     return RecordingError(
@@ -460,15 +477,88 @@ def damaged(path: str | Path, name: str, exc: BaseException) -> RecordingError:
     )
 
 
+@contextmanager
+def reading(path: str | Path, what: str = "") -> Iterator[h5py.File]:
+    """The HDF5 file ``path`` open read-only, for the block's reads.
+
+    Whatever h5py raises while the file is opened or read in the block (a damaged file, a
+    damaged group, text that is not UTF-8) is a RecordingError naming the file and ``what``
+    was being read (:func:`damaged`); RecordingErrors raised in the block pass unchanged.
+    """
+    try:
+        f = h5py.File(path, "r")
+    except H5_READ_ERRORS as exc:
+        raise damaged(path, "", exc) from None
+    with f:
+        try:
+            yield f
+        except RecordingError:
+            raise
+        except H5_READ_ERRORS as exc:
+            raise damaged(path, what or "(its structure)", exc) from None
+
+
+def _text(path: str, name: str, value: Any) -> str:
+    """A /meta text as str: UTF-8 (h5py may hand on undecodable bytes as surrogates)."""
+    text = value.decode("utf-8") if isinstance(value, bytes) else str(value)
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError as exc:
+        raise damaged(path, name, f"text not UTF-8 at character {exc.start}") from None
+    return text
+
+
+def read_meta(f: h5py.File) -> dict[str, dict[str, str]]:
+    """The ``/meta`` records of an open run file: record name -> {key: text}.
+
+    Every text is UTF-8, and an embedded file whose record carries its ``sha256`` (rig, DBC,
+    calibration, ...) must match it, so a damaged text is refused here, not parsed later.
+
+    Raises
+    ------
+    RecordingError
+        A record cannot be read, is not UTF-8 or does not match its sha256 (naming it).
+    """
+    path = str(f.filename)
+    out: dict[str, dict[str, str]] = {}
+
+    def visit(name: str, obj: Any) -> None:
+        where = f"meta/{name}"
+        try:
+            if not isinstance(obj, h5py.Group):
+                return
+            rec = {k: _text(path, where, v) for k, v in obj.attrs.items()}
+            for k, d in obj.items():
+                if isinstance(d, h5py.Dataset):
+                    rec[k] = _text(path, f"{where}/{k}", d.asstr()[()])
+        except H5_READ_ERRORS as exc:
+            raise damaged(path, where, exc) from None
+        for key in ("text", "yaml"):
+            want = rec.get("sha256", "")
+            if key in rec and want.startswith("sha256:"):
+                got = "sha256:" + hashlib.sha256(rec[key].encode()).hexdigest()
+                if got != want:
+                    raise damaged(path, f"{where}/{key}", "its text does not match its sha256")
+        if rec:
+            out[name] = rec
+
+    if "meta" in f:
+        try:
+            f["meta"].visititems(visit)
+        except H5_READ_ERRORS as exc:
+            raise damaged(path, "meta", exc) from None
+    return out
+
+
 def read_dataset(f: h5py.File, name: str) -> NDArray[Any]:
     """The whole dataset ``name`` of an open run file (under its older name, :data:`RENAMED`,
     in a file written before); a damaged one is a RecordingError naming it (a failed filter, a
     broken chunk or a bad object header)."""
-    if name not in f and RENAMED.get(name, name) in f:
-        name = RENAMED[name]
     try:
+        if name not in f and RENAMED.get(name, name) in f:
+            name = RENAMED[name]
         return np.asarray(f[name][()])
-    except (OSError, KeyError, ValueError, RuntimeError) as exc:
+    except H5_READ_ERRORS as exc:
         raise damaged(f.filename, name, exc) from None
 
 

@@ -21,7 +21,7 @@ import yaml
 from numpy.typing import NDArray
 
 from rigdaq.errors import RecordingError, SignalError
-from rigdaq.record.hdf5 import damaged, read_dataset
+from rigdaq.record.hdf5 import read_dataset, read_meta, reading
 from rigdaq.sim.truth import AnySpringTruth, load_truth
 
 __all__ = ["RunData", "StepWindow", "load_run", "resolve_run_file", "signal_window"]
@@ -107,20 +107,7 @@ def resolve_run_file(run: str | Path) -> Path:
 
 
 def _meta(f: h5py.File) -> dict[str, dict[str, str]]:
-    out: dict[str, dict[str, str]] = {}
-
-    def visit(name: str, obj: Any) -> None:
-        if isinstance(obj, h5py.Group):
-            rec = {k: str(v) for k, v in obj.attrs.items()}
-            for k, d in obj.items():
-                if isinstance(d, h5py.Dataset):
-                    rec[k] = d.asstr()[()]
-            if rec:
-                out[name] = rec
-
-    if "meta" in f:
-        f["meta"].visititems(visit)
-    return out
+    return read_meta(f)
 
 
 def _text(value: Any) -> str:
@@ -214,17 +201,10 @@ def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
         The file is missing or not a rigdaq run file.
     """
     path = resolve_run_file(run)
-    try:
-        f = h5py.File(path, "r")
-    except OSError as exc:
-        raise damaged(path, "", exc) from exc
-    with f:
+    with reading(path) as f:
         if "displacement" not in f or "actuator_force" not in f:
             raise RecordingError(f"{path}: not a rigdaq run file (no /displacement)")
-        try:
-            meta = _meta(f)
-        except (OSError, ValueError, UnicodeDecodeError) as exc:
-            raise damaged(path, "meta", exc) from None
+        meta = read_meta(f)
         t = read_dataset(f, "time")
         rate = float(f.attrs.get("sample_rate", 1.0 / np.median(np.diff(t))))
         steps = _table_windows(f, t)
