@@ -21,6 +21,7 @@ from mcap.records import Channel, Metadata, Schema
 from rigdaq.errors import RecordingError
 from rigdaq.record.losses import Gap, Losses
 from rigdaq.record.mcap_file import McapFile
+from rigdaq.record.mcap_format import MAGIC
 from rigdaq.record.mcap_reader import Damage, McapRunReader, MessageRun
 from rigdaq.record.run import fsync_dir
 
@@ -228,7 +229,7 @@ def recover_run(run: str | Path) -> tuple[RecoveryReport, Path | None]:
         report = RecoveryReport.from_dict(json.loads((rd.path / REPORT_NAME).read_text()))
         return report, rd.hdf5 if rd.hdf5.exists() else None
     if rd.mcap.exists():
-        raise RecordingError(f"{rd.path} has a finished {rd.mcap.name}: nothing to recover")
+        raise RecordingError(_not_to_recover(rd.mcap))
     tmp_mcap = rd.path / (rd.mcap.name + RECOVERING)
     tmp_h5 = rd.path / (rd.hdf5.name + RECOVERING)
     tmp_report = rd.path / (REPORT_NAME + RECOVERING)
@@ -254,6 +255,27 @@ def recover_run(run: str | Path) -> tuple[RecoveryReport, Path | None]:
         raise
     report.target = str(rd.mcap)
     return report, h5
+
+
+def _not_to_recover(mcap: Path) -> str:
+    """Why ``run.mcap`` is not recovered, saying what the file is: a finished MCAP, an MCAP
+    that does not end as one (a copy of an unfinished file) or no MCAP at all."""
+    with open(mcap, "rb") as f:
+        head = f.read(len(MAGIC))
+        size = f.seek(0, os.SEEK_END)
+        f.seek(max(0, size - len(MAGIC)))
+        tail = f.read(len(MAGIC))
+    if head != MAGIC:
+        return (
+            f"{mcap} is not an MCAP file (its first bytes are not the MCAP magic, "
+            f"{size} bytes): nothing to recover"
+        )
+    if size < 2 * len(MAGIC) or tail != MAGIC:
+        return (
+            f"{mcap} is an MCAP that does not end with the MCAP magic (unfinished, named as a "
+            f"finished one): rename it {mcap.name}.partial to recover it"
+        )
+    return f"{mcap.parent} has a finished {mcap.name}: nothing to recover"
 
 
 RECOVERING = ".recovering"
