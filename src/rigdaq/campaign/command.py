@@ -26,7 +26,11 @@ def add_campaign_options(p: argparse.ArgumentParser, *, stale: bool = False) -> 
     g.add_argument("--all", action="store_true", help="every run of the selection")
     if stale:
         g.add_argument("--stale", action="store_true", help="the runs `rigdaq ls --stale` lists")
-    g.add_argument("--recordings", default="recordings", metavar="DIR", help="recordings directory")
+    g.add_argument(
+        "--recordings",
+        metavar="DIR",
+        help="recordings directory (default recordings; or give DIR in place of RUN)",
+    )
     g.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler (tcp://HOST:8786)")
     g.add_argument(
         "--workers", type=int, metavar="N", help="local cluster worker processes (default: cores)"
@@ -45,12 +49,36 @@ def is_campaign(args: argparse.Namespace) -> bool:
     """
     many = bool(args.all or getattr(args, "stale", False) or has_filter(args))
     if many and args.run:
-        raise CampaignError(f"{args.run}: give one RUN or a selection (--all, --stale, ...)")
+        _recordings_from_run(args)
+    if args.recordings is None:
+        args.recordings = "recordings"
     if not many and not args.run:
         raise CampaignError("give a RUN directory or a selection (--all, --stale, --rig ...)")
     if not many and (args.scheduler or args.workers is not None):
         raise CampaignError("--scheduler and --workers run a campaign: add --all or a selection")
     return many
+
+
+def _recordings_from_run(args: argparse.Namespace) -> None:
+    """With a selection, the positional DIR names the recordings directory (as ``ls DIR``
+    takes it); ``--recordings DIR`` says the same. A run directory there is refused."""
+    from pathlib import Path
+
+    from rigdaq.record.run import MCAP_NAME, PARTIAL
+
+    given = Path(args.run)
+    if (given / MCAP_NAME).exists() or (given / (MCAP_NAME + PARTIAL)).exists():
+        raise CampaignError(
+            f"{args.run} is one run: give one RUN, or a selection (--all, --stale, ...) "
+            "with the recordings directory"
+        )
+    if not given.is_dir():
+        raise CampaignError(f"{args.run}: no such recordings directory")
+    if args.recordings is not None and Path(args.recordings).resolve() != given.resolve():
+        raise CampaignError(
+            f"two recordings directories: {args.run} and --recordings {args.recordings}"
+        )
+    args.recordings, args.run = args.run, None
 
 
 def _progress(text: str) -> None:

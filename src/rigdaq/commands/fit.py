@@ -14,7 +14,12 @@ MODEL_NAMES = ("elastic-linear", "elastic-nonlinear", "smooth")
 
 def register(sub: Any) -> None:
     p = sub.add_parser("fit", help="fit an EPLS model to a recorded run")
-    p.add_argument("run", nargs="?", help="run directory (recordings/<id>) or its run.h5")
+    p.add_argument(
+        "run",
+        nargs="?",
+        help="run directory (recordings/<id>) or its run.h5 (with a selection: the recordings "
+        "directory)",
+    )
     p.add_argument(
         "--model",
         default="elastic-nonlinear",

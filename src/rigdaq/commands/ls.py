@@ -21,7 +21,10 @@ if TYPE_CHECKING:
 
 def register(sub: Any) -> None:
     p = sub.add_parser("ls", help="list recorded runs")
-    p.add_argument("dir", nargs="?", default="recordings", help="recordings directory")
+    p.add_argument("dir", nargs="?", help="recordings directory (default recordings)")
+    p.add_argument(
+        "--recordings", metavar="DIR", help="the same as DIR (as process and fit take it)"
+    )
     add_selection_options(p)
     p.add_argument(
         "--stale",
@@ -113,6 +116,11 @@ def _from_catalog(args: argparse.Namespace) -> int:
 def run(args: argparse.Namespace) -> int:
     from rigdaq.record.run import list_runs
 
+    if args.dir and args.recordings and Path(args.dir).resolve() != Path(args.recordings).resolve():
+        raise RecordingError(
+            f"two recordings directories: {args.dir} and --recordings {args.recordings}"
+        )
+    args.dir = args.dir or args.recordings or "recordings"
     if Path(args.dir).exists() and not Path(args.dir).is_dir():
         raise RecordingError(f"{args.dir} is not a recordings directory")
     if args.stale or args.fits or has_filter(args):

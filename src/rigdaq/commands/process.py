@@ -11,7 +11,12 @@ from rigdaq.campaign.command import add_campaign_options, is_campaign
 
 def register(sub: Any) -> None:
     p = sub.add_parser("process", help="re-derive a run's HDF5 file from its MCAP")
-    p.add_argument("run", nargs="?", help="run directory, e.g. recordings/20261214-010203-a1b2c3")
+    p.add_argument(
+        "run",
+        nargs="?",
+        help="run directory, e.g. recordings/20261214-010203-a1b2c3 (with a selection: the "
+        "recordings directory)",
+    )
     p.add_argument("--calibration", metavar="DIR", help="calibration directory to use instead")
     add_campaign_options(p, stale=True)
     p.set_defaults(func=run)
