@@ -227,12 +227,22 @@ class McapFile:
         """Messages in the open chunk."""
         return self._chunk.count
 
+    def _chunk_channels(self, channels: list[int]) -> bytes:
+        """The Schema and Channel records of ``channels``, to open a chunk holding their
+        messages: inside the chunk they are CRC-checked with it, so a damaged top-level
+        channel record (an unfinished file has no summary copy) costs no intact chunk."""
+        schemas = sorted({self.channels[c].schema_id for c in channels} - {0})
+        recs = [self._record(self.schemas[s]) for s in schemas if s in self.schemas]
+        return b"".join(recs + [self._record(self.channels[c]) for c in channels])
+
     def close_chunk(self) -> None:
-        """Compress and write the open chunk and its message indexes (no fsync)."""
+        """Compress and write the open chunk (opened by the schema and channel records of its
+        messages) and its message indexes (no fsync)."""
         ck = self._chunk
         if ck.count == 0:
             return
-        raw = b"".join(ck.parts)
+        head = self._chunk_channels(sorted(ck.index))
+        raw = head + b"".join(ck.parts)
         data = _compress(self.compression, raw)
         chunk = Chunk(
             compression="" if self.compression == "none" else self.compression,
@@ -250,7 +260,7 @@ class McapFile:
         for cid, pieces in ck.index.items():
             offsets[cid] = self.offset
             t = np.concatenate([p[0] for p in pieces])
-            o = np.concatenate([p[1] for p in pieces])
+            o = np.concatenate([p[1] for p in pieces]) + len(head)
             self._write(message_index_bytes(cid, t, o))
         self.chunk_indexes.append(
             ChunkIndex(

@@ -380,14 +380,17 @@ class McapRunReader:
             return [] if run is None else [run]
         return []
 
-    def _schema_or_channel(self, op: int, body: bytes) -> Schema | Channel:
+    def _schema_or_channel(self, op: int, body: bytes, checked: bool = False) -> Schema | Channel:
+        """A schema or channel record; ``checked``: its CRC matched (a chunk's copy)."""
         s = ReadDataStream(io.BytesIO(body))
         if op == _OP_SCHEMA:
             schema = Schema.read(s)
             self.schemas[schema.id] = schema
             return schema
         channel = Channel.read(s)
-        if channel.id in self._trusted:  # the summary's checked copy wins over an unchecked one
+        if checked:
+            self._trusted.add(channel.id)
+        elif channel.id in self._trusted:  # a checked copy wins over an unchecked one
             return self.channels[channel.id]
         self.channels[channel.id] = channel
         return channel
@@ -417,8 +420,8 @@ class McapRunReader:
                     yield run
                 continue
             body = raw[pos + 9 : pos + 9 + length]
-            if op in (_OP_SCHEMA, _OP_CHANNEL):
-                yield self._schema_or_channel(op, body)
+            if op in (_OP_SCHEMA, _OP_CHANNEL):  # the chunk's CRC vouches for its copy
+                yield self._schema_or_channel(op, body, checked=True)
             pos += 9 + length
 
     def _run(self, arr: NDArray[np.uint8], pos: int, reclen: int) -> tuple[MessageRun | None, int]:
