@@ -131,3 +131,30 @@ def test_a_damaged_channel_record_of_an_unfinished_file_costs_nothing(
     path.write_bytes(bytes(unfinished))
     frames = _frames(small_chunks.mcap)
     assert _frames(path) == frames
+
+
+def test_recover_takes_the_checked_channel_copy(small_chunks: RunDir, tmp_path: Path) -> None:
+    """A topic damaged in the top-level channel record of an unfinished file: the recovered
+    file (read by the mcap package) has every message under its right topic."""
+    from mcap.reader import make_reader
+
+    from rigdaq.record.recover import recover_mcap
+
+    data = small_chunks.mcap.read_bytes()
+    records = top_records(data)
+    end = next(a for op, a, _ in records if op == OP_DATA_END)
+    unfinished = bytearray(data[:end])
+    at = unfinished.index(b"/can/rig/rx")
+    unfinished[at + 9] ^= 0x01  # '/can/rig/rx' -> '/can/rig/sx': still a consistent record
+    src = tmp_path / "run.mcap.partial"
+    src.write_bytes(bytes(unfinished))
+    recover_mcap(src, tmp_path / "run.mcap")
+
+    def topics(path: Path) -> dict[str, int]:
+        with open(path, "rb") as f:
+            out: dict[str, int] = {}
+            for _, channel, _ in make_reader(f).iter_messages(log_time_order=False):
+                out[channel.topic] = out.get(channel.topic, 0) + 1
+            return out
+
+    assert topics(tmp_path / "run.mcap") == topics(small_chunks.mcap)

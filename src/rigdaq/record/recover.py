@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.records import Channel, Metadata, Schema
+from mcap.records import Channel, Metadata
 
 from rigdaq.errors import RecordingError
 from rigdaq.record.losses import Gap, Losses
@@ -111,32 +111,36 @@ class RecoveryReport:
 
 
 def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
+    """Copy every readable record into ``out``. A channel is registered at its first message,
+    from the reader's best copy of it (a chunk's CRC-checked one over a damaged top-level
+    record), and those without messages at the end."""
     ids: dict[int, int] = {}
     schema_ids: dict[int, int] = {0: 0}
-    for rec in reader.records():
-        if isinstance(rec, Schema) and rec.id not in schema_ids:
-            schema_ids[rec.id] = out.register_schema(rec.name, bytes(rec.data), rec.encoding)
-        elif isinstance(rec, Channel) and rec.id not in ids:
-            ids[rec.id] = out.register_channel(
-                rec.topic, schema_ids.get(rec.schema_id, 0), rec.metadata, rec.message_encoding
+
+    def register(channel: Channel) -> None:
+        schema = reader.schemas.get(channel.schema_id)
+        if schema is not None and schema.id not in schema_ids:
+            schema_ids[schema.id] = out.register_schema(
+                schema.name, bytes(schema.data), schema.encoding
             )
-        elif isinstance(rec, Metadata):
+        ids[channel.id] = out.register_channel(
+            channel.topic,
+            schema_ids.get(channel.schema_id, 0),
+            channel.metadata,
+            channel.message_encoding,
+        )
+
+    for rec in reader.records():
+        if isinstance(rec, Metadata):
             out.add_metadata(rec.name, rec.metadata)
             report.metadata += 1
         elif isinstance(rec, MessageRun):
-            if rec.channel.id not in ids:  # its record was damaged; known from the summary
-                schema = reader.schemas.get(rec.channel.schema_id)
-                if schema is not None and schema.id not in schema_ids:
-                    schema_ids[schema.id] = out.register_schema(
-                        schema.name, bytes(schema.data), schema.encoding
-                    )
-                ids[rec.channel.id] = out.register_channel(
-                    rec.channel.topic,
-                    schema_ids.get(rec.channel.schema_id, 0),
-                    rec.channel.metadata,
-                    rec.channel.message_encoding,
-                )
+            if rec.channel.id not in ids:
+                register(rec.channel)
             _copy_run(rec, ids, out, report)
+    for cid, channel in sorted(reader.channels.items()):
+        if cid not in ids:
+            register(channel)
 
 
 def _copy_run(run: MessageRun, ids: dict[int, int], out: McapFile, report: RecoveryReport) -> None:
