@@ -16,11 +16,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from mcap.records import Channel, Metadata, Schema
+from mcap.records import Channel, Metadata
 
 from rigdaq.errors import RecordingError
 from rigdaq.record.losses import Gap, Losses
 from rigdaq.record.mcap_file import McapFile
+from rigdaq.record.mcap_format import MAGIC
 from rigdaq.record.mcap_reader import Damage, McapRunReader, MessageRun
 from rigdaq.record.run import fsync_dir
 
@@ -116,35 +117,39 @@ class RecoveryReport:
 
 
 def _copy(reader: McapRunReader, out: McapFile, report: RecoveryReport) -> None:
+    """Copy every readable record into ``out``. A channel is registered at its first message,
+    from the reader's best copy of it (a chunk's CRC-checked one over a damaged top-level
+    record), and those without messages at the end."""
     ids: dict[int, int] = {}
     schema_ids: dict[int, int] = {0: 0}
     last: dict[str, MessageRun] = {}  # the last run of each frame channel
-    for rec in reader.records():
-        if isinstance(rec, Schema) and rec.id not in schema_ids:
-            schema_ids[rec.id] = out.register_schema(rec.name, bytes(rec.data), rec.encoding)
-        elif isinstance(rec, Channel) and rec.id not in ids:
-            ids[rec.id] = out.register_channel(
-                rec.topic, schema_ids.get(rec.schema_id, 0), rec.metadata, rec.message_encoding
+
+    def register(channel: Channel) -> None:
+        schema = reader.schemas.get(channel.schema_id)
+        if schema is not None and schema.id not in schema_ids:
+            schema_ids[schema.id] = out.register_schema(
+                schema.name, bytes(schema.data), schema.encoding
             )
-        elif isinstance(rec, Metadata):
+        ids[channel.id] = out.register_channel(
+            channel.topic,
+            schema_ids.get(channel.schema_id, 0),
+            channel.metadata,
+            channel.message_encoding,
+        )
+
+    for rec in reader.records():
+        if isinstance(rec, Metadata):
             out.add_metadata(rec.name, rec.metadata)
             report.metadata += 1
         elif isinstance(rec, MessageRun):
-            if rec.channel.id not in ids:  # its record was damaged; known from the summary
-                schema = reader.schemas.get(rec.channel.schema_id)
-                if schema is not None and schema.id not in schema_ids:
-                    schema_ids[schema.id] = out.register_schema(
-                        schema.name, bytes(schema.data), schema.encoding
-                    )
-                ids[rec.channel.id] = out.register_channel(
-                    rec.channel.topic,
-                    schema_ids.get(rec.channel.schema_id, 0),
-                    rec.channel.metadata,
-                    rec.channel.message_encoding,
-                )
+            if rec.channel.id not in ids:
+                register(rec.channel)
             _copy_run(rec, ids, out, report)
             if rec.channel.topic.startswith("/can/"):
                 last[rec.channel.topic] = rec
+    for cid, channel in sorted(reader.channels.items()):
+        if cid not in ids:
+            register(channel)
     report.last_frame_ns = {t: run.last_frame_ns() for t, run in sorted(last.items())}
 
 
@@ -238,7 +243,7 @@ def recover_run(run: str | Path) -> tuple[RecoveryReport, Path | None]:
         report = RecoveryReport.from_dict(json.loads((rd.path / REPORT_NAME).read_text()))
         return report, rd.hdf5 if rd.hdf5.exists() else None
     if rd.mcap.exists():
-        raise RecordingError(f"{rd.path} has a finished {rd.mcap.name}: nothing to recover")
+        raise RecordingError(_not_to_recover(rd.mcap))
     tmp_mcap = rd.path / (rd.mcap.name + RECOVERING)
     tmp_h5 = rd.path / (rd.hdf5.name + RECOVERING)
     tmp_report = rd.path / (REPORT_NAME + RECOVERING)
@@ -264,6 +269,27 @@ def recover_run(run: str | Path) -> tuple[RecoveryReport, Path | None]:
         raise
     report.target = str(rd.mcap)
     return report, h5
+
+
+def _not_to_recover(mcap: Path) -> str:
+    """Why ``run.mcap`` is not recovered, saying what the file is: a finished MCAP, an MCAP
+    that does not end as one (a copy of an unfinished file) or no MCAP at all."""
+    with open(mcap, "rb") as f:
+        head = f.read(len(MAGIC))
+        size = f.seek(0, os.SEEK_END)
+        f.seek(max(0, size - len(MAGIC)))
+        tail = f.read(len(MAGIC))
+    if head != MAGIC:
+        return (
+            f"{mcap} is not an MCAP file (its first bytes are not the MCAP magic, "
+            f"{size} bytes): nothing to recover"
+        )
+    if size < 2 * len(MAGIC) or tail != MAGIC:
+        return (
+            f"{mcap} is an MCAP that does not end with the MCAP magic (unfinished, named as a "
+            f"finished one): rename it {mcap.name}.partial to recover it"
+        )
+    return f"{mcap.parent} has a finished {mcap.name}: nothing to recover"
 
 
 RECOVERING = ".recovering"
