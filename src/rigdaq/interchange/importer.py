@@ -16,13 +16,12 @@ from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
-import h5py
-
 from rigdaq import __version__
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import Rig
 from rigdaq.errors import ConfigError, RecordingError
 from rigdaq.interchange.logs import LogBlock, LogDamage, log_format, read_log
+from rigdaq.record.hdf5 import read_dataset, reading
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.mcap_writer import FrameRecorder
 from rigdaq.record.metadata import run_metadata
@@ -230,8 +229,8 @@ def _check_tare(
     if processed is None:
         span = _decoded_range(rd, rig)
     else:
-        with h5py.File(processed.path) as f:
-            sample = f["sample"]
+        with reading(processed.path, "sample") as f:
+            sample = read_dataset(f, "sample")
             span = (int(sample[0]), int(sample[-1])) if len(sample) else None
     if span is not None and span[0] <= tare[0] and tare[1] <= span[1] + 1:
         return
