@@ -8,36 +8,21 @@ and ``simulation:`` naming /etc/passwd or a calibration file.
 from __future__ import annotations
 
 import datetime as dt
-import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
 
 from rigdaq.cli import main
 from rigdaq.config.calibration import load_calibration
 from rigdaq.config.calrig import load_calibration_rig
 from rigdaq.errors import ConfigError
 
+from .conftest import edit
+
 ROOT = Path(__file__).resolve().parents[2]
 RIG = "multileaf-spring-only.yaml"
-
-
-@pytest.fixture
-def lab(tmp_path: Path) -> Path:
-    """A copy of rigs/, calibration/ and springs/ to break."""
-    for d in ("rigs", "calibration", "springs"):
-        shutil.copytree(ROOT / d, tmp_path / d)
-    return tmp_path
-
-
-def _edit(path: Path, change: Callable[[Any], None]) -> Path:
-    data = yaml.safe_load(path.read_text())
-    change(data)
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    return path
 
 
 def _set(key: str, value: Any) -> Callable[[Any], None]:
@@ -65,7 +50,7 @@ def _check_rig(lab: Path, capsys: pytest.CaptureFixture[str], where: str, expect
 
 def test_area_must_match_the_dimensions(lab: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """The issue's case: dimensions 1 m x 1 m, area 107.54 mm^2 (L2's)."""
-    _edit(lab / "calibration" / "L2.yaml", _set("dimensions", ["1 m", "1 m"]))
+    edit(lab / "calibration" / "L2.yaml", _set("dimensions", ["1 m", "1 m"]))
     err = _check_rig(
         lab,
         capsys,
@@ -78,9 +63,9 @@ def test_area_must_match_the_dimensions(lab: Path, capsys: pytest.CaptureFixture
 def test_area_off_by_more_than_the_tolerance(lab: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """10.37 mm x 10.37 mm is 107.54 mm^2: 105 mm^2 is 2.4 % off, 106 mm^2 is 1.4 % off."""
     cal = lab / "calibration" / "L2.yaml"
-    _edit(cal, _set("area", "105 mm^2"))
+    edit(cal, _set("area", "105 mm^2"))
     _check_rig(lab, capsys, "L2.yaml: area", "the section of its dimensions, 10.37 mm x 10.37 mm")
-    _edit(cal, _set("area", "106 mm^2"))
+    edit(cal, _set("area", "106 mm^2"))
     assert load_calibration(cal).area == pytest.approx(106e-6)
 
 
@@ -112,7 +97,7 @@ def test_area_off_by_more_than_the_tolerance(lab: Path, capsys: pytest.CaptureFi
 def test_dimensions_are_two_plausible_lengths(
     lab: Path, capsys: pytest.CaptureFixture[str], dims: Any, key: str
 ) -> None:
-    _edit(lab / "calibration" / "L2.yaml", _set("dimensions", dims))
+    edit(lab / "calibration" / "L2.yaml", _set("dimensions", dims))
     expected = "a length in [0.0001, 1] m"
     if key == "dimensions":
         expected = "a list of 2 lengths, each in [0.0001, 1] m"
@@ -125,7 +110,7 @@ def test_dimensions_are_two_plausible_lengths(
 def test_calibration_from_the_future_is_refused(
     lab: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    _edit(lab / "calibration" / "L4.yaml", _set("date", "9999-12-31"))
+    edit(lab / "calibration" / "L4.yaml", _set("date", "9999-12-31"))
     tomorrow = dt.datetime.now(dt.UTC).date() + dt.timedelta(days=1)
     err = _check_rig(lab, capsys, "L4.yaml: date", f"a date not later than {tomorrow.isoformat()}")
     assert "got '9999-12-31'" in err
@@ -140,14 +125,14 @@ def test_history_from_the_future_is_refused(lab: Path, capsys: pytest.CaptureFix
         "method": "minimax",
         "source": "s",
     }
-    _edit(lab / "calibration" / "L4.yaml", _set("history", [entry]))
+    edit(lab / "calibration" / "L4.yaml", _set("history", [entry]))
     _check_rig(lab, capsys, "L4.yaml: history[0].date", "a date not later than")
 
 
 def test_calibration_of_today_is_accepted(lab: Path) -> None:
     cal = lab / "calibration" / "L4.yaml"
     today = dt.datetime.now(dt.UTC).date()
-    _edit(cal, _set("date", today.isoformat()))
+    edit(cal, _set("date", today.isoformat()))
     assert load_calibration(cal).date == today.isoformat()
 
 
@@ -155,7 +140,7 @@ def test_calibration_of_today_is_accepted(lab: Path) -> None:
 
 
 def test_tare_of_a_nanosecond_is_refused(lab: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    seq = _edit(
+    seq = edit(
         lab / "rigs" / "sequences" / "demo.yaml",
         lambda d: d["steps"].__setitem__(0, {"tare": {"duration": "1e-9 s"}}),
     )
@@ -170,7 +155,7 @@ def test_tare_of_a_nanosecond_is_refused(lab: Path, capsys: pytest.CaptureFixtur
 
 
 def test_tare_of_ten_samples_is_accepted(lab: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    seq = _edit(
+    seq = edit(
         lab / "rigs" / "sequences" / "demo.yaml",
         lambda d: d["steps"].__setitem__(0, {"tare": {"duration": "20 ms"}}),
     )
@@ -195,7 +180,7 @@ def test_simulation_must_be_a_simulation_file(
         "root:x:0:0:root:/root:/bin/bash\nbin:x:1:1:bin:/bin:/sbin/nologin\n"
     )
     (lab / "empty.yaml").write_text("")
-    _edit(lab / "rigs" / RIG, _set("simulation", named))
+    edit(lab / "rigs" / RIG, _set("simulation", named))
     err = _check_rig(lab, capsys, f"{RIG}: simulation", "a simulation file (rigs/sim/*.sim.yaml")
     assert "is not one (" in err
 
@@ -203,12 +188,12 @@ def test_simulation_must_be_a_simulation_file(
 def test_simulation_as_etc_passwd_is_refused(lab: Path, capsys: pytest.CaptureFixture[str]) -> None:
     if not Path("/etc/passwd").is_file():
         pytest.skip("no /etc/passwd here")
-    _edit(lab / "rigs" / RIG, _set("simulation", "/etc/passwd"))
+    edit(lab / "rigs" / RIG, _set("simulation", "/etc/passwd"))
     _check_rig(lab, capsys, f"{RIG}: simulation", "a simulation file")
 
 
 def test_calibration_rig_simulation_must_be_a_calsim_file(lab: Path) -> None:
-    rig = _edit(lab / "rigs" / "calibration.yaml", _set("simulation", "sim/multileaf.sim.yaml"))
+    rig = edit(lab / "rigs" / "calibration.yaml", _set("simulation", "sim/multileaf.sim.yaml"))
     with pytest.raises(ConfigError) as err:
         load_calibration_rig(rig)
     assert err.value.key == "simulation" and err.value.file.endswith("calibration.yaml")

@@ -7,32 +7,17 @@ silent acceptance); each must now be a one-line error naming the file and key.
 from __future__ import annotations
 
 import os
-import shutil
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import pytest
-import yaml
 
 from rigdaq.cli import main
 
+from .conftest import edit
+
 ROOT = Path(__file__).resolve().parents[2]
-
-
-@pytest.fixture
-def lab(tmp_path: Path) -> Path:
-    """A copy of rigs/ and calibration/ to break."""
-    shutil.copytree(ROOT / "rigs", tmp_path / "rigs")
-    shutil.copytree(ROOT / "calibration", tmp_path / "calibration")
-    return tmp_path
-
-
-def _edit(path: Path, change: Callable[[Any], None]) -> Path:
-    data = yaml.safe_load(path.read_text())
-    change(data)
-    path.write_text(yaml.safe_dump(data, sort_keys=False))
-    return path
 
 
 def _check(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str]:
@@ -77,7 +62,7 @@ RIG_CASES = {
 @pytest.mark.parametrize("case", sorted(RIG_CASES))
 def test_rig_refusals(lab: Path, capsys: pytest.CaptureFixture[str], case: str) -> None:
     change, words = RIG_CASES[case]
-    rig = _edit(lab / "rigs" / "multileaf-spring-only.yaml", change)
+    rig = edit(lab / "rigs" / "multileaf-spring-only.yaml", change)
     status, out = _check(capsys, str(rig))
     assert status == 2 and words in out and "multileaf-spring-only.yaml" in out
 
@@ -94,13 +79,13 @@ CAL_CASES = {
 @pytest.mark.parametrize("case", sorted(CAL_CASES))
 def test_calibration_refusals(lab: Path, capsys: pytest.CaptureFixture[str], case: str) -> None:
     key, value, words = CAL_CASES[case]
-    _edit(lab / "calibration" / "L4.yaml", _set(key, value=value))
+    edit(lab / "calibration" / "L4.yaml", _set(key, value=value))
     status, out = _check(capsys, str(lab / "rigs" / "multileaf-spring-only.yaml"))
     assert status == 2 and words in out and "L4.yaml" in out
 
 
 def test_unusual_value_needs_force(lab: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    _edit(lab / "calibration" / "L4.yaml", _set("youngs_modulus", value="120 GPa"))
+    edit(lab / "calibration" / "L4.yaml", _set("youngs_modulus", value="120 GPa"))
     rig = str(lab / "rigs" / "multileaf-spring-only.yaml")
     status, out = _check(capsys, rig)
     assert status == 2 and "usually [1.5e+11, 2.5e+11] Pa (--force to use)" in out
@@ -145,9 +130,9 @@ def test_bytes_size_and_irregular_files(lab: Path, capsys: pytest.CaptureFixture
     os.mkfifo(fifo)
     assert "not a regular file" in _check(capsys, str(fifo))[1]  # and it did not block
     (lab / "rigs" / "zero.dbc").symlink_to("/dev/zero")
-    _edit(rig, _set("can", "buses", "rig", "dbc", value="zero.dbc"))
+    edit(rig, _set("can", "buses", "rig", "dbc", value="zero.dbc"))
     assert "existing DBC file (looked for '/dev/zero')" in _check(capsys, str(rig))[1]
-    _edit(rig, _set("can", "buses", "rig", "dbc", value="signals.yaml"))
+    edit(rig, _set("can", "buses", "rig", "dbc", value="signals.yaml"))
     status, out = _check(capsys, str(rig))
     assert status == 2 and "a valid DBC file" in out
 
@@ -172,14 +157,14 @@ def _check_text(capsys: pytest.CaptureFixture[str], path: Path, words: str) -> s
 def test_sequence_refusals(
     lab: Path, capsys: pytest.CaptureFixture[str], step: dict[str, Any], words: str
 ) -> None:
-    seq = _edit(lab / "rigs" / "sequences" / "demo.yaml", lambda d: d["steps"].append(step))
+    seq = edit(lab / "rigs" / "sequences" / "demo.yaml", lambda d: d["steps"].append(step))
     rig = str(lab / "rigs" / "multileaf-spring-only.yaml")
     status, out = _check(capsys, rig, "--sequence", str(seq))
     assert status == 2 and words in out
 
 
 def test_sequence_size_is_bounded(lab: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    seq = _edit(
+    seq = edit(
         lab / "rigs" / "sequences" / "demo.yaml",
         lambda d: d["steps"].extend([{"dwell": {"duration": "86000 s"}}] * 2),
     )
@@ -192,7 +177,7 @@ def test_run_refuses_what_check_refuses_before_any_motion(
     lab: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     rig = lab / "rigs" / "multileaf-spring-only.yaml"
-    _edit(rig, lambda d: d["can"]["channels"].pop("L3"))
+    edit(rig, lambda d: d["can"]["channels"].pop("L3"))
     out = lab / "recordings"
     status = main(
         ["run", str(lab / "rigs" / "sequences" / "demo.yaml"), "--rig", str(rig), "--virtual",
