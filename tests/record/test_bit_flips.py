@@ -22,8 +22,11 @@ Key = tuple[str, int]
 
 @pytest.fixture(scope="module")
 def small_chunks(rig: Rig, tmp_path_factory: pytest.TempPathFactory) -> RunDir:
-    """A live run in 16 KiB chunks (many chunks, each a few blocks of frames)."""
-    return record_live(rig, tmp_path_factory.mktemp("flips"), chunk_size=16 << 10)
+    """A live run in 16 KiB chunks (many chunks, each a few blocks of frames), closed by size,
+    not by the clock, so where they fall does not depend on the machine's pace."""
+    return record_live(
+        rig, tmp_path_factory.mktemp("flips"), chunk_size=16 << 10, flush_interval=3600.0
+    )
 
 
 def _frames(path: Path) -> dict[Key, int]:
@@ -86,27 +89,24 @@ def test_process_decodes_every_frame_of_the_intact_chunks(
     small_chunks: RunDir, tmp_path: Path, seed: int
 ) -> None:
     """The frames process decodes after a flip: those of every chunk not holding it."""
-    from rigdaq.errors import RecordingError
     from rigdaq.record.process import process_mcap
 
     clean = small_chunks.mcap.read_bytes()
     chunks = chunk_keys(clean)
     frames = _frames(small_chunks.mcap)
     rnd = random.Random(seed)
-    pos = next(
-        p
-        for p in iter(lambda: rnd.randrange(8, len(clean)), None)
-        if any(a <= p < b for a, b, _ in chunks)  # in a chunk: metadata damage refuses
-    )
+    # in a chunk past the tare window (samples 100-600, 7 frames each: losing it refuses the
+    # tare) and its frames; metadata damage refuses too
+    rx = [(a, b, [q for t, q in keys if t.endswith("/rx")]) for a, b, keys in chunks]
+    late = [(a, b) for a, b, seq in rx if seq and min(seq) > 600 * 7]
+    a, b = rnd.choice(late)
+    pos = rnd.randrange(a, b)
     damaged = bytearray(clean)
     damaged[pos] ^= 1 << rnd.randrange(8)
     src = tmp_path / "run.mcap"
     src.write_bytes(bytes(damaged))
     kept = set().union(*(k for a, b, k in chunks if not a <= pos < b))
-    try:
-        res = process_mcap(src, tmp_path, tmp_path / "out.h5")
-    except RecordingError as exc:  # pragma: no cover - a flip in a chunk never refuses
-        pytest.fail(str(exc))
+    res = process_mcap(src, tmp_path, tmp_path / "out.h5")
     assert res.frames >= _rx_frames(frames, kept)
     assert res.frames <= _rx_frames(frames, set(frames))
 
@@ -158,3 +158,39 @@ def test_recover_takes_the_checked_channel_copy(small_chunks: RunDir, tmp_path: 
             return out
 
     assert topics(tmp_path / "run.mcap") == topics(small_chunks.mcap)
+
+
+@pytest.fixture(scope="module")
+def old_unfinished(rig: Rig, tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A run recorded as rigdaq wrote them before chunks carried their channel records (the
+    channel records at the top level only), cut where kill -9 leaves it: no summary."""
+    from rigdaq.record.mcap_file import McapFile
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(McapFile, "_chunk_channels", lambda self, channels: b"")
+        run = record_live(
+            rig, tmp_path_factory.mktemp("old"), chunk_size=16 << 10, flush_interval=3600.0
+        )
+    data = run.mcap.read_bytes()
+    end = next(a for op, a, _ in top_records(data) if op == OP_DATA_END)
+    path = run.path / "run.mcap.partial"
+    path.write_bytes(data[:end])
+    return path
+
+
+@pytest.mark.parametrize("bit", [0, 7, 13, 31, 40, 63])
+def test_a_damaged_channel_length_field_is_read_by_the_record_s_own_fields(
+    old_unfinished: Path, tmp_path: Path, bit: int
+) -> None:
+    """In a file with no other copy of its channels, a flipped bit in a channel record's length
+    field costs nothing: the record's inner lengths give its end, confirmed by the next."""
+    path = tmp_path / "run.mcap.partial"
+    shutil.copyfile(old_unfinished, path)
+    want = _frames(path)
+    data = bytearray(path.read_bytes())
+    channels = [a for op, a, b in top_records(bytes(data)) if op == OP_CHANNEL]
+    frame_channels = [a for a in channels if data[a + 9 + 8 : a + 9 + 13] == b"/can/"]
+    a = frame_channels[bit % len(frame_channels)]  # rx or tx
+    data[a + 1 + bit // 8] ^= 1 << (bit % 8)
+    path.write_bytes(bytes(data))
+    assert _frames(path) == want and sum(want.values()) > 10_000

@@ -80,6 +80,9 @@ def test_one_damaged_chunk_costs_that_chunk_only(
         _damage(mcap, a, b"\x66")
     keys, reader = read_keys(mcap)
     lost = chunk_keys(clean)[2][2]
+    if kind == "length field":  # the chunk's own fields give its length: read whole (CRC)
+        assert keys == kept_at_least(clean, 0, 0) and not reader.damage and reader.finished
+        return
     assert keys == kept_at_least(clean, a, b) and not keys & lost and lost
     assert reader.finished and len(reader.damage) == 1 and reader.damage[0].offset == a
     if kind in ("bit flip", "zeroed"):  # the header survived: the time span lost is known

@@ -12,7 +12,10 @@ loaded whole.
 Damage is read past, never stopped at: a chunk whose CRC, compression, sizes or records are
 wrong is skipped and listed in ``damage`` (its byte range and, where its header survived, its
 time span); a record whose opcode or length field is wrong is skipped by searching forward for
-the next record whose fields agree with each other (:func:`_consistent`). Every intact chunk
+the next record whose fields agree with each other (:func:`_consistent`), unless only its
+length field is wrong: then the record is read by its own inner lengths, where the record they
+end at is followed by a consistent one (a channel record so repaired costs nothing in a file
+with no other copy of it). Every intact chunk
 is kept; no length read from the file sizes an allocation before it is checked against the
 file's size.
 """
@@ -134,6 +137,34 @@ def _consistent(op: int, b: bytes, length: int) -> bool:
     if op == _OP_FOOTER:
         return length == 20
     return True
+
+
+def _implied_length(op: int, b: bytes) -> int | None:
+    """The length a record's own inner length fields give (``b``: its first bytes), for the
+    records that have them (chunk, metadata, schema, channel); None otherwise."""
+    u32 = struct.Struct("<I").unpack_from
+    try:
+        if op == _OP_CHUNK:
+            (clen,) = u32(b, 28)
+            (dlen,) = struct.unpack_from("<Q", b, 32 + clen)
+            return int(40 + clen + dlen)
+        if op == _OP_METADATA:
+            (n,) = u32(b, 0)
+            (m,) = u32(b, 4 + n)
+            return int(8 + n + m)
+        if op == _OP_SCHEMA:
+            (n,) = u32(b, 2)
+            (e,) = u32(b, 6 + n)
+            (d,) = u32(b, 10 + n + e)
+            return int(14 + n + e + d)
+        if op == _OP_CHANNEL:
+            (t,) = u32(b, 4)
+            (e,) = u32(b, 8 + t)
+            (m,) = u32(b, 12 + t + e)
+            return int(16 + t + e + m)
+    except struct.error:
+        return None
+    return None
 
 
 @dataclass(frozen=True)
@@ -266,6 +297,18 @@ class McapRunReader:
             return False
         return _consistent(op, head[9:], length)
 
+    def _repaired_length(self, f: BinaryIO, pos: int, op: int) -> int | None:
+        """The length of the record at ``pos`` whose length field is damaged, from its own
+        inner fields, where the record they delimit is followed by a record whose fields agree
+        (or by the end of the file); None where that does not hold."""
+        f.seek(pos + 9)
+        body = f.read(_PREFIX)
+        length = _implied_length(op, body)
+        if length is None or length > self._size - pos - 9 or not _consistent(op, body, length):
+            return None
+        end = pos + 9 + length
+        return length if end == self._size or self._plausible_at(f, end) else None
+
     def _resync(self, f: BinaryIO, start: int) -> int | None:
         """Offset of the next record at or after ``start`` whose fields agree, or None."""
         pos = start
@@ -301,13 +344,18 @@ class McapRunReader:
                 or (not prefix and length)
                 or not _consistent(op, prefix, length)
             ):
-                nxt = self._resync(f, pos + 1)
-                if nxt is None:  # a torn last record (a crash), or damage up to the end
-                    self.truncated = True
-                    return
-                self._damaged(pos, nxt - pos, f"record with opcode {op} and length {length}")
-                pos = nxt
-                continue
+                fixed = self._repaired_length(f, pos, op) if op in _KNOWN_OPS else None
+                if fixed is None:
+                    nxt = self._resync(f, pos + 1)
+                    if nxt is None:  # a torn last record (a crash), or damage up to the end
+                        self.truncated = True
+                        return
+                    self._damaged(pos, nxt - pos, f"record with opcode {op} and length {length}")
+                    pos = nxt
+                    continue
+                length = fixed  # only its length field was damaged: read it by its own fields
+                f.seek(pos + 9)
+                prefix = f.read(min(length, _PREFIX))
             self._where = pos
             if op == _OP_FOOTER:
                 self.finished = True
