@@ -115,3 +115,13 @@ def test_cantools_refusal_reaches_the_line_whole(tmp_path: Path) -> None:
         load_dbc(path)
     text = str(exc.value)
     assert name in text and "characters)" not in text and len(text.splitlines()) == 1
+
+
+def test_a_syntax_error_quotes_only_a_window_of_the_file_line(tmp_path: Path) -> None:
+    path = tmp_path / "syntax.dbc"
+    path.write_text("[" * 20_000 + "\n" + MUX_NO_CHILDREN_DBC)
+    with pytest.raises(ConfigError) as exc:
+        load_dbc(path)
+    text = str(exc.value)
+    assert "Invalid syntax at line 1, column 1" in text and ">>!<<" in text
+    assert len(text) < 400 and len(text.splitlines()) == 1

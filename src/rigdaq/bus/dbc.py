@@ -10,6 +10,7 @@ rig uses it. :mod:`rigdaq.bus.codec` decodes and encodes blocks of frames with t
 from __future__ import annotations
 
 import collections
+import re
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -113,13 +114,24 @@ def id_text(frame_id: int, extended: bool) -> str:
 
 
 def _one_line(text: str) -> str:
-    """cantools' whole error text on one line (its messages often span several)."""
-    return " | ".join(line.strip() for line in text.splitlines() if line.strip())
+    """cantools' whole error text on one line (its messages often span several), the file's
+    line that a syntax error quotes cut to 40 characters either side of cantools' ``>>!<<``
+    mark (file contents never reach the terminal whole; cantools' own words always do)."""
+    text = " | ".join(line.strip() for line in text.splitlines() if line.strip())
+    m = re.fullmatch(r'(.*?Invalid syntax at line \d+, column \d+: ")(.*)(")', text)
+    if m:
+        quoted = m.group(2)
+        at = quoted.find(">>!<<")
+        at = at if at >= 0 else 0
+        lo, hi = max(0, at - 40), min(len(quoted), at + 45)
+        cut = ("..." if lo else "") + quoted[lo:hi] + ("..." if hi < len(quoted) else "")
+        text = m.group(1) + cut + m.group(3)
+    return text
 
 
 #: Characters of a library's error text a DBC refusal shows: its whole one-line message (the
 #: message and signal names it gives), bounded only against a DBC written on one line.
-LIBRARY_TEXT_SHOWN = 1000
+LIBRARY_TEXT_SHOWN = 600
 
 
 def read_dbc_text(path: str | Path) -> str:
