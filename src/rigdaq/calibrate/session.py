@@ -37,13 +37,6 @@ from rigdaq.record.run import RunDir, finish_file, new_run, open_run
 PHASE_EVENT = "calibration_phase"
 
 
-def _file(path: Path, key: str) -> dict[str, str]:
-    from rigdaq.record.metadata import sha256_text
-
-    text = path.read_text()
-    return {"path": str(path), "sha256": sha256_text(text), key: text}
-
-
 def session_metadata(
     calrig: CalibrationRig,
     cell: str,
@@ -57,14 +50,17 @@ def session_metadata(
     """The metadata records of a calibration run (see the module docstring)."""
     import numpy
 
+    from rigdaq.bus.dbc import read_dbc_text
+    from rigdaq.record.metadata import file_record
+
     out = {
         "run": {"id": run_id, "kind": "calibration"},
-        "calrig": {"name": calrig.name, **_file(calrig.path, "yaml")},
+        "calrig": {"name": calrig.name, **file_record(calrig.path, "yaml")},
     }
     for b in calrig.can.buses:
-        out[f"dbc/{b.name}"] = _file(b.dbc, "text")
+        out[f"dbc/{b.name}"] = file_record(b.dbc, read=read_dbc_text)  # cp1252 too
     if record is not None and record.exists():
-        out[f"calibration/{cell}"] = _file(record, "yaml")
+        out[f"calibration/{cell}"] = file_record(record, "yaml")
     out["session"] = {
         "cell": cell,
         "virtual": str(virtual).lower(),

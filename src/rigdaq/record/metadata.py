@@ -34,9 +34,10 @@ def sha256_text(text: str | bytes) -> str:
     return "sha256:" + hashlib.sha256(data).hexdigest()
 
 
-def _file_record(
+def file_record(
     path: Path, key: str = "text", read: Callable[[Path], str] = read_text
 ) -> dict[str, str]:
+    """A file's record: its path, its text under ``key`` and the text's sha256."""
     text = read(path)
     return {"path": str(path), "sha256": sha256_text(text), key: text}
 
@@ -87,10 +88,10 @@ def run_metadata(
     """
     out: Metadata = {
         "run": {"id": run_id, "start_ns": str(start_ns)},
-        "rig": {"name": rig.name, **_file_record(rig.path, "yaml"), "sha256": rig.sha256},
+        "rig": {"name": rig.name, **file_record(rig.path, "yaml"), "sha256": rig.sha256},
     }
     for b in rig.can.buses:
-        out[f"dbc/{b.name}"] = _file_record(b.dbc, read=read_dbc_text)
+        out[f"dbc/{b.name}"] = file_record(b.dbc, read=read_dbc_text)
         for node in b.canopen:
             text = node.text()[0]  # the text the node was loaded from, in any encoding
             out[f"eds/{b.name}/{node.name}"] = {
@@ -99,15 +100,15 @@ def run_metadata(
                 "text": text,
             }
     for cell, cal in sorted(rig.calibrations.items()):
-        out[f"calibration/{cell}"] = {**_file_record(cal.path, "yaml"), "sha256": cal.sha256}
+        out[f"calibration/{cell}"] = {**file_record(cal.path, "yaml"), "sha256": cal.sha256}
     for lc in rig.loadcells:
         if lc.matrix_path is not None:
-            out[f"matrix/{lc.name}"] = _file_record(lc.matrix_path, "yaml")
+            out[f"matrix/{lc.name}"] = file_record(lc.matrix_path, "yaml")
     for name, src in (("sequence", sequence), ("signals", signals)):
         if src is None:
             continue
         if isinstance(src, Path):
-            out[name] = _file_record(src, "yaml")
+            out[name] = file_record(src, "yaml")
         else:
             out[name] = {"path": "", "sha256": sha256_text(src), "yaml": src}
     out["software"] = _software()
