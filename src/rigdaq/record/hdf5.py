@@ -52,7 +52,7 @@ from numpy.typing import NDArray
 from rigdaq.analysis.suspension import HANGER_COLUMNS
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.pipeline import ConvertedBlock
-from rigdaq.errors import RecordingError
+from rigdaq.errors import RecordingError, RigdaqError
 from rigdaq.loadcell.sixaxis import LOAD_ORDER
 
 
@@ -483,7 +483,8 @@ def reading(path: str | Path, what: str = "") -> Iterator[h5py.File]:
 
     Whatever h5py raises while the file is opened or read in the block (a damaged file, a
     damaged group, text that is not UTF-8) is a RecordingError naming the file and ``what``
-    was being read (:func:`damaged`); RecordingErrors raised in the block pass unchanged.
+    was being read (:func:`damaged`); rigdaq's own errors raised in the block (a refusal such
+    as "no samples to fit" is a ValueError too) pass unchanged.
     """
     try:
         f = h5py.File(path, "r")
@@ -492,7 +493,7 @@ def reading(path: str | Path, what: str = "") -> Iterator[h5py.File]:
     with f:
         try:
             yield f
-        except RecordingError:
+        except RigdaqError:
             raise
         except H5_READ_ERRORS as exc:
             raise damaged(path, what or "(its structure)", exc) from None
