@@ -215,8 +215,8 @@ def test_a_run_on_a_store_is_copied_processed_and_uploaded(tmp_path: Path) -> No
 def test_one_run_or_a_selection(tmp_path: Path, capsys) -> None:
     assert main(["process"]) == 2
     assert "give a RUN directory or a selection" in capsys.readouterr().err
-    assert main(["process", str(tmp_path), "--all"]) == 2
-    assert "give one RUN or a selection" in capsys.readouterr().err
+    assert main(["process", str(tmp_path), "--all", "--workers", "0"]) == 0  # DIR, as ls DIR
+    assert "no runs to process" in capsys.readouterr().out
     assert main(["process", str(tmp_path), "--workers", "2"]) == 2
     assert "--scheduler and --workers run a campaign" in capsys.readouterr().err
     assert main(["process", "--all", "--recordings", str(tmp_path), "--workers", "0"]) == 0

@@ -92,7 +92,8 @@ def parse_frames(
     The same rules as python-can's ``dissect_can_frame`` and ``capture_message``: FD means a
     72-byte read (the ``flags`` byte is ignored on classic frames), a length byte that is no
     CAN FD length is rounded up to the next one, a classic 8-byte frame whose ``len8_dlc`` is
-    9..15 reports that as its dlc, remote frames carry no data, and the id is masked to 29 bits
+    9..15 reports that as its dlc, remote frames carry no data, an error frame's dlc is at most the bytes it holds (its DLC
+    field is no length: rigdaq's rule for every reader, ``bus.frames``), and the id is masked to 29 bits
     (extended) or 11 bits (standard, error frames too). Timestamp ``t_ns`` = sec * 1e9 + nsec,
     exact (python-can's float seconds keep about 0.2 us of it).
     """
@@ -108,6 +109,8 @@ def parse_frames(
     dlc = np.where(~is_fd & (data_len == 8) & (len8 > 8) & (len8 <= 15), len8, data_len)
     avail = np.where(is_fd, CANFD_MTU - 8, CAN_MTU - 8)
     whole = np.where(remote, 0, np.minimum(data_len, avail))
+    error = (can_id & _CAN_ERR_FLAG) != 0
+    dlc = np.where(error, np.minimum(dlc, whole), dlc)  # no length: Frames.from_messages's rule
     if n and int(np.maximum(whole, dlc).max()) > width:
         width = CANFD_MTU - 8  # a longer frame is kept whole, as Frames.from_messages keeps it
     keep = np.minimum(whole, width)
@@ -124,7 +127,7 @@ def parse_frames(
         data,
         extended=extended,
         remote=remote,
-        error=(can_id & _CAN_ERR_FLAG) != 0,
+        error=error,
         fd=is_fd,
         brs=(flags & _CANFD_BRS) != 0,
         esi=(flags & _CANFD_ESI) != 0,
