@@ -92,9 +92,10 @@ def parse_frames(
     The same rules as python-can's ``dissect_can_frame`` and ``capture_message``: FD means a
     72-byte read (the ``flags`` byte is ignored on classic frames), a length byte that is no
     CAN FD length is rounded up to the next one, a classic 8-byte frame whose ``len8_dlc`` is
-    9..15 reports that as its dlc, remote frames carry no data, an error frame's dlc is at most the bytes it holds (its DLC
-    field is no length: rigdaq's rule for every reader, ``bus.frames``), and the id is masked to 29 bits
-    (extended) or 11 bits (standard, error frames too). Timestamp ``t_ns`` = sec * 1e9 + nsec,
+    9..15 reports that as its dlc, remote frames carry no data, an error frame's dlc is at most
+    the bytes it holds (its DLC field is no length: the rule of ``Frames.from_messages`` for
+    every reader), and the id is masked to 29 bits (extended) or 11 bits (standard, error
+    frames too). Timestamp ``t_ns`` = sec * 1e9 + nsec,
     exact (python-can's float seconds keep about 0.2 us of it).
     """
     n = int(lengths.shape[0])
