@@ -12,9 +12,10 @@ The file holds, as CANape, asammdf and DIAdem expect (ASAM MDF 4.1 bus logging):
 - ``processed``: every processed channel of the run's HDF5 file (see
   :mod:`rigdaq.interchange.channels`) with its unit and description.
 
-Times are seconds from the header's start time, the earliest frame's time (not the run's start:
-frames received before it would get negative times) rounded down to the microsecond (a
-``datetime`` holds no more, so readers that go through one lose nothing); no time is negative.
+Times are seconds from the header's start time, the earliest frame's or processed sample's
+time (not the run's start: frames received before it would get negative times) rounded down to
+the microsecond (a ``datetime`` holds no more, so readers that go through one lose nothing); no
+time is negative.
 Groups are appended with their first block and extended block by block, so a long run is never
 held in memory whole.
 """
@@ -213,9 +214,9 @@ def export_mdf(mcap: Path, h5: Path, target: Path) -> tuple[Path, int, int]:
     """
     meta = read_metadata(mcap)
     reader = McapRunReader(mcap)
-    start = _first_frame_ns(McapRunReader(mcap))
-    if start is None:  # a run without frames: its recorded start
-        start = int(meta.get("run", {}).get("start_ns", "0") or 0)
+    firsts = [t for t in (_first_frame_ns(McapRunReader(mcap)), _first_sample_ns(h5)) if t]
+    # a run without frames or samples: its recorded start
+    start = min(firsts) if firsts else int(meta.get("run", {}).get("start_ns", "0") or 0)
     t0 = start - start % 1000
     mdf = MDF(version="4.10")
     mdf.header.abs_time = t0
@@ -232,6 +233,19 @@ def export_mdf(mcap: Path, h5: Path, target: Path) -> tuple[Path, int, int]:
     finally:
         mdf.close()
     return target, frames, rows
+
+
+def _first_sample_ns(h5: Path) -> int | None:
+    """The time [ns] of the run's first processed sample: on the fitted sample clock, it can
+    precede the first frame's arrival (by 40 ns in a test). None: the file holds no sample."""
+    f, cols = open_columns(h5)
+    try:
+        for block in cols.blocks():
+            if len(block["time"]):
+                return cols.start_ns + int(np.floor(float(block["time"][0]) * 1e9))
+        return None
+    finally:
+        f.close()
 
 
 def _first_frame_ns(reader: McapRunReader) -> int | None:
