@@ -1,6 +1,6 @@
 """EDS/DCF files from the field, and crafted ones, through ``rigdaq check`` (issue 19, E-G).
 
-Each field file (``$RIGDAQ_FIELD_DATA/eds``, default /work/shared/data/field/eds; skipped
+Each field file (``$RIGDAQ_FIELD_DATA/eds``, else shared/data/field/eds beside the checkout; skipped
 where absent, never copied into the project) and its cut and byte-inverted copies is checked
 as a CANopen node of the spring-only rig: it loads, or is refused in one line with exit 2,
 never a traceback. The crafted files are rigs/amp404.eds edited in a test folder.
@@ -24,9 +24,11 @@ from rigdaq.bus.pdo import eds_text, pdo_messages, read_eds
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError
 
+from ..field_data import FIELD_EDS
+
 ROOT = Path(__file__).resolve().parents[2]
 EDS = ROOT / "rigs" / "amp404.eds"
-FIELD = Path(os.environ.get("RIGDAQ_FIELD_DATA", "/work/shared/data/field")) / "eds"
+FIELD = FIELD_EDS
 FIELD_FILES = sorted(FIELD.glob("*.[ed][dc][sf]")) if FIELD.is_dir() else []
 #: each field file as given, cut at a quarter, half and three quarters, with 64 bytes
 #: inverted at a quarter, half and three quarters, and with 3 bytes at random places (seeds 1-3)

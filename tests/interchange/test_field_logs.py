@@ -6,7 +6,6 @@ can and says ``DATA LOST`` (exit 3); none takes a traceback or hangs."""
 
 from __future__ import annotations
 
-import os
 import re
 from collections import Counter
 from collections.abc import Iterator
@@ -18,18 +17,13 @@ from rigdaq.cli import main
 from rigdaq.errors import RigdaqError
 from rigdaq.interchange.logs import FORMATS, read_log
 
+from ..field_data import FIELD_LOGS
+
 ROOT = Path(__file__).resolve().parents[2]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
 
 
-def _field() -> Path:
-    given = os.environ.get("RIGDAQ_FIELD_DATA")
-    candidates = [Path(given)] if given else []
-    candidates += [p / "shared" / "data" / "field" for p in (ROOT.parent, ROOT.parents[1])]
-    return next((p / "logs" for p in candidates if (p / "logs").is_dir()), candidates[-1] / "logs")
-
-
-FIELD = _field()
+FIELD = FIELD_LOGS
 LOGS = sorted(FIELD.iterdir()) if FIELD.is_dir() else []
 #: Files of the folder that are no bus log rigdaq reads (their layout or content is another's).
 NOT_BUS_LOGS = ("asammdf_test_", "savvycan_BusMasterLog", "savvycan_CarBusAnalyzer",

@@ -15,9 +15,11 @@ import pytest
 from rigdaq.cli import main
 from rigdaq.record.mcap_reader import McapRunReader, read_events
 
+from ..field_data import FIELD_LOGS
+
 ROOT = Path(__file__).resolve().parents[2]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
-FIELD = Path("/work/shared/data/field/logs")
+FIELD = FIELD_LOGS
 CSS = sorted(FIELD.glob("css_*.MF4"))
 
 

@@ -21,9 +21,11 @@ from rigdaq.record.metadata import run_metadata
 from rigdaq.record.process import process_run
 from rigdaq.record.run import finish_file, new_run, run_info
 
+from ..field_data import FIELD_LOGS
+
 ROOT = Path(__file__).resolve().parents[2]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
-FIELD = Path("/work/shared/data/field/logs")
+FIELD = FIELD_LOGS
 #: Field logs python-can or asammdf read whole (the other tools' layouts are refused).
 FIELD_LOGS = sorted(
     [*FIELD.glob("pycan_*.asc"), *FIELD.glob("pycan_*.blf"), *FIELD.glob("css_*.MF4")]
