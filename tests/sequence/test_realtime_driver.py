@@ -16,6 +16,7 @@ from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.run import run_info
+from rigdaq.sequence.drivers import LINK_TIMEOUT
 from rigdaq.sequence.runner import Runner
 from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
 
@@ -42,11 +43,15 @@ def sequence(tmp_path, steps=STEPS):
 
 
 def realtime(tmp_path):
-    """The real-time virtual rig with its watchdogs 10 times the real ones (tests/contract.py,
-    HOST_SCALE: the runner of a loaded test machine is held off past the real ones now and
-    then; their real values are tested above and measured in bench/)."""
+    """The real-time virtual rig with its watchdogs, and the driver's link timeout, 10 times
+    the real ones (tests/contract.py, HOST_SCALE: the runner of a loaded test machine is held
+    off past the real ones now and then; a fresh clone's host run once went 0.6 s without a
+    sample against the 0.5 s link timeout. Their real values are tested above, in the vcan0
+    contract suite, and measured in bench/)."""
     rig = load_rig(rig_file(tmp_path, "virtual", "rigdaq", watchdog_scale=HOST_SCALE))
-    return rig, realtime_driver(rig, channel=f"test-rt-{next(_channels)}")
+    return rig, realtime_driver(
+        rig, channel=f"test-rt-{next(_channels)}", link_timeout=LINK_TIMEOUT * HOST_SCALE
+    )
 
 
 def last_displacement(run):
