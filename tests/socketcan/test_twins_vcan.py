@@ -14,6 +14,7 @@ tests/socketcan/test_contract_vcan.py; lost and late frames are counted on the h
 
 from __future__ import annotations
 
+import re
 import signal
 
 import h5py
@@ -72,9 +73,20 @@ def test_each_amplifier_kind_characterised_against_rigdaq_emulate_on_vcan0(vcan_
     check_kinds(tmp_path, vcan_channel)
 
 
+def _late_blocks(summary: str) -> int:
+    """The emulator's own count of samples it sent over half a period late (its summary)."""
+    m = re.search(r"late blocks (\d+)", summary)
+    return int(m.group(1)) if m else 0
+
+
 def check_kinds(tmp_path, channel, interface="socketcan"):
     for kind in KINDS:
         rig, r, h, summary = _characterise(tmp_path, kind, channel, interface)
+        if r.status != "success" and _late_blocks(summary):
+            # The emulator itself missed its clock (the VM's TCG emulation held it off: CI
+            # once, 'late blocks 1' and the run stopped on link loss, as it must): that is the
+            # test machine's fault, not rigdaq's, so the kind is run once more, and must pass.
+            rig, r, h, summary = _characterise(tmp_path, kind, channel, interface)
         first = f"rig/{amplifier_messages(rig)['front'][0]}"
         assert r.status == "success", (kind, r.reason, summary)
         assert "2 duplicated" in summary, (kind, summary)
