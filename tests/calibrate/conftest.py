@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 
 from rigdaq.config.calrig import CalibrationRig, load_calibration_rig
-from rigdaq.sim.calrig import CalSimTruth, load_calsim
+from rigdaq.config.truth import CalSimTruth, load_calsim
 
 ROOT = Path(__file__).resolve().parents[2]
 CALRIG = ROOT / "rigs" / "calibration.yaml"

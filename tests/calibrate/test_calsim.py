@@ -16,9 +16,10 @@ from rigdaq.bus.codec import BlockDecoder, BlockEncoder
 from rigdaq.bus.frames import Frames
 from rigdaq.calibrate.bench import private_channel
 from rigdaq.config.calrig import CalibrationRig
+from rigdaq.config.truth import CalSimTruth, load_calsim
 from rigdaq.errors import ConfigError
 from rigdaq.loadcell.bridge import strain_from_ratio
-from rigdaq.sim.calrig import CalibrationRigSim, CalSimTruth, load_calsim
+from rigdaq.sim.calrig import CalibrationRigSim
 
 RATE = 100.0
 

@@ -176,7 +176,7 @@ def test_bus_and_channel_names_are_refused(rig_copy: Path) -> None:
 
 
 def test_errors_never_print_a_whole_file(tmp_path: Path) -> None:
-    from rigdaq.sim.truth import load_truth
+    from rigdaq.config.truth import load_truth
 
     secret = tmp_path / "secret.txt"
     secret.write_text("root:x:0:0:root:/root:/bin/bash " * 200)

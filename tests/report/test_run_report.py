@@ -12,6 +12,7 @@ import yaml
 
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
+from rigdaq.config.truth import load_truth
 from rigdaq.errors import RecordingError, SignalError
 from rigdaq.report import plots
 from rigdaq.report.comparison import COMPARE_HEADERS, Comparison, compare_run, comparison_markdown
@@ -21,7 +22,6 @@ from rigdaq.report.run_data import RunData, load_run, resolve_run_file, signal_w
 from rigdaq.report.run_report import FIGURES, write_report
 from rigdaq.sequence.runner import Runner
 from rigdaq.sequence.virtual import SteppedDriver
-from rigdaq.sim.truth import load_truth
 
 from .conftest import ROOT, SEQUENCE
 

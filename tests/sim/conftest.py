@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from rigdaq.config.rig import Rig, load_rig
-from rigdaq.sim.truth import SimTruth, load_truth
+from rigdaq.config.truth import SimTruth, load_truth
 
 ROOT = Path(__file__).resolve().parents[2]
 RIG_FILE = ROOT / "rigs" / "multileaf-spring-only.yaml"

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rigdaq.config.truth import ActuatorTruth
 from rigdaq.sim.actuator import HOLD, RUN, STOP, Servo, Setpoint
-from rigdaq.sim.truth import ActuatorTruth
 
 RATE = 500.0
 DT = 1.0 / RATE

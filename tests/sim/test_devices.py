@@ -12,13 +12,13 @@ from hypothesis import strategies as st
 
 from rigdaq.analysis.epls import ElasticLinear, ElasticNonlinear
 from rigdaq.analysis.suspension import six_component_loads
+from rigdaq.config.truth import BridgeTruth, SuspensionTruth
 from rigdaq.loadcell.bridge import strain_from_ratio
 from rigdaq.loadcell.sixaxis import SixAxisGeometry
 from rigdaq.sim.amplifier import BridgeAmplifier
 from rigdaq.sim.hangers import hanger_loads
 from rigdaq.sim.plant import MULTILEAF, PARABOLIC, LeafSpringPlant, spring_model
 from rigdaq.sim.sixclc import SixClcSim
-from rigdaq.sim.truth import BridgeTruth, SuspensionTruth
 
 DBC = Path(__file__).resolve().parents[2] / "rigs" / "rigdaq.dbc"
 

@@ -70,8 +70,8 @@ def test_trip_note_names_the_watchdog_and_survives_a_rearm():
     import numpy as np
 
     from rigdaq.commands.monitor import trip_note
+    from rigdaq.config.truth import ActuatorTruth
     from rigdaq.sim.actuator import Servo, Setpoint
-    from rigdaq.sim.truth import ActuatorTruth
 
     servo = Servo(ActuatorTruth(), 500.0)
     assert trip_note(servo) is None

@@ -9,11 +9,11 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from rigdaq.commands.stiffness import load_spring, stiffness_rows
+from rigdaq.config.truth import BoucWenTruth, StickSlipTruth, SuspensionTruth, load_truth
 from rigdaq.errors import ConfigError
 from rigdaq.sim.hangers import HangerContacts, hanger_loads
 from rigdaq.sim.plant import LeafSpringPlant
 from rigdaq.sim.springs import BoucWenSpring, StickSlipSpring, loop_energy
-from rigdaq.sim.truth import BoucWenTruth, StickSlipTruth, SuspensionTruth, load_truth
 
 ROOT = Path(__file__).resolve().parents[2]
 BW = BoucWenSpring(4.5e6, 0.32, 365.0, 365.0)

@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rigdaq.config.truth import load_truth, truth_from_dict
 from rigdaq.errors import ConfigError
-from rigdaq.sim.truth import load_truth, truth_from_dict
 
 from ..thesis import TABLE_A1, TABLE_A3
 

@@ -35,7 +35,7 @@ from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError
 
 if TYPE_CHECKING:
-    from rigdaq.sim.calrig import CalSimTruth
+    from rigdaq.config.truth import CalSimTruth
 
 RUN = 1
 _counter = itertools.count()

@@ -45,7 +45,7 @@ from rigdaq.loadcell.calstats import NOT_ACCREDITED
 
 if TYPE_CHECKING:
     from rigdaq.calibrate.busbench import FrameSink
-    from rigdaq.sim.calrig import CalSimTruth
+    from rigdaq.config.truth import CalSimTruth
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ def known_record(calibration_dir: Path, cell: str) -> CellCalibration:
 
 def virtual_truth(calrig: CalibrationRig, cell: str) -> CalSimTruth:
     """The virtual calibration rig's truth, refusing a cell it does not simulate."""
-    from rigdaq.sim.calrig import load_calsim
+    from rigdaq.config.truth import load_calsim
 
     if calrig.simulation is None:
         raise CalibrationError(f"{calrig.path} has no simulation file for --virtual")

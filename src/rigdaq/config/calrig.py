@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 from rigdaq.config._reader import Node, file_hash, load_yaml
 from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Amplifier, _amplifier, _can, _check_dbc_references
+from rigdaq.config.truth import load_calsim
 from rigdaq.errors import ConfigError
 
 if TYPE_CHECKING:
@@ -25,8 +26,6 @@ SIMULATION_FILE = (
 
 def _calsim(path: Path) -> None:
     """Refuse a file that is not a calibration-rig simulation truth (``load_calsim``)."""
-    from rigdaq.sim.calrig import load_calsim  # the simulator sits above config
-
     load_calsim(path)
 
 

@@ -19,6 +19,7 @@ from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
 from rigdaq.config.canopen import canopen_bus, canopen_channels
 from rigdaq.config.matrix import load_matrix
+from rigdaq.config.truth import load_truth
 from rigdaq.errors import ConfigError, GeometryError
 from rigdaq.loadcell.bridge import BRIDGE_TYPES
 from rigdaq.loadcell.sixaxis import CELL_ORDER, SixAxisGeometry
@@ -376,8 +377,6 @@ SIMULATION_FILE = (
 
 def _truth(path: Path) -> None:
     """Refuse a file that is not a virtual rig's simulation truth (``load_truth``)."""
-    from rigdaq.sim.truth import load_truth  # the simulator sits above config
-
     load_truth(path)
 
 

@@ -17,10 +17,10 @@ import yaml
 from numpy.typing import NDArray
 
 from rigdaq.analysis.fit import FitResult, fit_epls
+from rigdaq.config.truth import SpringTruth
 from rigdaq.report.markdown import table
 from rigdaq.report.outputs import Progress, free_stem, write_text
 from rigdaq.report.run_data import RunData, load_run, signal_window
-from rigdaq.sim.truth import SpringTruth
 
 __all__ = [
     "METRIC_LABELS",

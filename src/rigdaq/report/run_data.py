@@ -20,9 +20,9 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
+from rigdaq.config.truth import AnySpringTruth, load_truth
 from rigdaq.errors import RecordingError, SignalError
 from rigdaq.record.hdf5 import read_dataset, read_meta, reading
-from rigdaq.sim.truth import AnySpringTruth, load_truth
 
 __all__ = ["RunData", "StepWindow", "load_run", "resolve_run_file", "signal_window"]
 

@@ -26,12 +26,12 @@ from rigdaq.bus.acquire import AcquiredBlock
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.setpoint import MODE_RUN as RUN
 from rigdaq.config.rig import Rig
+from rigdaq.config.truth import SimTruth, load_truth
 from rigdaq.errors import ConfigError
 from rigdaq.sequence.drivers import RealtimeDriver
 from rigdaq.sim.faults import Fault
 from rigdaq.sim.hosted import EmulatorProcess
 from rigdaq.sim.loopback import SimLoop, wait_received
-from rigdaq.sim.truth import SimTruth, load_truth
 
 __all__ = ["SteppedDriver", "private_group", "realtime_driver"]
 

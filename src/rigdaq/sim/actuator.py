@@ -36,7 +36,7 @@ from numpy.typing import ArrayLike
 
 from rigdaq.bus.codec import BlockDecoder, BlockEncoder
 from rigdaq.bus.setpoint import Mode, Setpoint, SetpointCodec
-from rigdaq.sim.truth import ActuatorTruth
+from rigdaq.config.truth import ActuatorTruth
 
 __all__ = ["HOLD", "RUN", "STOP", "ActuatorNode", "Servo", "ServoStatus", "Setpoint"]
 
@@ -61,7 +61,7 @@ class Servo:
     Parameters
     ----------
     params : ActuatorTruth
-        Time constant, rate limit, stroke and watchdog times (rigdaq.sim.truth).
+        Time constant, rate limit, stroke and watchdog times (rigdaq.config.truth).
     sample_rate : float
         Step rate [Hz] of :meth:`step`.
     position : float

@@ -16,8 +16,9 @@ from collections.abc import Iterable
 from typing import TextIO
 
 from rigdaq.config.calrig import CalibrationRig
+from rigdaq.config.truth import load_calsim
 from rigdaq.errors import ConfigError
-from rigdaq.sim.calrig import CalibrationRigSim, load_calsim
+from rigdaq.sim.calrig import CalibrationRigSim
 from rigdaq.sim.emulator import Emulator, FaultSpec, Interlock
 from rigdaq.sim.faults import DropFrames, Fault
 

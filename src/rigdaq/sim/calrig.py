@@ -39,87 +39,14 @@ from numpy.typing import NDArray
 
 from rigdaq.bus.codec import BlockDecoder, BlockEncoder
 from rigdaq.bus.frames import Frames
-from rigdaq.config._reader import Node, load_yaml
+from rigdaq.config.truth import ActuatorTruth, CalSimTruth
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.loadcell.bridge import ratio_from_strain
 from rigdaq.sim.actuator import Servo, Setpoint
 from rigdaq.sim.faults import Fault, FaultInjector, FaultLog
-from rigdaq.sim.truth import ActuatorTruth
 
-SCHEMA = "calsim/1"
 _SEND_RETRIES = 200
 _EPS = 1e-9  # [s] sample times are k / rate: keep "stamped at this sample" from rounding away
-
-
-@dataclass(frozen=True)
-class CalSimTruth:
-    """The virtual calibration rig as it really is (see the module docstring)."""
-
-    seed: int
-    bridge: str
-    gauge_factor: float
-    poisson: float
-    bridge_noise: float
-    reference_noise: float
-    reference_full_scale: float  # [N] the reference amplifier clips here (inf: never)
-    time_constant: float
-    rate_limit: float
-    offset_initial: float
-    offset_decay_cycles: float
-    cycle_threshold: float
-    cells: dict[str, tuple[float, float]]  # cell -> (E [Pa], A [m^2])
-    heartbeat_timeout: float = 0.05  # [s] the actuator's watchdogs (as the leg rig's)
-    counter_timeout: float = 0.1
-
-
-def load_calsim(path: str | Path) -> CalSimTruth:
-    """Read ``rigs/sim/calibration.sim.yaml``."""
-    p = Path(path)
-    n = Node(p, load_yaml(p))
-    n.only("rigdaq", "seed", "bridge", "reference", "actuator", "residual_offset", "cells")
-    if n.raw("rigdaq") != SCHEMA:
-        raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
-    b, r, a, o = (
-        n.node("bridge"),
-        n.node("reference"),
-        n.node("actuator"),
-        n.node("residual_offset"),
-    )
-    b.only("type", "gauge_factor", "poisson", "noise")
-    r.only("noise", "full_scale")
-    a.only("time_constant", "rate_limit", "heartbeat_timeout", "counter_timeout")
-    o.only("initial", "decay_cycles", "cycle_threshold")
-    cells_node = n.node("cells")
-    cells = {}
-    for name in cells_node.data:
-        c = cells_node.node(str(name))
-        c.only("youngs_modulus", "area")
-        cells[str(name)] = (
-            c.quantity("youngs_modulus", "pressure", positive=True),
-            c.quantity("area", "area", positive=True),
-        )
-    return CalSimTruth(
-        seed=n.integer("seed"),
-        bridge=b.text("type"),
-        gauge_factor=b.quantity("gauge_factor", "dimensionless", positive=True),
-        poisson=b.quantity("poisson", "dimensionless"),
-        bridge_noise=b.quantity("noise", "dimensionless"),
-        reference_noise=r.quantity("noise", "force"),
-        reference_full_scale=(
-            r.quantity("full_scale", "force", positive=True) if r.has("full_scale") else math.inf
-        ),
-        time_constant=a.quantity("time_constant", "time", positive=True),
-        rate_limit=a.quantity("rate_limit", "dimensionless", positive=True),
-        offset_initial=o.quantity("initial", "force"),
-        offset_decay_cycles=o.quantity("decay_cycles", "dimensionless", positive=True),
-        cycle_threshold=o.quantity("cycle_threshold", "force", positive=True),
-        cells=cells,
-        **{
-            k: a.quantity(k, "time", positive=True)
-            for k in ("heartbeat_timeout", "counter_timeout")
-            if a.has(k)
-        },
-    )
 
 
 @dataclass(frozen=True)

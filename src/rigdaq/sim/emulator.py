@@ -189,8 +189,8 @@ class Emulator:
         clock_drift: float = 0.0,
     ) -> None:
         from rigdaq.bus.open import open_bus
+        from rigdaq.config.truth import load_truth
         from rigdaq.sim.loopback import on_channel
-        from rigdaq.sim.truth import load_truth
 
         if rig.simulation is None:
             raise ConfigError(rig.path, "simulation", None, "a simulation file to emulate")

@@ -26,7 +26,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rigdaq.analysis.suspension import hanger_forces
-from rigdaq.sim.truth import SuspensionTruth
+from rigdaq.config.truth import SuspensionTruth
 
 __all__ = ["HangerContacts", "HangerLoads", "hanger_loads"]
 

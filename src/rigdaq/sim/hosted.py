@@ -20,8 +20,8 @@ import time
 from collections.abc import Iterable
 from pathlib import Path
 
+from rigdaq.config.truth import ActuatorTruth
 from rigdaq.errors import BusError
-from rigdaq.sim.truth import ActuatorTruth
 
 __all__ = ["EmulatedActuator", "EmulatorProcess"]
 

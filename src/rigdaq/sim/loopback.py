@@ -26,11 +26,11 @@ from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.bus.pipeline import converter_for
 from rigdaq.bus.setpoint import SetpointCodec
 from rigdaq.config.can import BusConfig, CanConfig
+from rigdaq.config.truth import SimTruth, load_truth
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.actuator import HOLD, RUN
 from rigdaq.sim.faults import Fault
 from rigdaq.sim.rig import TruthBlock, VirtualRig, amplifier_twin
-from rigdaq.sim.truth import SimTruth, load_truth
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig

@@ -20,8 +20,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from rigdaq.analysis.epls import MODELS, ElasticLinear, ElasticNonlinear, Stepper
+from rigdaq.config.truth import AnySpringTruth, BoucWenTruth, SpringTruth, StickSlipTruth
 from rigdaq.sim.springs import BoucWenSpring, SpringStepper, StickSlipSpring
-from rigdaq.sim.truth import AnySpringTruth, BoucWenTruth, SpringTruth, StickSlipTruth
 
 MULTILEAF = SpringTruth(model="elastic-nonlinear", k=4.5e6, kL=1.56e6, kUL=1.30e6, fy=0.869)
 """The virtual multi-leaf spring (same values as ``rigs/sim/multileaf.sim.yaml``)."""

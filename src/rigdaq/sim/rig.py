@@ -49,6 +49,7 @@ from numpy.typing import NDArray
 
 from rigdaq.bus.codec import BlockDecoder
 from rigdaq.config.can import CanConfig
+from rigdaq.config.truth import SimTruth, load_truth
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.actuator import ActuatorNode, Servo
 from rigdaq.sim.amplifier import BridgeAmplifier
@@ -57,7 +58,6 @@ from rigdaq.sim.faults import Fault, FaultInjector, FaultLog
 from rigdaq.sim.hangers import HangerContacts
 from rigdaq.sim.plant import LeafSpringPlant
 from rigdaq.sim.sixclc import SixClcReading, SixClcSim
-from rigdaq.sim.truth import SimTruth, load_truth
 from rigdaq.sim.twins import AmplifierTwin, MappedAmplifiers
 
 if TYPE_CHECKING:
@@ -116,7 +116,7 @@ class VirtualRig:
     Parameters
     ----------
     truth : SimTruth or path
-        The simulation truth (:func:`rigdaq.sim.truth.load_truth`).
+        The simulation truth (:func:`rigdaq.config.truth.load_truth`).
     bus : can.BusABC
         The bus the rig's devices sit on; for stepped mode on ``virtual`` open it with
         ``preserve_timestamps=True`` so frames carry the simulated time. The rig does not shut a

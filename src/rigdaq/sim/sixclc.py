@@ -20,9 +20,9 @@ from typing import cast
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rigdaq.config.truth import BridgeTruth, SixAxisTruth
 from rigdaq.loadcell.bridge import BridgeType, ratio_from_strain
 from rigdaq.loadcell.sixaxis import SixAxisGeometry
-from rigdaq.sim.truth import BridgeTruth, SixAxisTruth
 
 
 @dataclass(frozen=True)
