@@ -29,10 +29,10 @@ sys.path.insert(0, str(ROOT / "tests"))
 from _common import best  # noqa: E402
 
 from bus.conftest import DBC, sample_frames  # noqa: E402
-from rigdaq.bus.codec import BlockDecoder, BlockEncoder  # noqa: E402
-from rigdaq.bus.frames import Frames  # noqa: E402
 from rigdaq.bus.pipeline import Converter, converter_for  # noqa: E402
 from rigdaq.bus.samples import SampleDecoder  # noqa: E402
+from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder  # noqa: E402
+from rigdaq.canmodel.frames import Frames  # noqa: E402
 from rigdaq.config import load_rig  # noqa: E402
 
 MUX_FLOAT_DBC = """VERSION ""

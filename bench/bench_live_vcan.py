@@ -26,7 +26,7 @@ import numpy as np
 import yaml
 from _common import RIG, start_load
 
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 from rigdaq.record.mcap_reader import McapRunReader
 
 RATE = 10.0

@@ -26,8 +26,8 @@ import can
 from _common import BUS_RATE, fast_rig
 from mcap.writer import Writer
 
-from rigdaq.bus.frames import FLAG_NAMES, Frames
 from rigdaq.bus.samples import SampleDecoder
+from rigdaq.canmodel.frames import FLAG_NAMES, Frames
 from rigdaq.record.canjson import FRAME_SCHEMA
 from rigdaq.record.live import LiveRecording
 from rigdaq.record.synthetic import SyntheticFrames

@@ -19,8 +19,8 @@ from pathlib import Path
 import can
 import numpy as np
 
-from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.setpoint import SetpointStream
+from rigdaq.canmodel.codec import BlockEncoder
 
 DBC = Path(__file__).resolve().parents[1] / "rigs" / "rigdaq.dbc"
 

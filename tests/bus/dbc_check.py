@@ -7,8 +7,8 @@ import math
 import cantools
 import numpy as np
 
-from rigdaq.bus.codec import BlockDecoder
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.frames import Frames
 
 
 def _same(ours: object, ref: object) -> bool:

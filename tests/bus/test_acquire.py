@@ -11,8 +11,8 @@ import pytest
 
 from rigdaq.bus.acquire import Acquisition, FrameRing
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus, open_buses
+from rigdaq.canmodel.codec import BlockEncoder
 from rigdaq.config.can import BusConfig
 from rigdaq.errors import BusError
 
@@ -269,7 +269,7 @@ def test_can_fd_frames_decoded_and_short_fd_frames_counted(channel, tx) -> None:
 def test_fd_flags_of_received_frames_kept_for_the_recording(channel, tx, tmp_path) -> None:
     """FD, BRS and ESI of every received frame are in the frame record the recorder takes,
     and in the MCAP it writes."""
-    from rigdaq.bus.frames import FLAG_BRS, FLAG_ESI, FLAG_FD, Frames
+    from rigdaq.canmodel.frames import FLAG_BRS, FLAG_ESI, FLAG_FD, Frames
     from rigdaq.record.mcap_reader import McapRunReader
     from rigdaq.record.mcap_writer import FrameRecorder
 

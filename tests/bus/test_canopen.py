@@ -18,7 +18,7 @@ from hypothesis import strategies as st
 
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.open import open_bus
-from rigdaq.bus.pdo import read_eds
+from rigdaq.canmodel.pdo import read_eds
 from rigdaq.config import load_rig
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.canopen_node import SimulatedNode, main, pattern

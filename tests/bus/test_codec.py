@@ -13,8 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.codec import REASON_TOO_LONG, BlockDecoder, BlockEncoder, load_dbc
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.codec import REASON_TOO_LONG, BlockDecoder, BlockEncoder, load_dbc
+from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import ConfigError, SignalError
 
 from .conftest import DBC, FD_DBC

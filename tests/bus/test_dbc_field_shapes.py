@@ -11,9 +11,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus import dbc as dbc_module
-from rigdaq.bus.codec import BlockDecoder
-from rigdaq.bus.dbc import load_dbc
+from rigdaq.canmodel import dbc as dbc_module
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.dbc import load_dbc
 from rigdaq.errors import ConfigError
 
 from .dbc_check import check_against_cantools, message_block

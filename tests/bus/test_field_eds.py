@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from rigdaq import cli
-from rigdaq.bus.pdo import eds_text, pdo_messages, read_eds
+from rigdaq.canmodel.pdo import eds_text, pdo_messages, read_eds
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError
 

@@ -1,4 +1,4 @@
-"""The one frame record (rigdaq.bus.frames.Frames): every flag and byte of each frame, from
+"""The one frame record (rigdaq.canmodel.frames.Frames): every flag and byte of each frame, from
 python-can messages through the MCAP recorder and back, exactly."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.frames import (
+from rigdaq.canmodel.frames import (
     FLAG_BRS,
     FLAG_ERROR,
     FLAG_ESI,

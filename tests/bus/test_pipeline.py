@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rigdaq.bus.frames import Frames
 from rigdaq.bus.pipeline import Converter, SixAxisSpec
 from rigdaq.bus.samples import SampleDecoder
+from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import CalibrationError, ConfigError
 from rigdaq.loadcell.bridge import ratio_from_strain
 from rigdaq.loadcell.sixaxis import SixAxisGeometry

@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.codec import REASON_NO_SET, REASON_TOO_LONG, BlockDecoder, BlockEncoder
-from rigdaq.bus.frames import Frames
 from rigdaq.bus.samples import SampleDecoder
+from rigdaq.canmodel.codec import REASON_NO_SET, REASON_TOO_LONG, BlockDecoder, BlockEncoder
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
 from rigdaq.errors import ConfigError
 

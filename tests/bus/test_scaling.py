@@ -15,9 +15,8 @@ from hypothesis import strategies as st
 
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.open import open_bus
-from rigdaq.bus.pdo import PdoEntry
-from rigdaq.bus.pipeline import CELL_UNITS
-from rigdaq.bus.scaling import (
+from rigdaq.canmodel.pdo import PdoEntry
+from rigdaq.canmodel.scaling import (
     NOT_IN_EDS,
     NOT_REPORTED,
     UNITS,
@@ -30,6 +29,7 @@ from rigdaq.bus.scaling import (
 )
 from rigdaq.config import load_rig
 from rigdaq.errors import BusError, ConfigError
+from rigdaq.loadcell.units import CELL_UNITS
 from rigdaq.sim.canopen_node import SimulatedNode
 from rigdaq.sim.loopback import on_channel
 

@@ -8,10 +8,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.pipeline import CELL_UNITS, CellInput, Converter, SixAxisSpec, cell_input
+from rigdaq.bus.pipeline import Converter, SixAxisSpec
 from rigdaq.errors import ConfigError
 from rigdaq.loadcell.bridge import ratio_from_strain
 from rigdaq.loadcell.sixaxis import SixAxisGeometry
+from rigdaq.loadcell.units import CELL_UNITS, CellInput, cell_input
 
 GF, NU, E, A = 2.1, 0.3, 200e9, 1e-4
 CELLS = ("X1", "X2", "Y", "Z1", "Z2", "Z3")

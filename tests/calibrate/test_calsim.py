@@ -12,9 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.codec import BlockDecoder, BlockEncoder
-from rigdaq.bus.frames import Frames
 from rigdaq.calibrate.bench import private_channel
+from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.config.truth import CalSimTruth, load_calsim
 from rigdaq.errors import ConfigError

@@ -9,10 +9,11 @@ from pathlib import Path
 import pytest
 import yaml
 
-from rigdaq.bus.pipeline import CellInput, converter_for
+from rigdaq.bus.pipeline import converter_for
 from rigdaq.cli import main
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError
+from rigdaq.loadcell.units import CellInput
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -13,7 +13,7 @@ import h5py
 import numpy as np
 import pytest
 
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 from rigdaq.cli import main
 from rigdaq.interchange.channels import open_columns
 from rigdaq.record.mcap_reader import McapRunReader

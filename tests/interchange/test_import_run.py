@@ -12,7 +12,7 @@ import can
 import h5py
 import pytest
 
-from rigdaq.bus.frames import FLAG_ERROR, Frames
+from rigdaq.canmodel.frames import FLAG_ERROR, Frames
 from rigdaq.cli import main
 from rigdaq.config import load_rig
 from rigdaq.record.mcap_reader import McapRunReader, read_events

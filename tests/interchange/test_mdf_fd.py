@@ -9,7 +9,7 @@ import can
 import h5py
 import numpy as np
 
-from rigdaq.bus.frames import FLAG_BRS, FLAG_FD, Frames
+from rigdaq.canmodel.frames import FLAG_BRS, FLAG_FD, Frames
 from rigdaq.interchange.logs import read_log
 from rigdaq.interchange.mdf import FD_LENGTHS, export_mdf
 from rigdaq.record.mcap_writer import FrameRecorder

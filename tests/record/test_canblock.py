@@ -12,7 +12,7 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record import canblock
 from rigdaq.record.canjson import FRAME_SCHEMA, encode_frames

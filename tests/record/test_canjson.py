@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.frames import FLAG_NAMES, Frames
+from rigdaq.canmodel.frames import FLAG_NAMES, Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record.canjson import FRAME_SCHEMA, decode_frames, encode_frames, frame_record_length
 

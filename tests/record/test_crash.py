@@ -15,8 +15,8 @@ import h5py
 import numpy as np
 import pytest
 
-from rigdaq.bus.codec import BlockDecoder
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config import Rig
 from rigdaq.errors import RecordingError
 from rigdaq.record.mcap_reader import McapRunReader

@@ -14,7 +14,7 @@ import can
 import numpy as np
 import pytest
 
-from rigdaq.bus.frames import FLAG_BRS, FLAG_FD, Frames
+from rigdaq.canmodel.frames import FLAG_BRS, FLAG_FD, Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
 from rigdaq.record.mcap_writer import FrameRecorder

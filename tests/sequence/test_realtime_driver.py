@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 import yaml
 
-from rigdaq.bus.frames import Frames
 from rigdaq.bus.setpoint import MODE_RUN, SetpointCodec
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
 from rigdaq.record.mcap_reader import McapRunReader

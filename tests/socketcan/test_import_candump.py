@@ -10,7 +10,7 @@ import can
 import h5py
 import numpy as np
 
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config import load_rig
 from rigdaq.interchange.importer import import_log
 from rigdaq.record.synthetic import SyntheticFrames

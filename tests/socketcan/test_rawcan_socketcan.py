@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 
 from rigdaq.bus.acquire import Acquisition, BlockRing
-from rigdaq.bus.frames import Frames
 from rigdaq.bus.open import kernel_drops, tune_socket
 from rigdaq.bus.rawcan import RawCanReader
+from rigdaq.canmodel.frames import Frames
 
 from ..bus.conftest import rig_config
 

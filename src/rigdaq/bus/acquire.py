@@ -39,11 +39,11 @@ import numpy as np
 
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.canopen import CanopenMaster
-from rigdaq.bus.frames import Frames
 from rigdaq.bus.health import BusHealth, LinkHealth
 from rigdaq.bus.open import DEFAULT_RCVBUF, kernel_drops, open_bus, tune_socket
 from rigdaq.bus.rawcan import RawCanReader
 from rigdaq.bus.samples import SampleDecoder
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError
 
@@ -100,7 +100,7 @@ class BlockRing:
     """Bounded single-producer, single-consumer buffer of frames that arrive in blocks.
 
     The counterpart of :class:`FrameRing` for the batch SocketCAN reader: ``put`` takes a
-    whole :class:`~rigdaq.bus.frames.Frames` block, accepts the frames that fit in ``capacity``
+    whole :class:`~rigdaq.canmodel.frames.Frames` block, accepts the frames that fit in ``capacity``
     and returns how many; the rest are counted in ``lost``. ``len`` is the frames waiting.
     """
 

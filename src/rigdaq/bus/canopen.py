@@ -7,7 +7,7 @@ decode the recording again later); its producer heartbeat time (0x1017) is writt
 started by NMT and the master waits for a heartbeat saying OPERATIONAL. A mapping that differs
 is refused naming the node, each TPDO as the node has it and as the EDS has it. Then each
 mapped integer AI Input PV (0x7130/0x9130 sub i) whose EDS declares the node's own scaling
-(CiA 404: 0x6131 sub i unit, 0x6132 sub i decimal digits; :mod:`rigdaq.bus.scaling`) has both
+(CiA 404: 0x6131 sub i unit, 0x6132 sub i decimal digits; :mod:`rigdaq.canmodel.scaling`) has both
 read by SDO and compared with the EDS entry's ``Unit`` and ``Factor``, which the decoder uses: a
 difference is refused naming the node, the input, what the node has and what the EDS has; the
 outcome lands in the node's health record (``scaling``: checked, not reported by the node, not
@@ -38,8 +38,8 @@ from canopen.emcy import EmcyError
 from canopen.nmt import NMT_STATES, NmtError
 
 from rigdaq.bus.health import LinkHealth, NodeHealth
-from rigdaq.bus.pdo import CanopenNode, Tpdo, tpdos_of
-from rigdaq.bus.scaling import NOT_IN_EDS, NOT_REPORTED, check, scaling_objects
+from rigdaq.canmodel.pdo import CanopenNode, Tpdo, tpdos_of
+from rigdaq.canmodel.scaling import NOT_IN_EDS, NOT_REPORTED, check, scaling_objects
 from rigdaq.config.can import BusConfig
 from rigdaq.errors import BusError
 

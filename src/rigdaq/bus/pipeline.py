@@ -23,62 +23,17 @@ from rigdaq.errors import CalibrationError, ConfigError
 from rigdaq.loadcell.bridge import BridgeType
 from rigdaq.loadcell.chain import QUANTITIES, cell_chain, equivalent_loads
 from rigdaq.loadcell.sixaxis import SixAxisGeometry
+from rigdaq.loadcell.units import CellInput
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig
 
 __all__ = [
-    "CELL_UNITS",
-    "CellInput",
     "ConvertedBlock",
     "Converter",
     "SixAxisSpec",
-    "cell_input",
     "converter_for",
 ]
-
-#: Units a cell channel may have (its DBC signal's unit, or a two-point scale's): the quantity
-#: and the factor to its SI unit (V/V for a bridge ratio, m/m for a strain, N for a force).
-CELL_UNITS: Mapping[str, tuple[str, float]] = {
-    "V/V": ("ratio", 1.0),
-    "mV/V": ("ratio", 1e-3),
-    "uV/V": ("ratio", 1e-6),
-    "\u00b5V/V": ("ratio", 1e-6),
-    "m/m": ("strain", 1.0),
-    "um/m": ("strain", 1e-6),
-    "\u00b5m/m": ("strain", 1e-6),
-    "ue": ("strain", 1e-6),
-    "\u00b5e": ("strain", 1e-6),
-    "N": ("force", 1.0),
-    "kN": ("force", 1e3),
-}
-
-
-@dataclass(frozen=True)
-class CellInput:
-    """What a cell's channel measures and how its decoded value becomes SI.
-
-    ``quantity`` is ``ratio`` (bridge output Vo/Vex [V/V]), ``strain`` [m/m] or ``force`` [N];
-    SI value = ``gain`` * decoded value + ``offset`` (the unit's factor, or a two-point scale
-    of amplifier digits).
-    """
-
-    quantity: str = "ratio"
-    gain: float = 1.0
-    offset: float = 0.0
-
-
-def cell_input(unit: str) -> CellInput:
-    """The input of a cell channel whose values carry ``unit`` (KeyError if not a cell unit).
-
-    Examples
-    --------
-    >>> cell_input("mV/V")
-    CellInput(quantity='ratio', gain=0.001, offset=0.0)
-    """
-    quantity, factor = CELL_UNITS[unit]
-    return CellInput(quantity, factor)
-
 
 _Six = tuple[str, str, str, str, str, str]
 

@@ -2,7 +2,7 @@
 
 python-can's ``SocketcanBus.recv`` builds one ``can.Message`` per frame (a Python object, a
 ``struct.unpack``, a dozen attribute writes) and rigdaq then copies every Message into the arrays
-of a :class:`~rigdaq.bus.frames.Frames` block. :class:`RawCanReader` reads the kernel's
+of a :class:`~rigdaq.canmodel.frames.Frames` block. :class:`RawCanReader` reads the kernel's
 ``struct can_frame`` / ``struct canfd_frame`` (linux/can.h, 16 / 72 bytes) of many frames per
 wakeup into one preallocated buffer, one slot of 72 bytes a frame (one ``recvmmsg`` call for the
 whole batch, or a non-blocking ``recvmsg_into`` loop where the C library lacks it), and
@@ -32,7 +32,7 @@ from typing import cast
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 
 __all__ = [
     "CANFD_MTU",

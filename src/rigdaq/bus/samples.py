@@ -13,9 +13,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.bus.align import Aligner, Member, SampleBlock
-from rigdaq.bus.codec import BlockDecoder, MessageLayout
-from rigdaq.bus.frames import Frames
 from rigdaq.bus.health import LinkHealth
+from rigdaq.canmodel.codec import BlockDecoder, MessageLayout
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config.can import DEFAULT_COUNTER, CanConfig
 from rigdaq.errors import ConfigError
 

@@ -41,8 +41,8 @@ from typing import Any, NamedTuple, cast
 import can
 import numpy as np
 
-from rigdaq.bus.codec import BlockDecoder, BlockEncoder
 from rigdaq.bus.open import discard_received, open_bus, receive_nothing
+from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
 from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError, ConfigError, RigdaqError
 

@@ -24,10 +24,10 @@ from typing import Any
 import numpy as np
 
 from rigdaq import __version__
-from rigdaq.bus.frames import Frames
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.calibrate.bench import phase_data, reference_overload_column
 from rigdaq.calibrate.phases import Phase, PhaseData
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.errors import CalibrationError, RecordingError
 from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata
@@ -50,7 +50,7 @@ def session_metadata(
     """The metadata records of a calibration run (see the module docstring)."""
     import numpy
 
-    from rigdaq.bus.dbc import read_dbc_text
+    from rigdaq.canmodel.dbc import read_dbc_text
     from rigdaq.record.metadata import file_record
 
     out = {

@@ -6,9 +6,7 @@ import contextlib
 import datetime as dt
 import hashlib
 import math
-import os
 import re
-import stat
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
@@ -16,6 +14,7 @@ from typing import Any
 import yaml
 
 from rigdaq.errors import ConfigError, shown
+from rigdaq.fileio import MAX_FILE_BYTES, read_bytes
 
 # unit -> (dimension, factor to SI)
 UNITS: dict[str, tuple[str, float]] = {
@@ -47,8 +46,6 @@ UNITS: dict[str, tuple[str, float]] = {
 }
 SI_UNIT = {dim: u for u, (dim, f) in UNITS.items() if f == 1.0}
 
-MAX_FILE_BYTES = 1 << 20
-"""Largest configuration file read (YAML or DBC); the shipped ones are under 20 kB."""
 MAX_NESTING = 32
 """Deepest YAML nesting accepted (the shipped files nest 5 levels)."""
 
@@ -64,29 +61,6 @@ def check_name(file: object, key: str, value: object, what: str = "name") -> str
             file, key, value, f"a {what}: a letter, then letters, digits, '_' or '-' (<= 64)"
         )
     return value
-
-
-def read_bytes(path: Path, limit: int = MAX_FILE_BYTES) -> bytes:
-    """The bytes of a regular file of at most ``limit`` bytes (ConfigError otherwise).
-
-    A FIFO, a device or a symlink to one is refused before it is opened, so nothing blocks or
-    reads without end.
-    """
-    try:
-        st = os.stat(path)
-        if not stat.S_ISREG(st.st_mode):
-            raise ConfigError(path, "", "not a regular file", "a regular file")
-        if st.st_size > limit:
-            raise ConfigError(path, "", f"{st.st_size} bytes", f"a file of at most {limit} bytes")
-        with open(path, "rb") as f:
-            data = f.read(limit + 1)
-    except FileNotFoundError:
-        raise ConfigError(path, "", "missing file", "an existing file") from None
-    except OSError as exc:
-        raise ConfigError(path, "", exc.strerror, "a readable file") from None
-    if len(data) > limit:
-        raise ConfigError(path, "", f"over {limit} bytes", f"a file of at most {limit} bytes")
-    return data
 
 
 def read_text(path: Path, limit: int = MAX_FILE_BYTES) -> str:

@@ -5,9 +5,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from rigdaq.bus.codec import BlockDecoder
-from rigdaq.bus.pdo import CanopenNode
-from rigdaq.bus.pipeline import CellInput
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.pdo import CanopenNode
+from rigdaq.loadcell.units import CellInput
 
 #: The sample-counter signal of a device message whose bus names no other (``counters``).
 DEFAULT_COUNTER = "counter"

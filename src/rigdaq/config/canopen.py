@@ -13,7 +13,7 @@ can:
     L1: {bus: rig, message: AMP1, signal: AI_Input_PV_1}   # a node and a mapped object
 ```
 
-Each node's TPDO mapping is read from its EDS (:func:`rigdaq.bus.pdo.read_eds`); its enabled
+Each node's TPDO mapping is read from its EDS (:func:`rigdaq.canmodel.pdo.read_eds`); its enabled
 TPDOs become messages ``NODE_TPDOn`` of the bus's decoder, framed by the SYNC (the DBC's
 message with the SYNC COB-ID, else a message ``SYNC`` added), so they are decoded and aligned
 like DBC messages. A channel names the node as its ``message`` and the mapped object's name as
@@ -27,9 +27,9 @@ import dataclasses
 from pathlib import Path
 from typing import Any
 
-from rigdaq.bus.codec import BlockDecoder
-from rigdaq.bus.dbc import load_dbc
-from rigdaq.bus.pdo import (
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.dbc import load_dbc
+from rigdaq.canmodel.pdo import (
     CanopenNode,
     Tpdo,
     eds_text,
@@ -39,7 +39,7 @@ from rigdaq.bus.pdo import (
     service_messages,
     with_pdos,
 )
-from rigdaq.bus.scaling import NOT_IN_EDS, check, digits_of, scaling_objects, unit_code
+from rigdaq.canmodel.scaling import NOT_IN_EDS, check, digits_of, scaling_objects, unit_code
 from rigdaq.config._reader import Node, check_name
 from rigdaq.config.can import BusConfig, ChannelSource
 from rigdaq.errors import ConfigError
@@ -81,7 +81,7 @@ def _node(n: Node, name: str, base: Path) -> CanopenNode:
 
 def _check_eds_scaling(eds: Path, od: Any, tpdos: tuple[Tpdo, ...]) -> None:
     """An EDS or DCF whose own CiA 404 scaling of a mapped input (0x6131 unit, 0x6132 digits
-    sub i; :mod:`rigdaq.bus.scaling`) disagrees with that input's ``Unit`` and ``Factor``,
+    sub i; :mod:`rigdaq.canmodel.scaling`) disagrees with that input's ``Unit`` and ``Factor``,
     which the decoder uses, is refused naming both: a node configured from the file would be
     refused at start, and ``rigdaq check`` says so before any bus is opened."""
     for e in (e for t in tpdos if t.enabled for e in t.entries):

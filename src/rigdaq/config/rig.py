@@ -12,8 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.analysis.loaded_length import TABLE_2_1
-from rigdaq.bus.codec import BlockDecoder
-from rigdaq.bus.pipeline import CELL_UNITS, CellInput, cell_input
+from rigdaq.canmodel.codec import BlockDecoder
 from rigdaq.config._reader import Node, check_name, file_hash, load_yaml
 from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
@@ -23,6 +22,7 @@ from rigdaq.config.truth import load_truth
 from rigdaq.errors import ConfigError, GeometryError
 from rigdaq.loadcell.bridge import BRIDGE_TYPES
 from rigdaq.loadcell.sixaxis import CELL_ORDER, SixAxisGeometry
+from rigdaq.loadcell.units import CELL_UNITS, CellInput, cell_input
 
 SCHEMA = "rig/1"
 SPRINGS = ("multi-leaf", "parabolic")

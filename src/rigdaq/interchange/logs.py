@@ -21,7 +21,7 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from rigdaq.bus.frames import (
+from rigdaq.canmodel.frames import (
     FLAG_BRS,
     FLAG_ERROR,
     FLAG_ESI,

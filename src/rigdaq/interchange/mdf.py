@@ -33,7 +33,7 @@ from asammdf import MDF, Signal, Source
 from asammdf.blocks import v4_constants as v4c
 from numpy.typing import NDArray
 
-from rigdaq.bus.frames import (
+from rigdaq.canmodel.frames import (
     FLAG_BRS,
     FLAG_ERROR,
     FLAG_ESI,

@@ -1,6 +1,6 @@
 """Recording: lossless MCAP of every frame, derived HDF5 run files, recovery, run directories."""
 
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 from rigdaq.record.hdf5 import RunFile
 from rigdaq.record.live import LiveRecording
 from rigdaq.record.mcap_reader import McapRunReader, read_events, read_metadata

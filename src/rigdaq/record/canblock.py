@@ -12,7 +12,7 @@ protobufjs or any protobuf library decodes it without rigdaq::
       fixed64 t0_ns = 1;           // time of the earliest frame [ns since the Unix epoch]
       repeated fixed32 dt_ns = 2;  // per frame: time - t0_ns [ns] (a block spans < 4.29 s)
       repeated fixed32 id = 3;     // per frame: arbitration id (error frames: class bits)
-      bytes flags = 4;             // per frame: one byte of FLAG_* bits (rigdaq.bus.frames)
+      bytes flags = 4;             // per frame: one byte of FLAG_* bits (rigdaq.canmodel.frames)
       bytes dlc = 5;               // per frame: number of data bytes
       uint32 width = 6;            // data bytes stored per frame: 8, or 64 (CAN FD)
       bytes data = 7;              // width * n bytes, byte-plane order: data[k * n + i] is
@@ -30,7 +30,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import RecordingError
 
 __all__ = [

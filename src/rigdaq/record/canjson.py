@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.bus.frames import FLAG_NAMES, Frames
+from rigdaq.canmodel.frames import FLAG_NAMES, Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record import _kernels
 

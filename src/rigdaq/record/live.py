@@ -16,8 +16,8 @@ from typing import Any
 import numpy as np
 
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.frames import Frames, nanoseconds
 from rigdaq.bus.pipeline import ConvertedBlock, converter_for
+from rigdaq.canmodel.frames import Frames, nanoseconds
 from rigdaq.config import Rig
 from rigdaq.errors import RecordingError
 from rigdaq.loadcell.sixaxis import LOAD_ORDER

@@ -40,7 +40,7 @@ from mcap.exceptions import EndOfFile
 from mcap.records import Channel, Metadata, Schema
 from numpy.typing import NDArray
 
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record import canblock
 from rigdaq.record.canjson import decode_frames

@@ -50,7 +50,7 @@ import can
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import RecordingError
 from rigdaq.record import canblock
 from rigdaq.record.mcap_file import McapFile

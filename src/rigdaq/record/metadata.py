@@ -17,7 +17,7 @@ from typing import Any
 import yaml
 
 from rigdaq import __version__
-from rigdaq.bus.dbc import read_dbc_text
+from rigdaq.canmodel.dbc import read_dbc_text
 from rigdaq.config import Rig
 from rigdaq.config._reader import NAME, parse_yaml, read_text
 from rigdaq.config.rig import parse_rig

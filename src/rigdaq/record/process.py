@@ -21,9 +21,9 @@ from typing import Any
 import numpy as np
 
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.frames import Frames
 from rigdaq.bus.pipeline import ConvertedBlock, Converter, converter_for
 from rigdaq.bus.samples import SampleDecoder
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config import Rig
 from rigdaq.config._reader import read_text
 from rigdaq.errors import RecordingError

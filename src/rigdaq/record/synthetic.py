@@ -11,8 +11,8 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from rigdaq.bus.codec import BlockEncoder
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config.can import CanConfig
 
 __all__ = ["SyntheticFrames"]

@@ -34,8 +34,8 @@ import can
 import numpy as np
 from numpy.typing import ArrayLike
 
-from rigdaq.bus.codec import BlockDecoder, BlockEncoder
 from rigdaq.bus.setpoint import Mode, Setpoint, SetpointCodec
+from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
 from rigdaq.config.truth import ActuatorTruth
 
 __all__ = ["HOLD", "RUN", "STOP", "ActuatorNode", "Servo", "ServoStatus", "Setpoint"]

@@ -37,8 +37,8 @@ import can
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.bus.codec import BlockDecoder, BlockEncoder
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
+from rigdaq.canmodel.frames import Frames
 from rigdaq.config.truth import ActuatorTruth, CalSimTruth
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.loadcell.bridge import ratio_from_strain

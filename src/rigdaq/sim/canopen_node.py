@@ -5,7 +5,7 @@ dictionary of its EDS (so the master reads, or writes, its TPDO mapping by SDO),
 (boot-up message, then PRE-OPERATIONAL; PDOs only while OPERATIONAL), its heartbeat producer
 (0x1017), EMCY on a fault; its TPDO frames are encoded from the mapping its object dictionary
 holds now (an SDO write of a new mapping changes them), through the same DBC-style layouts the
-acquisition decodes (:func:`rigdaq.bus.pdo.pdo_messages`).
+acquisition decodes (:func:`rigdaq.canmodel.pdo.pdo_messages`).
 
 :class:`CanopenAmplifiers` is the amplifier twin the virtual rig uses for a rig file with
 CANopen nodes (``rigs/amp-canopen.yaml``): each sample is a SYNC frame, then every OPERATIONAL
@@ -30,12 +30,12 @@ import numpy as np
 from can.typechecking import CanFilter
 from numpy.typing import NDArray
 
-from rigdaq.bus.codec import BlockEncoder
 from rigdaq.bus.open import open_bus
-from rigdaq.bus.pdo import CanopenNode, pdo_messages, tpdos_of
-from rigdaq.bus.pipeline import CellInput
+from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.pdo import CanopenNode, pdo_messages, tpdos_of
 from rigdaq.config.can import CanConfig
 from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
+from rigdaq.loadcell.units import CellInput
 
 __all__ = ["CanopenAmplifiers", "NodeFault", "SimulatedNode", "main", "pattern"]
 

@@ -47,7 +47,7 @@ import can
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.bus.codec import BlockDecoder
+from rigdaq.canmodel.codec import BlockDecoder
 from rigdaq.config.can import CanConfig
 from rigdaq.config.truth import SimTruth, load_truth
 from rigdaq.errors import BusError, ConfigError

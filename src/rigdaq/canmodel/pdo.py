@@ -7,8 +7,8 @@ parameters 0x1A00 + n (which objects, how many bits each, in order from bit 0, l
 from the node by SDO (:mod:`rigdaq.bus.canopen`); :func:`pdo_messages` turns a mapping into
 cantools messages (one per enabled TPDO, named ``NODE_TPDOn``, one signal per mapped object,
 its unit and scale from the EDS's ``Unit`` and ``Factor`` keys), which :func:`with_pdos` adds to
-the bus's DBC, so that :class:`rigdaq.bus.codec.BlockDecoder` compiles and decodes them like any
-message and acquisition, alignment and recording do not change.
+the bus's DBC, so that :class:`rigdaq.canmodel.codec.BlockDecoder` compiles and decodes them like
+any message, and acquisition, alignment and recording do not change.
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from cantools.database.can import Message
 from cantools.database.conversion import BaseConversion
 
 from rigdaq.errors import ConfigError
+from rigdaq.fileio import read_bytes
 
 __all__ = [
     "SYNC_COB_ID",
@@ -196,9 +197,7 @@ def eds_text(eds: Path) -> tuple[str, str]:
     """The text of EDS/DCF file ``eds``, read once, and the encoding it was read in: the first
     of :data:`EDS_ENCODINGS` that decodes its bytes (a UTF-8 byte order mark dropped);
     ConfigError naming the file where it cannot be read (or is no regular file of at most
-    :data:`~rigdaq.config._reader.MAX_FILE_BYTES`)."""
-    from rigdaq.config._reader import read_bytes  # deferred: rigdaq.config imports this module
-
+    :data:`~rigdaq.fileio.MAX_FILE_BYTES`)."""
     data = read_bytes(eds)
     for encoding in EDS_ENCODINGS:
         try:

@@ -20,14 +20,14 @@ scale, never which of the two it is; the EDS's ``Unit`` says that.
 Pairing (kept small): a mapped integer process value **0x7130 or 0x9130 sub i** (AI Input PV,
 INTEGER16/INTEGER32) has its unit in 0x6131 sub i and its digits in 0x6132 sub i.
 :func:`mismatch` compares what the node holds with the EDS entry's ``Unit`` and ``Factor``
-(:class:`rigdaq.bus.pdo.PdoEntry`), which the bus's decoder was built from.
+(:class:`rigdaq.canmodel.pdo.PdoEntry`), which the bus's decoder was built from.
 """
 
 from __future__ import annotations
 
 import math
 
-from rigdaq.bus.pdo import PdoEntry
+from rigdaq.canmodel.pdo import PdoEntry
 
 __all__ = [
     "DECIMAL_DIGITS",
@@ -62,7 +62,7 @@ _SYMBOLS = {0x00: "", 0x01: "m", 0x21: "N", 0x26: "V"}
 _PREFIXES = {-9: "n", -6: "u", -3: "m", -2: "c", -1: "d", 0: "", 3: "k", 6: "M", 9: "G"}
 _V, _M, _N = 0x26, 0x01, 0x21
 
-#: Cell units (:data:`rigdaq.bus.pipeline.CELL_UNITS`) as (power of ten, numerator index,
+#: Cell units (:data:`rigdaq.loadcell.units.CELL_UNITS`) as (power of ten, numerator index,
 #: denominator index): a ratio or strain as a ratio of like units, a force in newton.
 UNITS: dict[str, tuple[int, int, int]] = {
     "V/V": (0, _V, _V),

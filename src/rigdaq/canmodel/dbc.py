@@ -4,7 +4,7 @@
 :class:`MessageLayout` per signal set (a plain message has one; a multiplexed message one per
 combination of multiplexer values cantools can decode), each signal a shift and mask over a
 64-bit word; a message that cannot be laid out so is kept with the reason, refused only where a
-rig uses it. :mod:`rigdaq.bus.codec` decodes and encodes blocks of frames with these layouts.
+rig uses it. :mod:`rigdaq.canmodel.codec` decodes and encodes blocks of frames with these layouts.
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from pathlib import Path
 import cantools
 
 from rigdaq.errors import ConfigError
+from rigdaq.fileio import read_bytes
 
 __all__ = [
     "MAX_SIGNAL_SETS",
@@ -143,10 +144,8 @@ def read_dbc_text(path: str | Path) -> str:
     ConfigError
         Not a regular file of a bounded size, or neither UTF-8 nor cp1252.
     """
-    # Deferred: rigdaq.config imports this module. read_bytes takes regular files of a
-    # bounded size only, so a FIFO or a device never reaches cantools.
-    from rigdaq.config._reader import read_bytes
-
+    # read_bytes takes regular files of a bounded size only, so a FIFO or a device never
+    # reaches cantools.
     data = read_bytes(Path(path))
     try:
         return data.decode("utf-8")

@@ -2,7 +2,7 @@
 
 cantools decodes one message at a time in Python (about 2 us a frame); a saturated bus and the
 re-processing of hour-long recordings need whole blocks at once. :class:`BlockDecoder` reads
-every layout :mod:`rigdaq.bus.dbc` compiles (integer and IEEE float signals, either byte order,
+every layout :mod:`rigdaq.canmodel.dbc` compiles (integer and IEEE float signals, either byte order,
 multiplexed signal sets) as shifts and masks over 64-bit words cut from the frame bytes;
 :class:`BlockEncoder` is its inverse, used by tests and the virtual rig. cantools'
 ``Message.decode`` is the reference both are tested against.
@@ -20,7 +20,7 @@ import cantools
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rigdaq.bus.dbc import (
+from rigdaq.canmodel.dbc import (
     MessageLayout,
     SignalLayout,
     compile_layouts,
@@ -28,7 +28,7 @@ from rigdaq.bus.dbc import (
     load_dbc,
     message_keys,
 )
-from rigdaq.bus.frames import Frames
+from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import ConfigError, SignalError
 
 __all__ = [
