@@ -62,3 +62,15 @@ def test_check_refuses_bus_above_80_percent(tmp_path, capsys):
     assert main(["check", str(rig)]) == 2
     err = capsys.readouterr().err
     assert "bus load above 80 %" in err and "108.0 %" in err
+
+
+def test_a_closed_pipe_ends_quietly():
+    """``rigdaq signals list | true``: the reader left before the first line; no traceback."""
+    cmd = [sys.executable, "-m", "rigdaq.cli", "signals", "list"]
+    with subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT) as proc:
+        assert proc.stdout is not None and proc.stderr is not None
+        proc.stdout.close()  # long before the interpreter has started and printed
+        err = proc.stderr.read().decode()
+        code = proc.wait(timeout=60)
+    assert "Traceback" not in err and "BrokenPipe" not in err, err
+    assert code in (0, 141), code

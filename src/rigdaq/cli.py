@@ -17,6 +17,8 @@ import argparse
 import contextlib
 import importlib
 import logging
+import os
+import signal
 import sys
 import warnings
 from collections.abc import Iterator, Sequence
@@ -130,6 +132,11 @@ def _run(args: argparse.Namespace) -> int:
     except KeyboardInterrupt:
         print(f"rigdaq {args.command}: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:
+        # The reader (``rigdaq info RUN | head``) closed the pipe: stop quietly, as git does.
+        # stdout points at /dev/null so the interpreter's final flush cannot raise again.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
 
 
 if __name__ == "__main__":
