@@ -18,7 +18,6 @@ MODULE_MAX, FUNCTION_MAX = 450, 60
 #: Offenders of main at 0cda254 ("rigdaq/PATH" for a module, "rigdaq/PATH::QUALNAME" for a
 #: function or method) -> their size in lines then; shrink them, never grow them.
 ALLOWLIST: dict[str, int] = {
-    "rigdaq/analysis/fit.py": 494,
     "rigdaq/config/rig.py": 469,
     "rigdaq/interchange/logs.py": 524,
     "rigdaq/bus/acquire.py": 479,
@@ -32,7 +31,6 @@ ALLOWLIST: dict[str, int] = {
     "rigdaq/record/mcap_writer.py": 571,
     "rigdaq/sequence/runner.py": 456,
     "rigdaq/sim/rig.py": 570,
-    "rigdaq/analysis/fit.py::fit_epls": 124,
     "rigdaq/analysis/nn.py::train_network": 64,
     "rigdaq/config/calrig.py::parse_calibration_rig": 71,
     "rigdaq/config/rig.py::_can": 61,

@@ -1,8 +1,25 @@
 """Fit an EPLS model to a force-displacement record: thesis estimates, then least squares.
 
 Kat (2012) Ch 3 section 2 (Fig 3.20) reads k, kL, kUL and the yield fraction off the branches
-of a record; :func:`fit_epls` does that automatically for the initial estimates and then refines
-every parameter by least squares on the whole force history.
+of a record; :func:`fit_epls` does that automatically for the initial estimates
+(:mod:`rigdaq.analysis.fit_start`) and then refines every parameter by least squares on the
+whole force history.
+
+Method
+------
+The least squares (scipy ``least_squares``, trust-region reflective) minimise
+sum (F_model - F)^2 over the whole history in the variables kUL, kL - kUL, k - kL (all
+>= 0, so k > kL >= kUL holds) and fy in [0.05, 1]. Standard deviations come from
+s^2 (J^T J)^+ with s^2 the residual variance, over the variables off their bounds; a
+parameter along a null direction of J gets ``inf``, one set by a variable held at its bound
+``nan``. Residuals of a hysteresis fit are correlated, so read them as a lower bound; the
+branch bootstrap keeps the correlation within a branch and is the more honest figure when
+noise is not white (drift, a slow offset).
+
+Below fy* = kUL (k - kL) / (kL (k - kUL)) fy does not change the force (the fy plateau,
+:func:`rigdaq.analysis.fit_status.fy_plateau`), so a start there never moves. The
+elastic-nonlinear fit therefore starts from the best point of a profile over fy above the
+plateau, and refits from the profile if it still ends in the plateau.
 """
 
 from collections.abc import Callable
@@ -16,10 +33,11 @@ from scipy.optimize import least_squares
 from rigdaq.analysis import fit_status as fs
 from rigdaq.analysis import metrics as mt
 from rigdaq.analysis.epls import MODELS, ElasticLinear, ElasticNonlinear, SmoothEPLS
-from rigdaq.analysis.loops import Branch, Record, split_record
-from rigdaq.errors import CalibrationError, SignalError
+from rigdaq.analysis.fit_start import initial_estimates, noise_sigma
+from rigdaq.analysis.loops import Record, split_record
+from rigdaq.errors import SignalError
 
-__all__ = ["FitResult", "fit_epls", "initial_estimates"]
+__all__ = ["FitResult", "fit_epls"]
 
 ModelName = Literal["elastic-linear", "elastic-nonlinear", "smooth"]
 FloatArray = NDArray[np.float64]
@@ -75,98 +93,6 @@ class FitResult:
     def build(self) -> ElasticLinear | ElasticNonlinear | SmoothEPLS:
         """The fitted model, ready for ``.force(x)``."""
         return MODELS[self.model](**self.params)
-
-
-def _noise_sigma(force: FloatArray) -> float:
-    """Noise standard deviation from the MAD of second differences (robust to the signal)."""
-    d2 = np.diff(force, n=2)
-    return float(1.4826 * np.median(np.abs(d2 - np.median(d2))) / np.sqrt(6.0))
-
-
-def _long_branches(x: FloatArray, record: Record) -> list[Branch]:
-    """Branches spanning at least half the outer loop (the thesis reads its lines off those)."""
-    span = record.outer.span if record.outer else float(np.ptp(x))
-    return [b for b in record.branches if abs(x[b.stop] - x[b.start]) >= 0.5 * span]
-
-
-def _layered_slope(x: FloatArray, force: FloatArray, picked: list[NDArray[np.intp]]) -> float:
-    """Least-squares slope of a line through the origin over the picked samples."""
-    idx = np.concatenate(picked) if picked else np.empty(0, np.intp)
-    norm = float(np.dot(x[idx], x[idx]))
-    if not norm > 0.0:
-        raise CalibrationError("no layered branch long enough to fit a layered stiffness")
-    return float(np.dot(force[idx], x[idx])) / norm
-
-
-def _layered_samples(x: FloatArray, b: Branch, loading: bool) -> NDArray[np.intp]:
-    """Second half of a branch, on the loading (away from 0) or unloading side."""
-    idx = np.arange(b.start, b.stop + 1)
-    s = np.abs(x[idx] - x[b.start])
-    away = x[idx] * b.direction > 0
-    keep = (s > 0.5 * s[-1]) & (away == loading) & (np.abs(x[idx]) > 0.1 * np.abs(x).max())
-    return idx[keep]
-
-
-def _solid_slope(
-    x: FloatArray, force: FloatArray, branches: list[Branch], kL: float, kUL: float
-) -> float:
-    """k: median secant slope from each turning point over its first part (Fig 3.20)."""
-    fmax = float(np.abs(force).max())
-    slopes = []
-    for b in branches:
-        f_tp, x_tp = force[b.start], x[b.start]
-        if abs(f_tp) < 0.3 * fmax:
-            continue
-        width = max((kL - kUL) * abs(x_tp), 0.05 * abs(f_tp))
-        idx = np.arange(b.start + 1, b.stop + 1)
-        df = np.abs(force[idx] - f_tp)
-        first_out = np.flatnonzero(df > 0.35 * width)
-        end = first_out[0] if first_out.size else idx.size
-        win = idx[:end][df[:end] > 0.05 * width]
-        if win.size:
-            slopes.append(np.median((force[win] - f_tp) / (x[win] - x_tp)))
-    if not slopes:
-        raise CalibrationError("no turning point with a measurable solid-beam slope")
-    return float(np.median(slopes))
-
-
-def _yield_fraction(
-    x: FloatArray, force: FloatArray, branches: list[Branch], k: float, sigma: float
-) -> float:
-    """fy by Eq 3.4: where an unloading branch leaves the solid line, over its TP force."""
-    fmax = float(np.abs(force).max())
-    fractions = []
-    for b in branches:
-        f_tp, x_tp = force[b.start], x[b.start]
-        if abs(f_tp) < 0.3 * fmax or x_tp * b.direction >= 0:
-            continue
-        idx = np.arange(b.start, b.stop + 1)
-        dev = np.abs(force[idx] - (f_tp + k * (x[idx] - x_tp)))
-        off = np.flatnonzero(dev > max(4.0 * sigma, 0.01 * abs(f_tp)))
-        if off.size:
-            fractions.append(force[idx[off[0]]] / f_tp)
-    return float(np.clip(np.median(fractions), 0.5, 0.99)) if fractions else 0.87
-
-
-def initial_estimates(
-    x: FloatArray, force: FloatArray, record: Record, model: ModelName
-) -> dict[str, float]:
-    """Starting values by the thesis procedure (Kat (2012) Fig 3.20, Eq 3.4).
-
-    kL and kUL are lines through the origin fitted to the layered halves of the long loading and
-    unloading branches; k is the slope from each turning point to where the curve leaves the
-    solid line; fy is the force where an unloading branch deviates from that line over its
-    turning-point force (Eq 3.4).
-    """
-    long = _long_branches(x, record)
-    kL = _layered_slope(x, force, [_layered_samples(x, b, True) for b in long])
-    kUL = _layered_slope(x, force, [_layered_samples(x, b, False) for b in long])
-    kL, kUL = max(kL, kUL), min(kL, kUL)
-    k = max(_solid_slope(x, force, long, kL, kUL), 1.2 * kL)
-    params = {"k": k, "kL": kL, "kUL": kUL}
-    if model == "elastic-nonlinear":
-        params["fy"] = _yield_fraction(x, force, long, k, _noise_sigma(force))
-    return params
 
 
 def _to_theta(p: dict[str, float], scale: float) -> FloatArray:
@@ -239,22 +165,22 @@ def fit_epls(
         With ``status`` (convergence, cost, iterations, active bounds, undetermined
         parameters) and ``warnings`` (named causes, :mod:`rigdaq.analysis.fit_status`).
 
-    Notes
-    -----
-    The least squares (scipy ``least_squares``, trust-region reflective) minimise
-    sum (F_model - F)^2 over the whole history in the variables kUL, kL - kUL, k - kL (all
-    >= 0, so k > kL >= kUL holds) and fy in [0.05, 1]. Standard deviations come from
-    s^2 (J^T J)^+ with s^2 the residual variance, over the variables off their bounds; a
-    parameter along a null direction of J gets ``inf``, one set by a variable held at its bound
-    ``nan``. Residuals of a hysteresis fit are correlated, so read them as a lower bound; the
-    branch bootstrap keeps the correlation within a branch and is the more honest figure when
-    noise is not white (drift, a slow offset).
-
-    Below fy* = kUL (k - kL) / (kL (k - kUL)) fy does not change the force (the fy plateau,
-    :func:`rigdaq.analysis.fit_status.fy_plateau`), so a start there never moves. The
-    elastic-nonlinear fit therefore starts from the best point of a profile over fy above the
-    plateau, and refits from the profile if it still ends in the plateau.
+    The method (least squares, sigmas, the fy plateau) is described in the module docstring.
     """
+    xa, fa = _histories(x, force, model)
+    record = split_record(xa, threshold)
+    p0 = initial_estimates(xa, fa, record, model)
+    n = len(p0)
+    bounds = (np.array([1e-3, 0.0, 1e-3, 0.05][:n]), np.array([np.inf, np.inf, np.inf, 1.0][:n]))
+    problem = _Problem(MODELS[model], xa, fa, record, p0["kL"], bounds)
+    sol, starts = _solve(problem, np.clip(_to_theta(p0, problem.scale), *bounds))
+    boot = _bootstrap(problem, sol.x, bootstrap, seed, progress)
+    split = _halves(problem, sol.x) if halves else {}
+    return _result(model, problem, p0, sol, starts, boot, split, noise_floor)
+
+
+def _histories(x: ArrayLike, force: ArrayLike, model: str) -> tuple[FloatArray, FloatArray]:
+    """The record as float arrays, refused (SignalError) unless a known model's fit can use it."""
     xa = np.asarray(x, dtype=np.float64)
     fa = np.asarray(force, dtype=np.float64)
     if model not in MODELS:
@@ -265,45 +191,58 @@ def fit_epls(
         raise SignalError(f"x and force must be equal 1-D histories, got {xa.shape}, {fa.shape}")
     if not (np.isfinite(xa).all() and np.isfinite(fa).all()):
         raise SignalError("x or force contains NaN or Inf")
-    record = split_record(xa, threshold)
-    p0 = initial_estimates(xa, fa, record, model)
-    cls = MODELS[model]
-    scale = p0["kL"]
+    return xa, fa
 
-    def residual(th: FloatArray) -> FloatArray:
-        return cls(**_from_theta(th, scale)).force(xa) - fa
 
-    th0 = _to_theta(p0, scale)
-    lower = np.array([1e-3, 0.0, 1e-3, 0.05][: th0.size])
-    upper = np.array([np.inf, np.inf, np.inf, 1.0][: th0.size])
-    bounds = (lower, upper)
-    sol, starts = _solve(residual, np.clip(th0, lower, upper), bounds, scale)
-    params = _from_theta(sol.x, scale)
-    a = _jacobian_map(th0.size, scale)
-    active = _at_bound(sol, bounds)
-    sd, _ = fs.sigmas(sol.jac, sol.fun, a, active)
-    boot = _bootstrap(residual, sol.x, bounds, record, bootstrap, seed, progress)
+@dataclass(frozen=True)
+class _Problem:
+    """One record's least squares in the free variables theta (:func:`_to_theta`, stiffnesses
+    in units of ``scale``, the start's kL) within ``bounds``."""
+
+    model: type[ElasticLinear] | type[ElasticNonlinear] | type[SmoothEPLS]
+    x: FloatArray
+    force: FloatArray
+    record: Record
+    scale: float
+    bounds: tuple[FloatArray, FloatArray]
+
+    def residual(self, th: FloatArray) -> FloatArray:
+        """Model force minus measured force over the whole history."""
+        return self.model(**_from_theta(th, self.scale)).force(self.x) - self.force
+
+
+def _result(
+    model: str,
+    problem: _Problem,
+    p0: dict[str, float],
+    sol: Any,
+    starts: int,
+    boot: FloatArray | None,
+    halves: dict[str, tuple[float, float, float, float]],
+    noise_floor: float,
+) -> FitResult:
+    """The fit's parameters, their sigmas, its status and warnings from the solution ``sol``."""
+    params = _from_theta(sol.x, problem.scale)
+    a = _jacobian_map(sol.x.size, problem.scale)
+    active = _at_bound(sol, problem.bounds)
+    jac_sd, boot_sd = _sigmas(sol, active, a, boot, list(params))
+    loop = _loop(sol, active, boot, problem.scale)
+    why = fs.undetermined_reasons(params, [jac_sd, boot_sd], loop)
     r = sol.fun
     rms = float(np.sqrt(np.mean(r**2)))
-    keys = list(params)
-    boot_sd: dict[str, float] = {}
-    if boot is not None:
-        spread = np.std(boot @ a.T, axis=0, ddof=1)
-        spread = np.where(np.isfinite(sd), spread, sd)  # undetermined / pinned stay so
-        boot_sd = dict(zip(keys, (float(v) for v in spread), strict=True))
-    jac_sd = dict(zip(keys, (float(v) for v in sd), strict=True))
-    why = fs.undetermined_reasons(params, [jac_sd, boot_sd], _loop(sol, active, boot, scale))
+    noise = np.hypot(noise_sigma(problem.force), params["k"] * noise_sigma(problem.x))
     status = fs.FitStatus(
         converged=bool(sol.status > 0),
         message=str(sol.message),
         iterations=int(sol.nfev),
         cost=float(sol.cost),
         starts=starts,
-        noise=float(np.hypot(_noise_sigma(fa), params["k"] * _noise_sigma(xa))),
+        noise=float(noise),
         pinned=tuple(fs.constraint(int(i), float(sol.x[i])) for i in np.flatnonzero(active)),
         undetermined=tuple(why),
-        halves=_halves(residual, sol.x, bounds, record, a, keys) if halves else {},
+        halves=halves,
     )
+    fa = problem.force
     return FitResult(
         model=model,
         params=params,
@@ -316,8 +255,21 @@ def fit_epls(
         bootstrap=boot_sd,
         bootstrap_rounds=0 if boot is None else boot.shape[0],
         status=status,
-        warnings=_warnings(status, rms, float(np.max(np.abs(fa))), why),
+        warnings=fs.fit_warnings(status, rms, float(np.max(np.abs(fa))), why),
     )
+
+
+def _sigmas(
+    sol: Any, active: NDArray[np.bool_], a: FloatArray, boot: FloatArray | None, keys: list[str]
+) -> tuple[dict[str, float], dict[str, float]]:
+    """Each parameter's sigma from the Jacobian and from the bootstrap (empty without one)."""
+    sd, _ = fs.sigmas(sol.jac, sol.fun, a, active)
+    boot_sd: dict[str, float] = {}
+    if boot is not None:
+        spread = np.std(boot @ a.T, axis=0, ddof=1)
+        spread = np.where(np.isfinite(sd), spread, sd)  # undetermined / pinned stay so
+        boot_sd = dict(zip(keys, (float(v) for v in spread), strict=True))
+    return dict(zip(keys, (float(v) for v in sd), strict=True)), boot_sd
 
 
 def _loop(
@@ -332,23 +284,17 @@ def _loop(
     return float(sol.x[1]) * scale, width_sd
 
 
-def _solve(
-    residual: Callable[[FloatArray], FloatArray],
-    th0: FloatArray,
-    bounds: tuple[FloatArray, FloatArray],
-    scale: float,
-) -> tuple[Any, int]:
+def _solve(problem: _Problem, th0: FloatArray) -> tuple[Any, int]:
     """Least squares from the start (and from the fy profile's best point, elastic-nonlinear)."""
+    residual, bounds, scale = problem.residual, problem.bounds, problem.scale
     if th0.size < 4:
         return least_squares(residual, th0, bounds=bounds, method="trf"), 1
-    th0 = _profile_start(residual, th0, bounds, scale)
+    th0 = _profile_start(problem, th0)
     sol = least_squares(residual, th0, bounds=bounds, method="trf")
     p = _from_theta(sol.x, scale)
     if p["fy"] > fs.fy_plateau(p["k"], p["kL"], p["kUL"]) + _PLATEAU_MARGIN:
         return sol, 1
-    again = least_squares(
-        residual, _profile_start(residual, sol.x, bounds, scale), bounds=bounds, method="trf"
-    )
+    again = least_squares(residual, _profile_start(problem, sol.x), bounds=bounds, method="trf")
     return (again if again.cost < sol.cost else sol), 2
 
 
@@ -362,36 +308,28 @@ _PLATEAU_MARGIN = 0.01
 _PROFILE_POINTS = 9
 
 
-def _profile_start(
-    residual: Callable[[FloatArray], FloatArray],
-    th: FloatArray,
-    bounds: tuple[FloatArray, FloatArray],
-    scale: float,
-) -> FloatArray:
+def _profile_start(problem: _Problem, th: FloatArray) -> FloatArray:
     """The start with the best fy of a profile above the plateau (stiffnesses held)."""
-    p = _from_theta(th, scale)
+    bounds = problem.bounds
+    p = _from_theta(th, problem.scale)
     lo = min(max(fs.fy_plateau(p["k"], p["kL"], p["kUL"]), bounds[0][3]), 0.98)
     grid = lo + (1.0 - lo) * np.arange(1, _PROFILE_POINTS + 1) / (_PROFILE_POINTS + 1)
     candidates = [th] + [np.array([*th[:3], g]) for g in grid]
-    costs = [float(np.sum(residual(c) ** 2)) for c in candidates]
+    costs = [float(np.sum(problem.residual(c) ** 2)) for c in candidates]
     return np.clip(candidates[int(np.argmin(costs))], *bounds)
 
 
-def _halves(
-    residual: Callable[[FloatArray], FloatArray],
-    theta: FloatArray,
-    bounds: tuple[FloatArray, FloatArray],
-    record: Record,
-    a: FloatArray,
-    keys: list[str],
-) -> dict[str, tuple[float, float, float, float]]:
+def _halves(problem: _Problem, theta: FloatArray) -> dict[str, tuple[float, float, float, float]]:
     """(value, sigma) of each parameter fitted to each half of the record, split at the turning
     point nearest the middle; the model runs over the whole history, the residuals of the other
     half weigh nothing. Empty when the record has fewer than 4 turning points."""
-    tps = record.turning_points
+    tps = problem.record.turning_points
     n = int(tps[-1]) + 1
     if tps.size < 5:
         return {}
+    residual, bounds = problem.residual, problem.bounds
+    a = _jacobian_map(theta.size, problem.scale)
+    keys = list(_from_theta(theta, problem.scale))
     split = int(tps[np.argmin(np.abs(tps - n / 2))])
     idx = np.arange(n)
     out: list[tuple[FloatArray, FloatArray]] = []
@@ -406,66 +344,9 @@ def _halves(
     return {k: (float(v1[i]), float(s1[i]), float(v2[i]), float(s2[i])) for i, k in enumerate(keys)}
 
 
-def _warnings(
-    status: fs.FitStatus, rms: float, peak: float, undetermined: dict[str, str]
-) -> tuple[fs.FitWarning, ...]:
-    """The named causes not to trust a fit (:mod:`rigdaq.analysis.fit_status`)."""
-    out = []
-    if not status.converged:
-        out.append(fs.FitWarning("not-converged", status.message))
-    noise = max(status.noise, 1e-5 * peak)
-    if noise > 0.0 and rms > fs.MODEL_ERROR_RATIO * noise:
-        out.append(
-            fs.FitWarning(
-                "model-error",
-                f"rms residual {rms:.4g} N is {rms / noise:.3g} x the noise estimate "
-                f"{status.noise:.3g} N: the model cannot follow the data",
-            )
-        )
-    apart = []
-    for key, (v1, s1, v2, s2) in status.halves.items():
-        if key not in fs.DRIFT_PARAMETERS:
-            continue
-        combined = float(np.hypot(s1, s2))
-        big = abs(v1 - v2) > fs.DRIFT_RELATIVE * 0.5 * abs(v1 + v2)
-        if np.isfinite(combined) and big and abs(v1 - v2) > fs.DRIFT_SIGMAS * combined:
-            apart.append(f"{key} {v1:.5g} vs {v2:.5g} ({abs(v1 - v2) / combined:.3g} sigma)")
-    if apart:
-        out.append(
-            fs.FitWarning(
-                "drift",
-                "fits of the first and second half disagree: "
-                + "; ".join(apart)
-                + " (the spring changed during the record, or the model error depends on "
-                "the amplitude)",
-            )
-        )
-    if status.pinned:
-        out.append(
-            fs.FitWarning(
-                "pinned",
-                f"held at a bound: {', '.join(status.pinned)} (the data want a value the "
-                "model forbids; its sigma is undefined)",
-            )
-        )
-    if undetermined:
-        out.append(
-            fs.FitWarning(
-                "undetermined",
-                "the data do not determine "
-                + ", ".join(f"{key} ({why})" for key, why in undetermined.items())
-                + ": do not quote "
-                + ("it" if len(undetermined) == 1 else "them"),
-            )
-        )
-    return tuple(out)
-
-
 def _bootstrap(
-    residual: Callable[[FloatArray], FloatArray],
+    problem: _Problem,
     theta: FloatArray,
-    bounds: tuple[FloatArray, FloatArray],
-    record: Record,
     rounds: int,
     seed: int,
     progress: Callable[[int, int], None] | None,
@@ -473,7 +354,7 @@ def _bootstrap(
     """Refits over branches drawn with replacement: (rounds, n_theta) fitted variables."""
     if rounds <= 0:
         return None
-    tps = record.turning_points
+    tps = problem.record.turning_points
     n_branch = tps.size - 1
     if rounds == 1 or n_branch < 4:
         raise SignalError(
@@ -482,6 +363,7 @@ def _bootstrap(
         )
     # sample i belongs to branch j when tps[j] <= i < tps[j + 1] (the last sample to the last)
     branch = np.searchsorted(tps[1:-1], np.arange(int(tps[-1]) + 1), side="right")
+    residual, bounds = problem.residual, problem.bounds
     rng = np.random.default_rng(seed)
     out = np.empty((rounds, theta.size))
     for b in range(rounds):

@@ -36,6 +36,7 @@ __all__ = [
     "FitStatus",
     "FitWarning",
     "constraint",
+    "fit_warnings",
     "fy_plateau",
     "sigmas",
     "undetermined_reasons",
@@ -251,3 +252,59 @@ def undetermined_reasons(
         elif loopless and key in LOOP_PARAMETERS:
             out[key] = no_loop
     return out
+
+
+def fit_warnings(
+    status: FitStatus, rms: float, peak: float, undetermined: dict[str, str]
+) -> tuple[FitWarning, ...]:
+    """The named causes not to trust a fit (see the module docstring), from its ``status``, rms
+    residual and largest |force| ``peak`` [N] and the reasons of its undetermined parameters."""
+    out = []
+    if not status.converged:
+        out.append(FitWarning("not-converged", status.message))
+    noise = max(status.noise, 1e-5 * peak)
+    if noise > 0.0 and rms > MODEL_ERROR_RATIO * noise:
+        out.append(
+            FitWarning(
+                "model-error",
+                f"rms residual {rms:.4g} N is {rms / noise:.3g} x the noise estimate "
+                f"{status.noise:.3g} N: the model cannot follow the data",
+            )
+        )
+    apart = []
+    for key, (v1, s1, v2, s2) in status.halves.items():
+        if key not in DRIFT_PARAMETERS:
+            continue
+        combined = float(np.hypot(s1, s2))
+        big = abs(v1 - v2) > DRIFT_RELATIVE * 0.5 * abs(v1 + v2)
+        if np.isfinite(combined) and big and abs(v1 - v2) > DRIFT_SIGMAS * combined:
+            apart.append(f"{key} {v1:.5g} vs {v2:.5g} ({abs(v1 - v2) / combined:.3g} sigma)")
+    if apart:
+        out.append(
+            FitWarning(
+                "drift",
+                "fits of the first and second half disagree: "
+                + "; ".join(apart)
+                + " (the spring changed during the record, or the model error depends on "
+                "the amplitude)",
+            )
+        )
+    if status.pinned:
+        out.append(
+            FitWarning(
+                "pinned",
+                f"held at a bound: {', '.join(status.pinned)} (the data want a value the "
+                "model forbids; its sigma is undefined)",
+            )
+        )
+    if undetermined:
+        out.append(
+            FitWarning(
+                "undetermined",
+                "the data do not determine "
+                + ", ".join(f"{key} ({why})" for key, why in undetermined.items())
+                + ": do not quote "
+                + ("it" if len(undetermined) == 1 else "them"),
+            )
+        )
+    return tuple(out)
