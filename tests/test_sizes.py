@@ -31,7 +31,6 @@ ALLOWLIST: dict[str, int] = {
     "rigdaq/record/mcap_writer.py": 571,
     "rigdaq/sequence/runner.py": 456,
     "rigdaq/sim/rig.py": 570,
-    "rigdaq/analysis/nn.py::train_network": 64,
     "rigdaq/config/calrig.py::parse_calibration_rig": 71,
     "rigdaq/config/rig.py::_can": 61,
     "rigdaq/config/rig.py::parse_rig": 81,

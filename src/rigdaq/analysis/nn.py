@@ -184,6 +184,25 @@ def _unpack(theta: FloatArray, inputs: int, hidden: int) -> tuple[FloatArray, ..
     return w1, theta[split : split + hidden], theta[split + hidden : split + 2 * hidden], theta[-1:]
 
 
+def _training_data(
+    inputs: npt.ArrayLike, target: npt.ArrayLike, hidden: int
+) -> tuple[FloatArray, FloatArray]:
+    """Inputs (N, n) and target (N,) as float arrays, refused (SignalError) where they hold NaN
+    or Inf or fewer samples than the network has weights."""
+    features = np.asarray(inputs, dtype=np.float64)
+    y = np.asarray(target, dtype=np.float64)
+    if features.ndim != 2 or y.shape != (features.shape[0],):
+        raise SignalError(
+            f"inputs (N, n) and target (N,) expected, got {features.shape}, {y.shape}"
+        )
+    if not (np.isfinite(features).all() and np.isfinite(y).all()):
+        raise SignalError("training data contains NaN or Inf")
+    weights = hidden * (features.shape[1] + 2) + 1
+    if features.shape[0] < weights:
+        raise SignalError(f"{features.shape[0]} samples cannot train {weights} weights")
+    return features, y
+
+
 def train_network(
     inputs: npt.ArrayLike,
     target: npt.ArrayLike,
@@ -212,19 +231,8 @@ def train_network(
     d y / d w_hidden[h, i] = w_out[h] (1 - a_h^2) u_i, d y / d b_hidden[h] = w_out[h] (1 - a_h^2),
     d y / d w_out[h] = a_h, d y / d b_out = 1, where a = tanh(w_hidden u + b_hidden).
     """
-    features = np.asarray(inputs, dtype=np.float64)
-    y = np.asarray(target, dtype=np.float64)
-    if features.ndim != 2 or y.shape != (features.shape[0],):
-        raise SignalError(
-            f"inputs (N, n) and target (N,) expected, got {features.shape}, {y.shape}"
-        )
-    if not (np.isfinite(features).all() and np.isfinite(y).all()):
-        raise SignalError("training data contains NaN or Inf")
+    features, y = _training_data(inputs, target, hidden)
     n_in = features.shape[1]
-    if features.shape[0] < hidden * (n_in + 2) + 1:
-        raise SignalError(
-            f"{features.shape[0]} samples cannot train {hidden * (n_in + 2) + 1} weights"
-        )
     in_offset, in_gain = _minmax(features)
     out_offset, out_gain = (float(v[0]) for v in _minmax(y[:, np.newaxis]))
     u = (features - in_offset) * in_gain
