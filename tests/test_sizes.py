@@ -35,7 +35,6 @@ ALLOWLIST: dict[str, int] = {
     "rigdaq/config/rig.py::_can": 61,
     "rigdaq/config/rig.py::parse_rig": 81,
     "rigdaq/interchange/importer.py::import_log": 95,
-    "rigdaq/signals/bandlimited.py::band_limited_random": 68,
     "rigdaq/bus/rawcan.py::parse_frames": 67,
     "rigdaq/calibrate/cell.py::calibrate_cell": 76,
     "rigdaq/calibrate/procedure.py::run_procedure": 65,

@@ -1,4 +1,16 @@
-"""Band-limited random displacement: signals 3, 4 and 5 of Kat (2012) (digest section 3)."""
+"""Band-limited random displacement: signals 3, 4 and 5 of Kat (2012) (digest section 3).
+
+How :func:`band_limited_random` builds a signal: with g the unit noise of :func:`unit_noise` and
+r(t) the raised-cosine window (0 at both ends, 1 between the tapers),
+
+    x(t) = A r(t) (g(t) - c),
+
+c = max g (compression), min g (extension) or -offset_std (both), so g - c has the required
+sign at every sample and the positive factors A and r keep it. A is then set so that
+sqrt(mean(x^2)) equals ``rms`` exactly. g has no power above the bandwidth; the window
+r spreads it by about 1/taper, so the tapers keep the bandlimit approximately (the tests
+bound the power above the bandwidth).
+"""
 
 from __future__ import annotations
 
@@ -99,18 +111,7 @@ def band_limited_random(
     t, x : ndarray
         Sample times [s] and displacement [m].
 
-    Notes
-    -----
-    With g the unit noise of :func:`unit_noise` and r(t) the raised-cosine window (0 at both
-    ends, 1 between the tapers),
-
-        x(t) = A r(t) (g(t) - c),
-
-    c = max g (compression), min g (extension) or -offset_std (both), so g - c has the required
-    sign at every sample and the positive factors A and r keep it. A is then set so that
-    sqrt(mean(x^2)) equals ``rms`` exactly. g has no power above the bandwidth; the window
-    r spreads it by about 1/taper, so the tapers keep the bandlimit approximately (the tests
-    bound the power above the bandwidth).
+    How the signal is built (the sign constraint, the exact rms) is in the module docstring.
     """
     rate = require_sample_rate(sample_rate, bandwidth)
     _check_random(duration, bandwidth, rms, sign, taper)
