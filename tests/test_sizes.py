@@ -18,7 +18,6 @@ MODULE_MAX, FUNCTION_MAX = 450, 60
 #: Offenders of main at 0cda254 ("rigdaq/PATH" for a module, "rigdaq/PATH::QUALNAME" for a
 #: function or method) -> their size in lines then; shrink them, never grow them.
 ALLOWLIST: dict[str, int] = {
-    "rigdaq/config/rig.py": 469,
     "rigdaq/interchange/logs.py": 524,
     "rigdaq/bus/acquire.py": 479,
     "rigdaq/bus/align.py": 528,
@@ -32,7 +31,7 @@ ALLOWLIST: dict[str, int] = {
     "rigdaq/sequence/runner.py": 456,
     "rigdaq/sim/rig.py": 570,
     "rigdaq/config/calrig.py::parse_calibration_rig": 71,
-    "rigdaq/config/rig.py::_can": 61,
+    "rigdaq/config/can_section.py::parse_can": 61,
     "rigdaq/config/rig.py::parse_rig": 81,
     "rigdaq/interchange/importer.py::import_log": 95,
     "rigdaq/bus/rawcan.py::parse_frames": 67,

@@ -9,7 +9,8 @@ from typing import TYPE_CHECKING, Any
 
 from rigdaq.config._reader import Node, file_hash, load_yaml
 from rigdaq.config.can import CanConfig
-from rigdaq.config.rig import Amplifier, _amplifier, _can, _check_dbc_references
+from rigdaq.config.can_section import check_dbc_references, parse_can
+from rigdaq.config.rig import Amplifier, _amplifier
 from rigdaq.config.truth import load_calsim
 from rigdaq.errors import ConfigError
 
@@ -104,7 +105,7 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
     for key in ("check_cycles", "max_shakedown_cycles", "shakedown_batch"):
         if getattr(procedure, key) < 1:
             raise p.error(key, "an integer >= 1")
-    can_cfg = _can(n.node("can"), base)
+    can_cfg = parse_can(n.node("can"), base)
     names = {c.name for c in can_cfg.channels}
     for ch in CHANNELS:
         if ch not in names:
@@ -115,7 +116,7 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
                 "the channel of the "
                 + ("cell under calibration" if ch == "cell" else "reference cell"),
             )
-    _check_dbc_references(path, can_cfg)
+    check_dbc_references(path, can_cfg)
     sim = n.parsed_file("simulation", base, SIMULATION_FILE, _calsim)
     return CalibrationRig(
         name=n.text("name"),
