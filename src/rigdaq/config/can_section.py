@@ -81,53 +81,22 @@ def _framing(bus: Node) -> tuple[list[tuple[str, str]], list[tuple[str, str]], l
 
 
 def parse_can(n: Node, base: Path) -> CanConfig:
+    """The ``can:`` section: sample rate, buses, channels and setpoint (``base``: the directory
+    relative paths start from)."""
     n.only("sample_rate", "buses", "channels", "setpoint")
     buses_node = n.node("buses")
     buses = []
     for name in buses_node.data:
         check_name(n.file, buses_node.key(str(name)), name, "bus name")
-        b = buses_node.node(str(name))
-        b.only("interface", "channel", "bitrate", "fd", "dbc", "framing", "produce_sync", "canopen")
-        dbc = b.existing_file("dbc", base, "DBC file")
-        if dbc is None:
-            raise b.error("dbc", "a DBC file")
-        bitrate = b.quantity("bitrate", "bitrate", positive=True)
-        counters, syncs, timed = _framing(b)
-        nodes, pdo_decoder, pdo_syncs = canopen_bus(b, base, dbc)
-        buses.append(
-            BusConfig(
-                name=str(name),
-                interface=b.text("interface", choices=_interfaces()),
-                channel=str(b.raw("channel")),
-                bitrate=int(bitrate),
-                fd=b.flag("fd", False),
-                dbc=dbc,
-                counters=tuple(counters),
-                decoder=pdo_decoder or BlockDecoder.cached(dbc),
-                syncs=tuple(syncs + pdo_syncs),
-                timed=tuple(timed),
-                produce_sync=b.text("produce_sync", default=""),
-                canopen=nodes,
-            )
-        )
+        buses.append(_bus(buses_node.node(str(name)), str(name), base))
     if not buses:
         raise n.error("buses", "at least one bus")
-    names = [b.name for b in buses]
+    names = tuple(b.name for b in buses)
     ch_node = n.node("channels")
     channels = []
     for cname in ch_node.data:
         check_name(n.file, ch_node.key(str(cname)), cname, "channel name")
-        c = ch_node.node(str(cname))
-        c.only("bus", "message", "signal", "scale")
-        source = ChannelSource(
-            name=str(cname),
-            bus=c.text("bus", choices=tuple(names)),
-            message=c.text("message"),
-            signal=c.text("signal"),
-        )
-        if c.has("scale"):
-            source = dataclasses.replace(source, input=_two_point(c.node("scale")))
-        channels.append(source)
+        channels.append(_channel(ch_node.node(str(cname)), str(cname), names))
     channels = canopen_channels(n.file, buses, channels)
     sp = n.node("setpoint")
     sp.only("bus", "message", "rate")
@@ -135,12 +104,51 @@ def parse_can(n: Node, base: Path) -> CanConfig:
         buses=tuple(buses),
         channels=tuple(channels),
         setpoint=SetpointConfig(
-            bus=sp.text("bus", choices=tuple(names)),
+            bus=sp.text("bus", choices=names),
             message=sp.text("message"),
             rate=sp.quantity("rate", "frequency", positive=True),
         ),
         sample_rate=n.quantity("sample_rate", "frequency", positive=True),
     )
+
+
+def _bus(b: Node, name: str, base: Path) -> BusConfig:
+    """One bus: interface, channel, bitrate, DBC, framing and its CANopen nodes."""
+    b.only("interface", "channel", "bitrate", "fd", "dbc", "framing", "produce_sync", "canopen")
+    dbc = b.existing_file("dbc", base, "DBC file")
+    if dbc is None:
+        raise b.error("dbc", "a DBC file")
+    bitrate = b.quantity("bitrate", "bitrate", positive=True)
+    counters, syncs, timed = _framing(b)
+    nodes, pdo_decoder, pdo_syncs = canopen_bus(b, base, dbc)
+    return BusConfig(
+        name=name,
+        interface=b.text("interface", choices=_interfaces()),
+        channel=str(b.raw("channel")),
+        bitrate=int(bitrate),
+        fd=b.flag("fd", False),
+        dbc=dbc,
+        counters=tuple(counters),
+        decoder=pdo_decoder or BlockDecoder.cached(dbc),
+        syncs=tuple(syncs + pdo_syncs),
+        timed=tuple(timed),
+        produce_sync=b.text("produce_sync", default=""),
+        canopen=nodes,
+    )
+
+
+def _channel(c: Node, name: str, buses: tuple[str, ...]) -> ChannelSource:
+    """One channel: the signal of a message on one of ``buses``, with its two-point ``scale``."""
+    c.only("bus", "message", "signal", "scale")
+    source = ChannelSource(
+        name=name,
+        bus=c.text("bus", choices=buses),
+        message=c.text("message"),
+        signal=c.text("signal"),
+    )
+    if c.has("scale"):
+        source = dataclasses.replace(source, input=_two_point(c.node("scale")))
+    return source
 
 
 def _interfaces() -> tuple[str, ...]:
