@@ -178,29 +178,27 @@ def _truth(path: Path) -> None:
     load_truth(path)
 
 
-def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig:
-    """Validate a rig file's YAML content and load the calibrations of the cells it assigns."""
-    n = Node(path, data)
-    n.only(
-        "rigdaq",
-        "name",
-        "description",
-        "spring",
-        "setup",
-        "hangers",
-        "amplifier",
-        "loadcells",
-        "limits",
-        "can",
-        "simulation",
-        "calibration_dir",
-    )
-    if n.raw("rigdaq") != SCHEMA:
-        raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
-    base = path.parent
-    amplifier = _amplifier(n.node("amplifier"))
-    cal_dir = calibration_dir or (base / n.text("calibration_dir", default="../calibration"))
-    lcs = n.node("loadcells")
+_RIG_KEYS = (
+    "rigdaq",
+    "name",
+    "description",
+    "spring",
+    "setup",
+    "hangers",
+    "amplifier",
+    "loadcells",
+    "limits",
+    "can",
+    "simulation",
+    "calibration_dir",
+)
+
+
+def _loadcells(
+    lcs: Node, base: Path, cal_dir: Path
+) -> tuple[tuple[SixAxisCell, ...], dict[str, CellCalibration]]:
+    """``loadcells: {front, rear}``: each 6clc's geometry, cells (each assigned once, with a
+    usable calibration from ``cal_dir``) and fitted matrix, and the cells' calibrations."""
     lcs.only("front", "rear")
     loadcells: list[SixAxisCell] = []
     seen: dict[str, str] = {}
@@ -215,22 +213,13 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
             key = f"loadcells.{lname}.cells.{pos}"
             if cell.casefold() in seen:  # L2 and l2 are one file on a case-blind file system
                 raise ConfigError(
-                    path,
+                    lcs.file,
                     key,
                     cell,
                     f"a cell not already assigned (used at {seen[cell.casefold()]})",
                 )
             seen[cell.casefold()] = key
-            cal = load_calibration(cal_dir / f"{cell}.yaml")
-            if not cal.usable:
-                raise ConfigError(
-                    path,
-                    key,
-                    cell,
-                    f"a cell with a calibrated Young's modulus and area ({cal.path} has "
-                    f"youngs_modulus={cal.youngs_modulus}, area={cal.area})",
-                )
-            calibrations[cell] = cal
+            calibrations[cell] = _usable_calibration(lcs.file, key, cell, cal_dir)
         matrix_path = lc.existing_file("matrix", base, "matrix6/1 file")
         loadcells.append(
             SixAxisCell(
@@ -241,6 +230,34 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
                 matrix_path,
             )
         )
+    return tuple(loadcells), calibrations
+
+
+def _usable_calibration(path: Path, key: str, cell: str, cal_dir: Path) -> CellCalibration:
+    """The calibration of ``cell`` (assigned at ``key``), refused without a calibrated Young's
+    modulus and area."""
+    cal = load_calibration(cal_dir / f"{cell}.yaml")
+    if not cal.usable:
+        raise ConfigError(
+            path,
+            key,
+            cell,
+            f"a cell with a calibrated Young's modulus and area ({cal.path} has "
+            f"youngs_modulus={cal.youngs_modulus}, area={cal.area})",
+        )
+    return cal
+
+
+def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig:
+    """Validate a rig file's YAML content and load the calibrations of the cells it assigns."""
+    n = Node(path, data)
+    n.only(*_RIG_KEYS)
+    if n.raw("rigdaq") != SCHEMA:
+        raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
+    base = path.parent
+    amplifier = _amplifier(n.node("amplifier"))
+    cal_dir = calibration_dir or (base / n.text("calibration_dir", default="../calibration"))
+    loadcells, calibrations = _loadcells(n.node("loadcells"), base, cal_dir)
     can_cfg = check_dbc_references(path, parse_can(n.node("can"), base), tuple(calibrations))
     sim = n.parsed_file("simulation", base, SIMULATION_FILE, _truth)
     return Rig(
@@ -250,7 +267,7 @@ def parse_rig(path: Path, data: Any, calibration_dir: Path | None = None) -> Rig
         setup=n.text("setup", choices=SETUPS),
         hangers=_hangers(n.node("hangers")),
         amplifier=amplifier,
-        loadcells=tuple(loadcells),
+        loadcells=loadcells,
         calibrations=calibrations,
         limits=_limits(n.node("limits")),
         can=can_cfg,
