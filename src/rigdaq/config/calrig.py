@@ -64,18 +64,7 @@ class CalibrationRig:
 def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
     """Validate a calibration rig file's YAML content."""
     n = Node(path, data)
-    n.only(
-        "rigdaq",
-        "name",
-        "description",
-        "amplifier",
-        "reference",
-        "limits",
-        "procedure",
-        "can",
-        "simulation",
-        "calibration_dir",
-    )
+    n.only(*_KEYS)
     if n.raw("rigdaq") != SCHEMA:
         raise n.error("rigdaq", f"the schema tag {SCHEMA!r}")
     base = path.parent
@@ -83,7 +72,42 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
     ref.only("name", "full_scale")
     lim = n.node("limits")
     lim.only("force")
-    p = n.node("procedure")
+    procedure = _procedure(n.node("procedure"), base)
+    can_cfg = _cell_and_reference(path, parse_can(n.node("can"), base))
+    check_dbc_references(path, can_cfg)
+    sim = n.parsed_file("simulation", base, SIMULATION_FILE, _calsim)
+    return CalibrationRig(
+        name=n.text("name"),
+        description=n.text("description", default=""),
+        amplifier=_amplifier(n.node("amplifier")),
+        reference_name=ref.text("name"),
+        reference_full_scale=ref.quantity("full_scale", "force", positive=True),
+        force_limits=lim.pair("force", "force"),
+        procedure=procedure,
+        can=can_cfg,
+        simulation=sim,
+        calibration_dir=(base / n.text("calibration_dir", default="../calibration")).resolve(),
+        path=path.resolve(),
+        sha256=file_hash(path),
+    )
+
+
+_KEYS = (
+    "rigdaq",
+    "name",
+    "description",
+    "amplifier",
+    "reference",
+    "limits",
+    "procedure",
+    "can",
+    "simulation",
+    "calibration_dir",
+)
+
+
+def _procedure(p: Node, base: Path) -> Procedure:
+    """``procedure:``: the zero-return and shakedown settings and the load history."""
     p.only(
         "zero_return_tolerance",
         "unloaded_below",
@@ -105,7 +129,11 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
     for key in ("check_cycles", "max_shakedown_cycles", "shakedown_batch"):
         if getattr(procedure, key) < 1:
             raise p.error(key, "an integer >= 1")
-    can_cfg = parse_can(n.node("can"), base)
+    return procedure
+
+
+def _cell_and_reference(path: Path, can_cfg: CanConfig) -> CanConfig:
+    """``can_cfg``, refused unless it has the channels of the cell and of the reference."""
     names = {c.name for c in can_cfg.channels}
     for ch in CHANNELS:
         if ch not in names:
@@ -116,22 +144,7 @@ def parse_calibration_rig(path: Path, data: Any) -> CalibrationRig:
                 "the channel of the "
                 + ("cell under calibration" if ch == "cell" else "reference cell"),
             )
-    check_dbc_references(path, can_cfg)
-    sim = n.parsed_file("simulation", base, SIMULATION_FILE, _calsim)
-    return CalibrationRig(
-        name=n.text("name"),
-        description=n.text("description", default=""),
-        amplifier=_amplifier(n.node("amplifier")),
-        reference_name=ref.text("name"),
-        reference_full_scale=ref.quantity("full_scale", "force", positive=True),
-        force_limits=lim.pair("force", "force"),
-        procedure=procedure,
-        can=can_cfg,
-        simulation=sim,
-        calibration_dir=(base / n.text("calibration_dir", default="../calibration")).resolve(),
-        path=path.resolve(),
-        sha256=file_hash(path),
-    )
+    return can_cfg
 
 
 def _history(p: Node, base: Path) -> SignalLibrary | None:
