@@ -18,7 +18,6 @@ MODULE_MAX, FUNCTION_MAX = 450, 60
 #: Offenders of main at 0cda254 ("rigdaq/PATH" for a module, "rigdaq/PATH::QUALNAME" for a
 #: function or method) -> their size in lines then; shrink them, never grow them.
 ALLOWLIST: dict[str, int] = {
-    "rigdaq/interchange/logs.py": 524,
     "rigdaq/bus/acquire.py": 479,
     "rigdaq/bus/align.py": 528,
     "rigdaq/bus/setpoint.py": 457,

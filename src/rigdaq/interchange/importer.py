@@ -20,7 +20,8 @@ from rigdaq import __version__
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import Rig
 from rigdaq.errors import ConfigError, RecordingError
-from rigdaq.interchange.logs import LogBlock, LogDamage, log_format, read_log
+from rigdaq.interchange.log_blocks import LogBlock, LogDamage
+from rigdaq.interchange.logs import log_format, read_log
 from rigdaq.record.hdf5 import read_dataset, reading
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.mcap_writer import FrameRecorder
