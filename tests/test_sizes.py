@@ -29,7 +29,6 @@ ALLOWLIST: dict[str, int] = {
     "rigdaq/record/mcap_writer.py": 571,
     "rigdaq/sequence/runner.py": 456,
     "rigdaq/sim/rig.py": 570,
-    "rigdaq/interchange/importer.py::import_log": 95,
     "rigdaq/bus/rawcan.py::parse_frames": 67,
     "rigdaq/calibrate/cell.py::calibrate_cell": 76,
     "rigdaq/calibrate/procedure.py::run_procedure": 65,

@@ -158,40 +158,10 @@ def import_log(
                           "rigdaq": __version__}},
     )  # fmt: skip
     recorder = FrameRecorder(rd.mcap_partial, buses=[b.name for b in rig.can.buses], metadata=meta)
-    counts: dict[str, int] = {}
-    span = [int(first.frames.t_ns[0])] * 2  # the log's first and last frame [ns]
     try:
-        for block in blocks:
-            if len(block.frames):
-                span = [min(span[0], int(block.frames.t_ns.min())),
-                        max(span[1], int(block.frames.t_ns.max()))]  # fmt: skip
-            bus = bus_of(block.channel, len(block.frames))
-            if bus is None:
-                continue
-            direction = "tx" if block.tx else "rx"
-            recorder.wait_room(len(block.frames))
-            if not recorder.put_frames(bus, block.frames, direction):
-                recorder.check()
-            key = f"{bus} {direction}"
-            counts[key] = counts.get(key, 0) + len(block.frames)
+        counts, span = _put_frames(recorder, blocks, bus_of, int(first.frames.t_ns[0]))
         bus_of.check()
-        # The run is the log's time: from its first frame to its last, stopped as a recorded
-        # run stops (its events never carry the import's wall clock).
-        recorder.put_event(
-            "import", f"imported {path.name} ({fmt})", t_ns=span[0],
-            frames=counts, left_out=bus_of.left_out,
-            damage=[d.describe() for d in read.damage],
-        )  # fmt: skip
-        if tare is not None:
-            recorder.put_event(
-                "tare", "cells zeroed (import --tare)", t_ns=span[1],
-                sample_start=tare[0], sample_stop=tare[1], applies_from=tare[1],
-            )  # fmt: skip
-        recorder.put_event(
-            "stop", "run success", t_ns=span[1],
-            exit_status="success", steps_done=0,
-            reason=f"imported {path.name}" + (" (cut or damaged: DATA LOST)" * bool(read.damage)),
-        )  # fmt: skip
+        _put_events(recorder, span, path, fmt, counts, bus_of.left_out, read.damage, tare)
         # The first block is not always the log's first frame (blocks are per channel): the
         # run record again, with the start found (a run's metadata is the last of each name).
         recorder.close(metadata={"run": {**meta["run"], "start_ns": str(span[0])}})
@@ -202,15 +172,76 @@ def import_log(
             raise RecordingError(f"{path}: {exc}") from exc
         raise
     finish_file(rd.mcap_partial)
+    processed = _processed(rd, rig, path, tare)
+    return ImportResult(rd, counts, processed, dict(bus_of.left_out), tuple(read.damage))
+
+
+def _put_frames(
+    recorder: FrameRecorder, blocks: Iterator[LogBlock], bus_of: _BusMap, start_ns: int
+) -> tuple[dict[str, int], list[int]]:
+    """Every block's frames to the recorder under its bus and direction (those of channels left
+    out skipped): the frames written per "BUS DIRECTION", and the log's first and last frame
+    time [ns] (from ``start_ns``, the first block's first)."""
+    counts: dict[str, int] = {}
+    span = [start_ns] * 2
+    for block in blocks:
+        if len(block.frames):
+            span = [min(span[0], int(block.frames.t_ns.min())),
+                    max(span[1], int(block.frames.t_ns.max()))]  # fmt: skip
+        bus = bus_of(block.channel, len(block.frames))
+        if bus is None:
+            continue
+        direction = "tx" if block.tx else "rx"
+        recorder.wait_room(len(block.frames))
+        if not recorder.put_frames(bus, block.frames, direction):
+            recorder.check()
+        key = f"{bus} {direction}"
+        counts[key] = counts.get(key, 0) + len(block.frames)
+    return counts, span
+
+
+def _put_events(
+    recorder: FrameRecorder,
+    span: list[int],
+    path: Path,
+    fmt: str,
+    counts: dict[str, int],
+    left_out: dict[str, int],
+    damage: list[LogDamage],
+    tare: tuple[int, int] | None,
+) -> None:
+    """The run's events in the log's time: ``import`` at its first frame, ``tare`` (where asked)
+    and ``stop`` at its last, stopped as a recorded run stops (its events never carry the
+    import's wall clock)."""
+    recorder.put_event(
+        "import", f"imported {path.name} ({fmt})", t_ns=span[0],
+        frames=counts, left_out=left_out,
+        damage=[d.describe() for d in damage],
+    )  # fmt: skip
+    if tare is not None:
+        recorder.put_event(
+            "tare", "cells zeroed (import --tare)", t_ns=span[1],
+            sample_start=tare[0], sample_stop=tare[1], applies_from=tare[1],
+        )  # fmt: skip
+    recorder.put_event(
+        "stop", "run success", t_ns=span[1],
+        exit_status="success", steps_done=0,
+        reason=f"imported {path.name}" + (" (cut or damaged: DATA LOST)" * bool(damage)),
+    )  # fmt: skip
+
+
+def _processed(rd: RunDir, rig: Rig, log: Path, tare: tuple[int, int] | None) -> ProcessResult:
+    """The run processed into its HDF5, a ``tare`` window checked within its samples (a window
+    before the first sample fails the processing: checked then against the frames)."""
     try:
         processed = process_run(rd.path)
     except RecordingError:
-        if tare is not None:  # a tare window before the first sample fails the processing
-            _check_tare(rd, rig, path, tare, None)
+        if tare is not None:
+            _check_tare(rd, rig, log, tare, None)
         raise
     if tare is not None:
-        _check_tare(rd, rig, path, tare, processed)
-    return ImportResult(rd, counts, processed, dict(bus_of.left_out), tuple(read.damage))
+        _check_tare(rd, rig, log, tare, processed)
+    return processed
 
 
 def _decoded_range(rd: RunDir, rig: Rig) -> tuple[int, int] | None:
