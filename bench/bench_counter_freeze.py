@@ -20,7 +20,7 @@ from _common import RIG
 
 from rigdaq.bus.setpoint import MODE_RUN, SetpointCodec
 from rigdaq.config import load_rig
-from rigdaq.sequence.virtual import realtime_driver
+from rigdaq.sim.drivers import realtime_driver
 
 
 def trial(rig, n: int) -> tuple[float, int, float]:

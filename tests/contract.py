@@ -23,7 +23,7 @@ from rigdaq.config import load_rig
 from rigdaq.config.rig import Rig
 from rigdaq.config.sequence import SequenceConfig, load_sequence
 from rigdaq.sequence.drivers import Driver, RealtimeDriver
-from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
+from rigdaq.sim.drivers import SteppedDriver, realtime_driver
 from rigdaq.sim.hosted import EmulatorProcess
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,7 +7,7 @@ from pathlib import Path
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
 from rigdaq.sequence.runner import Runner
-from rigdaq.sequence.virtual import SteppedDriver
+from rigdaq.sim.drivers import SteppedDriver
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"

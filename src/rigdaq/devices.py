@@ -4,7 +4,7 @@ On a real rig the devices sit at the far end of the bus and rigdaq knows them on
 frames. Where rigdaq hosts the devices itself (the virtual rig of ``--virtual``, on its own
 real-time clock), the driver starts and closes them as a :class:`Twin`, and a live view may ask
 the actuator what it did (:class:`Actuator`). The simulator (:mod:`rigdaq.sim`) is one
-implementation, chosen at the edge (the command handlers, :mod:`rigdaq.sequence.virtual`);
+implementation, chosen at the edge (the command handlers, :mod:`rigdaq.sim.drivers`);
 nothing in ``rigdaq.bus``, ``rigdaq.sequence.drivers`` or ``rigdaq.sequence.runner`` imports it.
 """
 

@@ -21,7 +21,7 @@ from rigdaq.report.outputs import free_stem, write_text
 from rigdaq.report.run_data import RunData, load_run, resolve_run_file, signal_window
 from rigdaq.report.run_report import FIGURES, write_report
 from rigdaq.sequence.runner import Runner
-from rigdaq.sequence.virtual import SteppedDriver
+from rigdaq.sim.drivers import SteppedDriver
 
 from .conftest import ROOT, SEQUENCE
 

@@ -18,7 +18,7 @@ from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.run import run_info
 from rigdaq.sequence.drivers import LINK_TIMEOUT
 from rigdaq.sequence.runner import Runner
-from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
+from rigdaq.sim.drivers import SteppedDriver, realtime_driver
 
 from ..contract import HOST_SCALE, rig_file
 

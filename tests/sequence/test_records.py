@@ -16,7 +16,7 @@ from rigdaq.record.mcap_reader import read_events
 from rigdaq.record.run import run_info
 from rigdaq.sequence import records as R
 from rigdaq.sequence.runner import Runner
-from rigdaq.sequence.virtual import SteppedDriver
+from rigdaq.sim.drivers import SteppedDriver
 
 ROOT = Path(__file__).resolve().parents[2]
 _channels = itertools.count()

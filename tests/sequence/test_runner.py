@@ -21,7 +21,7 @@ from rigdaq.record.mcap_reader import read_events
 from rigdaq.record.process import process_run
 from rigdaq.record.run import run_info
 from rigdaq.sequence.runner import Runner
-from rigdaq.sequence.virtual import SteppedDriver
+from rigdaq.sim.drivers import SteppedDriver
 from rigdaq.sim.faults import RandomDrops
 
 ROOT = Path(__file__).resolve().parents[2]

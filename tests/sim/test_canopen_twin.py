@@ -12,8 +12,8 @@ from rigdaq.config.sequence import load_sequence
 from rigdaq.record.hdf5 import read_run_file
 from rigdaq.record.process import process_run
 from rigdaq.sequence.runner import Runner
-from rigdaq.sequence.virtual import SteppedDriver
 from rigdaq.sim.canopen_node import CanopenAmplifiers, NodeFault
+from rigdaq.sim.drivers import SteppedDriver
 from rigdaq.sim.loopback import SimLoop
 
 from ..canopen_rig import FAST_HEARTBEAT, RIG, write_rig

@@ -28,7 +28,7 @@ from rigdaq.bus.align import REASON_JOINED, SampleBlock
 from rigdaq.config import load_rig
 from rigdaq.sequence.drivers import RealtimeDriver
 from rigdaq.sequence.runner import Runner
-from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
+from rigdaq.sim.drivers import SteppedDriver, realtime_driver
 from rigdaq.sim.emulator import amplifier_messages
 
 from ..contract import ROOT, Emulated, load, rig_file, sequence

@@ -63,7 +63,7 @@ def _run_one(args: argparse.Namespace, rig: Any, out: Path) -> Any:
     from rigdaq.errors import RigdaqError
     from rigdaq.sequence.drivers import Driver, RealtimeDriver
     from rigdaq.sequence.runner import Runner
-    from rigdaq.sequence.virtual import SteppedDriver
+    from rigdaq.sim.drivers import SteppedDriver
 
     library, lib_path = signal_library(args.signals)
 

@@ -5,7 +5,7 @@ converts every sample and keeps running statistics, and hands a small snapshot t
 thread at most ``--refresh`` times a second. A slow terminal only makes the display thread
 miss snapshots (counted as dropped updates): it never holds up the poll, so it never costs a
 sample. With ``--virtual`` the rig file's simulation truth runs on the hardware path
-(:func:`rigdaq.sequence.virtual.realtime_driver`): ``rigdaq emulate`` in a process of its own
+(:func:`rigdaq.sim.drivers.realtime_driver`): ``rigdaq emulate`` in a process of its own
 on a private ``udp_multicast`` link, the setpoint sender in another, holding the actuator in
 hold; ``--drive sine`` streams a slow sine to the actuator through it (``--amplitude``,
 ``--period``; the sine starts and ends at rest, then the stream switches to hold). The summary
@@ -347,7 +347,7 @@ class _Session:
         from rigdaq.bus.acquire import Acquisition
 
         if self.args.virtual:  # the simulator is chosen here, at the edge
-            from rigdaq.sequence.virtual import realtime_driver
+            from rigdaq.sim.drivers import realtime_driver
 
             driver = self.driver = realtime_driver(self.rig)
             self.twin, self.cfg, self.acq = driver.twin, driver.config, driver.acquisition

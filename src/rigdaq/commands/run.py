@@ -204,9 +204,9 @@ def run(args: argparse.Namespace) -> int:
     driver: Driver
     where = {"interface": args.interface, "channel": args.channel}
     if args.virtual:  # the simulator is chosen here, at the edge
-        from rigdaq.sequence import virtual
+        from rigdaq.sim.drivers import SteppedDriver, realtime_driver
 
-        make = virtual.realtime_driver if args.realtime else virtual.SteppedDriver
+        make = realtime_driver if args.realtime else SteppedDriver
         driver = make(rig, **where)
     else:
         driver = RealtimeDriver(rig, **where)

@@ -1,9 +1,9 @@
 """Drivers: the only code that moves the actuator, behind one small interface the runner uses.
 
 :class:`RealtimeDriver` is the hardware path (any rig, and the virtual rig on its own clock);
-the stepped virtual driver (as fast as possible) is :class:`rigdaq.sequence.virtual.SteppedDriver`.
+the stepped virtual driver (as fast as possible) is :class:`rigdaq.sim.drivers.SteppedDriver`.
 This module imports no simulator code: a virtual rig is handed in as a :class:`rigdaq.devices.Twin`
-by the edge that chose it (:func:`rigdaq.sequence.virtual.realtime_driver`).
+by the edge that chose it (:func:`rigdaq.sim.drivers.realtime_driver`).
 
 ``advance(setpoints, mode)`` commands one value per sample period; ``poll()`` returns what the
 acquisition has received since (raw frames per bus and aligned samples); ``commanded(samples)``

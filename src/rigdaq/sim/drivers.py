@@ -1,7 +1,8 @@
 """The virtual rig as a driver: stepped (as fast as possible) or on its own real-time clock.
 
-The edge where the simulator is chosen: the command handlers take their virtual drivers from
-here, so :mod:`rigdaq.sequence.drivers` and the runner import no simulator code.
+Simulator code, so it lives in sim/: the command handlers (the edge where the simulator is
+chosen) take their virtual drivers from here, and :mod:`rigdaq.sequence` imports no simulator
+code.
 
 :func:`realtime_driver` runs the virtual rig exactly on the hardware path: the rig's devices in
 a process of their own (``rigdaq emulate``, :class:`rigdaq.sim.hosted.EmulatorProcess`), the
