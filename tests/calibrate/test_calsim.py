@@ -12,13 +12,13 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.calibrate.bench import private_channel
 from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.config.truth import CalSimTruth, load_calsim
 from rigdaq.errors import ConfigError
 from rigdaq.loadcell.bridge import strain_from_ratio
+from rigdaq.sim.calbench import private_channel
 from rigdaq.sim.calrig import CalibrationRigSim
 
 RATE = 100.0

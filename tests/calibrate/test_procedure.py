@@ -19,10 +19,12 @@ from rigdaq.config.calibration import load_calibration
 from rigdaq.errors import CalibrationError, RecordingError
 from rigdaq.loadcell.calstats import NOT_ACCREDITED
 from rigdaq.record.mcap_reader import read_events, read_metadata
+from rigdaq.sim.calbench import virtual_bench
 
 
-def _cal(calrig, cell, cal_dir, out, truth, **kw):
-    return calibrate_cell(calrig, cell, calibration_dir=cal_dir, out=out, truth=truth, **kw)
+def _cal(calrig, cell, cal_dir, out, truth, fault=None, **kw):
+    bench = virtual_bench(calrig, cell, truth, fault=fault)
+    return calibrate_cell(calrig, cell, bench, calibration_dir=cal_dir, out=out, **kw)
 
 
 def _runs(out: Path) -> list[Path]:
@@ -42,9 +44,9 @@ def done(tmp_path_factory, fast_calrig, fast_truth):
     o = calibrate_cell(
         fast_calrig,
         "L2",
+        virtual_bench(fast_calrig, "L2", fast_truth),
         calibration_dir=tmp / "calibration",
         out=tmp / "rec",
-        truth=fast_truth,
         progress=lines.append,
     )
     return o, tmp, lines
@@ -170,8 +172,14 @@ def test_bad_wiring_is_refused(fast_calrig, fast_truth, cal_dir, tmp_path, fault
 
 
 def test_unknown_cell_refused_before_a_run(fast_calrig, fast_truth, cal_dir, tmp_path) -> None:
+    simulated = replace(fast_truth, cells={**fast_truth.cells, "L99": fast_truth.cells["L4"]})
     with pytest.raises(CalibrationError, match=r"unknown cell 'L99'.*known cells: L1, L10"):
+        _cal(fast_calrig, "L99", cal_dir, tmp_path / "rec", simulated)  # a bench, but no record
+    assert _runs(tmp_path / "rec") == []
+    with pytest.raises(CalibrationError, match=r"unknown cell 'L99': not simulated"):
         _cal(fast_calrig, "L99", cal_dir, tmp_path / "rec", fast_truth)
+    with pytest.raises(CalibrationError, match="no bench and no recorded run"):
+        calibrate_cell(fast_calrig, "L4", calibration_dir=cal_dir, out=tmp_path / "rec")
     assert _runs(tmp_path / "rec") == []
 
 

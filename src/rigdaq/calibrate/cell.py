@@ -5,9 +5,10 @@ force histories beyond the reference cell's full scale or the rig's limits); ref
 by measuring (disconnected, reversed, saturating reference, no return to zero, implausible E)
 end the recorded run with an ``abort`` event, and no calibration record is touched.
 
-The bench is the virtual calibration rig (``--virtual``; the simulator is imported only then)
-or the rig's bus (``hardware``: :class:`~rigdaq.calibrate.busbench.BusBench`, real time against
-the bench or ``rigdaq emulate``). A session that fails on the bus (a dead emulator, a trip, a
+The bench is chosen by the command handler and handed in (:class:`BenchChoice`): the rig's bus
+(:func:`bus_bench`: :class:`~rigdaq.calibrate.busbench.BusBench`, real time against the bench or
+``rigdaq emulate``) or the virtual calibration rig (:func:`rigdaq.sim.calbench.virtual_bench`,
+simulator code in sim/). A session that fails on the bus (a dead emulator, a trip, a
 lost frame) is refused like a measured refusal: the recorded run is finished and kept, with
 its ``abort`` event, and nothing else is written.
 """
@@ -21,6 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from rigdaq.calibrate.bench import FrameSink
 from rigdaq.calibrate.procedure import (
     CalibrationData,
     CalibrationResult,
@@ -44,8 +46,19 @@ from rigdaq.errors import CalibrationError, RigdaqError
 from rigdaq.loadcell.calstats import NOT_ACCREDITED
 
 if TYPE_CHECKING:
-    from rigdaq.calibrate.busbench import FrameSink
-    from rigdaq.config.truth import CalSimTruth
+    from rigdaq.record.run import RunDir
+
+
+@dataclass(frozen=True)
+class BenchChoice:
+    """The bench a calibration runs on, chosen by the command handler: ``open(sink)`` opens it
+    (``sink`` gets every frame: the recorder's ``put_frames``); ``virtual``, ``fault`` and
+    ``bus`` are what the run's metadata says of it."""
+
+    open: Callable[[FrameSink], Any]
+    virtual: bool
+    fault: str | None = None
+    bus: str = ""
 
 
 @dataclass(frozen=True)
@@ -76,20 +89,6 @@ def known_record(calibration_dir: Path, cell: str) -> CellCalibration:
             "create its record with the measured area first"
         )
     return load_calibration(path)
-
-
-def virtual_truth(calrig: CalibrationRig, cell: str) -> CalSimTruth:
-    """The virtual calibration rig's truth, refusing a cell it does not simulate."""
-    from rigdaq.config.truth import load_calsim
-
-    if calrig.simulation is None:
-        raise CalibrationError(f"{calrig.path} has no simulation file for --virtual")
-    truth = load_calsim(calrig.simulation)
-    if cell not in truth.cells:
-        raise CalibrationError(
-            f"unknown cell {cell!r}: the virtual rig simulates " + ", ".join(sorted(truth.cells))
-        )
-    return truth
 
 
 def _area_source(rec: CellCalibration) -> str:
@@ -133,22 +132,18 @@ def _report(run: Path, result: CalibrationResult, data: CalibrationData, **kw: s
 def calibrate_cell(
     calrig: CalibrationRig,
     cell: str,
+    bench: BenchChoice | None = None,
     *,
     calibration_dir: Path | None = None,
     out: Path = Path("recordings"),
-    truth: CalSimTruth | None = None,
-    fault: str | None = None,
     force: bool = False,
     dry_run: bool = False,
     repeat: int = 1,
     from_run: Path | None = None,
-    channel: str | None = None,
     progress: Progress | None = None,
-    hardware: bool = False,
-    interface: str | None = None,
 ) -> CellOutcome:
-    """Calibrate ``cell`` on the virtual calibration rig, on the rig's bus (``hardware``, on
-    ``interface`` / ``channel`` where given, else the rig file's), or from a recorded run.
+    """Calibrate ``cell`` on ``bench`` (chosen by the caller: :func:`bus_bench`, or the virtual
+    calibration rig, :func:`rigdaq.sim.calbench.virtual_bench`) or from a recorded run.
 
     ``dry_run`` writes nothing: the run goes to a temporary directory and the record is only
     compared. With ``from_run`` the fit is redone from the recorded frames (the report and
@@ -162,41 +157,14 @@ def calibrate_cell(
         raise CalibrationError(f"cell {cell}: no area in {rec.path}")
     if from_run is not None:
         return _offline(calrig, cell, rec, Path(from_run), force, dry_run, repeat, progress)
-    where = ""
-    if hardware:
-        if fault is not None or truth is not None:
-            raise CalibrationError("a simulated fault or truth needs the virtual calibration rig")
-        open_bench = _bus_bench(calrig, interface, channel)
-        first = calrig.can.bus(calrig.can.setpoint.bus)
-        where = f"{interface or first.interface} {channel or first.channel}"
-    else:
-        open_bench = _virtual_bench(calrig, cell, truth, fault, channel)
+    if bench is None:
+        raise CalibrationError(f"cell {cell}: no bench and no recorded run to calibrate on")
     check_plan(calrig, calrig.can.sample_rate)
     with tempfile.TemporaryDirectory(prefix="rigdaq-cal-dry-") as tmp:
         root = Path(tmp) if dry_run else Path(out)
-        meta = session_metadata(
-            calrig, cell, "", record=rec.path, virtual=not hardware, fault=fault, bus=where
+        rd, result, data = _measure(
+            calrig, cell, rec, bench, root, force=force, repeat=repeat, progress=progress
         )
-        rd, recorder = open_recording(root, calrig, meta)
-        abort: str | None = "interrupted"
-        try:
-            with open_bench(recorder.put_frames) as bench:
-                result, data = run_procedure(
-                    calrig,
-                    cell,
-                    RecordedBench(bench, recorder),
-                    rec.area,
-                    area_source=_area_source(rec),
-                    force=force,
-                    repeat=repeat,
-                    progress=progress,
-                )
-            abort = None
-        except RigdaqError as exc:
-            abort = str(exc)
-            raise
-        finally:
-            finish_recording(rd, recorder, abort)
         report = None
         if not dry_run:
             save_data(rd.path / "calibration.npz", result, data)
@@ -208,29 +176,53 @@ def calibrate_cell(
     return CellOutcome(result, change, written, None if dry_run else rd.path, report)
 
 
-def _virtual_bench(
+def _measure(
     calrig: CalibrationRig,
     cell: str,
-    truth: CalSimTruth | None,
-    fault: str | None,
-    channel: str | None,
-) -> Callable[[FrameSink], Any]:
-    """The virtual calibration rig with ``cell`` mounted (the simulator, chosen here)."""
-    from rigdaq.calibrate.bench import VirtualBench
+    rec: CellCalibration,
+    bench: BenchChoice,
+    root: Path,
+    **steps: Any,
+) -> tuple[RunDir, CalibrationResult, CalibrationData]:
+    """Steps 1-4 on the bench, recorded as a run under ``root``; the run is finished (with an
+    ``abort`` event on a refusal) whatever happens."""
+    meta = session_metadata(
+        calrig, cell, "", record=rec.path, virtual=bench.virtual, fault=bench.fault, bus=bench.bus
+    )
+    rd, recorder = open_recording(root, calrig, meta)
+    abort: str | None = "interrupted"
+    try:
+        with bench.open(recorder.put_frames) as b:
+            result, data = run_procedure(
+                calrig,
+                cell,
+                RecordedBench(b, recorder),
+                rec.area,
+                area_source=_area_source(rec),
+                **steps,
+            )
+        abort = None
+    except RigdaqError as exc:
+        abort = str(exc)
+        raise
+    finally:
+        finish_recording(rd, recorder, abort)
+    return rd, result, data
 
-    truth = truth if truth is not None else virtual_truth(calrig, cell)
-    if cell not in truth.cells:
-        raise CalibrationError(f"unknown cell {cell!r}: not simulated by the virtual rig")
-    return lambda sink: VirtualBench(calrig, cell, truth, fault=fault, channel=channel, sink=sink)
 
-
-def _bus_bench(
-    calrig: CalibrationRig, interface: str | None, channel: str | None
-) -> Callable[[FrameSink], Any]:
-    """The calibration rig on its bus, in real time."""
+def bus_bench(
+    calrig: CalibrationRig, interface: str | None = None, channel: str | None = None
+) -> BenchChoice:
+    """The calibration rig on its bus, in real time (on ``interface`` / ``channel`` where
+    given, else the rig file's)."""
     from rigdaq.calibrate.busbench import BusBench
 
-    return lambda sink: BusBench(calrig, interface=interface, channel=channel, sink=sink)
+    first = calrig.can.bus(calrig.can.setpoint.bus)
+    return BenchChoice(
+        lambda sink: BusBench(calrig, interface=interface, channel=channel, sink=sink),
+        virtual=False,
+        bus=f"{interface or first.interface} {channel or first.channel}",
+    )
 
 
 def _step5(progress: Progress | None, text: str, written: bool) -> None:

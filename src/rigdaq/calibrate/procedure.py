@@ -10,7 +10,7 @@
 5. (the caller) write ``calibration/CELL.yaml`` keeping the history (:mod:`.record`).
 
 A bench is anything with ``rate`` and ``drive(phase) -> PhaseData``: the virtual calibration
-rig (:class:`~rigdaq.calibrate.bench.VirtualBench`) or a recorded run replayed
+rig (:class:`~rigdaq.sim.calbench.VirtualBench`) or a recorded run replayed
 (:class:`~rigdaq.calibrate.session.ReplayBench`), so the offline fit is the same code.
 Before step 1 the cell's bridge zero is taken at rest (tare).
 """

@@ -88,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         from rigdaq.calibrate.sixclc import run_command
 
         return run_command(args)
-    from rigdaq.calibrate.cell import calibrate_cell
+    from rigdaq.calibrate.cell import BenchChoice, bus_bench, calibrate_cell
     from rigdaq.config.calrig import load_calibration_rig
 
     calrig = load_calibration_rig(args.rig)
@@ -107,9 +107,17 @@ def run(args: argparse.Namespace) -> int:
     t_all = time.perf_counter()
     for cell in cells:
         t0 = time.perf_counter()
+        bench: BenchChoice | None = None  # the bench is chosen here, at the edge
+        if args.virtual:
+            from rigdaq.sim.calbench import virtual_bench
+
+            bench = virtual_bench(calrig, cell)
+        elif hardware:
+            bench = bus_bench(calrig, args.interface, args.channel)
         outcome = calibrate_cell(
             calrig,
             cell,
+            bench,
             calibration_dir=cal_dir,
             out=Path(args.out),
             force=args.force,
@@ -117,9 +125,6 @@ def run(args: argparse.Namespace) -> int:
             repeat=args.repeat,
             from_run=Path(args.from_run) if args.from_run else None,
             progress=_progress,
-            hardware=hardware,
-            interface=args.interface,
-            channel=args.channel,
         )
         _show(outcome, time.perf_counter() - t0)
     if len(cells) > 1:
