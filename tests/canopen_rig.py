@@ -12,9 +12,9 @@ import numpy as np
 
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.config import load_rig
+from rigdaq.config.can import on_channel
 from rigdaq.config.rig import Rig
 from rigdaq.sim.canopen_node import pattern
-from rigdaq.sim.loopback import on_channel
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "amp-canopen.yaml"

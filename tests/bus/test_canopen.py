@@ -20,9 +20,9 @@ from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.open import open_bus
 from rigdaq.canmodel.pdo import read_eds
 from rigdaq.config import load_rig
+from rigdaq.config.can import on_channel
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.canopen_node import SimulatedNode, main, pattern
-from rigdaq.sim.loopback import on_channel
 
 from ..canopen_rig import EDS, FAST_HEARTBEAT, RIG, ROOT, write_rig
 

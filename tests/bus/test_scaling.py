@@ -28,10 +28,10 @@ from rigdaq.canmodel.scaling import (
     unit_text,
 )
 from rigdaq.config import load_rig
+from rigdaq.config.can import on_channel
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.loadcell.units import CELL_UNITS
 from rigdaq.sim.canopen_node import SimulatedNode
-from rigdaq.sim.loopback import on_channel
 
 from ..canopen_rig import EDS, RIG, ROOT, rig_text, write_rig
 

@@ -1,5 +1,5 @@
-"""What every calibration bench shares: its CAN section on a chosen bus, the reference's
-overload column, and the columns of a phase the procedure needs.
+"""What every calibration bench shares: the reference's overload column and the columns of a
+phase the procedure needs.
 
 The benches themselves are chosen by the command handler (:mod:`rigdaq.commands.calibrate`):
 the rig's bus (:class:`~rigdaq.calibrate.busbench.BusBench`) or the virtual calibration rig
@@ -9,7 +9,6 @@ the rig's bus (:class:`~rigdaq.calibrate.busbench.BusBench`) or the virtual cali
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -19,17 +18,6 @@ from rigdaq.calibrate.phases import Phase, PhaseData
 from rigdaq.config.can import CanConfig
 
 FrameSink = Callable[[str, Any, str], object]
-
-
-def on_bus(config: CanConfig, interface: str | None, channel: str | None) -> CanConfig:
-    """The CAN section with every bus moved to ``interface`` / ``channel`` (where given)."""
-    if interface is None and channel is None:
-        return config
-    first = config.bus(config.setpoint.bus)
-    iface, chan = interface or first.interface, channel or first.channel
-    return replace(
-        config, buses=tuple(replace(b, interface=iface, channel=chan) for b in config.buses)
-    )
 
 
 def reference_overload_column(config: CanConfig) -> str:

@@ -43,9 +43,10 @@ from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.sender import SetpointProcess, open_sender
 from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN, MODE_STOP
-from rigdaq.calibrate.bench import on_bus, phase_data, reference_overload_column
+from rigdaq.calibrate.bench import phase_data, reference_overload_column
 from rigdaq.calibrate.phases import Phase, PhaseData
 from rigdaq.config.calrig import CalibrationRig
+from rigdaq.config.can import on_channel
 from rigdaq.errors import BusError, CalibrationError
 from rigdaq.sequence.drivers import horizon
 
@@ -88,7 +89,7 @@ class BusBench:
         buffer: float = 0.08,
         link_timeout: float = LINK_TIMEOUT,
     ) -> None:
-        self.config = on_bus(calrig.can, interface, channel)
+        self.config = on_channel(calrig.can, interface, channel)
         sp = self.config.setpoint
         self.bus_name = sp.bus
         self.rate = self.config.sample_rate

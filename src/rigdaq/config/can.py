@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from rigdaq.canmodel.codec import BlockDecoder
@@ -123,3 +123,17 @@ class CanConfig:
             if c.name == name:
                 return c
         raise KeyError(name)
+
+
+def on_channel(
+    config: CanConfig, interface: str | None = None, channel: str | None = None
+) -> CanConfig:
+    """The CAN section with every bus moved to ``interface`` / ``channel`` (where one is not
+    given, the setpoint bus's): tests, vcan0, parallel runs, a private virtual channel. The one
+    helper for "move every bus", for the hardware path and the simulator alike."""
+    if interface is None and channel is None:
+        return config
+    first = config.bus(config.setpoint.bus)
+    iface, chan = interface or first.interface, channel or first.channel
+    buses = tuple(replace(b, interface=iface, channel=chan) for b in config.buses)
+    return replace(config, buses=buses)

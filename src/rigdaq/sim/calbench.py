@@ -24,13 +24,13 @@ import numpy as np
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.samples import SampleDecoder
-from rigdaq.calibrate.bench import FrameSink, on_bus, phase_data, reference_overload_column
+from rigdaq.calibrate.bench import FrameSink, phase_data, reference_overload_column
 from rigdaq.calibrate.cell import BenchChoice
 from rigdaq.calibrate.phases import Phase, PhaseData
 from rigdaq.canmodel.codec import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config.calrig import CalibrationRig
-from rigdaq.config.can import BusConfig
+from rigdaq.config.can import BusConfig, on_channel
 from rigdaq.config.truth import CalSimTruth, load_calsim
 from rigdaq.errors import BusError, CalibrationError
 from rigdaq.sim.calrig import CalibrationRigSim
@@ -109,7 +109,7 @@ class VirtualBench:
         block: int = 2000,
         sink: FrameSink | None = None,
     ) -> None:
-        self.config = on_bus(calrig.can, "virtual", channel or private_channel())
+        self.config = on_channel(calrig.can, "virtual", channel or private_channel())
         sp = self.config.setpoint
         self.bus_name = sp.bus
         bus_cfg = self.config.bus(sp.bus)

@@ -48,7 +48,7 @@ class CalibrationEmulator(Emulator):
         out: TextIO | None = None,
     ) -> None:
         from rigdaq.bus.open import open_bus
-        from rigdaq.sim.loopback import on_channel
+        from rigdaq.config.can import on_channel
 
         if calrig.simulation is None:
             raise ConfigError(calrig.path, "simulation", None, "a simulation file to emulate")
@@ -57,8 +57,7 @@ class CalibrationEmulator(Emulator):
             raise ConfigError(
                 calrig.simulation, "cells", cell, "one of " + ", ".join(sorted(truth.cells))
             )
-        first = calrig.can.bus(calrig.can.setpoint.bus)
-        self.config = on_channel(calrig.can, interface or first.interface, channel or first.channel)
+        self.config = on_channel(calrig.can, interface, channel)
         self.bus_cfg = self.config.bus(self.config.setpoint.bus)
         self.rate = self.config.sample_rate
         self.cell = cell

@@ -33,7 +33,7 @@ from numpy.typing import NDArray
 from rigdaq.bus.open import open_bus
 from rigdaq.canmodel.codec import BlockEncoder
 from rigdaq.canmodel.pdo import CanopenNode, pdo_messages, tpdos_of
-from rigdaq.config.can import CanConfig
+from rigdaq.config.can import CanConfig, on_channel
 from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
 from rigdaq.loadcell.units import CellInput
 
@@ -295,12 +295,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=30.0, help="serve this long [s]")
     args = p.parse_args(argv)
     from rigdaq.config import load_rig
-    from rigdaq.sim.loopback import on_channel
 
-    cfg = load_rig(args.rig).can
-    if args.interface or args.channel:
-        first = cfg.bus(cfg.setpoint.bus)
-        cfg = on_channel(cfg, args.interface or first.interface, args.channel or first.channel)
+    cfg = on_channel(load_rig(args.rig).can, args.interface or None, args.channel or None)
     nodes: list[SimulatedNode] = []
     try:
         for b in cfg.buses:

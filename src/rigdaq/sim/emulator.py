@@ -189,15 +189,14 @@ class Emulator:
         clock_drift: float = 0.0,
     ) -> None:
         from rigdaq.bus.open import open_bus
+        from rigdaq.config.can import on_channel
         from rigdaq.config.truth import load_truth
-        from rigdaq.sim.loopback import on_channel
 
         if rig.simulation is None:
             raise ConfigError(rig.path, "simulation", None, "a simulation file to emulate")
         if not abs(clock_drift) <= MAX_DRIFT:
             raise ConfigError("--clock-drift", "", clock_drift, f"at most {MAX_DRIFT:g} ppm")
-        first = rig.can.bus(rig.can.setpoint.bus)
-        self.config = on_channel(rig.can, interface or first.interface, channel or first.channel)
+        self.config = on_channel(rig.can, interface, channel)
         bus_cfg = self.config.bus(self.config.setpoint.bus)
         self.bus_cfg = bus_cfg
         self.rate = self.config.sample_rate

@@ -13,7 +13,6 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Iterable
-from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 import can
@@ -25,7 +24,7 @@ from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.bus.pipeline import converter_for
 from rigdaq.bus.setpoint import SetpointCodec
 from rigdaq.canmodel.codec import BlockEncoder
-from rigdaq.config.can import BusConfig, CanConfig
+from rigdaq.config.can import BusConfig, on_channel
 from rigdaq.config.truth import SimTruth, load_truth
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.actuator import HOLD, RUN
@@ -188,12 +187,6 @@ def collect(
     return acq.poll(flush=flush).samples
 
 
-def on_channel(config: CanConfig, interface: str, channel: str) -> CanConfig:
-    """The CAN section with every bus moved to ``interface`` / ``channel``."""
-    buses = tuple(replace(b, interface=interface, channel=channel) for b in config.buses)
-    return replace(config, buses=buses)
-
-
 class SimLoop:
     """A stepped virtual rig, lockstep setpoints and a live acquisition of a rig file.
 
@@ -223,11 +216,7 @@ class SimLoop:
         every: int = 10,
         **acquisition: Any,
     ) -> None:
-        cfg = rig.can
-        if interface is not None or channel is not None:
-            first = cfg.bus(cfg.setpoint.bus)
-            cfg = on_channel(cfg, interface or first.interface, channel or first.channel)
-        self.config = cfg
+        cfg = self.config = on_channel(rig.can, interface, channel)
         bus_cfg = cfg.bus(cfg.setpoint.bus)
         self.bus_name = bus_cfg.name
         if truth is None:
