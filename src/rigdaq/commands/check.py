@@ -78,12 +78,13 @@ def summary(rig: Rig) -> str:
 def run(args: argparse.Namespace) -> int:
     from rigdaq.config import load_rig
     from rigdaq.config.sequence import load_sequence
-    from rigdaq.config.validate import signal_library, validate_rig, validate_sequence
+    from rigdaq.config.validate import signal_library, validate_rig
+    from rigdaq.sequence.plan import checked_plan
 
     rig = load_rig(args.rig, args.calibration)
     warnings = validate_rig(rig, force=args.force)
     if args.sequence:
-        validate_sequence(load_sequence(args.sequence), rig, signal_library(args.signals)[0])
+        checked_plan(load_sequence(args.sequence), rig, signal_library(args.signals)[0])
     print(summary(rig))
     for w in warnings:
         print(w)

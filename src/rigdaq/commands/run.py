@@ -185,8 +185,9 @@ def dry_run(rig: Rig, seq: SequenceConfig, library: Any) -> int:
 def run(args: argparse.Namespace) -> int:
     from rigdaq.config import load_rig
     from rigdaq.config.sequence import load_sequence
-    from rigdaq.config.validate import signal_library, validate_rig, validate_sequence
+    from rigdaq.config.validate import signal_library, validate_rig
     from rigdaq.sequence.drivers import RealtimeDriver
+    from rigdaq.sequence.plan import checked_plan
     from rigdaq.sequence.runner import Runner
 
     rig = load_rig(args.rig)
@@ -196,7 +197,7 @@ def run(args: argparse.Namespace) -> int:
     library, lib_path = signal_library(args.signals)
     if args.dry_run:
         return dry_run(rig, seq, library)
-    validate_sequence(seq, rig, library)
+    checked_plan(seq, rig, library)
     if args.realtime and not args.virtual:
         raise ConfigError(
             args.rig, "--realtime", True, "--virtual (hardware always runs in real time)"

@@ -158,13 +158,11 @@ def signal_library(path: str | Path) -> tuple[SignalLibrary | None, Path | None]
     return parse_library(load_yaml(p), str(p)), p
 
 
-def validate_sequence(seq: SequenceConfig, rig: Rig, library: SignalLibrary | None = None) -> None:
-    """Refuse a sequence ``run`` would refuse: more than MAX_SETPOINTS in its fixed-length
-    steps, an unknown signal, or a setpoint history leaving the rig's stroke, velocity or
-    acceleration (the plan is built and checked as the runner builds it), or a tare shorter
-    than MIN_TARE_SAMPLES samples at the rig's sample clock."""
-    from rigdaq.sequence.plan import build_plan, check_plan  # the planner sits above config
-
+def validate_sequence(seq: SequenceConfig, rig: Rig) -> None:
+    """Refuse a sequence too big for the rig (more than MAX_SETPOINTS in its fixed-length
+    steps) or with a tare shorter than MIN_TARE_SAMPLES samples at the rig's sample clock.
+    The plan itself (unknown signals, stroke, velocity, acceleration) is checked above config,
+    by :func:`rigdaq.sequence.plan.checked_plan`, which runs this first."""
     rate = rig.can.sample_rate
     for i, s in enumerate(seq.steps):
         if s.kind == "tare" and s.duration * rate < MIN_TARE_SAMPLES:
@@ -186,4 +184,3 @@ def validate_sequence(seq: SequenceConfig, rig: Rig, library: SignalLibrary | No
             f"at most {MAX_SETPOINTS / rig.can.setpoint.rate:g} s at "
             f"{rig.can.setpoint.rate:g} Hz ({MAX_SETPOINTS} setpoints)",
         )
-    check_plan(build_plan(seq, rig.can.setpoint.rate, library), rig.limits)

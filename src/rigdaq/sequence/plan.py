@@ -13,8 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.config.rig import Limits
+from rigdaq.config.rig import Limits, Rig
 from rigdaq.config.sequence import SequenceConfig, StepConfig
+from rigdaq.config.validate import validate_sequence
 from rigdaq.errors import SignalError
 from rigdaq.signals import (
     LimitViolation,
@@ -139,6 +140,19 @@ def check_plan(plan: tuple[PlannedStep, ...], limits: Limits) -> None:
         ends = np.cumsum([s.setpoints.size for s in plan]) / plan[0].rate
         step = plan[min(int(np.searchsorted(ends, exc.time, side="right")), len(plan) - 1)]
         raise SignalError(f"{exc} (step {step.index}: {step.label})") from None
+
+
+def checked_plan(
+    seq: SequenceConfig, rig: Rig, library: SignalLibrary | None = None
+) -> tuple[PlannedStep, ...]:
+    """The plan of ``seq`` on ``rig``, refused as ``rigdaq run`` refuses it (what ``rigdaq
+    check --sequence`` and ``run`` check before anything moves): the sequence against the rig
+    (:func:`rigdaq.config.validate.validate_sequence`: its size, its tares), then the plan
+    built at the setpoint rate and checked against the rig's limits, as the runner builds it."""
+    validate_sequence(seq, rig)
+    plan = build_plan(seq, rig.can.setpoint.rate, library)
+    check_plan(plan, rig.limits)
+    return plan
 
 
 @dataclass(frozen=True)
