@@ -19,12 +19,15 @@ from rigdaq.config.calibration import load_calibration
 from rigdaq.errors import CalibrationError, RecordingError
 from rigdaq.loadcell.calstats import NOT_ACCREDITED
 from rigdaq.record.mcap_reader import read_events, read_metadata
+from rigdaq.report.calibration_report import write_report
 from rigdaq.sim.calbench import virtual_bench
 
 
 def _cal(calrig, cell, cal_dir, out, truth, fault=None, **kw):
     bench = virtual_bench(calrig, cell, truth, fault=fault)
-    return calibrate_cell(calrig, cell, bench, calibration_dir=cal_dir, out=out, **kw)
+    return calibrate_cell(
+        calrig, cell, bench, calibration_dir=cal_dir, out=out, report=write_report, **kw
+    )
 
 
 def _runs(out: Path) -> list[Path]:
@@ -48,6 +51,7 @@ def done(tmp_path_factory, fast_calrig, fast_truth):
         calibration_dir=tmp / "calibration",
         out=tmp / "rec",
         progress=lines.append,
+        report=write_report,
     )
     return o, tmp, lines
 

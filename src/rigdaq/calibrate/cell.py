@@ -49,6 +49,10 @@ if TYPE_CHECKING:
     from rigdaq.record.run import RunDir
 
 
+ReportWriter = Callable[..., Path]
+"""``write(folder, result, data, run_id=..., reference=...) -> report path``."""
+
+
 @dataclass(frozen=True)
 class BenchChoice:
     """The bench a calibration runs on, chosen by the command handler: ``open(sink)`` opens it
@@ -123,10 +127,19 @@ def write_record(
     return change, True
 
 
-def _report(run: Path, result: CalibrationResult, data: CalibrationData, **kw: str) -> Path:
-    from rigdaq.report.calibration_report import write_report
-
-    return write_report(run, result, data, **kw)
+def _keep(
+    folder: Path,
+    result: CalibrationResult,
+    data: CalibrationData,
+    run_id: str,
+    reference: str,
+    report: ReportWriter | None,
+) -> Path | None:
+    """The fit's data into ``folder`` and, with a writer, its report; the report's path."""
+    save_data(folder / "calibration.npz", result, data)
+    return (
+        None if report is None else report(folder, result, data, run_id=run_id, reference=reference)
+    )
 
 
 def calibrate_cell(
@@ -141,6 +154,7 @@ def calibrate_cell(
     repeat: int = 1,
     from_run: Path | None = None,
     progress: Progress | None = None,
+    report: ReportWriter | None = None,
 ) -> CellOutcome:
     """Calibrate ``cell`` on ``bench`` (chosen by the caller: :func:`bus_bench`, or the virtual
     calibration rig, :func:`rigdaq.sim.calbench.virtual_bench`) or from a recorded run.
@@ -149,14 +163,18 @@ def calibrate_cell(
     compared. With ``from_run`` the fit is redone from the recorded frames (the report and
     data go into a new ``refit-<time>/`` folder of that run). The calibration record is
     written into ``calibration_dir`` (default the rig file's), its previous values kept in its
-    history.
+    history; the report by ``report``, where given (``rigdaq calibrate`` hands in
+    :func:`rigdaq.report.calibration_report.write_report`: report sits above calibrate).
     """
     cal_dir = Path(calibration_dir) if calibration_dir is not None else calrig.calibration_dir
     rec = known_record(cal_dir, cell)
     if rec.area <= 0:
         raise CalibrationError(f"cell {cell}: no area in {rec.path}")
     if from_run is not None:
-        return _offline(calrig, cell, rec, Path(from_run), force, dry_run, repeat, progress)
+        run = Path(from_run)
+        return _offline(
+            calrig, cell, rec, run, dry_run, report, force=force, repeat=repeat, progress=progress
+        )
     if bench is None:
         raise CalibrationError(f"cell {cell}: no bench and no recorded run to calibrate on")
     check_plan(calrig, calrig.can.sample_rate)
@@ -165,15 +183,13 @@ def calibrate_cell(
         rd, result, data = _measure(
             calrig, cell, rec, bench, root, force=force, repeat=repeat, progress=progress
         )
-        report = None
-        if not dry_run:
-            save_data(rd.path / "calibration.npz", result, data)
-            report = _report(rd.path, result, data, run_id=rd.id, reference=calrig.reference_name)
+        ref = calrig.reference_name
+        kept = None if dry_run else _keep(rd.path, result, data, rd.id, ref, report)
         change, written = write_record(
             rec.path, result, rd.id, calrig.reference_name, dry_run=dry_run
         )
     _step5(progress, change.describe(), written)
-    return CellOutcome(result, change, written, None if dry_run else rd.path, report)
+    return CellOutcome(result, change, written, None if dry_run else rd.path, kept)
 
 
 def _measure(
@@ -236,8 +252,10 @@ def _offline(
     cell: str,
     rec: CellCalibration,
     run: Path,
-    force: bool,
     dry_run: bool,
+    report: ReportWriter | None,
+    *,
+    force: bool,
     repeat: int,
     progress: Progress | None,
 ) -> CellOutcome:
@@ -255,14 +273,13 @@ def _offline(
         progress=progress,
     )
     check_modulus(calrig, cell, result.minimax, force)
-    report = None
+    kept = None
     if not dry_run:
         refit = bench.run.path / f"refit-{dt.datetime.now(dt.UTC):%Y%m%d-%H%M%S-%f}"
         refit.mkdir()
-        save_data(refit / "calibration.npz", result, data)
-        report = _report(refit, result, data, run_id=bench.run.id, reference=calrig.reference_name)
+        kept = _keep(refit, result, data, bench.run.id, calrig.reference_name, report)
     change, written = write_record(
         rec.path, result, bench.run.id, calrig.reference_name, dry_run=dry_run
     )
     _step5(progress, change.describe(), written)
-    return CellOutcome(result, change, written, bench.run.path, report)
+    return CellOutcome(result, change, written, bench.run.path, kept)

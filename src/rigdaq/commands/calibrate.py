@@ -90,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         return run_command(args)
     from rigdaq.calibrate.cell import BenchChoice, bus_bench, calibrate_cell
     from rigdaq.config.calrig import load_calibration_rig
+    from rigdaq.report.calibration_report import write_report
 
     calrig = load_calibration_rig(args.rig)
     cells = _cells(args)
@@ -125,6 +126,7 @@ def run(args: argparse.Namespace) -> int:
             repeat=args.repeat,
             from_run=Path(args.from_run) if args.from_run else None,
             progress=_progress,
+            report=write_report,
         )
         _show(outcome, time.perf_counter() - t0)
     if len(cells) > 1:
