@@ -3,7 +3,8 @@
 Every import counts: top level, inside a function (a lazy import hides no edge), under
 ``TYPE_CHECKING``, relative ones. A package may import itself and the packages below it in
 :data:`ORDER` (low to high; packages on one level import none of each other), so the simulator
-is imported only by sim/ and the command handlers above it. The pure packages (``loadcell``,
+is imported only by sim/ and the command handlers above it; no modules import each other (a
+loop within a package, e.g. through a lazy import, is refused too). The pure packages (``loadcell``,
 ``analysis``, ``signals``) import no CAN or file-format library and do no file I/O either.
 """
 
@@ -104,6 +105,47 @@ def violations(root: Path = SRC) -> list[str]:
 def test_every_import_keeps_the_package_order() -> None:
     bad = violations()
     assert not bad, "the package order is broken:\n" + "\n".join(bad)
+
+
+def module_cycles(root: Path = SRC) -> list[list[str]]:
+    """Modules that import each other, through any chain of imports (lazy ones included): the
+    package order allows imports within a package, not loops (a package's own ``__init__``
+    does not count as a step)."""
+    files = {module_name(p, root): p for p in root.rglob("*.py")}
+    edges = {
+        m: {
+            t
+            for t in imports(ast.parse(p.read_text(encoding="utf-8")), m, p.name == "__init__.py")
+            if t in files and t != m and not m.startswith(t + ".")
+        }
+        for m, p in files.items()
+    }
+    reach: dict[str, set[str]] = {}
+    for m in sorted(edges):
+        seen, todo = set(), list(edges[m])
+        while todo:
+            t = todo.pop()
+            if t not in seen:
+                seen.add(t)
+                todo.extend(edges[t])
+        reach[m] = seen
+    loops = {frozenset(n for n in reach[m] if m in reach[n]) | {m} for m in reach if m in reach[m]}
+    return sorted(sorted(loop) for loop in loops)
+
+
+def test_no_modules_import_each_other() -> None:
+    assert module_cycles() == []
+
+
+def test_a_planted_module_loop_is_found(tmp_path: Path) -> None:
+    files = {
+        "sim/a.py": "from rigdaq.sim import b\n",
+        "sim/b.py": "def f():\n    from rigdaq.sim import c\n",  # lazy: still a step
+        "sim/c.py": "import rigdaq.sim.a\n",
+        "sim/d.py": "from rigdaq.sim import a\n",  # into the loop, not in it
+    }
+    loop = ["rigdaq.sim.a", "rigdaq.sim.b", "rigdaq.sim.c"]
+    assert module_cycles(_tree(tmp_path, files)) == [loop]
 
 
 def test_every_package_has_a_place_in_the_order() -> None:
