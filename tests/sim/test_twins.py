@@ -11,7 +11,7 @@ import pytest
 
 from rigdaq.config import load_rig
 from rigdaq.sim.loopback import SimLoop
-from rigdaq.sim.rig import amplifier_twin
+from rigdaq.sim.twins import amplifier_twin
 
 from .test_acquisition import REST, cell_sigma, converted, drive_sine
 

@@ -17,6 +17,9 @@ from numpy.typing import ArrayLike, NDArray
 
 from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
 
+FRONT_MESSAGES = ("BRIDGE_F1", "BRIDGE_F2", "BRIDGE_F3")
+REAR_MESSAGES = ("BRIDGE_R1", "BRIDGE_R2", "BRIDGE_R3")
+"""The default BRIDGE frames of ``rigs/rigdaq.dbc``: three 2-channel amplifiers a 6clc."""
 COUNTER_BITS = 12
 COUNTER_MODULUS = 1 << COUNTER_BITS
 

@@ -12,7 +12,8 @@ Stepped like :class:`rigdaq.sim.rig.VirtualRig`: :meth:`CalibrationRigSim.step` 
 FORCE_SETPOINT frames waiting on its bus, advances the actuator and sends CAL_AMP, REF_CELL and
 ACTUATOR_FB frames (with the servo's ready, interlock and tripped bits) stamped with simulated
 time. Or in real time (:meth:`CalibrationRigSim.start`, what ``rigdaq emulate
-rigs/calibration.yaml`` runs): a thread runs the sample clock, the actuator's heartbeat and
+rigs/calibration.yaml`` runs): a thread runs the sample clock (:mod:`rigdaq.sim.clock`, the
+clock and fault scheduler the leg rig's twin shares), the actuator's heartbeat and
 counter watchdogs (``actuator.heartbeat_timeout``, ``counter_timeout`` of the simulation file;
 50 and 100 ms by default) trip it as on the leg rig, and link faults
 (:mod:`rigdaq.sim.faults`) act on the frames it sends. Each setpoint frame applies from its own
@@ -27,9 +28,7 @@ from __future__ import annotations
 import collections
 import itertools
 import math
-import threading
-import time
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -40,12 +39,12 @@ from numpy.typing import NDArray
 from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config.truth import ActuatorTruth, CalSimTruth
-from rigdaq.errors import BusError, ConfigError
+from rigdaq.errors import ConfigError
 from rigdaq.loadcell.bridge import ratio_from_strain
 from rigdaq.sim.actuator import Servo, Setpoint
-from rigdaq.sim.faults import Fault, FaultInjector, FaultLog
+from rigdaq.sim.clock import ClockedRig
+from rigdaq.sim.faults import Fault, FaultInjector
 
-_SEND_RETRIES = 200
 _EPS = 1e-9  # [s] sample times are k / rate: keep "stamped at this sample" from rounding away
 
 
@@ -59,15 +58,18 @@ class CalTruthBlock:
     cycles: int  # load cycles completed so far
 
 
-class CalibrationRigSim:
-    """One cell under calibration on a python-can bus (stepped or real time; see the module
-    docstring).
+class CalibrationRigSim(ClockedRig):
+    """One cell under calibration on a python-can bus, on the shared sample clock
+    (:class:`~rigdaq.sim.clock.ClockedRig`: stepped or real time, fault schedule; see the
+    module docstring).
 
     ``fault`` is None, ``"disconnected"`` (bridge output flat at its zero) or ``"reversed"``
     (bridge wired with reversed polarity); ``faults`` the link faults of its frames.
     """
 
     MESSAGES = ("CAL_AMP", "REF_CELL", "ACTUATOR_FB")
+    what = "calibration rig"
+    thread_name = "rigdaq-calibration-rig"
 
     def __init__(
         self,
@@ -86,11 +88,9 @@ class CalibrationRigSim:
             raise ConfigError("calibration simulation", f"cells.{cell}", None, "a simulated cell")
         if fault not in (None, "disconnected", "reversed"):
             raise ValueError(f"fault {fault!r} unknown; valid: disconnected, reversed")
-        self.truth, self.cell, self.bus, self.fault = truth, cell, bus, fault
+        super().__init__(bus, sample_rate, start_time, block_period)
+        self.truth, self.cell, self.fault = truth, cell, fault
         self.youngs_modulus, self.area = truth.cells[cell]
-        self.sample_rate = float(sample_rate)
-        self.start_time = time.time() if start_time is None else float(start_time)
-        self.sample = 0
         self.cycles = 0
         self._loaded = False
         self._ever_loaded = False
@@ -111,13 +111,6 @@ class CalibrationRigSim:
         self.servo = Servo(act, self.sample_rate)
         names = {decoder.message(m).frame_id: m for m in self.MESSAGES}
         self.faults = FaultInjector(faults, names=names, seed=truth.seed + 1)
-        self.frames_sent = 0
-        self.late_blocks = 0
-        self.block_period = float(block_period)
-        self.error: BaseException | None = None
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
 
     @property
     def offset(self) -> float:
@@ -168,26 +161,12 @@ class CalibrationRigSim:
             self._loaded = False
             self.cycles += 1
 
-    @property
-    def fault_log(self) -> FaultLog:
-        """What the fault injector has done so far."""
-        return self.faults.log
-
-    def inject(self, fault: Fault) -> None:
-        """Schedule a link fault (its sample numbers count from sample 0)."""
-        with self._lock:
-            self.faults.add(fault)
-
-    def inject_from_now(self, build: Callable[[int], Iterable[Fault]]) -> None:
-        """Schedule ``build(sample)`` from the next sample, in one step (VirtualRig's)."""
-        with self._lock:
-            for fault in build(self.sample):
-                self.faults.add(fault)
-
     def step(self, n: int = 1) -> CalTruthBlock:
         """Advance ``n`` samples as fast as possible and send their frames."""
-        if self._thread is not None:
-            raise RuntimeError("the calibration rig runs in real time; stop() it before step()")
+        self._stepped()
+        return self._advance(n)
+
+    def _advance_due(self, n: int) -> CalTruthBlock:
         return self._advance(n)
 
     def _advance(self, n: int) -> CalTruthBlock:
@@ -207,54 +186,6 @@ class CalibrationRigSim:
             self._send(k, ts, force, offset, bits)
             self.sample += n
             return CalTruthBlock(k, force, offset, self.cycles)
-
-    def start(self, priority: int | None = None) -> None:
-        """Run the sample clock in a thread at the sample rate (real time), with
-        ``SCHED_FIFO`` at ``priority`` where the OS permits (``rigdaq emulate``)."""
-        if self._thread is not None:
-            return
-        self._stop.clear()
-        self._thread = threading.Thread(
-            target=self._run, args=(priority,), name="rigdaq-calibration-rig", daemon=True
-        )
-        self._thread.start()
-
-    def _run(self, priority: int | None) -> None:
-        if priority is not None:
-            from rigdaq.bus.setpoint import realtime
-
-            realtime(priority)
-        dt = 1.0 / self.sample_rate
-        block = max(1, round(self.block_period * self.sample_rate))
-        t0 = time.monotonic() - self.sample * dt
-        self.start_time = time.time() - self.sample * dt
-        try:
-            while not self._stop.is_set():
-                due = int((time.monotonic() - t0) / dt) + 1 - self.sample
-                if due >= 1:
-                    if due > 2 * block:
-                        self.late_blocks += 1
-                    self._advance(min(due, 50 * block))
-                wait = t0 + (self.sample + block - 1) * dt - time.monotonic()
-                if wait > 0:
-                    self._stop.wait(wait)
-        except (can.CanError, BusError, OSError) as exc:
-            self.error = exc
-
-    @property
-    def running(self) -> bool:
-        """True while the real-time thread runs."""
-        return self._thread is not None and self._thread.is_alive()
-
-    def stop(self) -> None:
-        """Stop the real-time thread (safe to call twice); re-raises an error it died of."""
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            self._stop.set()
-            thread.join()
-        if self.error is not None:
-            err, self.error = self.error, None
-            raise BusError(f"calibration rig stopped: {err}") from err
 
     def close(self) -> None:
         """Stop real time and shut the bus down (the real-time rig owns it; idempotent)."""
@@ -311,15 +242,3 @@ class CalibrationRigSim:
         for sample, t, row in zip(k, ts, zip(*frames, strict=True), strict=True):
             for msg in self.faults.apply(int(sample), list(row), float(t)):
                 self._send_one(msg)
-
-    def _send_one(self, msg: can.Message) -> None:
-        for _ in range(_SEND_RETRIES):
-            try:
-                self.bus.send(msg, timeout=0.1)
-            except can.CanOperationError:
-                # a full transmit queue (SocketCAN ENOBUFS): a real node would wait its turn
-                time.sleep(0.001)
-                continue
-            self.frames_sent += 1
-            return
-        raise BusError(f"calibration rig: cannot send {msg.arbitration_id:#x}: transmit queue full")

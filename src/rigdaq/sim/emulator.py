@@ -41,6 +41,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, TextIO
 
 from rigdaq.errors import ConfigError
+from rigdaq.sim.amplifier import FRONT_MESSAGES, REAR_MESSAGES
 from rigdaq.sim.faults import (
     BusOff,
     DelayFrames,
@@ -51,7 +52,8 @@ from rigdaq.sim.faults import (
     RandomDrops,
     Stall,
 )
-from rigdaq.sim.rig import FRONT_MESSAGES, REAR_MESSAGES, VirtualRig, amplifier_twin
+from rigdaq.sim.rig import VirtualRig
+from rigdaq.sim.twins import amplifier_twin
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig

@@ -29,7 +29,8 @@ from rigdaq.config.truth import SimTruth, load_truth
 from rigdaq.errors import BusError, ConfigError
 from rigdaq.sim.actuator import HOLD, RUN
 from rigdaq.sim.faults import Fault
-from rigdaq.sim.rig import TruthBlock, VirtualRig, amplifier_twin
+from rigdaq.sim.rig import TruthBlock, VirtualRig
+from rigdaq.sim.twins import amplifier_twin
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig

@@ -16,8 +16,9 @@ BRIDGE frames of each 6clc amplifier, all with the same 12-bit counter. Per samp
 Two modes. **Stepped** (:meth:`VirtualRig.step`): advance n sample periods as fast as possible,
 deterministic, with frame timestamps on the simulated clock (kept by a virtual bus opened with
 ``preserve_timestamps=True``); the tests use it. **Real time** (:meth:`VirtualRig.start`): a
-thread runs the sample clock at the sample rate; the demo and the monitor use it. Each step
-returns (and real time keeps the latest of) :class:`TruthBlock`, the simulation's own values.
+thread runs the sample clock at the sample rate (:mod:`rigdaq.sim.clock`, the clock and fault
+scheduler the calibration rig shares); the demo and the monitor use it. Each step returns (and
+real time keeps the latest of) :class:`TruthBlock`, the simulation's own values.
 
 In real time an amplifier twin (:mod:`rigdaq.sim.twins`) decides how samples leave: blocks of
 ``block_period`` (counter framing, or a SYNC of the twin's own ahead of each sample), one
@@ -25,19 +26,17 @@ sample at a time on the rig's clock (counter-less frames placed by timestamp: ``
 stamped with its sample's time, which a bus opened with ``preserve_timestamps`` keeps: the
 in-process virtual bus, a wire without latency; a real bus stamps it on arrival; simulated one
 period ahead and sent at its slot, a sample more than half a period late counted in
-``late_blocks``), or
-one sample per SYNC frame of another node (rigdaq's ``produce_sync``: ``released_by``), the
-actuator's clock running on without sending while no SYNC comes. ``clock_drift`` [ppm] makes
-the rig's clock run slow (positive) or fast against the nominal sample rate, as a device's
-crystal does.
+``late_blocks``), or one sample per SYNC frame of another node (rigdaq's ``produce_sync``:
+``released_by``), the actuator's clock running on without sending while no SYNC comes.
+``clock_drift`` [ppm] makes the rig's clock run slow (positive) or fast against the nominal
+sample rate, as a device's crystal does.
 """
 
 from __future__ import annotations
 
 import collections
-import threading
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from types import TracebackType
@@ -48,25 +47,22 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.canmodel.codec import BlockDecoder
-from rigdaq.config.can import CanConfig
 from rigdaq.config.truth import SimTruth, load_truth
-from rigdaq.errors import BusError, ConfigError
+from rigdaq.errors import ConfigError
 from rigdaq.sim.actuator import ActuatorNode, Servo
-from rigdaq.sim.amplifier import BridgeAmplifier
+from rigdaq.sim.amplifier import FRONT_MESSAGES, REAR_MESSAGES, BridgeAmplifier
 from rigdaq.sim.canopen_node import CanopenAmplifiers
-from rigdaq.sim.faults import Fault, FaultInjector, FaultLog
+from rigdaq.sim.clock import ClockedRig
+from rigdaq.sim.faults import Fault, FaultInjector
 from rigdaq.sim.hangers import HangerContacts
 from rigdaq.sim.plant import LeafSpringPlant
 from rigdaq.sim.sixclc import SixClcReading, SixClcSim
-from rigdaq.sim.twins import AmplifierTwin, MappedAmplifiers
+from rigdaq.sim.twins import AmplifierTwin, amplifier_twin
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Rig
 
-FRONT_MESSAGES = ("BRIDGE_F1", "BRIDGE_F2", "BRIDGE_F3")
-REAR_MESSAGES = ("BRIDGE_R1", "BRIDGE_R2", "BRIDGE_R3")
 DEFAULT_DBC = Path(__file__).resolve().parents[3] / "rigs" / "rigdaq.dbc"
-_SEND_RETRIES = 200
 
 
 @dataclass(frozen=True)
@@ -110,8 +106,10 @@ class TruthBlock:
         return cls(**values)
 
 
-class VirtualRig:
-    """The simulated rig on a python-can bus (see the module docstring).
+class VirtualRig(ClockedRig):
+    """The simulated rig on a python-can bus, on the shared sample clock
+    (:class:`~rigdaq.sim.clock.ClockedRig`: stepped or real time, fault schedule; see the
+    module docstring).
 
     Parameters
     ----------
@@ -145,6 +143,9 @@ class VirtualRig:
         [ppm] the rig's sample period against ``1 / sample_rate`` (positive: a slow clock).
     """
 
+    what = "virtual rig"
+    thread_name = "rigdaq-virtual-rig"
+
     def __init__(
         self,
         truth: SimTruth | str | Path,
@@ -160,19 +161,10 @@ class VirtualRig:
         amplifiers: AmplifierTwin | None = None,
         clock_drift: float = 0.0,
     ) -> None:
-        if not sample_rate > 0:
-            raise ValueError(f"sample_rate must be > 0 Hz, got {sample_rate}")
-        if not abs(clock_drift) < 1e5:
-            raise ValueError(f"clock_drift must be within +-1e5 ppm, got {clock_drift}")
+        super().__init__(bus, sample_rate, start_time, block_period, clock_drift)
         self.truth = truth if isinstance(truth, SimTruth) else load_truth(truth)
-        self.bus = bus
-        self.sample_rate = float(sample_rate)
-        self.period = (1.0 + clock_drift * 1e-6) / self.sample_rate
         self._clock_rate = 1.0 / self.period
-        self.sample = 0
-        self.start_time = time.time() if start_time is None else float(start_time)
         self._own_bus = own_bus
-        self.block_period = float(block_period)
         self._rng = np.random.default_rng(self.truth.seed)
         decoder = BlockDecoder(dbc)
         self.actuator = ActuatorNode(decoder)
@@ -196,13 +188,7 @@ class VirtualRig:
             names |= amplifiers.messages
         self.faults = FaultInjector(faults, names=names, seed=self.truth.seed + 1)
         self.history: collections.deque[TruthBlock] = collections.deque(maxlen=keep)
-        self.frames_sent = 0
-        self.late_blocks = 0
         self._ahead: list[list[can.Message]] = []  # the paced sample simulated ahead
-        self._lock = threading.Lock()
-        self._thread: threading.Thread | None = None
-        self._stop = threading.Event()
-        self.error: BaseException | None = None
         self._pending: can.Message | None = None
 
     @classmethod
@@ -232,27 +218,9 @@ class VirtualRig:
             amplifiers=amplifier_twin(rig),
         )
 
-    @property
-    def fault_log(self) -> FaultLog:
-        """What the fault injector has done so far."""
-        return self.faults.log
-
-    def inject(self, fault: Fault) -> None:
-        """Schedule a fault (its sample numbers count from the rig's sample 0)."""
-        with self._lock:
-            self.faults.add(fault)
-
-    def inject_from_now(self, build: Callable[[int], Iterable[Fault]]) -> None:
-        """Schedule the faults ``build(sample)``, counted from the next sample to simulate: read
-        and scheduled in one step, or a block simulated in between would miss them."""
-        with self._lock:
-            for fault in build(self.sample):
-                self.faults.add(fault)
-
     def step(self, n: int = 1) -> TruthBlock:
         """Advance ``n`` sample periods as fast as possible (stepped mode); their truth."""
-        if self._thread is not None:
-            raise RuntimeError("the virtual rig runs in real time; stop() it before step()")
+        self._stepped()
         if self._release:
             raise ConfigError(
                 "rig",
@@ -382,74 +350,21 @@ class VirtualRig:
         forces = np.hstack([b.front_cells.cell_forces, b.rear_cells.cell_forces])
         return twin.frames(b.sample, ratios, forces, t)
 
-    def _send_one(self, msg: can.Message) -> None:
-        for _ in range(_SEND_RETRIES):
-            try:
-                self.bus.send(msg, timeout=0.1)
-            except can.CanOperationError:
-                # a full transmit queue (SocketCAN ENOBUFS): a real node would wait its turn
-                time.sleep(0.001)
-                continue
-            self.frames_sent += 1
-            return
-        raise BusError(f"virtual rig: cannot send 0x{msg.arbitration_id:X}: transmit queue full")
-
-    def start(self, priority: int | None = None) -> None:
-        """Run the sample clock in a thread at the sample rate (real-time mode), with
-        ``SCHED_FIFO`` at ``priority`` where the OS permits (``rigdaq emulate``)."""
-        if self._thread is not None:
-            return
+    def _warm_up(self) -> None:
         # the compiled EPLS kernels load on their first call (0.4-1 s on a busy machine): take
         # that on a throwaway spring before the clock starts, or the rig falls silent for it
         LeafSpringPlant(self.truth.spring).advance(np.array([0.0, -1e-3, 0.0]))
-        self._stop.clear()
-        self._thread = threading.Thread(
-            target=self._run, args=(priority,), name="rigdaq-virtual-rig", daemon=True
-        )
-        self._thread.start()
 
-    def stop(self) -> None:
-        """Stop the real-time thread (safe to call twice); re-raises an error it died of."""
-        thread, self._thread = self._thread, None
-        if thread is not None:
-            self._stop.set()
-            thread.join()
-        if self.error is not None:
-            err, self.error = self.error, None
-            raise BusError(f"virtual rig stopped: {err}") from err
-
-    @property
-    def running(self) -> bool:
-        """True while the real-time thread runs."""
-        return self._thread is not None and self._thread.is_alive()
-
-    def _run(self, priority: int | None = None) -> None:
-        if priority is not None:
-            from rigdaq.bus.setpoint import realtime
-
-            realtime(priority)
+    def _realtime(self) -> None:
         if self._release:
             self._run_on_sync()
-            return
-        if self._paced:
+        elif self._paced:
             self._run_paced()
-            return
-        dt = self.period
-        block = max(1, round(self.block_period * self.sample_rate))
-        t0 = time.monotonic() - self.sample * dt
-        self.start_time = time.time() - self.sample * dt
-        try:
-            while not self._stop.is_set():
-                due = int((time.monotonic() - t0) / dt) + 1 - self.sample
-                if due >= block:
-                    if due > 2 * block:
-                        self.late_blocks += 1
-                    self._advance(min(due, 50 * block), simulated_time=False)
-                wait = t0 + (self.sample + block - 1) * dt - time.monotonic()
-                if wait > 0:
-                    self._stop.wait(wait)
-        except (can.CanError, BusError, OSError) as exc:
-            self.error = exc
+        else:
+            self._run_blocks(whole=True)
+
+    def _advance_due(self, n: int) -> TruthBlock:
+        return self._advance(n, simulated_time=False)
 
     def _run_paced(self) -> None:
         """Real time for counter-less frames placed by their timestamp (``paced``): each
@@ -461,23 +376,20 @@ class VirtualRig:
         its slot counts in ``late_blocks``: a receiver places it on the next sample."""
         dt = self.period
         self.start_time = time.time() - self.sample * dt
-        try:
-            self._advance(1, simulated_time=False, hold=True)
-            t0 = time.monotonic() - (self.sample - 1) * dt  # the clock starts when it is ready
-            while not self._stop.is_set():
-                slot = t0 + (self.sample - 1) * dt
-                wait = slot - time.monotonic()
-                if wait > 0 and self._stop.wait(wait):
-                    break
-                self._send_ahead()
-                if time.monotonic() - slot > dt / 2:
-                    self.late_blocks += 1
-                self._advance(1, simulated_time=False, hold=True)
-            # stopped: the sample simulated ahead leaves at its slot too (at most one period)
-            time.sleep(max(0.0, t0 + (self.sample - 1) * dt - time.monotonic()))
+        self._advance(1, simulated_time=False, hold=True)
+        t0 = time.monotonic() - (self.sample - 1) * dt  # the clock starts when it is ready
+        while not self._stop.is_set():
+            slot = t0 + (self.sample - 1) * dt
+            wait = slot - time.monotonic()
+            if wait > 0 and self._stop.wait(wait):
+                break
             self._send_ahead()
-        except (can.CanError, BusError, OSError) as exc:
-            self.error = exc
+            if time.monotonic() - slot > dt / 2:
+                self.late_blocks += 1
+            self._advance(1, simulated_time=False, hold=True)
+        # stopped: the sample simulated ahead leaves at its slot too (at most one period)
+        time.sleep(max(0.0, t0 + (self.sample - 1) * dt - time.monotonic()))
+        self._send_ahead()
 
     def _send_ahead(self) -> None:
         """Send the paced sample simulated ahead (``_advance(..., hold=True)``)."""
@@ -489,29 +401,26 @@ class VirtualRig:
         """Real time on another node's SYNC: one sample sent per SYNC frame as it arrives;
         while none comes (for two periods), the actuator's clock runs on and nothing is sent."""
         dt = self.period
-        try:
-            while self.bus.recv(0.0) is not None:
-                pass  # what came before the device was on (its clock warming up) is not seen
-            last = time.monotonic()
-            while not self._stop.is_set():
-                msg, self._pending = self._pending or self.bus.recv(dt), None
-                now = time.monotonic()
-                if msg is not None and self._releases(msg):
-                    self.start_time = time.time() - self.sample * dt
-                    self._advance(1, simulated_time=False)
-                    last = now
-                    continue
-                if msg is not None and self.actuator.is_setpoint(msg):
-                    with self._lock:
-                        t = self.start_time + self.sample * dt
-                        self.servo.receive(self.actuator.decode(msg), t)
-                silent = int((now - last) / dt) - 1
-                if silent >= 1:  # the silent samples end now
-                    self.start_time = time.time() - (self.sample + silent - 1) * dt
-                    self._advance(silent, simulated_time=False, send=False)
-                    last += silent * dt
-        except (can.CanError, BusError, OSError) as exc:
-            self.error = exc
+        while self.bus.recv(0.0) is not None:
+            pass  # what came before the device was on (its clock warming up) is not seen
+        last = time.monotonic()
+        while not self._stop.is_set():
+            msg, self._pending = self._pending or self.bus.recv(dt), None
+            now = time.monotonic()
+            if msg is not None and self._releases(msg):
+                self.start_time = time.time() - self.sample * dt
+                self._advance(1, simulated_time=False)
+                last = now
+                continue
+            if msg is not None and self.actuator.is_setpoint(msg):
+                with self._lock:
+                    t = self.start_time + self.sample * dt
+                    self.servo.receive(self.actuator.decode(msg), t)
+            silent = int((now - last) / dt) - 1
+            if silent >= 1:  # the silent samples end now
+                self.start_time = time.time() - (self.sample + silent - 1) * dt
+                self._advance(silent, simulated_time=False, send=False)
+                last += silent * dt
 
     def close(self) -> None:
         """Stop real time, close a CANopen twin and, if the rig owns its bus, shut it down
@@ -535,36 +444,3 @@ class VirtualRig:
         tb: TracebackType | None,
     ) -> None:
         self.close()
-
-
-def _default_amplifiers(rig: Rig) -> bool:
-    """True where every cell is on the default BRIDGE frames (ch_a/ch_b, V/V, ``counter``)."""
-    messages = dict.fromkeys((*FRONT_MESSAGES, *REAR_MESSAGES))
-    for c in rig.cells:
-        ch = rig.can.channel(c)
-        bus = rig.can.bus(ch.bus)
-        if ch.message not in messages or ch.signal not in ("ch_a", "ch_b"):
-            return False
-        if ch.input.quantity != "ratio" or ch.input.gain != 1 or ch.input.offset:
-            return False
-        if bus.framing(bus.codec().resolve(ch.message).key) != ("counter", "counter"):
-            return False
-    return True
-
-
-def amplifier_twin(rig: Rig, config: CanConfig | None = None) -> AmplifierTwin | None:
-    """The amplifier twin of a rig file's channel map (any DBC, unit and framing; CANopen
-    nodes on ``config``, the rig's CAN section by default), or None where its cells are on the
-    default BRIDGE frames (:class:`BridgeAmplifier` serves them)."""
-    from typing import cast
-
-    from rigdaq.loadcell.bridge import BridgeType
-
-    amp = rig.amplifier
-    bridge = cast("BridgeType", amp.bridge)
-    cfg = rig.can if config is None else config
-    if any(b.canopen for b in cfg.buses):
-        return CanopenAmplifiers(cfg, rig.cells, amp.gauge_factor, amp.poisson, bridge)
-    if _default_amplifiers(rig):
-        return None
-    return MappedAmplifiers(rig.can, rig.cells, amp.gauge_factor, amp.poisson, bridge)

@@ -20,7 +20,7 @@ timestamp). Another kind of device is one more class with these four members.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol, cast
 
 import can
 import numpy as np
@@ -30,6 +30,11 @@ from rigdaq.bus.samples import SampleDecoder
 from rigdaq.canmodel.codec import BlockEncoder, MessageLayout
 from rigdaq.config.can import CanConfig
 from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
+from rigdaq.sim.amplifier import FRONT_MESSAGES, REAR_MESSAGES
+from rigdaq.sim.canopen_node import CanopenAmplifiers
+
+if TYPE_CHECKING:
+    from rigdaq.config.rig import Rig
 
 __all__ = ["AmplifierTwin", "MappedAmplifiers"]
 
@@ -173,3 +178,32 @@ def _empty_frames(
         )
         for t in ts
     ]
+
+
+def _default_amplifiers(rig: Rig) -> bool:
+    """True where every cell is on the default BRIDGE frames (ch_a/ch_b, V/V, ``counter``)."""
+    messages = dict.fromkeys((*FRONT_MESSAGES, *REAR_MESSAGES))
+    for c in rig.cells:
+        ch = rig.can.channel(c)
+        bus = rig.can.bus(ch.bus)
+        if ch.message not in messages or ch.signal not in ("ch_a", "ch_b"):
+            return False
+        if ch.input.quantity != "ratio" or ch.input.gain != 1 or ch.input.offset:
+            return False
+        if bus.framing(bus.codec().resolve(ch.message).key) != ("counter", "counter"):
+            return False
+    return True
+
+
+def amplifier_twin(rig: Rig, config: CanConfig | None = None) -> AmplifierTwin | None:
+    """The amplifier twin of a rig file's channel map (any DBC, unit and framing; CANopen
+    nodes on ``config``, the rig's CAN section by default), or None where its cells are on the
+    default BRIDGE frames (:class:`BridgeAmplifier` serves them)."""
+    amp = rig.amplifier
+    bridge = cast("BridgeType", amp.bridge)
+    cfg = rig.can if config is None else config
+    if any(b.canopen for b in cfg.buses):
+        return CanopenAmplifiers(cfg, rig.cells, amp.gauge_factor, amp.poisson, bridge)
+    if _default_amplifiers(rig):
+        return None
+    return MappedAmplifiers(rig.can, rig.cells, amp.gauge_factor, amp.poisson, bridge)
