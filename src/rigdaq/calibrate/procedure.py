@@ -268,6 +268,17 @@ def _iso(
     )
 
 
+def _checks_text(r: CalibrationResult) -> str:
+    """Step 4's line: the minimax fit's errors, the hysteresis and the zero return."""
+    m = r.minimax
+    return (
+        f"{r.cell} step 4/5 checks: max error {m.max_error:.1f} N "
+        f"({r.percent_of_full_scale(m.max_error):.3f} % FS), rms "
+        f"{m.rms_error:.1f} N, hysteresis {r.hysteresis:.1f} N, zero return "
+        f"{r.zero_return:+.2f} N"
+    )
+
+
 def run_procedure(
     calrig: CalibrationRig,
     cell: str,
@@ -317,19 +328,9 @@ def run_procedure(
         tare_ratio=s.tare,
         forced=force,
         tolerance=calrig.procedure.zero_return_tolerance,
-        iso376=_iso(
-            runs, minimax.youngs_modulus * area, (0.0, float(zero[-1]) if zero.size else 0.0)
-        )
-        if repeat >= 2
-        else None,
+        iso376=_iso(runs, minimax.youngs_modulus * area, zero_end) if repeat >= 2 else None,
         repeat_moduli=tuple(_fits(e, d.reference, area)[0].youngs_modulus for d, e in runs[1:]),
     )
-    _say(
-        progress,
-        f"{cell} step 4/5 checks: max error {minimax.max_error:.1f} N "
-        f"({result.percent_of_full_scale(minimax.max_error):.3f} % FS), rms "
-        f"{minimax.rms_error:.1f} N, hysteresis {result.hysteresis:.1f} N, zero return "
-        f"{result.zero_return:+.2f} N",
-    )
+    _say(progress, _checks_text(result))
     lf = eps * lstsq.youngs_modulus * area
     return result, CalibrationData(ref, eps, cell_force, lf)
