@@ -462,10 +462,19 @@ class BlockEncoder:
     Physical values are converted as cantools does: raw = round((value - offset) / scale), with
     round-half-to-even; out-of-range values raise :class:`~rigdaq.errors.SignalError` unless
     ``saturate=True`` clips them to the representable range (as an amplifier in overload does).
+
+    It wraps a decoder's compiled layouts: the decoder given, the cached decoder of a DBC file
+    (:meth:`BlockDecoder.cached`) or a decoder of a database, whose compile is shared by every
+    database of the same messages (:func:`~rigdaq.canmodel.dbc.compile_layouts`).
     """
 
-    def __init__(self, db: cantools.database.can.Database | str | Path) -> None:
-        self.decoder = BlockDecoder(db)
+    def __init__(self, db: BlockDecoder | cantools.database.can.Database | str | Path) -> None:
+        if isinstance(db, BlockDecoder):
+            self.decoder = db
+        elif isinstance(db, str | Path):
+            self.decoder = BlockDecoder.cached(db)
+        else:
+            self.decoder = BlockDecoder(db)
 
     def encode(
         self,

@@ -325,8 +325,49 @@ def message_keys(db: cantools.database.can.Database) -> list[str]:
     return keys
 
 
+def _signal_content(s: cantools.database.can.Signal) -> tuple:
+    """What :func:`compile_layouts` reads of a signal."""
+    ids = None if s.multiplexer_ids is None else tuple(s.multiplexer_ids)
+    choices = tuple(sorted(int(k) for k in s.conversion.choices or ()))
+    layout = (s.start, s.length, s.byte_order, s.is_signed, s.is_float, s.scale, s.offset)
+    return (s.name, *layout, s.unit, s.is_multiplexer, s.multiplexer_signal, ids, choices)
+
+
+def _message_content(m: cantools.database.can.Message) -> tuple:
+    """What :func:`compile_layouts` reads of a message."""
+    signals = tuple(map(_signal_content, m.signals))
+    return (m.name, m.frame_id, bool(m.is_extended_frame), m.length, bool(m.is_fd), signals)
+
+
+class _Content:
+    """A database as the cache key of its compile: equal for equal message sets (names, ids,
+    lengths and every signal's layout, in order), whichever object or file they came from."""
+
+    def __init__(self, db: cantools.database.can.Database) -> None:
+        self.db = db
+        self.key = tuple(_message_content(m) for m in db.messages)
+        self._hash = hash(self.key)
+
+    def __hash__(self) -> int:
+        return self._hash
+
+    def __eq__(self, other: object) -> bool:
+        return isinstance(other, _Content) and self.key == other.key
+
+
 def compile_layouts(db: cantools.database.can.Database) -> Compiled:
-    """Compile every message of ``db`` (see :class:`Compiled`); never raises for a message."""
+    """Compile every message of ``db`` (see :class:`Compiled`); never raises for a message.
+
+    Compiled once per process for each message set: a database with the messages of one
+    compiled before (the same file, or the same DBC and CANopen mapping) shares its result,
+    which no one modifies. ``_compile.cache_info().misses`` counts the compiles.
+    """
+    return _compile(_Content(db))
+
+
+@lru_cache(maxsize=32)
+def _compile(content: _Content) -> Compiled:
+    db = content.db
     layouts: dict[str, MessageLayout] = {}
     by_id: dict[tuple[int, bool], list[str]] = {}
     unsupported: dict[str, str] = {}
