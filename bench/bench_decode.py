@@ -31,7 +31,8 @@ from _common import best  # noqa: E402
 from bus.conftest import DBC, sample_frames  # noqa: E402
 from rigdaq.bus.pipeline import Converter, converter_for  # noqa: E402
 from rigdaq.bus.samples import SampleDecoder  # noqa: E402
-from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder  # noqa: E402
+from rigdaq.canmodel.codec import BlockDecoder  # noqa: E402
+from rigdaq.canmodel.encoder import BlockEncoder  # noqa: E402
 from rigdaq.canmodel.frames import Frames  # noqa: E402
 from rigdaq.config import load_rig  # noqa: E402
 

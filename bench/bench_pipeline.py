@@ -31,7 +31,7 @@ from bench_decode import converter  # noqa: E402
 
 from bus.conftest import rig_config, sample_frames  # noqa: E402
 from rigdaq.bus.acquire import Acquisition  # noqa: E402
-from rigdaq.canmodel.codec import BlockEncoder  # noqa: E402
+from rigdaq.canmodel.encoder import BlockEncoder  # noqa: E402
 
 
 def _cpu(thread: threading.Thread) -> float:

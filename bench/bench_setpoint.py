@@ -20,7 +20,7 @@ import can
 import numpy as np
 
 from rigdaq.bus.setpoint import SetpointStream
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 
 DBC = Path(__file__).resolve().parents[1] / "rigs" / "rigdaq.dbc"
 

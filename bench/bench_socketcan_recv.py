@@ -47,7 +47,7 @@ from bus.conftest import rig_config, sample_frames  # noqa: E402
 from rigdaq.bus.acquire import Acquisition  # noqa: E402
 from rigdaq.bus.open import DEFAULT_RCVBUF, kernel_drops, open_bus, tune_socket  # noqa: E402
 from rigdaq.bus.rawcan import RawCanReader  # noqa: E402
-from rigdaq.canmodel.codec import BlockEncoder  # noqa: E402
+from rigdaq.canmodel.encoder import BlockEncoder  # noqa: E402
 from rigdaq.config.can import CanConfig  # noqa: E402
 
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
 
 DBC = Path(__file__).resolve().parents[2] / "rigs" / "rigdaq.dbc"

@@ -12,7 +12,7 @@ import pytest
 from rigdaq.bus.acquire import Acquisition, FrameRing
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus, open_buses
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.config.can import BusConfig
 from rigdaq.errors import BusError
 

@@ -13,7 +13,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.canmodel.codec import REASON_TOO_LONG, BlockDecoder, BlockEncoder, load_dbc
+from rigdaq.canmodel.codec import REASON_TOO_LONG, BlockDecoder, load_dbc
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import ConfigError, SignalError
 

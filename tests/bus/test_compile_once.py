@@ -8,7 +8,8 @@ from pathlib import Path
 import cantools
 
 from rigdaq.canmodel import codec, dbc
-from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.config import load_rig
 
 from ..virtual_run import RIG, record_virtual_run

@@ -27,7 +27,7 @@ from rigdaq.bus.acquire import Acquisition, BlockRing
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.rawcan import CAN_MTU, CANFD_MTU, RawCanReader, parse_frames
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 
 from .conftest import CELLS, DBC

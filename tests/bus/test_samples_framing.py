@@ -11,7 +11,8 @@ import pytest
 
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.samples import SampleDecoder
-from rigdaq.canmodel.codec import REASON_NO_SET, REASON_TOO_LONG, BlockDecoder, BlockEncoder
+from rigdaq.canmodel.codec import REASON_NO_SET, REASON_TOO_LONG, BlockDecoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config.can import BusConfig, CanConfig, ChannelSource, SetpointConfig
 from rigdaq.errors import ConfigError

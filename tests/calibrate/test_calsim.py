@@ -13,7 +13,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rigdaq.calibrate.bench import private_channel
-from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.config.truth import CalSimTruth, load_calsim

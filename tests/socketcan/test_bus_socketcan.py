@@ -19,7 +19,7 @@ from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import kernel_drops, open_bus, receive_nothing, tune_socket
 from rigdaq.bus.setpoint import SetpointStream
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.config.can import CanConfig
 
 from ..bus.conftest import DBC, FD_DBC, fd_config, fd_frames, interleave, rig_config, sample_frames

@@ -42,7 +42,8 @@ import can
 import numpy as np
 
 from rigdaq.bus.open import discard_received, open_bus, receive_nothing
-from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.config.can import CanConfig
 from rigdaq.errors import BusError, ConfigError, RigdaqError
 

@@ -1,7 +1,7 @@
 """The virtual calibration bench: the stepped calibration-rig twin driven through real frames.
 
 rigdaq's side sends FORCE_SETPOINT frames (one per sample, fresh counter and heartbeat each,
-stamped with the sample time, encoded with :class:`~rigdaq.canmodel.codec.BlockEncoder`) in blocks,
+stamped with the sample time, encoded with ``BlockEncoder``) in blocks,
 steps :class:`~rigdaq.sim.calrig.CalibrationRigSim` by the same block, then takes the CAL_AMP,
 REF_CELL and ACTUATOR_FB frames off its own bus, records them (``rx``; the setpoints as ``tx``)
 and decodes them with :class:`~rigdaq.bus.samples.SampleDecoder`. A python-can ``virtual`` bus
@@ -28,7 +28,7 @@ from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.calibrate.phases import Phase, PhaseData
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.config.can import CanConfig

@@ -11,7 +11,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config.can import CanConfig
 

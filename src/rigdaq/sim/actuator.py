@@ -35,7 +35,8 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from rigdaq.bus.setpoint import Mode, Setpoint, SetpointCodec
-from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.config.truth import ActuatorTruth
 
 __all__ = ["HOLD", "RUN", "STOP", "ActuatorNode", "Servo", "ServoStatus", "Setpoint"]

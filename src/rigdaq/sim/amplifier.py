@@ -4,7 +4,7 @@ Each 6clc has one amplifier sending three frames per tick of the shared sample c
 ``<prefix>1`` carries X1 (ch_a) and X2 (ch_b), ``<prefix>2`` Y and Z1, ``<prefix>3`` Z2 and Z3,
 each with the 12-bit sample counter and the overload and sensor-fault bits. Ratios beyond the
 frame's range (+-8.388 mV/V) saturate, as a real amplifier in overload does, with the overload
-bit set. Frames are encoded by ``rigdaq.canmodel.codec.BlockEncoder`` straight from the DBC.
+bit set. Frames are encoded by ``rigdaq.canmodel.encoder.BlockEncoder`` straight from the DBC.
 """
 
 from __future__ import annotations
@@ -15,7 +15,8 @@ import can
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.encoder import BlockEncoder
 
 COUNTER_BITS = 12
 COUNTER_MODULUS = 1 << COUNTER_BITS

@@ -37,7 +37,8 @@ import can
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
+from rigdaq.canmodel.codec import BlockDecoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config.truth import ActuatorTruth, CalSimTruth
 from rigdaq.errors import BusError, ConfigError

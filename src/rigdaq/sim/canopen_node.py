@@ -31,7 +31,7 @@ from can.typechecking import CanFilter
 from numpy.typing import NDArray
 
 from rigdaq.bus.open import open_bus
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.pdo import CanopenNode, pdo_messages, tpdos_of
 from rigdaq.config.can import CanConfig
 from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio

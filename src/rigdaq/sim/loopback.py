@@ -24,7 +24,7 @@ from rigdaq.bus.health import BusHealth
 from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.bus.pipeline import converter_for
 from rigdaq.bus.setpoint import SetpointCodec
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.config.truth import SimTruth, load_truth
 from rigdaq.errors import BusError, ConfigError

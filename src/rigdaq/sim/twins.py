@@ -7,7 +7,7 @@ a SYNC frame, or counter-less frames placed by timestamp). It is what ``--virtua
 rig whose cells are not on the default BRIDGE frames, so the same characterisation runs for a
 counter-less 4 x int16 big-endian amplifier (``rigs/amp4-time.yaml``), a float32 amplifier
 released by SYNC (``rigs/ampf-sync.yaml``) or any other layout. Frames are encoded by
-:class:`rigdaq.canmodel.codec.BlockEncoder` straight from the DBC.
+:class:`rigdaq.canmodel.encoder.BlockEncoder` straight from the DBC.
 
 What a twin tells the rig that sends its frames (:class:`rigdaq.sim.rig.VirtualRig`, stepped or
 in real time, and ``rigdaq emulate``) is the :class:`AmplifierTwin` protocol: the SYNC frames it
@@ -27,7 +27,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.bus.samples import SampleDecoder
-from rigdaq.canmodel.codec import BlockEncoder, MessageLayout
+from rigdaq.canmodel.codec import MessageLayout
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.config.can import CanConfig
 from rigdaq.loadcell.bridge import BridgeType, strain_from_ratio
 
