@@ -20,7 +20,8 @@ import numpy as np
 import pytest
 
 from rigdaq import cli
-from rigdaq.canmodel.pdo import eds_text, pdo_messages, read_eds
+from rigdaq.canmodel.eds import eds_text
+from rigdaq.canmodel.pdo import pdo_messages, read_eds
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError
 

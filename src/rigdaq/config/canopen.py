@@ -29,11 +29,10 @@ from typing import Any
 
 from rigdaq.canmodel.codec import BlockDecoder
 from rigdaq.canmodel.dbc import load_dbc
+from rigdaq.canmodel.eds import eds_text, od_value
 from rigdaq.canmodel.pdo import (
     CanopenNode,
     Tpdo,
-    eds_text,
-    od_value,
     pdo_messages,
     read_eds_text,
     service_messages,
