@@ -89,6 +89,19 @@ def _sections(eds: Path, text: str) -> configparser.RawConfigParser:
     """``text`` parsed as canopen's EDS reader parses it; ConfigError naming the file, line,
     section and key where it is no INI file canopen reads, or lacks or misspells what canopen
     needs (CiA 306: ``[DeviceInfo]``, ``[Comments]`` ``Line1..LineN``, integer keys)."""
+    sections = _ini(eds, text)
+    if not sections.has_section("DeviceInfo"):
+        raise ConfigError(
+            eds, "[DeviceInfo]", "missing", "an EDS file with its [DeviceInfo] (CiA 306)"
+        )
+    _check_objects(eds, sections)
+    _check_comments(eds, sections)
+    return sections
+
+
+def _ini(eds: Path, text: str) -> configparser.RawConfigParser:
+    """``text`` read as the INI file canopen reads (keys keep their case, ``;`` comments);
+    ConfigError naming the line that is no section, key or value line, or says one twice."""
     sections = configparser.RawConfigParser(inline_comment_prefixes=(";",))
     sections.optionxform = str  # type: ignore[assignment,method-assign]  # canopen's: keys keep case
     try:
@@ -110,10 +123,12 @@ def _sections(eds: Path, text: str) -> configparser.RawConfigParser:
         ) from None
     except configparser.Error as exc:  # pragma: no cover - no other error of a read
         raise ConfigError(eds, "", str(exc), "an EDS file (CiA 306)") from None
-    if not sections.has_section("DeviceInfo"):
-        raise ConfigError(
-            eds, "[DeviceInfo]", "missing", "an EDS file with its [DeviceInfo] (CiA 306)"
-        )
+    return sections
+
+
+def _check_objects(eds: Path, sections: configparser.RawConfigParser) -> None:
+    """Every integer key canopen parses an integer it reads, and each sub-entry after its
+    object, of an object type canopen reads sub-entries of; ConfigError naming the section."""
     kinds: dict[int, int] = {}  # the object type of each object given so far
     for section in sections.sections():
         match = _OBJECT.match(section)
@@ -139,19 +154,24 @@ def _sections(eds: Path, text: str) -> configparser.RawConfigParser:
                 f"a sub-entry of an object given before it, of ObjectType "
                 f"{', '.join(f'0x{t:X}' for t in _OBJECT_TYPES)} (canopen reads no other)",
             )
-    if sections.has_option("Comments", "Lines"):
-        lines = int(sections.get("Comments", "Lines"), 0)
-        for n in range(1, lines + 1):
-            if not sections.has_option("Comments", f"Line{n}"):
-                has = [k for k in sections.options("Comments") if k.lower() == f"line{n}"]
-                raise ConfigError(
-                    eds,
-                    f"[Comments] Line{n}",
-                    "missing" + (f" (the file has {has[0]})" if has else ""),
-                    f"Line1..Line{lines} as its Lines={lines} says (canopen reads keys as "
-                    "written, case and all)",
-                )
-    return sections
+
+
+def _check_comments(eds: Path, sections: configparser.RawConfigParser) -> None:
+    """``[Comments]`` with each of ``Line1..LineN`` its ``Lines=N`` says, as canopen reads
+    them (keys as written, case and all); ConfigError naming the missing line."""
+    if not sections.has_option("Comments", "Lines"):
+        return
+    lines = int(sections.get("Comments", "Lines"), 0)
+    for n in range(1, lines + 1):
+        if not sections.has_option("Comments", f"Line{n}"):
+            has = [k for k in sections.options("Comments") if k.lower() == f"line{n}"]
+            raise ConfigError(
+                eds,
+                f"[Comments] Line{n}",
+                "missing" + (f" (the file has {has[0]})" if has else ""),
+                f"Line1..Line{lines} as its Lines={lines} says (canopen reads keys as "
+                "written, case and all)",
+            )
 
 
 def eds_error(eds: Path, exc: Exception) -> ConfigError:
