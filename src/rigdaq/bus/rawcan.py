@@ -102,30 +102,18 @@ def parse_frames(
     head = np.ascontiguousarray(slots[:n, :8])
     can_id = head[:, :4].copy().view("=u4")[:, 0]
     is_fd = np.asarray(lengths[:n]) == CANFD_MTU
-    data_len = _LEN_TABLE[head[:, 4]]
     flags = np.where(is_fd, head[:, 5], 0)
-    len8 = head[:, 7]
     extended = (can_id & _CAN_EFF_FLAG) != 0
     remote = (can_id & _CAN_RTR_FLAG) != 0
-    dlc = np.where(~is_fd & (data_len == 8) & (len8 > 8) & (len8 <= 15), len8, data_len)
-    avail = np.where(is_fd, CANFD_MTU - 8, CAN_MTU - 8)
-    whole = np.where(remote, 0, np.minimum(data_len, avail))
     error = (can_id & _CAN_ERR_FLAG) != 0
-    dlc = np.where(error, np.minimum(dlc, whole), dlc)  # no length: Frames.from_messages's rule
-    if n and int(np.maximum(whole, dlc).max()) > width:
-        width = CANFD_MTU - 8  # a longer frame is kept whole, as Frames.from_messages keeps it
-    keep = np.minimum(whole, width)
-    cols = min(width, CANFD_MTU - 8)
-    data = np.zeros((n, width), np.uint8)
-    data[:, :cols] = slots[:n, 8 : 8 + cols]
-    data[np.arange(width)[None, :] >= keep[:, None]] = 0
+    dlc, whole = _lengths(head, is_fd, remote, error)
     ts = stamps[:n]
     ident = np.where(extended, can_id & _CAN_EFF_MASK, can_id & _CAN_SFF_MASK)
     return Frames.from_arrays(
         ts[:, 0] * 1_000_000_000 + ts[:, 1],  # exact kernel ns (a float second keeps ~0.2 us)
         ident.astype(np.uint32),
         dlc.astype(np.uint8),
-        data,
+        _data(slots, whole, dlc, width),
         extended=extended,
         remote=remote,
         error=error,
@@ -133,6 +121,39 @@ def parse_frames(
         brs=(flags & _CANFD_BRS) != 0,
         esi=(flags & _CANFD_ESI) != 0,
     )
+
+
+def _lengths(
+    head: NDArray[np.uint8],
+    is_fd: NDArray[np.bool_],
+    remote: NDArray[np.bool_],
+    error: NDArray[np.bool_],
+) -> tuple[NDArray[np.integer], NDArray[np.integer]]:
+    """(dlc, bytes held) of each frame from the first 8 bytes of its slot: the dlc as
+    python-can reports it, and the data bytes the frame carries (none for a remote frame)."""
+    data_len = _LEN_TABLE[head[:, 4]]
+    len8 = head[:, 7]
+    dlc = np.where(~is_fd & (data_len == 8) & (len8 > 8) & (len8 <= 15), len8, data_len)
+    avail = np.where(is_fd, CANFD_MTU - 8, CAN_MTU - 8)
+    whole = np.where(remote, 0, np.minimum(data_len, avail))
+    dlc = np.where(error, np.minimum(dlc, whole), dlc)  # no length: Frames.from_messages's rule
+    return dlc, whole
+
+
+def _data(
+    slots: NDArray[np.uint8], whole: NDArray[np.integer], dlc: NDArray[np.integer], width: int
+) -> NDArray[np.uint8]:
+    """The data bytes of each frame, ``width`` wide (64 where a frame is longer), zero after
+    the bytes it holds."""
+    n = int(whole.shape[0])
+    if n and int(np.maximum(whole, dlc).max()) > width:
+        width = CANFD_MTU - 8  # a longer frame is kept whole, as Frames.from_messages keeps it
+    keep = np.minimum(whole, width)
+    cols = min(width, CANFD_MTU - 8)
+    data = np.zeros((n, width), np.uint8)
+    data[:, :cols] = slots[:n, 8 : 8 + cols]
+    data[np.arange(width)[None, :] >= keep[:, None]] = 0
+    return data
 
 
 class _IoVec(ctypes.Structure):
