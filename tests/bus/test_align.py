@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.align import REASON_JOINED, Aligner, Member, unwrap_counter
+from rigdaq.bus.align import REASON_JOINED, Aligner, Member
+from rigdaq.bus.counter import unwrap_counter
 
 
 def _members(k: int) -> list[Member]:

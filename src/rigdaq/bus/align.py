@@ -1,7 +1,8 @@
 """Alignment of device frames into samples by their wrapping sample counter, never by arrival.
 
-Every device frame of one tick of the shared sample clock carries the same (12-bit) counter.
-:class:`Aligner` unwraps each message's counter into a monotonic sample number, groups frames
+Every device frame of one tick of the shared sample clock carries the same wrapping counter
+(12 bits in ``rigs/rigdaq.dbc``; each message may have its own width). :class:`Aligner` unwraps
+each message's counter into a monotonic sample number (:mod:`rigdaq.bus.counter`), groups frames
 of the same sample, and emits samples in order once complete, or once older than a horizon.
 The first sample is held for one horizon: a reordered frame of an earlier sample may still
 arrive, and emitting first would make it late (lost).
@@ -24,18 +25,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from rigdaq.bus.counter import Anchor, Counters
 from rigdaq.bus.health import LinkHealth
 
-__all__ = ["REASON_JOINED", "Aligner", "Member", "SampleBlock", "unwrap_counter"]
+__all__ = ["REASON_JOINED", "Aligner", "Member", "SampleBlock"]
 
 #: why the frames of a first sample cut by joining a running bus are left out
 REASON_JOINED = "before the first complete sample (joined mid-sample)"
-
-
-def _nearest(delta: NDArray[np.int64], hint: NDArray[np.int64], modulus: int) -> NDArray[np.int64]:
-    """The value congruent to ``delta`` modulo ``modulus`` nearest to ``hint``."""
-    half = modulus // 2
-    return hint + ((delta - hint + half) % modulus) - half
 
 
 def _as_slice(rows: NDArray[np.intp]) -> slice | NDArray[np.intp]:
@@ -60,94 +56,21 @@ def _group(seq: NDArray[np.int64]) -> tuple[NDArray[np.int64], NDArray[np.intp]]
     return lo + np.flatnonzero(mask), (np.cumsum(mask) - 1)[off]
 
 
-def unwrap_counter(
-    counter: ArrayLike,
-    bits: int,
-    start: int | None = None,
-    *,
-    timestamp: ArrayLike | None = None,
-    start_time: float | None = None,
-    sample_rate: float | None = None,
-) -> NDArray[np.int64]:
-    """Unwrap a wrapping ``bits``-bit counter into monotonic sample numbers.
-
-    Parameters
-    ----------
-    counter : array_like
-        Raw counter values, in arrival order.
-    bits : int
-        Counter width (12 for the rigdaq frames).
-    start : int, optional
-        Sample number of the previous frame (or of the group); the first value is unwrapped
-        relative to it. Without it the first value is its own sample number.
-    timestamp, start_time, sample_rate : optional
-        Arrival times [s], the arrival time of ``start`` and the sample rate [Hz]. Given, each
-        step is taken as the one congruent to the counter step nearest to the elapsed time,
-        so gaps longer than half the counter period unwrap correctly.
-
-    Notes
-    -----
-    With modulus M = 2^bits, step_i = h_i + ((c_i - c_(i-1) - h_i + M/2) mod M) - M/2, where
-    h_i is the step the arrival times suggest (0 without them). Reordered frames give negative
-    steps and are placed where they belong; the result is exact while arrival jitter stays
-    under M/2 samples (4.1 s for 12 bits at 500 Hz).
-
-    Examples
-    --------
-    >>> unwrap_counter([4094, 4095, 0, 2, 1], 12).tolist()
-    [4094, 4095, 4096, 4098, 4097]
-    """
-    t = None if timestamp is None else np.asarray(timestamp, dtype=np.float64)
-    return _unwrap_seq(
-        np.asarray(counter, dtype=np.int64), bits, start, t, start_time, sample_rate
-    )[0]
-
-
-def _unwrap_seq(
-    c: NDArray[np.int64],
-    bits: int,
-    start: int | None,
-    t: NDArray[np.float64] | None,
-    start_time: float | None,
-    sample_rate: float | None,
-) -> tuple[NDArray[np.int64], bool]:
-    """:func:`unwrap_counter`, and whether the samples are consecutive (each one step on)."""
-    if c.size == 0:
-        return c, True
-    m = 1 << bits
-    t = t if sample_rate else None
-    first = _first_sample(int(c[0]), m, start, t, start_time, sample_rate)
-    if c.size == 1:
-        return np.array([first], np.int64), True
-    d = c[1:] - c[:-1]
-    if bool(np.all((d == 1) | (d == 1 - m))):  # the normal case: consecutive samples
-        return first + np.arange(c.size, dtype=np.int64), True
-    hint = np.zeros(c.size - 1, np.int64)
-    if t is not None and sample_rate:
-        hint = np.rint((t[1:] - t[:-1]) * sample_rate).astype(np.int64)
-    steps = _nearest(d, hint, m)
-    out = np.empty_like(c)
-    out[0] = first
-    np.cumsum(steps, out=out[1:])
-    out[1:] += first
-    return out, False
-
-
-def _first_sample(
-    c0: int,
-    m: int,
-    start: int | None,
-    t: NDArray[np.float64] | None,
-    start_time: float | None,
-    sample_rate: float | None,
+def _final(
+    uniq: NDArray[np.int64], complete: NDArray[np.bool_], old: int, emitted: int | None
 ) -> int:
-    if start is None:
-        return c0
-    hint = 0
-    if t is not None and start_time is not None and sample_rate:
-        hint = round((float(t[0]) - start_time) * sample_rate)
-    half = m // 2
-    return start + hint + ((c0 - start - hint + half) % m) - half
+    """How many of the pending samples ``uniq`` are final: the leading ones that are complete
+    or at most sample ``old`` (a horizon behind the newest), with no gap before them younger
+    than that (frames of the missing samples may still come; at start-up, none before the
+    first sample either, as an earlier first frame may still arrive)."""
+    prev = np.empty_like(uniq)
+    prev[1:] = uniq[:-1]
+    prev[:1] = uniq[:1] - 1 if emitted is None else emitted
+    young_gap = (uniq - prev > 1) & (prev + 1 > old)
+    if emitted is None:  # start-up: an earlier first frame may still arrive
+        young_gap[:1] = uniq[:1] > old
+    final = (complete | (uniq <= old)) & ~young_gap
+    return int(np.argmin(final)) if not final.all() else uniq.size
 
 
 @dataclass(frozen=True)
@@ -216,12 +139,6 @@ _Frames = tuple[ArrayLike, ArrayLike, Mapping[str, ArrayLike]]
 _Arrays = tuple[ArrayLike, ArrayLike, NDArray[np.float64]]
 
 
-@dataclass
-class _Anchor:
-    sample: int
-    time: float
-
-
 class Aligner:
     """Groups frames of one sample by counter across messages (and buses) of one sample clock.
 
@@ -283,31 +200,13 @@ class Aligner:
             else None
             for c in self._cols
         ]
-        self._last: list[_Anchor | None] = [None] * len(self.members)
-        self._ref: _Anchor | None = None
+        self._counters = Counters(self.member_bits, sample_rate)
         self._emitted: int | None = None
         self._pend_sample = np.empty(0, np.int64)
         # column-major: one contiguous row per column / member, for cheap 1-D scatters
         self._pend_vals = np.empty((len(self.columns), 0))
         self._pend_present = np.empty((len(self.members), 0), bool)
         self._pend_arrival = np.empty(0)
-
-    def _unwrap(
-        self, k: int, counter: NDArray[np.int64], t: NDArray, first: _Anchor | None
-    ) -> tuple[NDArray, bool]:
-        # a member's first frame is placed beside the first frame of this push (interleaved
-        # with it), not beside the newest sample seen: a narrow counter may wrap in between
-        anchor = self._last[k] or first or self._ref
-        start = None if anchor is None else anchor.sample
-        t0 = None if anchor is None else anchor.time
-        bits = self.member_bits[k]
-        seq, consecutive = _unwrap_seq(counter, bits, start, t, t0, self.sample_rate)
-        if seq.size:
-            self._last[k] = _Anchor(int(seq[-1]), float(t[-1]))
-            i = seq.size - 1 if consecutive else int(np.argmax(seq))
-            if self._ref is None or seq[i] > self._ref.sample:
-                self._ref = _Anchor(int(seq[i]), float(t[i]))
-        return seq, consecutive
 
     def push(self, frames: Mapping[str, _Frames], *, flush: bool = False) -> SampleBlock:
         """Add decoded frames and return the samples now final.
@@ -340,7 +239,7 @@ class Aligner:
             Emit every pending sample, complete or not (end of acquisition).
         """
         parts: list[_Part] = []
-        first: _Anchor | None = None
+        first: Anchor | None = None
         # the widest counters first: a narrower one is unwrapped against them
         order = sorted(frames, key=lambda key: -self.member_bits[self._index[key]])
         for key in order:
@@ -350,11 +249,11 @@ class Aligner:
             tt = np.asarray(t, dtype=np.float64)
             if tt.shape != c.shape:
                 tt = np.broadcast_to(tt, c.shape)
-            seq, consecutive = self._unwrap(k, c, tt, first)
+            seq, consecutive = self._counters.unwrap(k, c, tt, first)
             if seq.size:
                 parts.append((k, seq, tt, values, consecutive))
                 if first is None:
-                    first = _Anchor(int(seq[0]), float(tt[0]))
+                    first = Anchor(int(seq[0]), float(tt[0]))
         span = self._span(parts)
         return self._merge_span(parts, *span, flush) if span else self._merge(parts, flush)
 
@@ -471,18 +370,11 @@ class Aligner:
         flush: bool,
     ) -> SampleBlock:
         complete: NDArray[np.bool_] = np.all(present, axis=0)
-        if flush or self._ref is None:
+        ref = self._counters.ref
+        if flush or ref is None:
             n = uniq.size
         else:
-            old = self._ref.sample - self.horizon
-            prev = np.empty_like(uniq)
-            prev[1:] = uniq[:-1]
-            prev[:1] = uniq[:1] - 1 if self._emitted is None else self._emitted
-            young_gap = (uniq - prev > 1) & (prev + 1 > old)
-            if self._emitted is None:  # start-up: an earlier first frame may still arrive
-                young_gap[:1] = uniq[:1] > old
-            final = (complete | (uniq <= old)) & ~young_gap
-            n = int(np.argmin(final)) if not final.all() else uniq.size
+            n = _final(uniq, complete, ref.sample - self.horizon, self._emitted)
         joined = self._emitted is None and n > 1 and not complete[0] and complete[1]
         if joined and uniq[1] == uniq[0] + 1:  # a running bus joined mid-sample: not a loss
             self._cut_first(present[:, 0])
