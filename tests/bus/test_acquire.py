@@ -9,9 +9,10 @@ import can
 import numpy as np
 import pytest
 
-from rigdaq.bus.acquire import Acquisition, FrameRing
+from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus, open_buses
+from rigdaq.bus.ring import FrameRing
 from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.config.can import BusConfig
 from rigdaq.errors import BusError

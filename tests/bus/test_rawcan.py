@@ -23,10 +23,11 @@ from can.interfaces.socketcan.socketcan import build_can_frame, capture_message
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from rigdaq.bus.acquire import Acquisition, BlockRing
+from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.rawcan import CAN_MTU, CANFD_MTU, RawCanReader, parse_frames
+from rigdaq.bus.ring import BlockRing
 from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 

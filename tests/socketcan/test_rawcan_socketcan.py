@@ -15,9 +15,10 @@ import can
 import numpy as np
 import pytest
 
-from rigdaq.bus.acquire import Acquisition, BlockRing
+from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.open import kernel_drops, tune_socket
 from rigdaq.bus.rawcan import RawCanReader
+from rigdaq.bus.ring import BlockRing
 from rigdaq.canmodel.frames import Frames
 
 from ..bus.conftest import rig_config
