@@ -10,7 +10,7 @@ thread owns the schedule and the frame content:
   producer is exhausted or stalls, frames keep coming with the last value and the counter
   frozen, which the actuator treats as a lost setpoint source and trips on.
 - ``heartbeat`` (8 bit) increments with every frame sent; it stops when the stream stops or
-  rigdaq dies, and the actuator trips 50 ms later (frames.md).
+  rigdaq dies, and the actuator trips 50 ms later (docs/bus.md, "Frame layout").
 - The schedule is absolute (t_k = t_0 + k T); a period missed entirely is skipped and counted
   (``skipped_periods``), never made up with a burst.
 - A send error is counted with its text (``send_errors``, ``last_error``); after

@@ -1,4 +1,4 @@
-"""Synthetic frames of the default rig (frames.md) for tests and benchmarks of the recorder.
+"""Synthetic frames of the default rig (docs/bus.md) for tests and benchmarks of the recorder.
 
 Not a rig simulation (that is :mod:`rigdaq.sim`): smooth made-up bridge ratios and actuator
 values encoded with the DBC, one ACTUATOR_FB and six BRIDGE frames per sample with a shared

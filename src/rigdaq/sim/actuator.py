@@ -2,7 +2,8 @@
 
 Two parts. :class:`Servo` is a pure stepping model with no bus: it is told each received setpoint
 (with the time it arrived) and advanced one sample at a time. :class:`ActuatorNode` is its face on
-the bus: it decodes SETPOINT frames and encodes ACTUATOR_FB frames with the DBC (frames.md).
+the bus: it decodes SETPOINT frames and encodes ACTUATOR_FB frames with the DBC (docs/bus.md,
+"Frame layout").
 
 Servo behaviour, as a servo-hydraulic controller (the thesis's Schenck Hydropulse) behaves:
 
@@ -190,7 +191,7 @@ class Servo:
 
 
 class ActuatorNode:
-    """The actuator on the bus: SETPOINT frames in, ACTUATOR_FB frames out (frames.md layout).
+    """The actuator on the bus: SETPOINT frames in, ACTUATOR_FB frames out (docs/bus.md layout).
 
     Parameters
     ----------

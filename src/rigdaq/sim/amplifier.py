@@ -1,6 +1,6 @@
 """Simulated bridge amplifiers: bridge ratios of one 6clc -> BRIDGE frames from the DBC.
 
-Each 6clc has one amplifier sending three frames per tick of the shared sample clock (frames.md):
+Each 6clc has one amplifier sending three frames per tick of the shared sample clock (docs/bus.md):
 ``<prefix>1`` carries X1 (ch_a) and X2 (ch_b), ``<prefix>2`` Y and Z1, ``<prefix>3`` Z2 and Z3,
 each with the 12-bit sample counter and the overload and sensor-fault bits. Ratios beyond the
 frame's range (+-8.388 mV/V) saturate, as a real amplifier in overload does, with the overload

@@ -1,6 +1,6 @@
 """The virtual rig: actuator, spring, hangers, both 6clcs and their amplifiers, on a python-can bus.
 
-:class:`VirtualRig` sits on any python-can bus like the hardware of frames.md: it reads SETPOINT
+:class:`VirtualRig` sits on any python-can bus like the hardware of docs/bus.md: it reads SETPOINT
 frames and sends, every tick of the shared sample clock, one ACTUATOR_FB frame and the three
 BRIDGE frames of each 6clc amplifier, all with the same 12-bit counter. Per sample:
 
