@@ -260,9 +260,21 @@ def test_the_node_server_program_serves_and_ends_pre_operational(tmp_path, chann
     )
     cfg = on_channel(rig.can, "virtual", channel)
     got: dict[str, object] = {}
+    # the acquisition starts once every node has sent its boot-up message (not after a fixed
+    # wait: the program loads the rig file first, which on a loaded machine took longer than
+    # the half second once waited here, and the master's SDO read then timed out)
+    boot_ids = {0x700 + n.node_id for n in cfg.bus("rig").canopen}
+    listener = open_bus(cfg.bus("rig"))
 
     def acquire() -> None:
-        time.sleep(0.5)  # the nodes boot first
+        try:
+            deadline = time.monotonic() + 30.0
+            while boot_ids and time.monotonic() < deadline:
+                msg = listener.recv(0.1)
+                if msg is not None:
+                    boot_ids.discard(msg.arbitration_id)
+        finally:
+            listener.shutdown()
         with Acquisition(cfg, horizon=4) as acq:
             time.sleep(2.0)
             got["samples"] = acq.poll(flush=True).samples
@@ -270,8 +282,9 @@ def test_the_node_server_program_serves_and_ends_pre_operational(tmp_path, chann
     thread = threading.Thread(target=acquire)
     thread.start()
     argv = [str(tmp_path / "rig.yaml"), "--interface", "virtual", "--channel", channel]
-    assert main([*argv, "--seconds", "3.5"]) == 0
+    assert main([*argv, "--seconds", "6"]) == 0
     thread.join()
+    assert not boot_ids  # every node booted
     out = capsys.readouterr().out.splitlines()
     assert out[0] == "serving AMP1, AMP2"
     assert out[1].startswith("AMP1 PRE-OPERATIONAL after ") and out[1].endswith(" SYNC")
