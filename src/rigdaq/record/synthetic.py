@@ -1,4 +1,4 @@
-"""Synthetic frames of the default rig (frames.md) for tests and benchmarks of the recorder.
+"""Synthetic frames of the default rig (docs/bus.md) for tests and benchmarks of the recorder.
 
 Not a rig simulation (that is :mod:`rigdaq.sim`): smooth made-up bridge ratios and actuator
 values encoded with the DBC, one ACTUATOR_FB and six BRIDGE frames per sample with a shared
@@ -11,7 +11,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from rigdaq.canmodel.codec import BlockEncoder
+from rigdaq.canmodel.encoder import BlockEncoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config.can import CanConfig
 
