@@ -5,14 +5,26 @@ from __future__ import annotations
 
 import logging
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from pathlib import Path
+from typing import Any, NoReturn, Protocol
 
 from rigdaq.canmodel.frames import Frames
 
-if TYPE_CHECKING:
-    from rigdaq.interchange.logs import LogRead
+__all__ = ["LogBlock", "LogDamage", "Reading", "Skipped"]
 
-__all__ = ["LogBlock", "LogDamage", "Skipped"]
+
+class Reading(Protocol):
+    """What a format's reader is given of the read it serves
+    (:class:`rigdaq.interchange.logs.LogRead`): the file, its damage so far, and the calls
+    that refuse the file or record damage."""
+
+    path: Path
+    damage: list[LogDamage]
+    frames_read: int
+
+    def refuse(self, found: str) -> NoReturn: ...
+
+    def lost(self, reason: str, read: int, **known: Any) -> None: ...
 
 
 @dataclass(frozen=True)
@@ -76,7 +88,7 @@ class Skipped(logging.Handler):
         for name, handlers in self.saved.items():
             logging.getLogger(name).handlers = handlers
 
-    def report(self, log: LogRead, read: int) -> None:
+    def report(self, log: Reading, read: int) -> None:
         """Add the lines skipped to ``log``'s damage."""
         if self.skipped:
             log.lost(f"{self.skipped} lines or objects python-can skipped ({self.first})", read)

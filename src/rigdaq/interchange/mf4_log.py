@@ -9,7 +9,7 @@ import gc
 import sys
 from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -22,17 +22,14 @@ from rigdaq.canmodel.frames import (
     FLAG_REMOTE,
     Frames,
 )
-from rigdaq.interchange.log_blocks import LogBlock, Skipped
-
-if TYPE_CHECKING:
-    from rigdaq.interchange.logs import LogRead
+from rigdaq.interchange.log_blocks import LogBlock, Reading, Skipped
 
 __all__ = ["read_mf4"]
 
 _KIND_FLAGS = {"CAN_DataFrame": 0, "CAN_ErrorFrame": FLAG_ERROR, "CAN_RemoteFrame": FLAG_REMOTE}
 
 
-def _unfinished_check(log: LogRead, groups: list[Any]) -> None:
+def _unfinished_check(log: Reading, groups: list[Any]) -> None:
     """Damage if an unfinalised MF4 (a CANedge's: its records run to the end of the file and
     no header counts them) holds bytes after the last record asammdf sorted (a record damaged
     or cut; asammdf stops there)."""
@@ -73,7 +70,7 @@ def _quiet_mdf_del() -> Iterator[None]:
         sys.unraisablehook = hook
 
 
-def read_mf4(log: LogRead, block: int) -> Iterator[LogBlock]:
+def read_mf4(log: Reading, block: int) -> Iterator[LogBlock]:
     from asammdf import MDF
     from asammdf.blocks import v4_constants as v4c
 
