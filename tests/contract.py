@@ -16,6 +16,7 @@ import sys
 import threading
 import time
 from pathlib import Path
+from typing import Self
 
 import yaml
 
@@ -25,6 +26,8 @@ from rigdaq.config.sequence import SequenceConfig, load_sequence
 from rigdaq.sequence.drivers import Driver, RealtimeDriver
 from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
 from rigdaq.sim.hosted import EmulatorProcess
+
+from . import processes
 
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "multileaf-spring-only.yaml"
@@ -136,10 +139,13 @@ def udp_channel() -> str:
 
 
 class Proc:
-    """A rigdaq command in its own process; its output lines are collected as they come."""
+    """A rigdaq command in its own process; its output lines are collected as they come.
+
+    A context manager: the process is ended on the way out (:meth:`end`), whatever happened.
+    """
 
     def __init__(self, *argv: str) -> None:
-        self.proc = subprocess.Popen(
+        self.proc = processes.start(
             [sys.executable, "-m", "rigdaq.cli", *argv],
             stdout=subprocess.PIPE,
             stderr=subprocess.STDOUT,
@@ -148,6 +154,12 @@ class Proc:
         self.lines: list[str] = []
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.end()
 
     def _read(self) -> None:
         assert self.proc.stdout is not None
@@ -165,12 +177,22 @@ class Proc:
             time.sleep(0.02)
         raise AssertionError(f"never said {text!r}: {self.lines}")
 
+    def end(self, grace: float = 20.0) -> int:
+        """SIGTERM unless it has ended, SIGKILL after ``grace`` [s]; reaped, its output read
+        to the end, its pipe closed. The exit status. Safe to call again."""
+        try:
+            processes.reap(self.proc, grace)
+            self._reader.join(5)
+        finally:
+            processes.end(self.proc)
+        return self.proc.returncode
+
     def _reap(self, timeout: float) -> int:
-        rc = self.proc.wait(timeout)
-        self._reader.join(5)
-        if self.proc.stdout is not None:
-            self.proc.stdout.close()
-        return rc
+        try:
+            self.proc.wait(timeout)
+        finally:
+            self.end()
+        return self.proc.returncode
 
     def kill(self) -> None:
         """kill -9."""
@@ -191,12 +213,17 @@ class Proc:
 
 
 class Emulated(Proc):
-    """``rigdaq emulate`` in its own process, once its clock runs."""
+    """``rigdaq emulate`` in its own process, once its clock runs (ended again when it does not
+    start)."""
 
     def __init__(self, rig: Path, *extra: str, timeout: float = 300.0) -> None:
         # the timeout only bounds a hang: in the VM the imports alone take a minute
         super().__init__("emulate", str(rig), *extra)
-        self.wait_for(" Hz (SIGUSR1", timeout)
+        try:
+            self.wait_for(" Hz (SIGUSR1", timeout)
+        except BaseException:
+            self.end()
+            raise
 
     def trips(self) -> list[str]:
         return [ln for ln in self.lines if "actuator tripped" in ln]
@@ -207,7 +234,7 @@ class Link:
 
     ``trips()`` lists the actuator's trips as the actuator saw them; ``kill_rig()`` makes the
     rig fall silent (the emulator killed, or the virtual rig's clock stopped); ``emulate`` are
-    more ``rigdaq emulate`` arguments (faults).
+    more ``rigdaq emulate`` arguments (faults). A context manager: :meth:`close` on the way out.
     """
 
     def __init__(
@@ -263,9 +290,17 @@ class Link:
             driver.close()
 
     def close(self) -> None:
-        self.close_driver()
-        if self.emulator is not None:
-            self.emulator.stop()
+        try:
+            self.close_driver()
+        finally:
+            if self.emulator is not None:
+                self.emulator.stop()
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 def load(path: Path) -> SequenceConfig:

@@ -43,14 +43,11 @@ def _run_dirs(out):
 
 
 def test_calibrates_the_emulated_cell_and_ends_in_hold(rig, tmp_path):
-    emu = Emulated(rig, "--cell", CELL)
-    try:
-        proc = _calibrate(rig, tmp_path / "rec")
+    with Emulated(rig, "--cell", CELL) as emu, _calibrate(rig, tmp_path / "rec") as proc:
         assert proc.proc.wait(180) == 0, proc.lines
         proc.stop()
         emu.wait_for("released: the link fell silent in hold", 10.0)
         assert emu.trips() == []
-    finally:
         emu.stop()
     calrig = load_calibration_rig(rig)
     record = load_calibration(rig.parent / "calibration" / f"{CELL}.yaml")
@@ -77,15 +74,11 @@ def test_calibrates_the_emulated_cell_and_ends_in_hold(rig, tmp_path):
 def test_a_killed_emulator_fails_the_calibration_and_keeps_the_record(rig, tmp_path):
     record_path = rig.parent / "calibration" / f"{CELL}.yaml"
     before = record_path.read_bytes()
-    emu = Emulated(rig, "--cell", CELL)
-    try:
-        proc = _calibrate(rig, tmp_path / "rec")
+    with Emulated(rig, "--cell", CELL) as emu, _calibrate(rig, tmp_path / "rec") as proc:
         proc.wait_for("step 1/5 zero-return check", 120.0)
         emu.kill()
         assert proc.proc.wait(60) == 2, proc.lines
         proc.stop()
-    finally:
-        emu.stop()
     assert any("no sample from the calibration rig" in ln for ln in proc.lines), proc.lines
     assert record_path.read_bytes() == before  # no record written as if good
     (run,) = _run_dirs(tmp_path / "rec")
@@ -107,8 +100,7 @@ def test_a_stalled_rigdaq_trips_the_actuator_and_the_session_is_refused(rig, tmp
         if len(calls) == 200:  # about 1 s into the phase: the recorder hangs
             time.sleep(2.5 * counter_timeout)
 
-    emu = Emulated(rig, "--cell", CELL)
-    try:
+    with Emulated(rig, "--cell", CELL) as emu:
         load = Phase("load", "check", np.full(int(6 * calrig.can.sample_rate), -5000.0))
         with (
             BusBench(calrig, sink=slow_recorder) as bench,
@@ -119,7 +111,6 @@ def test_a_stalled_rigdaq_trips_the_actuator_and_the_session_is_refused(rig, tmp
         assert "counter watchdog" in line
         emu.wait_for("re-armed by a hold frame", 10.0)  # the session still ends in hold
         emu.wait_for("released: the link fell silent in hold", 10.0)
-    finally:
         emu.stop()
 
 

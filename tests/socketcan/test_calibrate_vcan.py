@@ -28,14 +28,14 @@ pytestmark = pytest.mark.timeout(1800)
 
 def test_calibrate_against_the_emulated_calibration_rig_on_vcan0(vcan_channel, tmp_path):
     rig = calrig_file(tmp_path, "socketcan", vcan_channel, RATE, SCALE)
-    emu = Emulated(rig, "--cell", "L4", timeout=HANG)
-    try:
-        proc = Proc("calibrate", "L4", "--rig", str(rig), "--dry-run")
+    with (
+        Emulated(rig, "--cell", "L4", timeout=HANG) as emu,
+        Proc("calibrate", "L4", "--rig", str(rig), "--dry-run") as proc,
+    ):
         assert proc.proc.wait(HANG) == 0, proc.lines
         proc.stop()
         emu.wait_for("released: the link fell silent in hold", HANG)
         assert emu.trips() == []
-    finally:
         emu.stop(HANG)
     assert any("[not written (dry run)]" in ln for ln in proc.lines), proc.lines
     (shown,) = [m for ln in proc.lines if (m := re.match(r"  E (\d+\.\d+) GPa", ln))]

@@ -52,20 +52,16 @@ def _run(link, tmp_path, progress=None):
 
 
 def test_normal_run_on_vcan0_ends_in_hold_without_a_trip(vcan_channel, tmp_path):
-    link = _link(tmp_path)
-    try:
+    with _link(tmp_path) as link:
         r = _run(link, tmp_path)
         link.close_driver()
         assert r.status == "success", (r.reason, link.emulator.lines)
         link.emulator.wait_for("released: the link fell silent in hold", HANG)
         assert link.trips() == []
         assert run_info(r.run.path).exit_status == "success"
-    finally:
-        link.close()
 
 
 def test_a_stalled_runner_trips_the_actuator_on_vcan0(vcan_channel, tmp_path):
-    link = _link(tmp_path)
     done = []
 
     def stall(p):
@@ -73,33 +69,27 @@ def test_a_stalled_runner_trips_the_actuator_on_vcan0(vcan_channel, tmp_path):
             done.append(1)
             time.sleep(2.0 * SCALE * 0.1)  # twice the scaled counter timeout
 
-    try:
+    with _link(tmp_path) as link:
         r = _run(link, tmp_path, stall)
         assert r.status == "abort" and "actuator tripped" in r.reason, r.reason
         assert any("counter" in t for t in link.trips())
-    finally:
-        link.close()
 
 
 def test_a_killed_emulator_fails_the_run_with_its_data_kept(vcan_channel, tmp_path):
-    link = _link(tmp_path)
+    with _link(tmp_path) as link:
 
-    def kill(p):
-        if p.step.index == 1 and p.step_time > 1.0 and link.emulator.proc.poll() is None:
-            link.kill_rig()
+        def kill(p):
+            if p.step.index == 1 and p.step_time > 1.0 and link.emulator.proc.poll() is None:
+                link.kill_rig()
 
-    try:
         r = _run(link, tmp_path, kill)
         assert r.status == "fail" and "no sample from the rig" in r.reason, r.reason
         assert (r.run.path / "run.mcap").is_file() and (r.run.path / "run.h5").is_file()
         assert run_info(r.run.path).exit_status == "fail"
-    finally:
-        link.close()
 
 
 def test_bus_off_is_reported_and_the_run_stops_safely(vcan_channel, tmp_path):
-    link = _link(tmp_path, "--fault", "bus-off:at=5,for=0.5")
-    try:
+    with _link(tmp_path, "--fault", "bus-off:at=5,for=0.5") as link:
         r = _run(link, tmp_path)
         link.close_driver()
         bus = r.link_health["buses"]["rig"]
@@ -107,8 +97,6 @@ def test_bus_off_is_reported_and_the_run_stops_safely(vcan_channel, tmp_path):
         assert "bus-off" in [b["limit"] for b in r.breaches]
         assert run_info(r.run.path).exit_status == r.status
         assert link.trips() == []
-    finally:
-        link.close()
 
 
 def _run_proc(rig, seq, out, *extra):
@@ -118,38 +106,30 @@ def _run_proc(rig, seq, out, *extra):
 
 def test_kill_9_of_rigdaq_trips_the_actuator_on_its_heartbeat(vcan_channel, tmp_path):
     rig = _rig(tmp_path, vcan_channel)
-    emu = Emulated(rig)
-    try:
-        proc = _run_proc(rig, sequence(tmp_path, STEPS), tmp_path / "rec")
+    with Emulated(rig) as emu, _run_proc(rig, sequence(tmp_path, STEPS), tmp_path / "rec") as proc:
         proc.wait_for("step 2/3", HANG)
         time.sleep(1.0)
         proc.kill()
         assert "heartbeat watchdog" in emu.wait_for("actuator tripped", HANG)
-    finally:
-        emu.stop()
 
 
 def test_sigint_of_rigdaq_ramps_down_and_holds(vcan_channel, tmp_path):
     rig = _rig(tmp_path, vcan_channel)
-    emu = Emulated(rig)
-    try:
-        proc = _run_proc(rig, sequence(tmp_path, STEPS), tmp_path / "rec")
+    with Emulated(rig) as emu, _run_proc(rig, sequence(tmp_path, STEPS), tmp_path / "rec") as proc:
         proc.wait_for("step 2/3", HANG)
         time.sleep(1.0)
         assert proc.interrupt(HANG) == 1, proc.lines
         emu.wait_for("released: the link fell silent in hold", HANG)
         assert emu.trips() == []
-    finally:
-        emu.stop()
     (run_dir,) = [p for p in (tmp_path / "rec").iterdir() if p.is_dir()]  # beside: the catalog
     assert run_info(run_dir).exit_status == "abort"
 
 
 def _command(*argv):
     """A rigdaq command in its own process; its exit status and output."""
-    proc = Proc(*argv)
-    rc = proc.proc.wait(HANG)
-    proc.stop()
+    with Proc(*argv) as proc:
+        rc = proc.proc.wait(HANG)
+        proc.stop()
     return rc, "\n".join(proc.lines)
 
 
@@ -167,9 +147,8 @@ def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path):
     rig = _rig(tmp_path, vcan_channel)
     lib = signals_file(tmp_path)
     seq = sequence(tmp_path, [{"tare": {"duration": "3 s"}}, {"signal": {"name": "e2e-sine-slow"}}])
-    emu = Emulated(rig)
-    try:
-        view = Proc("monitor", str(rig), "--duration", "8", "--refresh", "1")  # beside the run
+    monitor = ["monitor", str(rig), "--duration", "8", "--refresh", "1"]  # beside the run
+    with Emulated(rig) as emu, Proc(*monitor) as view:
         rc, out = _command("run", str(seq), "--rig", str(rig), "--out", str(tmp_path / "rec"),
                            "--signals", str(lib), "--force")  # fmt: skip
         assert rc == 0, out
@@ -177,8 +156,6 @@ def test_end_to_end_emulate_run_info_process_fit_report(vcan_channel, tmp_path):
         view.stop()
         emu.wait_for("released: the link fell silent in hold", HANG)
         assert emu.trips() == []
-    finally:
-        emu.stop()
     (seen,) = [
         m for ln in view.lines if (m := re.search(r"(\d+) samples .*samples lost (\d+)", ln))
     ]

@@ -50,21 +50,21 @@ def _characterise(tmp, kind, channel, interface="socketcan"):
         tmp, interface, channel, RATE, SCALE, source=ROOT / "rigs" / source, bus_options=options
     )
     rig = load_rig(path)
-    emu = Emulated(path, "--on-signal=duplicate:count=2", timeout=HANG)
     fired = []
+    with Emulated(path, "--on-signal=duplicate:count=2", timeout=HANG) as emu:
 
-    def fire(p):
-        if p.step.index == 1 and p.step_time > 1.0 and not fired:
-            fired.append(emu.proc.send_signal(signal.SIGUSR1))
+        def fire(p):
+            if p.step.index == 1 and p.step_time > 1.0 and not fired:
+                fired.append(emu.proc.send_signal(signal.SIGUSR1))
 
-    driver = RealtimeDriver(rig)
-    try:
-        seq = load(sequence(tmp, STEPS))
-        result = Runner(rig, seq, driver, root=tmp / f"rec-{kind}", progress=fire).run()
-        assert driver.acquisition is not None
-        health = driver.acquisition.health.snapshot()
-    finally:
-        driver.close()
+        driver = RealtimeDriver(rig)
+        try:
+            seq = load(sequence(tmp, STEPS))
+            result = Runner(rig, seq, driver, root=tmp / f"rec-{kind}", progress=fire).run()
+            assert driver.acquisition is not None
+            health = driver.acquisition.health.snapshot()
+        finally:
+            driver.close()
         summary = emu.stop(HANG)
     return rig, result, health, summary
 
