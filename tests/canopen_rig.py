@@ -16,6 +16,8 @@ from rigdaq.config.rig import Rig
 from rigdaq.sim.canopen_node import pattern
 from rigdaq.sim.loopback import on_channel
 
+from . import processes
+
 ROOT = Path(__file__).resolve().parents[1]
 RIG = ROOT / "rigs" / "amp-canopen.yaml"
 EDS = ROOT / "rigs" / "amp404.eds"
@@ -82,7 +84,7 @@ def served_in_another_process(
     node = ["-m", "rigdaq._startup", "rigdaq.sim.canopen_node"]  # without can's MF4 logger
     argv = [sys.executable, *node, str(base / "rig.yaml")]
     argv += ["--interface", interface, "--channel", channel, "--seconds", str(hang)]
-    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    proc = processes.start(argv, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     out: list[str] = []
     reader = threading.Thread(target=_lines, args=(proc, out), daemon=True)
     reader.start()
@@ -94,11 +96,11 @@ def served_in_another_process(
             h = acq.health.snapshot()
         time.sleep(1.0)  # the NMT stop reaches the nodes
     finally:
-        proc.terminate()
-        proc.wait(60)
-        reader.join(10)
-        if proc.stdout is not None:
-            proc.stdout.close()
+        try:
+            processes.reap(proc, grace=60)
+            reader.join(10)
+        finally:
+            processes.end(proc)
     assert h["canopen"]["AMP2"]["tpdos"][0] == "TPDO1 0x182 type 1 [0x9130sub1:32, 0x9130sub2:32]"
     assert h["canopen"]["AMP1"]["fault"] is None and h["canopen"]["AMP2"]["fault"] is None
     s = got.sample

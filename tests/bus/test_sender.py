@@ -66,7 +66,7 @@ def test_the_frames_go_out_on_the_bus_with_the_dbc_id():
     assert got[-1].mode == Mode.HOLD
 
 
-def test_a_dead_parent_stops_the_heartbeat():
+def test_a_dead_parent_stops_the_heartbeat(spawn):
     cfg = bus_config()
     code = (
         "import os, sys, time\n"
@@ -82,7 +82,7 @@ def test_a_dead_parent_stops_the_heartbeat():
     )
     rx = open_bus(cfg)  # its own group only (other tests of the machine use theirs)
     try:
-        proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+        proc = spawn([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
         assert proc.stdout is not None and proc.stdout.readline() == "sending\n"
         proc.wait(30)
         proc.stdout.close()

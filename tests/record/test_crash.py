@@ -23,6 +23,7 @@ from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.recover import recover_mcap, recover_run
 from rigdaq.record.run import open_run, run_info
 
+from ..processes import running
 from .realtime_kill import RunEnded, kill_once
 
 HERE = Path(__file__).resolve().parent
@@ -31,35 +32,30 @@ RATE = 16000.0  # frames/s received: four times the rig's 4,000 at 500 Hz
 
 def _run_child(root: Path, seconds: float) -> tuple[Path, list[tuple[int, int, int]]]:
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    child = subprocess.Popen(
-        [sys.executable, str(HERE / "kill_child.py"), str(root), str(RATE)],
-        stdout=subprocess.PIPE,
-        text=True,
-        env=env,
-    )
-    assert child.stdout is not None
-    first = child.stdout.readline().split()
-    assert first[0] == "run", first
-    run_dir = Path(first[1])
-    progress: list[tuple[int, int, int]] = []
-    # the clock starts at the first durable chunk: a fresh checkout first compiles the numba
-    # frame encoder, which can take longer than the whole test window
-    give_up = time.monotonic() + 120.0
-    deadline = give_up
-    while time.monotonic() < min(deadline, give_up):
-        line = child.stdout.readline().split()
-        if line and line[0] == "put":
-            progress.append((int(line[1]), int(line[2]), int(line[3])))
-            if deadline == give_up and progress[-1][2] > 0:
-                deadline = time.monotonic() + seconds
-    os.kill(child.pid, signal.SIGKILL)
-    child.wait(timeout=30)
-    progress += [
-        (int(p[1]), int(p[2]), int(p[3]))
-        for p in (ln.split() for ln in child.stdout)
-        if p[:1] == ["put"]
-    ]
-    child.stdout.close()
+    argv = [sys.executable, str(HERE / "kill_child.py"), str(root), str(RATE)]
+    with running(argv, stdout=subprocess.PIPE, text=True, env=env) as child:
+        assert child.stdout is not None
+        first = child.stdout.readline().split()
+        assert first[0] == "run", first
+        run_dir = Path(first[1])
+        progress: list[tuple[int, int, int]] = []
+        # the clock starts at the first durable chunk: a fresh checkout first compiles the numba
+        # frame encoder, which can take longer than the whole test window
+        give_up = time.monotonic() + 120.0
+        deadline = give_up
+        while time.monotonic() < min(deadline, give_up):
+            line = child.stdout.readline().split()
+            if line and line[0] == "put":
+                progress.append((int(line[1]), int(line[2]), int(line[3])))
+                if deadline == give_up and progress[-1][2] > 0:
+                    deadline = time.monotonic() + seconds
+        os.kill(child.pid, signal.SIGKILL)
+        child.wait(timeout=30)
+        progress += [
+            (int(p[1]), int(p[2]), int(p[3]))
+            for p in (ln.split() for ln in child.stdout)
+            if p[:1] == ["put"]
+        ]
     return run_dir, progress
 
 

@@ -29,14 +29,13 @@ def test_run_ids_never_collide(tmp_path: Path) -> None:
     assert all(i.startswith("20261214-010203-") and len(i) == 22 for i in ids)
 
 
-def test_run_ids_in_separate_processes(tmp_path: Path) -> None:
+def test_run_ids_in_separate_processes(tmp_path: Path, spawn) -> None:
     code = (
         "import sys, datetime as dt; from rigdaq.record.run import new_run; "
         "print(new_run(sys.argv[1], now=dt.datetime(2026, 1, 1, tzinfo=dt.UTC)).id)"
     )
     procs = [
-        subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE)
-        for _ in range(4)
+        spawn([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE) for _ in range(4)
     ]
     ids = set()
     for p in procs:

@@ -226,14 +226,14 @@ def test_reprocessing_reproduces_the_live_file(rig, tmp_path):
             np.testing.assert_array_equal(live[name][:], again[name][:], err_msg=name)
 
 
-def test_kill_9_mid_run_then_recover(tmp_path):
+def test_kill_9_mid_run_then_recover(tmp_path, spawn):
     rec = tmp_path / "rec"
     seq = tmp_path / "long.yaml"
     seq.write_text(
         "rigdaq: sequence/1\nname: long\nsteps:\n  - tare: {duration: 1 s}\n"
         "  - signal: {name: 3-short}\n"
     )
-    child = subprocess.Popen(
+    child = spawn(
         [
             sys.executable,
             "-m",

@@ -132,26 +132,20 @@ def test_each_signal_fires_its_faults_on_whole_samples_while_the_rig_simulates()
     assert emu.rig.fault_log.duplicated == {"BRIDGE_F1": 80}
 
 
-def test_the_command_fires_its_signal_faults_on_sigusr1_and_ends_on_sigterm():
-    proc = subprocess.Popen(
+def test_the_command_fires_its_signal_faults_on_sigusr1_and_ends_on_sigterm(spawn):
+    proc = spawn(
         [sys.executable, "-m", "rigdaq.cli", "emulate", str(RIG), "--channel",
          f"test-emulate-cmd-{os.getpid()}", "--on-signal", "errors:count=3"],
         stdout=subprocess.PIPE,
         text=True,
     )  # fmt: skip
-    try:
-        assert proc.stdout is not None
-        first = proc.stdout.readline()
-        assert "at 500 Hz (SIGUSR1: errors:count=3)" in first
-        proc.send_signal(signal.SIGUSR1)
-        assert "signal: injecting errors:count=3" in proc.stdout.readline()
-        time.sleep(0.2)
-        proc.send_signal(signal.SIGTERM)
-        out = proc.stdout.read()
-        assert proc.wait(20) == 0
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-        if proc.stdout is not None:
-            proc.stdout.close()
+    assert proc.stdout is not None
+    first = proc.stdout.readline()
+    assert "at 500 Hz (SIGUSR1: errors:count=3)" in first
+    proc.send_signal(signal.SIGUSR1)
+    assert "signal: injecting errors:count=3" in proc.stdout.readline()
+    time.sleep(0.2)
+    proc.send_signal(signal.SIGTERM)
+    out = proc.stdout.read()
+    assert proc.wait(20) == 0
     assert "3 error frames" in out
