@@ -71,6 +71,7 @@ def test_a_stalled_runner_trips_the_actuator_on_vcan0(vcan_channel, tmp_path):
 
     with _link(tmp_path) as link:
         r = _run(link, tmp_path, stall)
+        assert done, f"the actuator tripped before the stall: {r.reason}"  # not by the stall
         assert r.status == "abort" and "actuator tripped" in r.reason, r.reason
         assert any("counter" in t for t in link.trips())
 
