@@ -1,122 +1,158 @@
-"""Benchmark: the live recorder (MCAP + HDF5 together) against a saturated 1 Mbit/s bus.
+"""Benchmark: the live recorder (MCAP + HDF5 together) against python-can's BLFWriter, on the
+frames of a recorded run at the rig's own poll size.
 
-Run ``python bench/bench_record.py [--seconds S]``. A saturated classic-CAN bus at 1 Mbit/s
-carries about 8,000 frames/s (frames.md: 135 bits per 8-byte frame with stuffing -> 7,400;
-8,000 is the round figure the issue uses). The frames of S seconds of bus time at that rate are
-generated and decoded first (not timed: that is the acquisition's work); then
-``LiveRecording`` records them as fast as it can: every frame to the MCAP (JSON, zstd, chunks
-closed by size and every 0.5 s, fsync per chunk), every sample converted and appended to the
-HDF5 run file. Baselines in the same run: python-can's ``BLFWriter`` alone writing the same
-frames (python-can messages built beforehand, not timed), the simplest logger a lab would pick
-instead; and the python ``mcap`` package's own Writer with ``json.dumps`` per frame (rigdaq's
-encoding before frame blocks), MCAP only. Printed: frames/s of each, the ratio of the recorder
-to ``BLFWriter``, and the bytes per frame of the MCAP (all of it: frames, decoded samples,
-events, metadata) and of the BLF file.
+Run ``python bench/bench_record.py [--rounds N] [--run DIR]``. First a demo run is recorded
+(``rigdaq run rigs/sequences/demo.yaml --rig rigs/multileaf-spring-only.yaml --virtual``, about a
+minute; ``--run DIR`` reuses the run directory of one made before) and its MCAP read back: every
+recorded message is one block of frames as the runner handed it over, one poll (about 36
+received frames) or one burst of setpoints sent, in the order of their times. The received
+blocks are decoded into samples first (not timed: that is the acquisition's work). Then, in
+``N`` interleaved rounds (recorder, BLFWriter, recorder, BLFWriter, ...), each writes the same
+frames as fast as it can:
+
+- the recorder: ``LiveRecording.add`` per poll (every frame to the MCAP: columnar blocks, zstd,
+  chunks closed by size and every 0.5 s, fsync per chunk; every sample converted and appended
+  to the HDF5 run file) and ``LiveRecording.sent`` per setpoint burst, then ``finish``;
+- python-can's ``BLFWriter``, the simplest logger a lab would pick instead: the same frames as
+  python-can messages (built beforehand, not timed), ``on_message_received`` per frame, then
+  ``stop``.
+
+Printed: frames/s of each per round and the median, the ratio recorder / BLFWriter, and the
+bytes per frame of the MCAP (all of it: frames, decoded samples, events, metadata) and of the
+BLF file.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import can
-from _common import BUS_RATE, fast_rig
-from mcap.writer import Writer
+from _common import RIG
 
+from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.samples import SampleDecoder
-from rigdaq.canmodel.frames import FLAG_NAMES, Frames
-from rigdaq.record.canjson import FRAME_SCHEMA
+from rigdaq.canmodel.frames import Frames
+from rigdaq.config import Rig
+from rigdaq.config.rig import load_rig
+from rigdaq.record import canblock
 from rigdaq.record.live import LiveRecording
-from rigdaq.record.synthetic import SyntheticFrames
+from rigdaq.record.mcap_reader import McapRunReader
+
+DEMO = RIG.parents[1] / "sequences" / "demo.yaml"
 
 
-def _baseline(frames: list[Frames], path: Path) -> float:
-    """Seconds for the python mcap Writer to write the same frames as JSON (one by one)."""
-    t0 = time.perf_counter()
-    with open(path, "wb") as f:
-        w = Writer(f)
-        w.start()
-        sid = w.register_schema("rigdaq.CanFrame", "jsonschema", json.dumps(FRAME_SCHEMA).encode())
-        cid = w.register_channel("/can/rig/rx", "json", sid)
-        seq = 0
-        for block in frames:
-            for t, i, fl, n, d in zip(
-                block.t_ns.tolist(),
-                block.id.tolist(),
-                block.flags.tolist(),
-                block.dlc.tolist(),
-                block.data.tolist(),
-                strict=True,
-            ):
-                msg = {"timestamp": {"sec": t // 10**9, "nsec": t % 10**9}, "id": i}
-                msg.update({k: bool(fl & b) for k, b in FLAG_NAMES})
-                msg.update(dlc=n, data=d[:n])
-                w.add_message(cid, t, json.dumps(msg).encode(), t, seq)
-                seq += 1
-        w.finish()
-    return time.perf_counter() - t0
+@dataclass(frozen=True)
+class Handover:
+    """One block as the runner handed it to the recorder: a poll's received frames with the
+    samples decoded from them, or frames sent (``samples`` None)."""
+
+    bus: str
+    frames: Frames
+    samples: SampleBlock | None
 
 
-def _blf(frames: list[Frames], path: Path) -> tuple[float, int]:
-    """Seconds for python-can's BLFWriter to write the frames (messages built first, untimed)
-    and the file's size."""
-    messages = [m for block in frames for m in block.to_messages(channel="rig")]
-    t0 = time.perf_counter()
+def _record_demo(out: Path) -> Path:
+    """Record the demo run under ``out``; its run directory."""
+    cmd = [sys.executable, "-m", "rigdaq", "run", str(DEMO), "--rig", str(RIG), "--virtual"]
+    subprocess.run([*cmd, "--out", str(out)], check=True, stdout=subprocess.DEVNULL)
+    (mcap,) = out.glob("*/run.mcap")
+    return mcap.parent
+
+
+def _blocks(mcap: Path) -> list[tuple[int, str, str, Frames]]:
+    """Every frame block of the run (t0 [ns], bus, direction, frames) in time order."""
+    out = []
+    for rec in McapRunReader(mcap).records():
+        topic = getattr(getattr(rec, "channel", None), "topic", "")
+        if not topic.startswith("/can/"):
+            continue
+        _, _, bus, direction = topic.split("/")
+        for row in rec.payload:
+            block = canblock.decode_block(row.tobytes())
+            out.append((int(block.t_ns.min()), bus, direction, block))
+    out.sort(key=lambda b: b[0])
+    return out
+
+
+def _handovers(rig: Rig, run_dir: Path) -> tuple[list[Handover], list[str]]:
+    """The run's blocks as hand-overs, received ones decoded (untimed); the sample columns."""
+    dec = SampleDecoder(rig.can)
+    out = []
+    for _, bus, direction, block in _blocks(run_dir / "run.mcap"):
+        samples = dec.process({bus: block}) if direction == "rx" else None
+        out.append(Handover(bus, block, samples))
+    return out, list(dec.columns)
+
+
+def _recorder(
+    rig: Rig, columns: list[str], handovers: list[Handover], tmp: Path
+) -> tuple[float, float, int]:
+    """Seconds (wall clock, CPU of the process) for the recorder to record the hand-overs, and
+    the MCAP's size [bytes]."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    live = LiveRecording(rig, columns, tmp)
+    for h in handovers:
+        if h.samples is None:
+            live.sent(h.bus, h.frames)
+        else:
+            live.add({h.bus: h.frames}, h.samples)
+    rd = live.finish()
+    return time.perf_counter() - t0, time.process_time() - c0, rd.mcap.stat().st_size
+
+
+def _blf(messages: list[can.Message], path: Path) -> tuple[float, float, int]:
+    """Seconds (wall clock, CPU) for python-can's BLFWriter to write the messages, and the
+    file's size."""
+    t0, c0 = time.perf_counter(), time.process_time()
     writer = can.BLFWriter(path)
     for m in messages:
         writer.on_message_received(m)
     writer.stop()
-    return time.perf_counter() - t0, path.stat().st_size
+    return time.perf_counter() - t0, time.process_time() - c0, path.stat().st_size
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seconds", type=float, default=60.0, help="bus time to record [s]")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds of each writer")
+    ap.add_argument("--run", type=Path, help="run directory of a demo run recorded before")
     args = ap.parse_args()
-    rig, _ = fast_rig()
-    rate = rig.can.sample_rate
-    gen = SyntheticFrames(rig.can)
-    dec = SampleDecoder(rig.can)
-    n_samples = int(args.seconds * rate)
-    per_poll = int(rate / 100)  # a poll every 10 ms of bus time
-    polls = []
-    for rx, tx in gen.blocks(n_samples, per_poll):
-        polls.append((rx, tx, dec.process({"rig": rx})))
-    frames = sum(len(rx) + len(tx) for rx, tx, _ in polls)
-    with tempfile.TemporaryDirectory() as tmp:
-        live = LiveRecording(rig, dec.columns, tmp)
-        t0 = time.perf_counter()
-        for rx, tx, samples in polls:
-            live.add({"rig": rx}, samples)
-            live.sent("rig", tx)
-        rd = live.finish()
-        elapsed = time.perf_counter() - t0
-        size = rd.mcap.stat().st_size + rd.hdf5.stat().st_size
-        mcap_mb = rd.mcap.stat().st_size / 1e6
-        h5_mb = rd.hdf5.stat().st_size / 1e6
-        mcap_bytes = rd.mcap.stat().st_size
-        blf_s, blf_bytes = _blf([f for rx, tx, _ in polls for f in (rx, tx)], Path(tmp) / "b.blf")
-        base = _baseline(
-            [rx for rx, _, _ in polls][: max(1, len(polls) // 5)], Path(tmp) / "b.mcap"
-        )
-        base_rate = sum(len(rx) for rx, _, _ in polls[: max(1, len(polls) // 5)]) / base
-    fps = frames / elapsed
-    blf_fps = frames / blf_s
-    print(f"recorded {frames} frames ({args.seconds:g} s of a saturated bus), {n_samples} samples")
-    print(f"  MCAP {mcap_mb:.1f} MB + HDF5 {h5_mb:.1f} MB in {elapsed:.2f} s")
-    print(f"  {fps:,.0f} frames/s, {size / 1e6 / elapsed:.1f} MB/s written (MCAP + HDF5)")
-    print(f"  ratio to a saturated 1 Mbit/s bus ({BUS_RATE:,.0f} frames/s): {fps / BUS_RATE:.1f}x")
-    print(f"  baseline python-can BLFWriter alone (same frames): {blf_fps:,.0f} frames/s")
-    print(f"  ratio recorder (MCAP + HDF5) / BLFWriter: {fps / blf_fps:.2f}x")
+    rig = load_rig(RIG)
+    with tempfile.TemporaryDirectory() as tmp_name:
+        tmp = Path(tmp_name)
+        run_dir = args.run or _record_demo(tmp / "demo")
+        handovers, columns = _handovers(rig, run_dir)
+        messages = [m for h in handovers for m in h.frames.to_messages(channel=h.bus)]
+        frames = len(messages)
+        polls = [h for h in handovers if h.samples is not None]
+        per_poll = sum(len(h.frames) for h in polls) / len(polls)
+        print(f"recorded run: {frames} frames, {len(polls)} polls ({per_poll:.1f} frames a poll)")
+        rec: list[tuple[float, float]] = []
+        blf: list[tuple[float, float]] = []
+        for k in range(args.rounds):
+            *rec_s, mcap_bytes = _recorder(rig, columns, handovers, tmp / f"rec{k}")
+            *blf_s, blf_bytes = _blf(messages, tmp / f"b{k}.blf")
+            rec.append((frames / rec_s[0], frames / rec_s[1]))
+            blf.append((frames / blf_s[0], frames / blf_s[1]))
+            print(
+                f"  round {k + 1}: recorder {rec[-1][0]:,.0f} frames/s (CPU {rec[-1][1]:,.0f}),"
+                f" BLFWriter {blf[-1][0]:,.0f} (CPU {blf[-1][1]:,.0f})"
+            )
+    for what, i in (("wall clock", 0), ("CPU time", 1)):
+        r = statistics.median(x[i] for x in rec)
+        b = statistics.median(x[i] for x in blf)
+        print(f"  by {what}, median of {args.rounds} rounds:")
+        print(f"    recorder (MCAP + HDF5) {r:,.0f} frames/s, BLFWriter {b:,.0f}: {r / b:.2f}x")
     print(
         f"  bytes/frame: MCAP {mcap_bytes / frames:.1f} (whole file), BLF {blf_bytes / frames:.1f}"
         f"; ratio MCAP / BLF {mcap_bytes / blf_bytes:.2f}"
     )
-    print(f"  baseline python mcap Writer + json.dumps, MCAP only: {base_rate:,.0f} frames/s")
-    print(f"  ratio recorder (MCAP + HDF5) / baseline (MCAP only): {fps / base_rate:.1f}x")
 
 
 if __name__ == "__main__":
