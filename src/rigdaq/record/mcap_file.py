@@ -12,7 +12,7 @@ import json
 import os
 import struct
 import zlib
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, BinaryIO
 
@@ -37,11 +37,19 @@ from mcap.records import (
 from numpy.typing import NDArray
 
 from rigdaq import __version__
-from rigdaq.record.mcap_format import MAGIC, message_index_bytes, message_records
+from rigdaq.record.mcap_format import (
+    MAGIC,
+    MESSAGE_HEADER,
+    OP_MESSAGE,
+    message_index_bytes,
+    message_records,
+)
 
 __all__ = ["COMPRESSIONS", "McapFile"]
 
 COMPRESSIONS = ("zstd", "lz4", "none")
+#: A message record's head: opcode, length, channel, sequence, log and publish time.
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
 PROFILE = "rigdaq"
 LIBRARY = f"rigdaq/{__version__}"
 
@@ -196,10 +204,35 @@ class McapFile:
         )
         self.sequence[channel] = int(seq[-1]) + 1
         recs = message_records(channel, seq, log_time, payload)
-        reclen = len(recs) // n
+        offs = self._chunk.size + (len(recs) // n) * np.arange(n, dtype=np.int64)
+        self._append(channel, np.asarray(log_time, np.int64), offs, recs)
+
+    def add_message_list(
+        self, channel: int, log_times: Sequence[int], payloads: Sequence[bytes]
+    ) -> None:
+        """Append payloads of any lengths with their log times [ns] (sequence: the channel's
+        running count); one record each, built without numpy (for short runs of JSON)."""
+        n = len(payloads)
+        if n == 0:
+            return
+        seq0, head, body = self.sequence[channel], _MESSAGE_HEAD.pack, MESSAGE_HEADER - 9
+        recs = [
+            head(OP_MESSAGE, body + len(p), channel, (seq0 + k) & 0xFFFFFFFF, t, t) + p
+            for k, (t, p) in enumerate(zip(log_times, payloads, strict=True))
+        ]
+        self.sequence[channel] = seq0 + n
+        sizes = np.fromiter(map(len, recs), np.int64, n)
+        offs = self._chunk.size + np.cumsum(sizes) - sizes
+        self._append(channel, np.asarray(log_times, np.int64), offs, b"".join(recs))
+
+    def _append(
+        self, channel: int, log_time: NDArray[np.int64], offs: NDArray[np.int64], recs: bytes
+    ) -> None:
+        """Add message records (at chunk offsets ``offs``) to the open chunk and the counts;
+        close the chunk when it is full."""
+        n = int(log_time.size)
         ck = self._chunk
-        offs = ck.size + reclen * np.arange(n, dtype=np.int64)
-        ck.index.setdefault(channel, []).append((np.asarray(log_time, np.int64), offs))
+        ck.index.setdefault(channel, []).append((log_time, offs))
         ck.parts.append(recs)
         ck.size += len(recs)
         lo, hi = int(log_time.min()), int(log_time.max())
@@ -216,11 +249,7 @@ class McapFile:
 
     def add_message(self, channel: int, log_time: int, data: bytes) -> None:
         """Append one message."""
-        self.add_messages(
-            channel,
-            np.array([log_time], np.int64),
-            np.frombuffer(data, np.uint8).reshape(1, -1),
-        )
+        self.add_message_list(channel, [log_time], [data])
 
     @property
     def chunk_pending(self) -> int:

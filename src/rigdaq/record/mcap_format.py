@@ -15,7 +15,14 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["MAGIC", "OP_MESSAGE", "OP_MESSAGE_INDEX", "message_index_bytes", "message_records"]
+__all__ = [
+    "MAGIC",
+    "MESSAGE_HEADER",
+    "OP_MESSAGE",
+    "OP_MESSAGE_INDEX",
+    "message_index_bytes",
+    "message_records",
+]
 
 MAGIC = b"\x89MCAP0\r\n"
 OP_MESSAGE = 0x05

@@ -151,10 +151,6 @@ def _received_age(frames: Frames) -> float:
     return age if 0.0 < age <= LOG_TIME_WINDOW else 0.0
 
 
-def _json_value(v: float) -> float | None:
-    return None if not math.isfinite(v) else v
-
-
 def _open_exclusive(path: Path) -> Any:
     fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
     return os.fdopen(fd, "wb", buffering=0)
@@ -420,6 +416,7 @@ class FrameRecorder:
         """Write a batch; the frames of each channel go out as one run of blocks (items of
         other channels in between do not split them: every channel keeps its own order)."""
         frames: dict[str, list[int]] = {}
+        samples: list[tuple[Any, ...]] = []
         for k, item in enumerate(items):
             kind = item[0]
             if kind == "frames":
@@ -427,11 +424,15 @@ class FrameRecorder:
                 continue
             self._written.add(k)
             if kind == "samples":
-                self._write_samples(item[1], item[2], item[3])
-            elif kind == "event":
+                samples.append(item)
+                continue
+            self._write_sample_items(samples)  # samples before an event go out before it
+            samples = []
+            if kind == "event":
                 self._write_event(*item[1:])
             else:
                 self._file.add_metadata(item[1], item[2])
+        self._write_sample_items(samples)
         for topic, ks in frames.items():
             self._write_frames(topic, Frames.concatenate(items[k][2] for k in ks))
             self._written.update(ks)
@@ -462,6 +463,20 @@ class FrameRecorder:
             self._channels[topic] = self._file.register_channel(topic, self._samples_schema)
         return self._channels[topic]
 
+    def _write_sample_items(self, items: Sequence[tuple[Any, ...]]) -> None:
+        """Write queued ``samples`` items, those of one topic and columns as one batch."""
+        k = 0
+        while k < len(items):
+            topic, keys = items[k][1], items[k][3].keys()
+            end = k + 1
+            while end < len(items) and items[end][1] == topic and items[end][3].keys() == keys:
+                end += 1
+            run = items[k:end]
+            t = np.concatenate([i[2] for i in run])
+            cols = {c: np.concatenate([i[3][c] for i in run]) for c in keys}
+            self._write_samples(topic, t, cols)
+            k = end
+
     def _write_samples(
         self, topic: str, t: NDArray[np.int64], cols: Mapping[str, NDArray[np.float64]]
     ) -> None:
@@ -471,13 +486,21 @@ class FrameRecorder:
         tick = (t.astype(np.float64) * (self.display_rate / 1e9)).astype(np.int64)
         nxt = self._next_tick.get(topic, int(tick[0]))
         first = np.flatnonzero((tick >= nxt) & (np.diff(tick, prepend=tick[0] - 1) != 0))
-        for i in first.tolist():
-            msg: dict[str, int | float | None] = {"t_ns": int(t[i])}
-            msg.update({k: _json_value(float(v[i])) for k, v in cols.items()})
-            self._file.add_message(cid, int(t[i]), json.dumps(msg).encode())
-            self._stats.decoded_written += 1
-        if first.size:
-            self._next_tick[topic] = int(tick[first[-1]]) + 1
+        if not first.size:
+            return
+        self._next_tick[topic] = int(tick[first[-1]]) + 1
+        names = list(cols)
+        table = np.column_stack([cols[c][first] for c in names] or [np.empty(first.size)])
+        rows = table.tolist()
+        if not np.isfinite(table).all():  # JSON has no NaN: null where missing
+            rows = [[v if math.isfinite(v) else None for v in r] for r in rows]
+        times = t[first].tolist()
+        payloads = [
+            json.dumps({"t_ns": ti, **dict(zip(names, row, strict=False))}).encode()
+            for ti, row in zip(times, rows, strict=True)
+        ]
+        self._file.add_message_list(cid, times, payloads)
+        self._stats.decoded_written += int(first.size)
 
     def _write_event(self, t: int, kind: str, message: str, data: Mapping[str, Any]) -> None:
         body = {"t_ns": t, "kind": kind, "message": message, "data": dict(data)}
