@@ -17,9 +17,15 @@ frames as fast as it can:
   python-can messages (built beforehand, not timed), ``on_message_received`` per frame, then
   ``stop``.
 
-Printed: frames/s of each per round and the median, the ratio recorder / BLFWriter, and the
-bytes per frame of the MCAP (all of it: frames, decoded samples, events, metadata) and of the
-BLF file.
+- the recorder again with the samples converted before (the runner's per-poll record carries
+  the converted blocks: it converts once per poll for the live limits, recording or not), so
+  the recorder's own work alone (MCAP, HDF5, decoded channel) is timed; and that conversion
+  alone.
+
+Printed: frames/s of each per round and the medians, by wall clock and by CPU time (on a
+loaded machine the CPU time is the steadier measure of cost), each as a ratio to BLFWriter,
+and the bytes per frame of the MCAP (all of it: frames, decoded samples, events, metadata) and
+of the BLF file.
 """
 
 from __future__ import annotations
@@ -37,6 +43,7 @@ import can
 from _common import RIG
 
 from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.pipeline import ConvertedBlock, converter_for
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config import Rig
@@ -46,6 +53,7 @@ from rigdaq.record.live import LiveRecording
 from rigdaq.record.mcap_reader import McapRunReader
 
 DEMO = RIG.parents[1] / "sequences" / "demo.yaml"
+WRITERS = ("recorder", "BLFWriter", "recorder, converted before", "conversion alone")
 
 
 @dataclass(frozen=True)
@@ -91,13 +99,39 @@ def _handovers(rig: Rig, run_dir: Path) -> tuple[list[Handover], list[str]]:
     return out, list(dec.columns)
 
 
+class _Converted:
+    """Stands in for the rig's converter inside the recorder: hands back the blocks converted
+    before, in order (the runner's per-poll record carries them: it converts once for the live
+    limits), so that only the recorder's own work is timed."""
+
+    def __init__(self, blocks: list[ConvertedBlock]) -> None:
+        self._blocks = iter(blocks)
+
+    def convert(self, samples: SampleBlock) -> ConvertedBlock:
+        return next(self._blocks)
+
+
+def _convert(rig: Rig, handovers: list[Handover]) -> tuple[float, float, list[ConvertedBlock]]:
+    """Seconds (wall clock, CPU) to convert every poll's samples, and the converted blocks."""
+    t0, c0 = time.perf_counter(), time.process_time()
+    conv = converter_for(rig)
+    out = [conv.convert(h.samples) for h in handovers if h.samples is not None and len(h.samples)]
+    return time.perf_counter() - t0, time.process_time() - c0, out
+
+
 def _recorder(
-    rig: Rig, columns: list[str], handovers: list[Handover], tmp: Path
+    rig: Rig,
+    columns: list[str],
+    handovers: list[Handover],
+    tmp: Path,
+    converted: list[ConvertedBlock] | None = None,
 ) -> tuple[float, float, int]:
-    """Seconds (wall clock, CPU of the process) for the recorder to record the hand-overs, and
-    the MCAP's size [bytes]."""
+    """Seconds (wall clock, CPU of the process) for the recorder to record the hand-overs (with
+    the ``converted`` blocks made before, if given), and the MCAP's size [bytes]."""
     t0, c0 = time.perf_counter(), time.process_time()
     live = LiveRecording(rig, columns, tmp)
+    if converted is not None:
+        live.conversion.converter = _Converted(converted)  # type: ignore[assignment]
     for h in handovers:
         if h.samples is None:
             live.sent(h.bus, h.frames)
@@ -133,22 +167,22 @@ def main() -> None:
         polls = [h for h in handovers if h.samples is not None]
         per_poll = sum(len(h.frames) for h in polls) / len(polls)
         print(f"recorded run: {frames} frames, {len(polls)} polls ({per_poll:.1f} frames a poll)")
-        rec: list[tuple[float, float]] = []
-        blf: list[tuple[float, float]] = []
-        for k in range(args.rounds):
-            *rec_s, mcap_bytes = _recorder(rig, columns, handovers, tmp / f"rec{k}")
+        rates: dict[str, list[tuple[float, float]]] = {k: [] for k in WRITERS}
+        for k in range(args.rounds):  # interleaved: A B C A B C ...
+            *conv_s, converted = _convert(rig, handovers)
+            *full_s, mcap_bytes = _recorder(rig, columns, handovers, tmp / f"a{k}")
             *blf_s, blf_bytes = _blf(messages, tmp / f"b{k}.blf")
-            rec.append((frames / rec_s[0], frames / rec_s[1]))
-            blf.append((frames / blf_s[0], frames / blf_s[1]))
-            print(
-                f"  round {k + 1}: recorder {rec[-1][0]:,.0f} frames/s (CPU {rec[-1][1]:,.0f}),"
-                f" BLFWriter {blf[-1][0]:,.0f} (CPU {blf[-1][1]:,.0f})"
-            )
+            *own_s, _ = _recorder(rig, columns, handovers, tmp / f"c{k}", converted)
+            for name, (wall, cpu) in zip(WRITERS, (full_s, blf_s, own_s, conv_s), strict=True):
+                rates[name].append((frames / wall, frames / cpu))
+            line = ", ".join(f"{n} {r[-1][0]:,.0f} ({r[-1][1]:,.0f})" for n, r in rates.items())
+            print(f"  round {k + 1}, frames/s (by CPU time): {line}")
     for what, i in (("wall clock", 0), ("CPU time", 1)):
-        r = statistics.median(x[i] for x in rec)
-        b = statistics.median(x[i] for x in blf)
-        print(f"  by {what}, median of {args.rounds} rounds:")
-        print(f"    recorder (MCAP + HDF5) {r:,.0f} frames/s, BLFWriter {b:,.0f}: {r / b:.2f}x")
+        med = {n: statistics.median(x[i] for x in r) for n, r in rates.items()}
+        blf = med["BLFWriter"]
+        print(f"  by {what}, median of {args.rounds} rounds [frames/s]:")
+        for name, rate in med.items():
+            print(f"    {name:<28} {rate:>10,.0f}  {rate / blf:5.2f}x BLFWriter")
     print(
         f"  bytes/frame: MCAP {mcap_bytes / frames:.1f} (whole file), BLF {blf_bytes / frames:.1f}"
         f"; ratio MCAP / BLF {mcap_bytes / blf_bytes:.2f}"
