@@ -36,7 +36,6 @@ from __future__ import annotations
 import collections
 import errno
 import json
-import math
 import os
 import threading
 import time
@@ -48,17 +47,16 @@ from typing import Any
 
 import can
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import RecordingError
-from rigdaq.record import canblock
+from rigdaq.record import canblock, decoded
 from rigdaq.record.mcap_file import McapFile
 
 __all__ = [
     "EVENTS_TOPIC",
     "EVENT_SCHEMA",
-    "SAMPLES_SCHEMA",
     "FrameRecorder",
     "RecorderStats",
     "frame_topic",
@@ -75,13 +73,6 @@ EVENT_SCHEMA: dict[str, Any] = {
         "data": {"type": "object", "description": "kind-specific fields"},
     },
     "required": ["t_ns", "kind", "message", "data"],
-}
-SAMPLES_SCHEMA: dict[str, Any] = {
-    "title": "rigdaq.Samples",
-    "type": "object",
-    "description": "Decoded channels at the display rate, SI units; null where missing.",
-    "properties": {"t_ns": {"type": "integer"}},
-    "additionalProperties": {"type": ["number", "null"]},
 }
 DIRECTIONS = ("rx", "tx")
 #: Queued frames that wake the writer at once; fewer wait for it (until the oldest was handed
@@ -219,7 +210,7 @@ class FrameRecorder:
         self._stop = False
         self._error: RecordingError | None = None
         self._channels: dict[str, int] = {}
-        self._next_tick: dict[str, int] = {}
+        self._decimator = decoded.Decimator(display_rate)
         self._reported_lost: dict[str, int] = {}
         self._chunk_since: float | None = None  # hand-over of the open chunk's oldest item
         self._written: set[int] = set()
@@ -241,7 +232,7 @@ class FrameRecorder:
         self._frame_schema = f.register_schema(
             canblock.SCHEMA_NAME, canblock.file_descriptor_set(), canblock.SCHEMA_ENCODING
         )
-        self._samples_schema = f.register_schema("rigdaq.Samples", SAMPLES_SCHEMA)
+        self._samples_schema = f.register_schema("rigdaq.Samples", decoded.SAMPLES_SCHEMA)
         event_schema = f.register_schema("rigdaq.Event", EVENT_SCHEMA)
         for bus in self.buses:
             for d in DIRECTIONS:
@@ -465,42 +456,11 @@ class FrameRecorder:
 
     def _write_sample_items(self, items: Sequence[tuple[Any, ...]]) -> None:
         """Write queued ``samples`` items, those of one topic and columns as one batch."""
-        k = 0
-        while k < len(items):
-            topic, keys = items[k][1], items[k][3].keys()
-            end = k + 1
-            while end < len(items) and items[end][1] == topic and items[end][3].keys() == keys:
-                end += 1
-            run = items[k:end]
-            t = np.concatenate([i[2] for i in run])
-            cols = {c: np.concatenate([i[3][c] for i in run]) for c in keys}
-            self._write_samples(topic, t, cols)
-            k = end
-
-    def _write_samples(
-        self, topic: str, t: NDArray[np.int64], cols: Mapping[str, NDArray[np.float64]]
-    ) -> None:
-        if t.size == 0:
-            return
-        cid = self._samples_channel(topic)
-        tick = (t.astype(np.float64) * (self.display_rate / 1e9)).astype(np.int64)
-        nxt = self._next_tick.get(topic, int(tick[0]))
-        first = np.flatnonzero((tick >= nxt) & (np.diff(tick, prepend=tick[0] - 1) != 0))
-        if not first.size:
-            return
-        self._next_tick[topic] = int(tick[first[-1]]) + 1
-        names = list(cols)
-        table = np.column_stack([cols[c][first] for c in names] or [np.empty(first.size)])
-        rows = table.tolist()
-        if not np.isfinite(table).all():  # JSON has no NaN: null where missing
-            rows = [[v if math.isfinite(v) else None for v in r] for r in rows]
-        times = t[first].tolist()
-        payloads = [
-            json.dumps({"t_ns": ti, **dict(zip(names, row, strict=False))}).encode()
-            for ti, row in zip(times, rows, strict=True)
-        ]
-        self._file.add_message_list(cid, times, payloads)
-        self._stats.decoded_written += int(first.size)
+        for topic, t, cols in decoded.batches([i[1:] for i in items]):
+            times, payloads = self._decimator.messages(topic, t, cols)
+            if times:
+                self._file.add_message_list(self._samples_channel(topic), times, payloads)
+                self._stats.decoded_written += len(times)
 
     def _write_event(self, t: int, kind: str, message: str, data: Mapping[str, Any]) -> None:
         body = {"t_ns": t, "kind": kind, "message": message, "data": dict(data)}
