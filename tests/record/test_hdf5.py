@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from rigdaq.errors import RecordingError
-from rigdaq.record.hdf5 import RENAMED, read_dataset
+from rigdaq.record.hdf5_read import RENAMED, read_dataset
 from rigdaq.record.run import RunDir
 from rigdaq.report.run_data import load_run
 

@@ -13,7 +13,7 @@ import yaml
 
 from rigdaq.config import Rig
 from rigdaq.errors import RecordingError
-from rigdaq.record.hdf5 import read_run_file
+from rigdaq.record.hdf5_read import read_run_file
 from rigdaq.record.mcap_reader import FrameNumbers, McapRunReader, MessageRun
 from rigdaq.record.process import process_run
 from rigdaq.record.run import RunDir

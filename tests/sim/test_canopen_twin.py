@@ -9,7 +9,7 @@ import pytest
 
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
-from rigdaq.record.hdf5 import read_run_file
+from rigdaq.record.hdf5_read import read_run_file
 from rigdaq.record.process import process_run
 from rigdaq.sequence.runner import Runner
 from rigdaq.sequence.virtual import SteppedDriver

@@ -19,7 +19,7 @@ import yaml
 
 from rigdaq.config.calibration import load_calibration
 from rigdaq.errors import ConfigError, shown
-from rigdaq.record.hdf5 import read_meta, reading
+from rigdaq.record.hdf5_read import read_meta, reading
 from rigdaq.record.mcap_reader import read_metadata
 from rigdaq.record.metadata import plain_name, sha256_text
 from rigdaq.record.run import HDF5_NAME, MCAP_NAME, RunDir, RunInfo, run_info

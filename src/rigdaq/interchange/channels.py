@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.errors import RecordingError
-from rigdaq.record.hdf5 import H5_READ_ERRORS, damaged
+from rigdaq.record.hdf5_read import H5_READ_ERRORS, damaged
 
 __all__ = ["FIRST", "Column", "RunColumns", "open_columns"]
 

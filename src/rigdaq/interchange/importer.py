@@ -21,7 +21,7 @@ from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import Rig
 from rigdaq.errors import ConfigError, RecordingError
 from rigdaq.interchange.logs import LogBlock, LogDamage, log_format, read_log
-from rigdaq.record.hdf5 import read_dataset, reading
+from rigdaq.record.hdf5_read import read_dataset, reading
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.mcap_writer import FrameRecorder
 from rigdaq.record.metadata import run_metadata

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from rigdaq.config.truth import AnySpringTruth, load_truth
 from rigdaq.errors import RecordingError, SignalError
-from rigdaq.record.hdf5 import read_dataset, read_meta, reading
+from rigdaq.record.hdf5_read import read_dataset, read_meta, reading
 
 __all__ = ["RunData", "StepWindow", "load_run", "resolve_run_file", "signal_window"]
 
