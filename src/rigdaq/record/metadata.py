@@ -160,6 +160,39 @@ def _mapping(value: Any, what: str) -> dict[str, Any]:
     return value
 
 
+def _write_buses(
+    meta: Mapping[str, Mapping[str, str]], data: dict[str, Any], base: Path, source: str | Path
+) -> None:
+    """Write each bus's recorded DBC and its CANopen nodes' EDS files under ``base`` and point
+    the rig data at them."""
+    for name, bus in _mapping(_mapping(data.get("can"), "can").get("buses"), "buses").items():
+        plain_name(name, source=source, key="rig (can.buses)")
+        _write_inside(base, f"{name}.dbc", _record_text(meta, f"dbc/{name}", "text"))
+        _mapping(bus, f"can.buses.{name}")["dbc"] = f"{name}.dbc"
+        if "canopen" in bus:
+            where = f"can.buses.{name}.canopen.nodes"
+            for node, spec in _mapping(_mapping(bus["canopen"], where).get("nodes"), where).items():
+                plain_name(node, source=source, key=f"rig ({where})")
+                text = _record_text(meta, f"eds/{name}/{node}", "text")
+                _write_inside(base, f"{name}-{node}.eds", text)
+                _mapping(spec, f"{where}.{node}")["eds"] = f"{name}-{node}.eds"
+
+
+def _write_calibrations(
+    meta: Mapping[str, Mapping[str, str]],
+    loadcells: Mapping[str, Any],
+    cal_dir: Path,
+    source: str | Path,
+) -> None:
+    """Write the recorded calibration of every cell the 6clcs assign into ``cal_dir``."""
+    for lc in loadcells.values():
+        for cell in _mapping(_mapping(lc, "6clc").get("cells"), "cells").values():
+            plain_name(cell, source=source, key="rig (a 6clc's cells)")
+            text = _record_text(meta, f"calibration/{cell}", "yaml")
+            if not (cal_dir / f"{cell}.yaml").exists():
+                _write_inside(cal_dir, f"{cell}.yaml", text)
+
+
 def rebuild_rig(
     meta: Mapping[str, Mapping[str, str]],
     workdir: Path,
@@ -189,28 +222,13 @@ def rebuild_rig(
     data = _mapping(data, "top-level")
     data.pop("simulation", None)
     base = Path(workdir)
-    for name, bus in _mapping(_mapping(data.get("can"), "can").get("buses"), "buses").items():
-        plain_name(name, source=source, key="rig (can.buses)")
-        _write_inside(base, f"{name}.dbc", _record_text(meta, f"dbc/{name}", "text"))
-        _mapping(bus, f"can.buses.{name}")["dbc"] = f"{name}.dbc"
-        if "canopen" in bus:
-            where = f"can.buses.{name}.canopen.nodes"
-            for node, spec in _mapping(_mapping(bus["canopen"], where).get("nodes"), where).items():
-                plain_name(node, source=source, key=f"rig ({where})")
-                text = _record_text(meta, f"eds/{name}/{node}", "text")
-                _write_inside(base, f"{name}-{node}.eds", text)
-                _mapping(spec, f"{where}.{node}")["eds"] = f"{name}-{node}.eds"
+    _write_buses(meta, data, base, source)
     loadcells = _mapping(data.get("loadcells"), "loadcells")
     cal_dir = calibration_dir
     if cal_dir is None:
         cal_dir = base / "calibration"
         cal_dir.mkdir()
-        for lc in loadcells.values():
-            for cell in _mapping(_mapping(lc, "6clc").get("cells"), "cells").values():
-                plain_name(cell, source=source, key="rig (a 6clc's cells)")
-                text = _record_text(meta, f"calibration/{cell}", "yaml")
-                if not (cal_dir / f"{cell}.yaml").exists():
-                    _write_inside(cal_dir, f"{cell}.yaml", text)
+        _write_calibrations(meta, loadcells, cal_dir, source)
     for name, lc in loadcells.items():
         if "matrix" in lc:  # a fitted 6clc matrix: the one recorded, not today's file
             plain_name(name, source=source, key="rig (loadcells)")
