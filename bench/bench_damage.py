@@ -19,7 +19,8 @@ from pathlib import Path
 from _common import best
 from bench_process import record
 
-from rigdaq.record.mcap_reader import McapRunReader, MessageRun
+from rigdaq.record.mcap_reader import McapRunReader
+from rigdaq.record.message_runs import MessageRun
 from rigdaq.record.run import run_info
 
 

@@ -12,7 +12,8 @@ from mcap.data_stream import ReadDataStream
 from mcap.records import Channel, Chunk, Message
 from mcap.stream_reader import breakup_chunk
 
-from rigdaq.record.mcap_reader import McapRunReader, MessageRun
+from rigdaq.record.mcap_reader import McapRunReader
+from rigdaq.record.message_runs import MessageRun
 
 OP_CHANNEL, OP_CHUNK, OP_MESSAGE_INDEX, OP_DATA_END = 0x04, 0x06, 0x07, 0x0F
 

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from rigdaq.config import Rig
-from rigdaq.record.mcap_reader import McapRunReader, MessageRun
+from rigdaq.record.mcap_reader import McapRunReader
+from rigdaq.record.message_runs import MessageRun
 from rigdaq.record.run import RunDir
 
 from .conftest import record_live

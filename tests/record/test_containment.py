@@ -20,7 +20,8 @@ from mcap.writer import Writer
 from rigdaq.cli import main
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError
-from rigdaq.record.mcap_reader import McapRunReader, MessageRun
+from rigdaq.record.mcap_reader import McapRunReader
+from rigdaq.record.message_runs import MessageRun
 from rigdaq.record.run import RunDir
 
 from .conftest import ROOT

@@ -14,7 +14,8 @@ import yaml
 from rigdaq.config import Rig
 from rigdaq.errors import RecordingError
 from rigdaq.record.hdf5_read import read_run_file
-from rigdaq.record.mcap_reader import FrameNumbers, McapRunReader, MessageRun
+from rigdaq.record.mcap_reader import McapRunReader
+from rigdaq.record.message_runs import FrameNumbers, MessageRun
 from rigdaq.record.process import process_run
 from rigdaq.record.run import RunDir
 

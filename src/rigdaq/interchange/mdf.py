@@ -44,7 +44,8 @@ from rigdaq.canmodel.frames import (
 )
 from rigdaq.interchange.channels import open_columns
 from rigdaq.interchange.output import new_file
-from rigdaq.record.mcap_reader import FrameNumbers, McapRunReader, read_metadata
+from rigdaq.record.mcap_reader import McapRunReader, read_metadata
+from rigdaq.record.message_runs import FrameNumbers
 
 __all__ = ["FD_LENGTHS", "export_mdf", "frame_dtype"]
 

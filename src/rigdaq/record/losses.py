@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.record.mcap_reader import Damage
+from rigdaq.record.mcap_records import Damage
 
 __all__ = ["DATA_LOST", "Gap", "Losses", "recovered_damage"]
 

@@ -12,12 +12,11 @@ loaded whole.
 Damage is read past, never stopped at: a chunk whose CRC, compression, sizes or records are
 wrong is skipped and listed in ``damage`` (its byte range and, where its header survived, its
 time span); a record whose opcode or length field is wrong is skipped by searching forward for
-the next record whose fields agree with each other (:func:`_consistent`), unless only its
-length field is wrong: then the record is read by its own inner lengths, where the record they
-end at is followed by a consistent one (a channel record so repaired costs nothing in a file
-with no other copy of it). Every intact chunk
-is kept; no length read from the file sizes an allocation before it is checked against the
-file's size.
+the next record whose fields agree with each other (:func:`~rigdaq.record.mcap_records.consistent`),
+unless only its length field is wrong: then the record is read by its own inner lengths, where
+the record they end at is followed by a consistent one (a channel record so repaired costs
+nothing in a file with no other copy of it). Every intact chunk is kept; no length read from
+the file sizes an allocation before it is checked against the file's size.
 """
 
 from __future__ import annotations
@@ -28,240 +27,43 @@ import json
 import struct
 import zlib
 from collections.abc import Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
-import lz4.frame  # type: ignore[import-untyped]
 import numpy as np
-import zstandard
 from mcap.data_stream import ReadDataStream
 from mcap.exceptions import EndOfFile
 from mcap.records import Channel, Metadata, Schema
 from numpy.typing import NDArray
 
-from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import RecordingError
-from rigdaq.record import canblock
-from rigdaq.record.canjson import decode_frames
-from rigdaq.record.mcap_format import MAGIC, OP_MESSAGE
+from rigdaq.record.mcap_format import MAGIC, OP_MESSAGE, OP_MESSAGE_INDEX
+from rigdaq.record.mcap_records import (
+    KNOWN_OPS,
+    MAX_CHUNK_BYTES,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_FOOTER,
+    OP_METADATA,
+    OP_SCHEMA,
+    RESYNC_OPS,
+    BadRecord,
+    Damage,
+    consistent,
+    decompress,
+    implied_length,
+)
+from rigdaq.record.message_runs import FrameNumbers, FrameRun, MessageRun
 
 __all__ = [
-    "Damage",
-    "FrameNumbers",
-    "FrameRun",
     "McapRunReader",
-    "MessageRun",
     "read_events",
     "read_events_counted",
     "read_metadata",
 ]
 
-# MCAP opcodes (https://mcap.dev/spec)
-_OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_CHUNK = 0x02, 0x03, 0x04, 0x06
-_MESSAGE_INDEX, _OP_METADATA, _OP_DATA_END = 0x07, 0x0C, 0x0F
-_KNOWN_OPS = frozenset(range(0x01, 0x11))
-_RESYNC_OPS = np.array(
-    [_OP_FOOTER, _OP_SCHEMA, _OP_CHANNEL, _OP_CHUNK, _MESSAGE_INDEX, _OP_METADATA, _OP_DATA_END],
-    np.uint8,
-)
 _PREFIX = 4096  # bytes of a record's body read to check its fields agree
 _WINDOW = 1 << 20  # bytes searched at a time for the next record after damage
-MAX_CHUNK_BYTES = 1 << 28
-"""Largest uncompressed chunk read (256 MiB; rigdaq writes 1 MiB): a larger size is damage."""
-
-
-@dataclass(frozen=True)
-class Damage:
-    """A damaged region of a recording that was skipped.
-
-    ``offset`` and ``length`` [bytes] locate it; ``start_ns`` / ``end_ns`` are the message
-    time span of the chunk lost where its header survived (else None); ``reason`` says what
-    was wrong.
-    """
-
-    offset: int
-    length: int
-    reason: str
-    start_ns: int | None = None
-    end_ns: int | None = None
-
-    def describe(self) -> str:
-        """One line: where, how much and, if known, which time span."""
-        span = ""
-        if self.start_ns is not None and self.end_ns is not None:
-            span = f", messages {self.start_ns / 1e9:.3f}-{self.end_ns / 1e9:.3f} s"
-        return f"bytes {self.offset}-{self.offset + self.length}: {self.reason}{span}"
-
-
-class _Bad(Exception):
-    """A record that cannot be read (internal: becomes a Damage entry)."""
-
-
-def _consistent(op: int, b: bytes, length: int) -> bool:
-    """Whether a record's own length fields agree with its ``length`` (``b``: its first bytes).
-
-    This is what makes a record found after damage trustworthy: a random position of
-    compressed data passes the search's pre-filter (one of 7 opcodes, a length under 4 GiB)
-    about once in 2^37 bytes, and must then match its inner length fields exactly as well.
-    """
-    u32 = struct.Struct("<I").unpack_from
-    try:
-        if op == _OP_CHUNK:
-            (clen,) = u32(b, 28)
-            if b[32 : 32 + clen] not in (b"", b"zstd", b"lz4", b"none"):
-                return False
-            (dlen,) = struct.unpack_from("<Q", b, 32 + clen)
-            return bool(40 + clen + dlen == length)
-        if op == _MESSAGE_INDEX:
-            (r,) = u32(b, 2)
-            return bool(6 + r == length and r % 16 == 0)
-        if op == _OP_METADATA:
-            (n,) = u32(b, 0)
-            (m,) = u32(b, 4 + n)
-            return bool(8 + n + m == length)
-        if op == _OP_SCHEMA:
-            (n,) = u32(b, 2)
-            (e,) = u32(b, 6 + n)
-            (d,) = u32(b, 10 + n + e)
-            return bool(14 + n + e + d == length)
-        if op == _OP_CHANNEL:
-            (t,) = u32(b, 4)
-            (e,) = u32(b, 8 + t)
-            (m,) = u32(b, 12 + t + e)
-            return bool(16 + t + e + m == length)
-    except struct.error:
-        return False
-    if op == _OP_DATA_END:
-        return length == 4
-    if op == _OP_FOOTER:
-        return length == 20
-    return True
-
-
-def _implied_length(op: int, b: bytes) -> int | None:
-    """The length a record's own inner length fields give (``b``: its first bytes), for the
-    records that have them (chunk, metadata, schema, channel); None otherwise."""
-    u32 = struct.Struct("<I").unpack_from
-    try:
-        if op == _OP_CHUNK:
-            (clen,) = u32(b, 28)
-            (dlen,) = struct.unpack_from("<Q", b, 32 + clen)
-            return int(40 + clen + dlen)
-        if op == _OP_METADATA:
-            (n,) = u32(b, 0)
-            (m,) = u32(b, 4 + n)
-            return int(8 + n + m)
-        if op == _OP_SCHEMA:
-            (n,) = u32(b, 2)
-            (e,) = u32(b, 6 + n)
-            (d,) = u32(b, 10 + n + e)
-            return int(14 + n + e + d)
-        if op == _OP_CHANNEL:
-            (t,) = u32(b, 4)
-            (e,) = u32(b, 8 + t)
-            (m,) = u32(b, 12 + t + e)
-            return int(16 + t + e + m)
-    except struct.error:
-        return None
-    return None
-
-
-@dataclass(frozen=True)
-class MessageRun:
-    """Consecutive messages of one channel with payloads of one length.
-
-    ``payload`` is (n, L) uint8; ``sequence`` and ``log_time`` [ns] are int64 (n,).
-    """
-
-    channel: Channel
-    sequence: NDArray[np.int64]
-    log_time: NDArray[np.int64]
-    payload: NDArray[np.uint8]
-
-    def __len__(self) -> int:
-        return int(self.payload.shape[0])
-
-    def frame_counts(self) -> NDArray[np.int64]:
-        """CAN frames in each message: one in the JSON encoding, a block in ``CanFrameBlock``."""
-        if self.channel.message_encoding != canblock.MESSAGE_ENCODING:
-            return np.ones(len(self), np.int64)
-        counts = [canblock.block_frame_count(row.tobytes()) for row in self.payload]
-        return np.array(counts, np.int64)
-
-    def last_frame_ns(self) -> int:
-        """[ns] the time of the last frame of these messages (a block's own log time is that
-        of its first frame; the recorder writes a channel's frames in time order, so the
-        last frame is the latest of the last block; a block that does not parse counts by its
-        log time)."""
-        first = int(self.log_time.max())
-        if self.channel.message_encoding != canblock.MESSAGE_ENCODING:
-            return first
-        try:
-            t = canblock.decode_block(self.payload[-1].tobytes()).t_ns
-        except RecordingError:
-            return first
-        return max(first, int(t.max())) if t.size else first
-
-    def frame_numbers(self) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
-        """The sequence number and message log time [ns] of every frame in these messages,
-        without decoding them (frames are numbered per channel; a block message's sequence is
-        that of its first frame)."""
-        counts = self.frame_counts()
-        total = int(counts.sum())
-        starts = np.cumsum(counts) - counts
-        seq = np.repeat(self.sequence - starts, counts) + np.arange(total, dtype=np.int64)
-        return seq, np.repeat(self.log_time, counts)
-
-    def frames(self) -> tuple[NDArray[np.int64], Frames]:
-        """The frames of a frame channel's messages, with their sequence numbers (frames are
-        numbered per channel; a block message's sequence is that of its first frame)."""
-        if self.channel.message_encoding != canblock.MESSAGE_ENCODING:
-            return self.sequence, decode_frames(np.ascontiguousarray(self.payload))
-        blocks = [canblock.decode_block(row.tobytes()) for row in self.payload]
-        seq = [s + np.arange(len(b)) for s, b in zip(self.sequence.tolist(), blocks, strict=True)]
-        return np.concatenate(seq), Frames.concatenate(blocks)
-
-
-@dataclass(frozen=True)
-class FrameRun:
-    """Frames of one bus and direction, with their MCAP sequence numbers."""
-
-    topic: str
-    bus: str
-    direction: str
-    sequence: NDArray[np.int64]
-    frames: Frames
-
-
-@dataclass(frozen=True)
-class FrameNumbers:
-    """Frames of one bus and direction, numbered but not decoded: the MCAP sequence number
-    and message log time [ns] of each (:meth:`MessageRun.frame_numbers`)."""
-
-    topic: str
-    bus: str
-    direction: str
-    sequence: NDArray[np.int64]
-    log_time: NDArray[np.int64]
-
-
-def _decompress(kind: str, data: bytes, size: int) -> bytes:
-    if size > MAX_CHUNK_BYTES:
-        raise _Bad(f"chunk claims {size} bytes uncompressed (at most {MAX_CHUNK_BYTES} read)")
-    try:
-        if kind in ("", "none"):
-            return data
-        if kind == "zstd":
-            claimed = zstandard.frame_content_size(data)
-            if claimed > MAX_CHUNK_BYTES:
-                raise _Bad(f"zstd frame claims {claimed} bytes")
-            return zstandard.ZstdDecompressor().decompress(data, max_output_size=size)
-        if kind == "lz4":
-            return bytes(lz4.frame.LZ4FrameDecompressor().decompress(data, max_length=size))
-    except (zstandard.ZstdError, RuntimeError, ValueError) as exc:
-        raise _Bad(f"{kind} decompression failed ({str(exc)[:80]})") from None
-    raise _Bad(f"unknown chunk compression {kind[:16]!r}")
 
 
 class McapRunReader:
@@ -309,7 +111,7 @@ class McapRunReader:
         op, length = struct.unpack_from("<BQ", head)
         if length > self._size - pos - 9:
             return False
-        return _consistent(op, head[9:], length)
+        return consistent(op, head[9:], length)
 
     def _repaired_length(self, f: BinaryIO, pos: int, op: int) -> int | None:
         """The length of the record at ``pos`` whose length field is damaged, from its own
@@ -317,8 +119,8 @@ class McapRunReader:
         (or by the end of the file); None where that does not hold."""
         f.seek(pos + 9)
         body = f.read(_PREFIX)
-        length = _implied_length(op, body)
-        if length is None or length > self._size - pos - 9 or not _consistent(op, body, length):
+        length = implied_length(op, body)
+        if length is None or length > self._size - pos - 9 or not consistent(op, body, length):
             return None
         end = pos + 9 + length
         return length if end == self._size or self._plausible_at(f, end) else None
@@ -332,7 +134,7 @@ class McapRunReader:
             if len(buf) < 9:
                 return None
             a = np.frombuffer(buf, np.uint8)
-            idx = np.flatnonzero(np.isin(a[: len(buf) - 8], _RESYNC_OPS))
+            idx = np.flatnonzero(np.isin(a[: len(buf) - 8], RESYNC_OPS))
             idx = idx[(a[idx + 5] | a[idx + 6] | a[idx + 7] | a[idx + 8]) == 0]  # length < 4 GiB
             for i in idx[idx < _WINDOW].tolist():
                 if self._plausible_at(f, pos + i):
@@ -353,12 +155,8 @@ class McapRunReader:
                 return
             op, length = struct.unpack("<BQ", head)
             prefix = f.read(min(length, _PREFIX)) if length <= self._size - pos - 9 else b""
-            if (
-                op not in _KNOWN_OPS
-                or (not prefix and length)
-                or not _consistent(op, prefix, length)
-            ):
-                fixed = self._repaired_length(f, pos, op) if op in _KNOWN_OPS else None
+            if op not in KNOWN_OPS or (not prefix and length) or not consistent(op, prefix, length):
+                fixed = self._repaired_length(f, pos, op) if op in KNOWN_OPS else None
                 if fixed is None:
                     nxt = self._resync(f, pos + 1)
                     if nxt is None:  # a torn last record (a crash), or damage up to the end
@@ -371,12 +169,12 @@ class McapRunReader:
                 f.seek(pos + 9)
                 prefix = f.read(min(length, _PREFIX))
             self._where = pos
-            if op == _OP_FOOTER:
+            if op == OP_FOOTER:
                 self.finished = True
                 self.valid_bytes = pos + 9 + length
                 return
             whole = len(prefix) == length
-            if not whole and not (skip_chunks and op in (_OP_CHUNK, _MESSAGE_INDEX)):
+            if not whole and not (skip_chunks and op in (OP_CHUNK, OP_MESSAGE_INDEX)):
                 prefix += f.read(length - len(prefix))
                 whole = True
             pos += 9 + length
@@ -393,11 +191,11 @@ class McapRunReader:
             self._summary_channels(f)
             f.seek(0)
             for op, body, whole in self._top(f, skip_chunks):
-                if op == _OP_CHUNK and (skip_chunks or not whole):
+                if op == OP_CHUNK and (skip_chunks or not whole):
                     continue
                 try:
                     items = self._parse(op, body)
-                except (_Bad, struct.error, ValueError, UnicodeDecodeError, EndOfFile) as exc:
+                except (BadRecord, struct.error, ValueError, UnicodeDecodeError, EndOfFile) as exc:
                     self._damaged(self._where, 9 + len(body), str(exc)[:120], body)
                     continue
                 yield from items
@@ -412,7 +210,7 @@ class McapRunReader:
         f.seek(self._size - len(MAGIC) - 29)
         tail = f.read(29 + len(MAGIC))
         op, length, start, _, crc = struct.unpack_from("<BQQQI", tail)
-        if tail[29:] != MAGIC or op != _OP_FOOTER or length != 20:
+        if tail[29:] != MAGIC or op != OP_FOOTER or length != 20:
             return
         end = self._size - len(MAGIC) - 29
         if not len(MAGIC) <= start < end or end - start > MAX_CHUNK_BYTES:
@@ -423,7 +221,7 @@ class McapRunReader:
         while pos + 9 <= len(summary):
             op, length = struct.unpack_from("<BQ", summary, pos)
             body = summary[pos + 9 : pos + 9 + length]
-            if op in (_OP_SCHEMA, _OP_CHANNEL) and _consistent(op, body, len(body)):
+            if op in (OP_SCHEMA, OP_CHANNEL) and consistent(op, body, len(body)):
                 with contextlib.suppress(struct.error, ValueError, UnicodeDecodeError, EndOfFile):
                     rec = self._schema_or_channel(op, body)
                     if intact and isinstance(rec, Channel):  # the CRC vouches for this copy
@@ -431,11 +229,11 @@ class McapRunReader:
             pos += 9 + length
 
     def _parse(self, op: int, body: bytes) -> list[Any]:
-        if op == _OP_CHUNK:
+        if op == OP_CHUNK:
             return self._chunk(body)
-        if op in (_OP_SCHEMA, _OP_CHANNEL):
+        if op in (OP_SCHEMA, OP_CHANNEL):
             return [self._schema_or_channel(op, body)]
-        if op == _OP_METADATA:
+        if op == OP_METADATA:
             return [Metadata.read(ReadDataStream(io.BytesIO(body)))]
         if op == OP_MESSAGE:
             run = self._single(body)
@@ -445,7 +243,7 @@ class McapRunReader:
     def _schema_or_channel(self, op: int, body: bytes, checked: bool = False) -> Schema | Channel:
         """A schema or channel record; ``checked``: its CRC matched (a chunk's copy)."""
         s = ReadDataStream(io.BytesIO(body))
-        if op == _OP_SCHEMA:
+        if op == OP_SCHEMA:
             schema = Schema.read(s)
             self.schemas[schema.id] = schema
             return schema
@@ -462,11 +260,11 @@ class McapRunReader:
         (clen,) = struct.unpack_from("<I", body, 28)
         kind = body[32 : 32 + clen].decode()
         (dlen,) = struct.unpack_from("<Q", body, 32 + clen)
-        raw = _decompress(kind, body[40 + clen : 40 + clen + dlen], size)
+        raw = decompress(kind, body[40 + clen : 40 + clen + dlen], size)
         if len(raw) != size:
-            raise _Bad(f"chunk holds {len(raw)} bytes, its header says {size}")
+            raise BadRecord(f"chunk holds {len(raw)} bytes, its header says {size}")
         if crc and zlib.crc32(raw) != crc:
-            raise _Bad("CRC mismatch")
+            raise BadRecord("CRC mismatch")
         return list(self._inner(raw))
 
     def _inner(self, raw: bytes) -> Iterator[Any]:
@@ -475,14 +273,14 @@ class McapRunReader:
         while pos < size:
             op, length = struct.unpack_from("<BQ", raw, pos)
             if length > size - pos - 9 or (op == OP_MESSAGE and length < 22):
-                raise _Bad(f"record of length {length} at byte {pos} inside the chunk")
+                raise BadRecord(f"record of length {length} at byte {pos} inside the chunk")
             if op == OP_MESSAGE:
                 run, pos = self._run(arr, pos, 9 + length)
                 if run is not None:
                     yield run
                 continue
             body = raw[pos + 9 : pos + 9 + length]
-            if op in (_OP_SCHEMA, _OP_CHANNEL):  # the chunk's CRC vouches for its copy
+            if op in (OP_SCHEMA, OP_CHANNEL):  # the chunk's CRC vouches for its copy
                 yield self._schema_or_channel(op, body, checked=True)
             pos += 9 + length
 

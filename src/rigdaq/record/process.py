@@ -29,13 +29,9 @@ from rigdaq.config._reader import read_text
 from rigdaq.errors import RecordingError
 from rigdaq.record.hdf5 import RunFile
 from rigdaq.record.losses import Losses, recovered_damage
-from rigdaq.record.mcap_reader import (
-    Damage,
-    FrameNumbers,
-    McapRunReader,
-    read_events_counted,
-    read_metadata,
-)
+from rigdaq.record.mcap_reader import McapRunReader, read_events_counted, read_metadata
+from rigdaq.record.mcap_records import Damage
+from rigdaq.record.message_runs import FrameNumbers
 from rigdaq.record.metadata import rebuild_rig, sha256_text
 from rigdaq.record.run import HDF5_NAME, PARTIAL, finish_file, open_run
 

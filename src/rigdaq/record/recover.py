@@ -22,7 +22,9 @@ from rigdaq.errors import RecordingError
 from rigdaq.record.losses import Gap, Losses
 from rigdaq.record.mcap_file import McapFile
 from rigdaq.record.mcap_format import MAGIC
-from rigdaq.record.mcap_reader import Damage, McapRunReader, MessageRun
+from rigdaq.record.mcap_reader import McapRunReader
+from rigdaq.record.mcap_records import Damage
+from rigdaq.record.message_runs import MessageRun
 from rigdaq.record.run import fsync_dir
 
 __all__ = ["RecoveryReport", "recover_mcap", "recover_run"]

@@ -21,7 +21,9 @@ from typing import Any
 
 from rigdaq.errors import RecordingError
 from rigdaq.record.losses import Losses
-from rigdaq.record.mcap_reader import Damage, McapRunReader, MessageRun, event_of, json_field
+from rigdaq.record.mcap_reader import McapRunReader, event_of, json_field
+from rigdaq.record.mcap_records import Damage
+from rigdaq.record.message_runs import MessageRun
 
 __all__ = [
     "HDF5_NAME",
