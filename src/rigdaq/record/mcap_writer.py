@@ -16,19 +16,7 @@ in few, longer turns.) A write error (a full disk)
 stops the writer; ``check()`` then raises :class:`~rigdaq.errors.RecordingError` in the caller,
 and everything written before stays readable.
 
-Channels (each with its schema embedded, so Foxglove opens them):
-
-- ``/can/<bus>/rx`` and ``/can/<bus>/tx``: every received and sent frame, one channel per bus
-  and direction; each block of frames handed to the recorder is one protobuf message
-  (schema ``rigdaq.CanFrameBlock``, columnar, :mod:`rigdaq.record.canblock`); a message's MCAP
-  ``sequence`` is the number of frames of its channel before it, so the frames are numbered
-  0, 1, 2, ... with no gap, which recovery checks. (Recordings made before this encoding have
-  one JSON message per frame, schema ``rigdaq.CanFrame``; the reader reads both.)
-- the other channels are JSON with a JSON schema:
-- ``/decoded/<name>``: decoded samples decimated to ``display_rate`` (schema
-  ``rigdaq.Samples``).
-- ``/rigdaq/events``: run events (step start/end, tare, abort, recorder loss; schema
-  ``rigdaq.Event``); each is also written as a ``rigdaq.event`` metadata record.
+The channels and how each is written: :mod:`rigdaq.record.channels`.
 """
 
 from __future__ import annotations
@@ -51,30 +39,11 @@ from numpy.typing import ArrayLike
 
 from rigdaq.canmodel.frames import Frames
 from rigdaq.errors import RecordingError
-from rigdaq.record import canblock, decoded
+from rigdaq.record.channels import ChannelWriter, frame_topic
 from rigdaq.record.mcap_file import McapFile
 
-__all__ = [
-    "EVENTS_TOPIC",
-    "EVENT_SCHEMA",
-    "FrameRecorder",
-    "RecorderStats",
-    "frame_topic",
-]
+__all__ = ["FrameRecorder", "RecorderStats"]
 
-EVENTS_TOPIC = "/rigdaq/events"
-EVENT_SCHEMA: dict[str, Any] = {
-    "title": "rigdaq.Event",
-    "type": "object",
-    "properties": {
-        "t_ns": {"type": "integer", "description": "event time [ns since Unix epoch]"},
-        "kind": {"type": "string", "description": "step_start, step_end, tare, abort, ..."},
-        "message": {"type": "string"},
-        "data": {"type": "object", "description": "kind-specific fields"},
-    },
-    "required": ["t_ns", "kind", "message", "data"],
-}
-DIRECTIONS = ("rx", "tx")
 #: Queued frames that wake the writer at once; fewer wait for it (until the oldest was handed
 #: over ``flush_interval`` ago), so it writes in batches and holds the GIL in few, longer turns.
 WAKE_FRAMES = 4096
@@ -82,11 +51,6 @@ WAKE_FRAMES = 4096
 #: live, and age from their own time (see :func:`_received_age`).
 LOG_TIME_WINDOW = 10.0
 FrameInput = Frames | Sequence[can.Message]
-
-
-def frame_topic(bus: str, direction: str) -> str:
-    """The channel topic of the frames of ``bus`` in ``direction`` (rx or tx)."""
-    return f"/can/{bus}/{direction}"
 
 
 def now_ns() -> int:
@@ -209,9 +173,7 @@ class FrameRecorder:
         self._cond = threading.Condition()
         self._stop = False
         self._error: RecordingError | None = None
-        self._channels: dict[str, int] = {}
-        self._decimator = decoded.Decimator(display_rate)
-        self._reported_lost: dict[str, int] = {}
+        self._out = ChannelWriter(self._file, self.buses, display_rate)
         self._chunk_since: float | None = None  # hand-over of the open chunk's oldest item
         self._written: set[int] = set()
         self._queued_since: float | None = None  # hand-over of the oldest queued item
@@ -219,34 +181,11 @@ class FrameRecorder:
         self._closed = False
         self._thread = threading.Thread(target=self._run, name="rigdaq-recorder", daemon=True)
         try:
-            self._begin(metadata or {})
+            self._out.start(metadata or {})
         except OSError as exc:
             self._stream.close()
             raise self._fail(exc) from exc
         self._thread.start()
-
-    # --- set-up (caller thread, before the writer starts)
-    def _begin(self, metadata: Mapping[str, Mapping[str, str]]) -> None:
-        f = self._file
-        f.start()
-        self._frame_schema = f.register_schema(
-            canblock.SCHEMA_NAME, canblock.file_descriptor_set(), canblock.SCHEMA_ENCODING
-        )
-        self._samples_schema = f.register_schema("rigdaq.Samples", decoded.SAMPLES_SCHEMA)
-        event_schema = f.register_schema("rigdaq.Event", EVENT_SCHEMA)
-        for bus in self.buses:
-            for d in DIRECTIONS:
-                topic = frame_topic(bus, d)
-                self._channels[topic] = f.register_channel(
-                    topic,
-                    self._frame_schema,
-                    {"bus": bus, "direction": d},
-                    canblock.MESSAGE_ENCODING,
-                )
-        self._channels[EVENTS_TOPIC] = f.register_channel(EVENTS_TOPIC, event_schema)
-        for name, data in metadata.items():
-            f.add_metadata(name, data)
-        f.sync()
 
     # --- producer side (any thread, never blocks)
     def _offer(
@@ -276,7 +215,7 @@ class FrameRecorder:
         ``frames`` is a :class:`Frames`, or python-can messages.
         """
         topic = frame_topic(bus, direction)
-        if topic not in self._channels:
+        if topic not in self._out.topics:
             raise RecordingError(f"no channel {topic}: buses are {self.buses}, directions rx/tx")
         fr = _as_frames(frames)
         if len(fr) == 0:
@@ -343,13 +282,13 @@ class FrameRecorder:
     def stats(self) -> RecorderStats:
         """A copy of the counts."""
         with self._cond:
-            s = self._stats
+            s, out = self._stats, self._out
             return RecorderStats(
-                frames_written=dict(s.frames_written),
+                frames_written=dict(out.frames_written),
                 frames_synced=dict(s.frames_synced),
                 frames_lost=dict(s.frames_lost),
-                decoded_written=s.decoded_written,
-                events_written=s.events_written,
+                decoded_written=out.decoded_written,
+                events_written=out.events_written,
                 chunks=self._file.stats.chunk_count,
                 bytes_written=self._file.offset,
                 queue_high_water=s.queue_high_water,
@@ -370,7 +309,10 @@ class FrameRecorder:
             self._written = set()
             if self._error is None:
                 try:
-                    self._write_items(items)
+                    self._out.write(items, self._written)
+                    with self._cond:
+                        lost = dict(self._stats.frames_lost)
+                    self._out.report_loss(lost)
                     if not self._file.chunk_pending:
                         self._chunk_since = None
                     elif self._chunk_since is None:  # opened (or re-opened by size) by these
@@ -403,32 +345,6 @@ class FrameRecorder:
             return self.flush_interval
         return min(since) + self.flush_interval - time.monotonic()
 
-    def _write_items(self, items: list[tuple[Any, ...]]) -> None:
-        """Write a batch; the frames of each channel go out as one run of blocks (items of
-        other channels in between do not split them: every channel keeps its own order)."""
-        frames: dict[str, list[int]] = {}
-        samples: list[tuple[Any, ...]] = []
-        for k, item in enumerate(items):
-            kind = item[0]
-            if kind == "frames":
-                frames.setdefault(item[1], []).append(k)
-                continue
-            self._written.add(k)
-            if kind == "samples":
-                samples.append(item)
-                continue
-            self._write_sample_items(samples)  # samples before an event go out before it
-            samples = []
-            if kind == "event":
-                self._write_event(*item[1:])
-            else:
-                self._file.add_metadata(item[1], item[2])
-        self._write_sample_items(samples)
-        for topic, ks in frames.items():
-            self._write_frames(topic, Frames.concatenate(items[k][2] for k in ks))
-            self._written.update(ks)
-        self._report_loss()
-
     def _maybe_flush(self, stop: bool) -> None:
         """Close, write and fsync the open chunk if its oldest item is due (or at the end)."""
         due = self._chunk_since is not None and (
@@ -437,51 +353,7 @@ class FrameRecorder:
         if due or stop:
             self._file.flush()
             self._chunk_since = None
-            self._stats.frames_synced = dict(self._stats.frames_written)
-
-    def _write_frames(self, topic: str, frames: Frames) -> None:
-        cid = self._channels[topic]
-        w = self._stats.frames_written
-        for block in canblock.split_blocks(frames):
-            payload = np.frombuffer(canblock.encode_block(block), np.uint8)[None, :]
-            first = np.array([w.get(topic, 0)], np.int64)
-            t0 = np.array([block.t_ns.min()], np.int64)  # the block's t0_ns
-            self._file.add_messages(cid, t0, payload, first)
-            w[topic] = w.get(topic, 0) + len(block)
-
-    def _samples_channel(self, topic: str) -> int:
-        if topic not in self._channels:
-            self._channels[topic] = self._file.register_channel(topic, self._samples_schema)
-        return self._channels[topic]
-
-    def _write_sample_items(self, items: Sequence[tuple[Any, ...]]) -> None:
-        """Write queued ``samples`` items, those of one topic and columns as one batch."""
-        for topic, t, cols in decoded.batches([i[1:] for i in items]):
-            times, payloads = self._decimator.messages(topic, t, cols)
-            if times:
-                self._file.add_message_list(self._samples_channel(topic), times, payloads)
-                self._stats.decoded_written += len(times)
-
-    def _write_event(self, t: int, kind: str, message: str, data: Mapping[str, Any]) -> None:
-        body = {"t_ns": t, "kind": kind, "message": message, "data": dict(data)}
-        text = json.dumps(body)
-        self._file.add_message(self._channels[EVENTS_TOPIC], t, text.encode())
-        self._file.add_metadata("rigdaq.event", {"kind": kind, "json": text})
-        self._stats.events_written += 1
-
-    def _report_loss(self) -> None:
-        with self._cond:
-            lost = dict(self._stats.frames_lost)
-        for topic, n in lost.items():
-            if n > self._reported_lost.get(topic, 0):
-                new = n - self._reported_lost.get(topic, 0)
-                self._reported_lost[topic] = n
-                self._write_event(
-                    now_ns(),
-                    "recorder_loss",
-                    f"{new} frames refused (queue full)",
-                    {"topic": topic, "frames": new, "total": n},
-                )
+            self._stats.frames_synced = dict(self._out.frames_written)
 
     def _fail(self, exc: BaseException) -> RecordingError:
         if isinstance(exc, RecordingError):
