@@ -52,7 +52,7 @@ from rigdaq.record import canblock
 from rigdaq.record.live import LiveRecording
 from rigdaq.record.mcap_reader import McapRunReader
 
-DEMO = RIG.parents[1] / "sequences" / "demo.yaml"
+DEMO = RIG.parent / "sequences" / "demo.yaml"
 WRITERS = ("recorder", "BLFWriter", "recorder, converted before", "conversion alone")
 
 
