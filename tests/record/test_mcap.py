@@ -13,6 +13,7 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from mcap.reader import make_reader
 
 from rigdaq.canmodel.frames import FLAG_BRS, FLAG_FD, Frames
 from rigdaq.errors import RecordingError
@@ -254,3 +255,27 @@ def test_never_overwrites(tmp_path: Path) -> None:
     with pytest.raises(RecordingError, match="never overwritten"):
         FrameRecorder(path)
     assert path.read_bytes() == b"precious"
+
+
+def test_decoded_channel_keeps_the_first_sample_of_each_period_across_blocks(
+    tmp_path: Path,
+) -> None:
+    """Samples handed over in blocks of 7 at 1 kHz, the display at 50 Hz: one message per
+    20 ms period (the first sample in it, wherever the block boundaries fall), values exact,
+    null where a value is NaN."""
+    path = tmp_path / "d.mcap"
+    t = 1_765_674_123_000_000_000 + np.arange(1000, dtype=np.int64) * 1_000_000  # 1 kHz, 1 s
+    x = np.arange(1000, dtype=np.float64) * 0.5
+    y = np.where(np.arange(1000) % 40 == 0, np.nan, 1.0)
+    with FrameRecorder(path, display_rate=50.0) as rec:
+        for k in range(0, 1000, 7):
+            rec.put_samples(t[k : k + 7], {"x": x[k : k + 7], "y": y[k : k + 7]})
+    with open(path, "rb") as f:
+        msgs = [
+            json.loads(m.data)
+            for _, c, m in make_reader(f).iter_messages()
+            if c.topic == "/decoded/samples"
+        ]
+    assert [m["t_ns"] for m in msgs] == t[::20].tolist()
+    assert [m["x"] for m in msgs] == x[::20].tolist()
+    assert [m["y"] for m in msgs] == [None if k % 40 == 0 else 1.0 for k in range(0, 1000, 20)]
