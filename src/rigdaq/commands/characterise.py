@@ -87,13 +87,13 @@ def _run_one(args: argparse.Namespace, rig: Any, out: Path) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.characterise.cross_validation import NN_INPUTS, cross_validate
+    from rigdaq.characterise.programme import default_programme, load_programme
+    from rigdaq.characterise.report import CharacteriseReport, write_report
+    from rigdaq.characterise.runs import record_programme, require
     from rigdaq.config import load_rig
     from rigdaq.errors import ConfigError
-    from rigdaq.report.characterise import record_programme, require
-    from rigdaq.report.characterise_report import CharacteriseReport, write_report
-    from rigdaq.report.cross_validation import NN_INPUTS, cross_validate
     from rigdaq.report.outputs import stderr_progress
-    from rigdaq.report.programme import default_programme, load_programme
     from rigdaq.report.run_data import load_run
 
     rig = load_rig(args.rig)
@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
                 print(f"{cv.position} {model} on {trained}: WARNING {w}")
     print(f"wrote {written[0]} ({len(written) - 2} plots, {written[1].name})")
     if waiting:
-        from rigdaq.report.characterise import hanger_text
+        from rigdaq.characterise.runs import hanger_text
 
         elsewhere = [r.position for r in recorded.waiting if r.position not in (None, position)]
         todo = (

@@ -1,11 +1,11 @@
 """Run a characterisation programme, resumably: each run recorded once, found again by its key.
 
-The programme's runs (:mod:`rigdaq.report.programme`) are recorded under ``OUT/runs/`` and listed
-in ``OUT/runs.yaml`` (``<position>/<name>: <run id>``), written after every finished run. A run
-already listed there, with its run file, is never repeated; a run at a hanger position other than
-the rig file's waits: the operator moves the hangers, sets ``hangers.position`` in the rig file
-and runs the command again. Recorded runs from elsewhere are taken by listing them in
-``runs.yaml`` by hand (``docs/characterise.md``).
+The programme's runs (:mod:`rigdaq.characterise.programme`) are recorded under ``OUT/runs/``
+and listed in ``OUT/runs.yaml`` (``<position>/<name>: <run id>``), written after every finished
+run. A run already listed there, with its run file, is never repeated; a run at a hanger
+position other than the rig file's waits: the operator moves the hangers, sets
+``hangers.position`` in the rig file and runs the command again. Recorded runs from elsewhere
+are taken by listing them in ``runs.yaml`` by hand (``docs/characterise.md``).
 """
 
 from __future__ import annotations
@@ -18,10 +18,10 @@ from pathlib import Path
 import yaml
 
 from rigdaq.analysis.loaded_length import TABLE_2_1
+from rigdaq.characterise.programme import Programme, ProgrammeRun
 from rigdaq.config.rig import Rig
 from rigdaq.errors import ConfigError, RigdaqError
 from rigdaq.report.outputs import Progress
-from rigdaq.report.programme import Programme, ProgrammeRun
 
 __all__ = ["MANIFEST", "Recorded", "read_manifest", "record_programme"]
 

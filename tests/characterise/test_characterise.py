@@ -16,10 +16,10 @@ from pathlib import Path
 import pytest
 import yaml
 
+from rigdaq.characterise.programme import PROGRAMME_DIR, load_programme
 from rigdaq.commands import characterise
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError, RigdaqError
-from rigdaq.report.programme import PROGRAMME_DIR, load_programme
 from rigdaq.sequence.plan import build_plan, check_plan
 
 ROOT = Path(__file__).resolve().parents[2]

@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rigdaq.characterise.cross_validation import CrossValidation, Validation
+from rigdaq.characterise.programme import Programme
 from rigdaq.report import plots
-from rigdaq.report.cross_validation import CrossValidation, Validation
 from rigdaq.report.fit_report import UNITS, sigma_text
 from rigdaq.report.markdown import COMPARISON_KEYS, METRIC_HEADERS, table
 from rigdaq.report.outputs import free_stem, write_text
-from rigdaq.report.programme import Programme
 from rigdaq.report.run_data import RunData, signal_window
 
 __all__ = ["CharacteriseReport", "report_markdown", "write_report"]
