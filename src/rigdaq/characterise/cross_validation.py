@@ -10,9 +10,10 @@ spread is the uncertainty a user should quote (the larger of the two).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,8 +22,9 @@ from rigdaq.analysis import metrics as mt
 from rigdaq.analysis.epls import MODELS
 from rigdaq.analysis.fit import FitResult, fit_epls
 from rigdaq.analysis.nn import NeuralSpring, train_neural_spring
+from rigdaq.characterise.programme import Programme
 from rigdaq.report.outputs import Progress
-from rigdaq.report.run_data import RunData, signal_window
+from rigdaq.report.run_data import RunData, load_run, signal_window
 
 __all__ = [
     "EPLS_NAMES",
@@ -31,11 +33,15 @@ __all__ = [
     "Validation",
     "cross_validate",
     "parameter_summary",
+    "validate_programme",
 ]
 
 FloatArray = NDArray[np.float64]
 EPLS_NAMES = tuple(MODELS)
 NN_INPUTS = {"nn-velocity": "velocity", "nn-play": "play"}
+Predictor = Callable[[FloatArray], FloatArray]
+Window = tuple[FloatArray, FloatArray, NDArray[np.intp]]
+"""x, force and the rows of a run's signal window."""
 
 
 @dataclass(frozen=True)
@@ -94,7 +100,7 @@ class CrossValidation:
     summary: tuple[ParameterSummary, ...]
 
 
-def _window(run: RunData) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
+def _window(run: RunData) -> Window:
     rows = signal_window(run)
     return run.x[rows], run.force[rows], rows
 
@@ -108,6 +114,41 @@ def _score(
 ) -> Validation:
     rms = float(np.sqrt(np.mean((p - f) ** 2)))
     return Validation(model, trained, validated, mt.all_metrics(f, p, floor), rms, p)
+
+
+@dataclass(frozen=True)
+class _Training:
+    """How the models are fitted and the networks trained (the options of cross_validate)."""
+
+    models: Sequence[str]
+    networks: Sequence[str]
+    bootstrap: int
+    noise_floor: float
+    samples: int
+    iterations: int
+
+
+def _train(
+    how: _Training, position: str, trained: str, window: Window, sample_rate: float, say: Progress
+) -> tuple[dict[str, FitResult], dict[str, Predictor]]:
+    """Every EPLS formulation fitted and every network trained on one run's signal window."""
+    x, f, _ = window
+    fits: dict[str, FitResult] = {}
+    predictors: dict[str, Predictor] = {}
+    for model in how.models:
+        say(f"{position}: fitting {model} to {trained} ({x.size} samples)")
+        fit = fit_epls(x, f, model, bootstrap=how.bootstrap, noise_floor=how.noise_floor)  # type: ignore[arg-type]
+        fits[model] = fit
+        predictors[model] = fit.build().force
+    dt = 1.0 / sample_rate
+    step = max(1, x.size // how.samples)
+    for name in how.networks:
+        say(f"{position}: training {name} on {trained}")
+        net = train_neural_spring(
+            x[::step], f[::step], inputs=NN_INPUTS[name], dt=dt * step, max_nfev=how.iterations
+        )
+        predictors[name] = partial(_network_force, net, dt)
+    return fits, predictors
 
 
 def cross_validate(
@@ -140,29 +181,15 @@ def cross_validate(
         Levenberg-Marquardt evaluations (as ``rigdaq compare``).
     """
     say = progress or (lambda _m: None)
+    how = _Training(models, networks, bootstrap, noise_floor, train_samples, train_iterations)
     data = {name: _window(run) for name, run in runs.items()}
     fits: dict[tuple[str, str], FitResult] = {}
     scores: list[Validation] = []
     for trained in training:
-        x, f, _ = data[trained]
-        predictors: dict[str, Callable[[FloatArray], FloatArray]] = {}
-        for model in models:
-            say(f"{position}: fitting {model} to {trained} ({x.size} samples)")
-            fit = fit_epls(x, f, model, bootstrap=bootstrap, noise_floor=noise_floor)  # type: ignore[arg-type]
-            fits[(model, trained)] = fit
-            predictors[model] = fit.build().force
-        dt = 1.0 / runs[trained].sample_rate
-        step = max(1, x.size // train_samples)
-        for name in networks:
-            say(f"{position}: training {name} on {trained}")
-            net = train_neural_spring(
-                x[::step],
-                f[::step],
-                inputs=NN_INPUTS[name],
-                dt=dt * step,
-                max_nfev=train_iterations,
-            )
-            predictors[name] = partial(_network_force, net, dt)
+        fitted, predictors = _train(
+            how, position, trained, data[trained], runs[trained].sample_rate, say
+        )
+        fits |= {(model, trained): fit for model, fit in fitted.items()}
         for validated, (xv, fv, _) in data.items():
             for model, predict in predictors.items():
                 scores.append(_score(model, trained, validated, fv, predict(xv), noise_floor))
@@ -174,6 +201,54 @@ def cross_validate(
         validations=tuple(scores),
         summary=parameter_summary(fits, training),
     )
+
+
+def validate_programme(
+    programme: Programme,
+    recorded: Mapping[str, Path],
+    rig_position: str,
+    *,
+    bootstrap: int = 0,
+    networks: Sequence[str] = tuple(NN_INPUTS),
+    progress: Progress | None = None,
+) -> tuple[dict[str, RunData], tuple[CrossValidation, ...]]:
+    """Cross-validate at every hanger position of the programme whose training runs are recorded.
+
+    Parameters
+    ----------
+    recorded : mapping
+        Run key (``<position>/<name>``) -> its run directory (what the programme has recorded).
+    rig_position : str
+        The rig file's hanger position (that of the runs which name none).
+
+    Returns
+    -------
+    runs : dict
+        Every run read, by key.
+    results : tuple of CrossValidation
+        One per position analysed, in the programme's order.
+    """
+    runs: dict[str, RunData] = {}
+    results = []
+    for pos in programme.positions(rig_position):
+        at = [r for r in programme.runs if (r.position or rig_position) == pos]
+        keys = {r.name: r.key(rig_position) for r in at}
+        here = {name: recorded[k] for name, k in keys.items() if k in recorded}
+        if not all(t in here for t in programme.training):
+            continue
+        data = {name: load_run(p) for name, p in here.items()}
+        runs.update({f"{pos}/{n}": d for n, d in data.items()})
+        results.append(
+            cross_validate(
+                data,
+                programme.training,
+                pos,
+                bootstrap=bootstrap,
+                networks=networks,
+                progress=progress,
+            )
+        )
+    return runs, tuple(results)
 
 
 def parameter_summary(

@@ -86,17 +86,11 @@ def _run_one(args: argparse.Namespace, rig: Any, out: Path) -> Any:
     return one
 
 
-def run(args: argparse.Namespace) -> int:
-    from rigdaq.characterise.cross_validation import NN_INPUTS, cross_validate
+def _programme(args: argparse.Namespace, rig: Any) -> Any:
+    """The programme file asked for (or the rig's shipped one), checked against the rig."""
     from rigdaq.characterise.programme import default_programme, load_programme
-    from rigdaq.characterise.report import CharacteriseReport, write_report
-    from rigdaq.characterise.runs import record_programme, require
-    from rigdaq.config import load_rig
     from rigdaq.errors import ConfigError
-    from rigdaq.report.outputs import stderr_progress
-    from rigdaq.report.run_data import load_run
 
-    rig = load_rig(args.rig)
     if args.spring != rig.spring:
         raise ConfigError(args.rig, "spring", rig.spring, f"the spring asked for, {args.spring!r}")
     path = args.programme or default_programme(
@@ -108,6 +102,35 @@ def run(args: argparse.Namespace) -> int:
             programme.path, "spring", (programme.spring, programme.setup),
             f"the rig's spring and setup ({rig.spring}, {rig.setup})",
         )  # fmt: skip
+    return programme
+
+
+def _still_to_record(args: argparse.Namespace, recorded: Any, position: str) -> None:
+    """What the operator does next for the runs not recorded yet (nothing if none)."""
+    from rigdaq.characterise.runs import hanger_text
+
+    if not recorded.waiting:
+        return
+    waiting = [r.key(position) for r in recorded.waiting]
+    elsewhere = [r.position for r in recorded.waiting if r.position not in (None, position)]
+    todo = (
+        f"move the hangers to {hanger_text(elsewhere[0])}, set hangers.position in "
+        f"{args.rig} and run this command again"
+        if elsewhere
+        else "run this command again without --analyse-only"
+    )
+    print(f"still to record: {', '.join(waiting)}; {todo}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rigdaq.characterise.cross_validation import NN_INPUTS, validate_programme
+    from rigdaq.characterise.report import CharacteriseReport, write_report
+    from rigdaq.characterise.runs import record_programme, require
+    from rigdaq.config import load_rig
+    from rigdaq.report.outputs import stderr_progress
+
+    rig = load_rig(args.rig)
+    programme = _programme(args, rig)
     out = Path(args.out or Path("recordings") / "characterise" / programme.name)
     say = stderr_progress("characterise")
     if programme.shortened:
@@ -118,42 +141,17 @@ def run(args: argparse.Namespace) -> int:
     )  # fmt: skip
     position = rig.hangers.position
     require(recorded, programme, position)
-    results = []
-    runs = {}
-    for pos in programme.positions(position):
-        keys = {r.name: r.key(position) for r in programme.runs if (r.position or position) == pos}
-        here = {name: recorded.runs[k] for name, k in keys.items() if k in recorded.runs}
-        if not all(t in here for t in programme.training):
-            continue
-        data = {name: load_run(p) for name, p in here.items()}
-        runs.update({f"{pos}/{n}": d for n, d in data.items()})
-        results.append(
-            cross_validate(
-                data,
-                programme.training,
-                pos,
-                bootstrap=args.bootstrap,
-                networks=() if args.no_networks else tuple(NN_INPUTS),
-                progress=say,
-            )
-        )
+    networks = () if args.no_networks else tuple(NN_INPUTS)
+    runs, results = validate_programme(
+        programme, recorded.runs, position, bootstrap=args.bootstrap, networks=networks,
+        progress=say,
+    )  # fmt: skip
     waiting = tuple(r.key(position) for r in recorded.waiting)
-    report = CharacteriseReport(programme, rig.name, runs, tuple(results), waiting)
-    written = write_report(report, out)
+    written = write_report(CharacteriseReport(programme, rig.name, runs, results, waiting), out)
     for cv in results:
         for (model, trained), fit in cv.fits.items():
             for w in fit.warnings:
                 print(f"{cv.position} {model} on {trained}: WARNING {w}")
     print(f"wrote {written[0]} ({len(written) - 2} plots, {written[1].name})")
-    if waiting:
-        from rigdaq.characterise.runs import hanger_text
-
-        elsewhere = [r.position for r in recorded.waiting if r.position not in (None, position)]
-        todo = (
-            f"move the hangers to {hanger_text(elsewhere[0])}, set hangers.position in "
-            f"{args.rig} and run this command again"
-            if elsewhere
-            else "run this command again without --analyse-only"
-        )
-        print(f"still to record: {', '.join(waiting)}; {todo}")
+    _still_to_record(args, recorded, position)
     return 0
