@@ -106,10 +106,6 @@ def resolve_run_file(run: str | Path) -> Path:
     raise RecordingError(f"{p}: no such run directory or run file")
 
 
-def _meta(f: h5py.File) -> dict[str, dict[str, str]]:
-    return read_meta(f)
-
-
 def _text(value: Any) -> str:
     return value.decode() if isinstance(value, bytes) else str(value)
 
@@ -189,6 +185,24 @@ def _rate(t: FloatArray) -> float:
     return float(1.0 / np.median(np.diff(t)))
 
 
+def _time(f: h5py.File, path: Path) -> FloatArray:
+    """``/time``, refused below 2 samples: nothing to fit or report, no interval for a rate."""
+    t = read_dataset(f, "time")
+    if t.size < 2:
+        raise SignalError(
+            f"no samples to fit in {path.parent}: {path.name} holds {t.size} sample"
+            f"{'' if t.size == 1 else 's'} (nothing to fit or report)"
+        )
+    return t
+
+
+def _link_health(f: h5py.File) -> dict[str, Any]:
+    """The run's link-health summary (empty when the file has none)."""
+    if "link_health/json" not in f:
+        return {}
+    return json.loads(_text(read_dataset(f, "link_health/json").item()))
+
+
 def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
     """Read a run for analysis.
 
@@ -212,17 +226,10 @@ def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
         if "displacement" not in f or "actuator_force" not in f:
             raise RecordingError(f"{path}: not a rigdaq run file (no /displacement)")
         meta = read_meta(f)
-        t = read_dataset(f, "time")
-        if t.size < 2:  # nothing to fit or report, and no interval to take a rate from
-            raise SignalError(
-                f"no samples to fit in {path.parent}: {path.name} holds {t.size} sample"
-                f"{'' if t.size == 1 else 's'} (nothing to fit or report)"
-            )
+        t = _time(f, path)
         rate = float(f.attrs["sample_rate"]) if "sample_rate" in f.attrs else _rate(t)
         steps = _table_windows(f, t)
-        health_json = "{}"
-        if "link_health/json" in f:
-            health_json = _text(read_dataset(f, "link_health/json").item())
+        health = _link_health(f)
         data = {
             k: read_dataset(f, k)
             for k in ("displacement", "actuator_force", "loadcell_spring_force", "loads/front",
@@ -246,7 +253,7 @@ def load_run(run: str | Path, truth: str | Path | None = None) -> RunData:
         rear=data["loads/rear"],
         hangers=data["hangers"],
         steps=tuple(steps),
-        link_health=json.loads(health_json),
+        link_health=health,
         lf=lf,
         lr=lr,
         hanger_position=position,
