@@ -126,8 +126,8 @@ def run(args: argparse.Namespace) -> int:
     from rigdaq.characterise.cross_validation import NN_INPUTS, validate_programme
     from rigdaq.characterise.report import CharacteriseReport, write_report
     from rigdaq.characterise.runs import record_programme, require
+    from rigdaq.commands._terminal import stderr_progress
     from rigdaq.config import load_rig
-    from rigdaq.report.outputs import stderr_progress
 
     rig = load_rig(args.rig)
     programme = _programme(args, rig)

@@ -20,8 +20,8 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from rigdaq.commands._terminal import stderr_progress
     from rigdaq.report.comparison import compare_run, comparison_markdown, write_comparison
-    from rigdaq.report.outputs import stderr_progress
 
     result = compare_run(
         args.run,

@@ -55,8 +55,8 @@ def run(args: argparse.Namespace) -> int:
         from rigdaq.campaign.command import fit_campaign
 
         return fit_campaign(args)
+    from rigdaq.commands._terminal import stderr_progress
     from rigdaq.report.fit_report import fit_run, fit_text, write_fit
-    from rigdaq.report.outputs import stderr_progress
 
     progress = stderr_progress("fit")
     result = fit_run(

@@ -25,7 +25,7 @@ def register(sub: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from rigdaq.report.outputs import stderr_progress
+    from rigdaq.commands._terminal import stderr_progress
     from rigdaq.report.run_report import write_report
 
     report = write_report(

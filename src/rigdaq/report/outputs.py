@@ -1,25 +1,16 @@
-"""Output names of run analyses: never overwrite, unless asked to; progress lines on stderr."""
+"""Output names of run analyses: never overwrite, unless asked to; the progress callback type."""
 
 from __future__ import annotations
 
-import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from rigdaq.errors import RecordingError
 
-__all__ = ["Progress", "free_stem", "stderr_progress", "write_text"]
+__all__ = ["Progress", "free_stem", "write_text"]
 
 Progress = Callable[[str], None]
-
-
-def stderr_progress(command: str) -> Progress:
-    """A progress callback writing ``rigdaq COMMAND: message`` lines to stderr."""
-
-    def show(message: str) -> None:
-        print(f"rigdaq {command}: {message}", file=sys.stderr, flush=True)
-
-    return show
+"""Told each step of a long analysis in words (the commands print it on stderr)."""
 
 
 def free_stem(directory: Path, stem: str, suffixes: Sequence[str], force: bool = False) -> str:
