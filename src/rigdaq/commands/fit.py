@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rigdaq.campaign.command import add_campaign_options, is_campaign
+from rigdaq.commands._campaign import add_campaign_options, is_campaign
 
 #: The EPLS formulations a command can fit, named as ``rigdaq.analysis.epls.MODELS`` names them
 #: (spelled out so that building the parser imports no numerical code; a test pins the two).
@@ -52,7 +52,7 @@ def add_bootstrap_option(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if is_campaign(args):
-        from rigdaq.campaign.command import fit_campaign
+        from rigdaq.commands._campaign import fit_campaign
 
         return fit_campaign(args)
     from rigdaq.commands._terminal import stderr_progress

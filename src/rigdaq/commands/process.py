@@ -6,7 +6,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rigdaq.campaign.command import add_campaign_options, is_campaign
+from rigdaq.commands._campaign import add_campaign_options, is_campaign
 
 
 def register(sub: Any) -> None:
@@ -24,7 +24,7 @@ def register(sub: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if is_campaign(args):
-        from rigdaq.campaign.command import process_campaign
+        from rigdaq.commands._campaign import process_campaign
 
         return process_campaign(args)
     from rigdaq.record.losses import DATA_LOST
