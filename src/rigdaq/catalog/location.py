@@ -1,29 +1,18 @@
-"""Which catalog a command uses: ``--catalog URL``, else ``$RIGDAQ_CATALOG``, else SQLite beside
-the recordings (``<recordings>/catalog.sqlite``)."""
+"""Which catalog a command uses: its ``--catalog URL``, else ``$RIGDAQ_CATALOG``, else SQLite
+beside the recordings (``<recordings>/catalog.sqlite``)."""
 
 from __future__ import annotations
 
-import argparse
 import os
 from pathlib import Path
 
 from rigdaq.errors import CatalogError
 
-__all__ = ["ENV", "FILE_NAME", "add_catalog_option", "catalog_url", "root_key"]
+__all__ = ["ENV", "FILE_NAME", "catalog_url", "root_key"]
 
 ENV = "RIGDAQ_CATALOG"
 FILE_NAME = "catalog.sqlite"
 _SCHEMES = ("sqlite", "postgresql")
-
-
-def add_catalog_option(p: argparse.ArgumentParser) -> None:
-    """``--catalog URL`` for a command that reads or keeps the catalog."""
-    p.add_argument(
-        "--catalog",
-        metavar="URL",
-        help=f"catalog database: sqlite:///FILE or postgresql://USER@HOST:PORT/DB "
-        f"(default ${ENV}, else RECORDINGS/{FILE_NAME})",
-    )
 
 
 def catalog_url(option: str | None, recordings: str | Path) -> str:

@@ -7,8 +7,7 @@ import argparse
 import sys
 from typing import TYPE_CHECKING
 
-from rigdaq.catalog.location import add_catalog_option
-from rigdaq.catalog.options import add_selection_options, has_filter
+from rigdaq.commands._catalog import add_catalog_option, add_selection_options, has_filter
 from rigdaq.errors import CampaignError, CatalogError
 
 if TYPE_CHECKING:
@@ -117,8 +116,8 @@ def process_campaign(args: argparse.Namespace) -> int:
     from rigdaq.campaign.tasks import process_task
     from rigdaq.catalog.db import Catalog
     from rigdaq.catalog.location import catalog_url
-    from rigdaq.catalog.options import selection_from
     from rigdaq.catalog.stale import find_stale
+    from rigdaq.commands._catalog import selection_from
 
     with Catalog(catalog_url(args.catalog, args.recordings)) as cat:
         runs = cat.select(selection_from(args, args.recordings))
@@ -148,7 +147,7 @@ def fit_campaign(args: argparse.Namespace) -> int:
     from rigdaq.campaign.tasks import fit_task
     from rigdaq.catalog.db import Catalog
     from rigdaq.catalog.location import catalog_url
-    from rigdaq.catalog.options import selection_from
+    from rigdaq.commands._catalog import selection_from
 
     for opt in ("step", "out", "truth", "force"):
         if getattr(args, opt, None):

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rigdaq.catalog.location import add_catalog_option
+from rigdaq.commands._catalog import add_catalog_option
 
 
 def register(sub: Any) -> None:

@@ -7,8 +7,7 @@ import argparse
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from rigdaq.catalog.location import add_catalog_option
-from rigdaq.catalog.options import add_selection_options, has_filter
+from rigdaq.commands._catalog import add_catalog_option, add_selection_options, has_filter
 from rigdaq.errors import RecordingError
 
 if TYPE_CHECKING:
@@ -90,8 +89,8 @@ def stale_line(st: StaleRun) -> str:
 def _from_catalog(args: argparse.Namespace) -> int:
     from rigdaq.catalog.db import Catalog, Selection, find_run_dirs
     from rigdaq.catalog.location import catalog_url
-    from rigdaq.catalog.options import selection_from
     from rigdaq.catalog.stale import find_stale
+    from rigdaq.commands._catalog import selection_from
 
     with Catalog(catalog_url(args.catalog, args.dir)) as cat:
         runs = cat.select(selection_from(args, args.dir))

@@ -7,7 +7,7 @@ import sys
 import time
 from typing import TYPE_CHECKING, Any, TextIO
 
-from rigdaq.catalog.location import add_catalog_option
+from rigdaq.commands._catalog import add_catalog_option
 from rigdaq.commands._live import add_foxglove_option, start_foxglove
 from rigdaq.errors import ConfigError
 

@@ -1,7 +1,9 @@
-"""The selection options of ``ls``, ``process`` and ``fit`` (``--rig``, ``--spring``, ``--status``,
-``--cell``, ``--calibrated-before``), parsed into a :class:`~rigdaq.catalog.db.Selection`.
+"""The catalog as the commands use it: ``--catalog URL``, and the selection options of ``ls``,
+``process`` and ``fit`` (``--rig``, ``--spring``, ``--status``, ``--cell``,
+``--calibrated-before``) parsed into a :class:`~rigdaq.catalog.db.Selection`.
 
-Stdlib only (the commands register these options without importing the database layer).
+Stdlib only at the top (the commands register these options without importing the database
+layer).
 """
 
 from __future__ import annotations
@@ -10,15 +12,33 @@ import argparse
 import datetime as dt
 from typing import TYPE_CHECKING
 
+from rigdaq.catalog.location import ENV, FILE_NAME
 from rigdaq.errors import CatalogError
 
 if TYPE_CHECKING:
     from rigdaq.catalog.db import Selection
 
-__all__ = ["FILTERS", "STATUSES", "add_selection_options", "has_filter", "selection_from"]
+__all__ = [
+    "FILTERS",
+    "STATUSES",
+    "add_catalog_option",
+    "add_selection_options",
+    "has_filter",
+    "selection_from",
+]
 
 STATUSES = ("success", "abort", "fail", "unfinished", "recovered")
 FILTERS = ("rig", "spring", "status", "cell", "calibrated_before")
+
+
+def add_catalog_option(p: argparse.ArgumentParser) -> None:
+    """``--catalog URL`` for a command that reads or keeps the catalog."""
+    p.add_argument(
+        "--catalog",
+        metavar="URL",
+        help=f"catalog database: sqlite:///FILE or postgresql://USER@HOST:PORT/DB "
+        f"(default ${ENV}, else RECORDINGS/{FILE_NAME})",
+    )
 
 
 def add_selection_options(p: argparse.ArgumentParser) -> None:
