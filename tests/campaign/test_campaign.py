@@ -20,9 +20,9 @@ from distributed import Client, LocalCluster
 from rigdaq.campaign.runner import Task, run_tasks
 from rigdaq.campaign.tasks import process_task, run_access
 from rigdaq.catalog.db import Catalog, Selection
-from rigdaq.catalog.hooks import keep
 from rigdaq.catalog.location import catalog_url
 from rigdaq.cli import main
+from rigdaq.commands._catalog import keep
 from rigdaq.config._reader import file_hash
 from rigdaq.errors import RecordingError
 from rigdaq.record.run import RunDir

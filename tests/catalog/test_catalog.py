@@ -9,9 +9,9 @@ from pathlib import Path
 import pytest
 
 from rigdaq.catalog.db import Catalog, Selection
-from rigdaq.catalog.hooks import keep
 from rigdaq.catalog.location import ENV, catalog_url, root_key
 from rigdaq.cli import main
+from rigdaq.commands._catalog import keep
 from rigdaq.config._reader import file_hash
 from rigdaq.errors import CatalogError
 

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from rigdaq.catalog.hooks import keep
 from rigdaq.cli import main
+from rigdaq.commands._catalog import keep
 from rigdaq.record.run import RunDir
 
 from .runs import calibration_copy, record_run

@@ -1,6 +1,7 @@
-"""The catalog as the commands use it: ``--catalog URL``, and the selection options of ``ls``,
+"""The catalog as the commands use it: ``--catalog URL``, the selection options of ``ls``,
 ``process`` and ``fit`` (``--rig``, ``--spring``, ``--status``, ``--cell``,
-``--calibrated-before``) parsed into a :class:`~rigdaq.catalog.db.Selection`.
+``--calibrated-before``) parsed into a :class:`~rigdaq.catalog.db.Selection`, and
+:func:`keep`, what ``rigdaq run``, ``process`` and ``fit`` call after writing a run.
 
 Stdlib only at the top (the commands register these options without importing the database
 layer).
@@ -10,10 +11,12 @@ from __future__ import annotations
 
 import argparse
 import datetime as dt
-from typing import TYPE_CHECKING
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, TextIO
 
-from rigdaq.catalog.location import ENV, FILE_NAME
-from rigdaq.errors import CatalogError
+from rigdaq.catalog.location import ENV, FILE_NAME, catalog_url
+from rigdaq.errors import CatalogError, RecordingError
 
 if TYPE_CHECKING:
     from rigdaq.catalog.db import Selection
@@ -24,6 +27,8 @@ __all__ = [
     "add_catalog_option",
     "add_selection_options",
     "has_filter",
+    "keep",
+    "run_dir_of",
     "selection_from",
 ]
 
@@ -90,3 +95,36 @@ def selection_from(args: argparse.Namespace, root: str) -> Selection:
         cell=args.cell,
         calibrated_before=_date(args.calibrated_before),
     )
+
+
+def run_dir_of(path: str | Path) -> Path:
+    """The run directory of a run directory, its ``run.h5`` or a ``processed/*.h5`` file."""
+    from rigdaq.record.run import HDF5_NAME
+
+    p = Path(path).resolve()
+    if p.is_file() or p.name == HDF5_NAME or p.suffix == ".h5":
+        p = p.parent
+    return p.parent if p.name == "processed" else p
+
+
+def keep(run: str | Path, catalog: str | None = None, *, out: TextIO | None = None) -> bool:
+    """Index ``run`` in the catalog of its recordings directory (or ``catalog``, a URL).
+
+    The recording is already safe when this runs, so a catalog that cannot be reached costs
+    nothing: a one-line note on stderr (or ``out``) says how to catch up (``rigdaq catalog
+    rebuild``), and False is returned.
+    """
+    from rigdaq.catalog.db import Catalog
+
+    rd = run_dir_of(run)
+    try:
+        with Catalog(catalog_url(catalog, rd.parent)) as c:
+            c.index_run(rd)
+    except (CatalogError, RecordingError) as exc:
+        print(
+            f"note: run catalog not updated ({exc}); `rigdaq catalog rebuild {rd.parent}` "
+            "catches up",
+            file=out or sys.stderr,
+        )
+        return False
+    return True

@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     print(fit_text(result))
     for path in write_fit(result, args.out, args.force):
         print(f"wrote {path}")
-    from rigdaq.catalog.hooks import keep
+    from rigdaq.commands._catalog import keep
 
     keep(result.run.run_dir, args.catalog)
     return 0

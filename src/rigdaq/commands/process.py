@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"wrote {res.path}: {res.rows} samples from {res.frames} frames, {lost} frames lost")
     if res.truncated_source:
         print("note: the MCAP is unfinished (crashed run); run `rigdaq recover` first to keep it")
-    from rigdaq.catalog.hooks import keep
+    from rigdaq.commands._catalog import keep
 
     keep(res.path, args.catalog)
     if not res.losses:

@@ -232,7 +232,7 @@ def run(args: argparse.Namespace) -> int:
         if fox is not None:
             fox.close()
     print(summary(result))
-    from rigdaq.catalog.hooks import keep
+    from rigdaq.commands._catalog import keep
 
     keep(result.run.path, args.catalog)
     return 0 if result.status == "success" else 1
