@@ -21,7 +21,6 @@ from the geometry or from the application points (the thesis's suspicion, App. A
 
 from __future__ import annotations
 
-import argparse
 import datetime as dt
 import os
 import tempfile
@@ -34,7 +33,7 @@ import yaml
 from numpy.typing import NDArray
 
 from rigdaq.config.matrix import MATRIX_SCHEMA, load_matrix
-from rigdaq.errors import CalibrationError, ConfigError
+from rigdaq.errors import CalibrationError
 from rigdaq.loadcell.matrix6 import MatrixFit, crosstalk, fit_matrix
 from rigdaq.loadcell.sixaxis import CELL_ORDER, LOAD_ORDER, SixAxisGeometry
 
@@ -225,23 +224,3 @@ def summary(cal: SixClcCalibration, name: str) -> str:
             f"{cal.validation_geometric[i]:>11.4g} {worst[i]:>19.3f}"
         )
     return "\n".join(lines)
-
-
-def run_command(args: argparse.Namespace) -> int:
-    """``rigdaq calibrate --six-axis SIDE --virtual [--write-matrix FILE]``."""
-    from rigdaq.config import load_rig
-
-    if not args.virtual:
-        raise CalibrationError("--six-axis runs on the virtual rig only: add --virtual")
-    rig = load_rig(args.cells_rig)
-    by_name = {lc.name: lc for lc in rig.loadcells}
-    if args.six_axis not in by_name:
-        raise ConfigError(rig.path, "loadcells", args.six_axis, "one of " + ", ".join(by_name))
-    cal = calibrate_sixclc(by_name[args.six_axis].geometry, samples=args.samples, seed=args.seed)
-    print(summary(cal, args.six_axis))
-    target = getattr(args, "write_matrix", None)
-    if target and not args.dry_run:
-        text = matrix_text(cal, args.six_axis, f"rigdaq calibrate --six-axis, seed {args.seed}")
-        write_matrix(Path(target), text)
-        print(f"fitted matrix written to {target}")
-    return 0

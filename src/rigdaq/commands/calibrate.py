@@ -85,9 +85,9 @@ def _show(o: CellOutcome, seconds: float) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if args.six_axis:
-        from rigdaq.calibrate.sixclc import run_command
+        from rigdaq.commands._sixaxis import run_six_axis
 
-        return run_command(args)
+        return run_six_axis(args)
     from rigdaq.calibrate.cell import calibrate_cell
     from rigdaq.config.calrig import load_calibration_rig
 
