@@ -5,7 +5,7 @@ Run ``python bench/bench_campaign.py [--quick] [--seconds S]``. Each run is ``S`
 by default) of the shipped rig's bus (500 Hz, 8 frames a sample: 4,000 frames/s) recorded with
 the MCAP recorder from synthetic frames. For N = 1, 4, 16, 64 runs (``--quick``: 1, 4, 16) the
 campaign's tasks (``rigdaq.campaign.tasks.process_task``, each writing a new processed file and
-returning the run's catalog record, which the client writes to a SQLite catalog) run on a
+returning the run's catalog entry, which the client writes to a SQLite catalog) run on a
 LocalCluster; the cluster is started and every worker warmed up (numba compiles its kernels
 once per process) before the clock starts. The baseline, measured in the same run, is
 ``process_run`` called in a loop here, without Dask or the catalog.
@@ -67,8 +67,8 @@ def campaign(runs: list[Path], warm: list[Path], workers: int, cat: Catalog) -> 
         shutil.rmtree(r / "processed", ignore_errors=True)
 
     def index(res: TaskResult) -> str:
-        if res.record is not None:
-            cat.index(res.record)
+        if res.entry is not None:
+            cat.index(res.entry)
         return ""
 
     with campaign_client(None, workers) as client:

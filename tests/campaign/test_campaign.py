@@ -165,9 +165,9 @@ def test_fit_all(tmp_path: Path, virtual_run: Path, capsys) -> None:
 def test_tasks_take_fsspec_urls(tmp_path: Path) -> None:
     root, cal, old, _ = _lab(tmp_path, 1, None)
     res = process_task(f"file://{old[0].path}", str(cal))
-    assert not res.error and res.record is not None
-    assert res.record.current.calibrations["L4"].youngs_modulus == 205e9
-    assert res.record.location == ""  # a local run is named by its path
+    assert not res.error and res.entry is not None
+    assert res.entry.current.calibrations["L4"].youngs_modulus == 205e9
+    assert res.entry.location == ""  # a local run is named by its path
     _check_reprocessed(old[0], cal)
     failed = process_task(str(root / "no-such-run"), None)
     assert failed.error.startswith("RecordingError: ") and failed.record is None
@@ -193,7 +193,7 @@ def test_a_run_on_a_store_is_copied_processed_and_uploaded(tmp_path: Path) -> No
         Catalog(f"sqlite:///{tmp_path}/store-catalog.sqlite") as cat,
     ):
         tasks = [Task(u.rsplit("/", 1)[1], process_task, (u, str(cal))) for u in urls]
-        outcomes = run_tasks(client, tasks, lambda r: cat.index(r.record) or "", lambda _: None)
+        outcomes = run_tasks(client, tasks, lambda r: cat.index(r.entry) or "", lambda _: None)
         assert all(o.ok for o in outcomes), outcomes
         listed = cat.select(Selection(root=store))
     assert [r.path for r in listed] == urls

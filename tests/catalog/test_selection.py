@@ -11,8 +11,8 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from rigdaq.catalog.db import Catalog, Selection
+from rigdaq.catalog.entries import Derivation, FileEntry, RunEntry, run_status
 from rigdaq.catalog.location import catalog_url
-from rigdaq.catalog.records import Derivation, FileRecord, RunRecord, run_status
 from rigdaq.record.run import RunInfo
 
 from .services import new_database
@@ -25,13 +25,13 @@ DATES = ("2012-01-01", "2020-06-30", "2026-12-01")
 _ids = itertools.count()
 
 
-def _cal(cell: str, date: str) -> FileRecord:
-    return FileRecord("calibration", cell, f"/cal/{cell}.yaml", f"sha256:{cell}{date}", 2e11, 1e-4,
+def _cal(cell: str, date: str) -> FileEntry:
+    return FileEntry("calibration", cell, f"/cal/{cell}.yaml", f"sha256:{cell}{date}", 2e11, 1e-4,
                       date, "minimax")  # fmt: skip
 
 
 @st.composite
-def records(draw: st.DrawFn) -> RunRecord:
+def entries(draw: st.DrawFn) -> RunEntry:
     n = next(_ids)
     derivations = []
     for k in range(draw(st.integers(1, 3))):
@@ -40,7 +40,7 @@ def records(draw: st.DrawFn) -> RunRecord:
         derivations.append(Derivation(path, f"sha256:{n}-{k}", "/cal", f"2026-01-0{k + 1}", cals))
     info = RunInfo(f"20260101-000000-{n:06x}", Path(f"/rec/{n}"), "finished",
                    rig=draw(st.sampled_from(RIGS)), start_ns=n)  # fmt: skip
-    return RunRecord(info, draw(st.sampled_from(STATUSES)), draw(st.sampled_from(SPRINGS)),
+    return RunEntry(info, draw(st.sampled_from(STATUSES)), draw(st.sampled_from(SPRINGS)),
                      "spring-only", "seq", "sha256:rig", tuple(derivations))  # fmt: skip
 
 
@@ -54,7 +54,7 @@ selections = st.builds(
 )
 
 
-def _expected(recs: list[RunRecord], sel: Selection) -> list[str]:
+def _expected(recs: list[RunEntry], sel: Selection) -> list[str]:
     out = []
     for r in recs:
         cals = r.current.calibrations
@@ -70,7 +70,7 @@ def _expected(recs: list[RunRecord], sel: Selection) -> list[str]:
     return out
 
 
-def _check(url: str, recs: list[RunRecord], sels: list[Selection]) -> None:
+def _check(url: str, recs: list[RunEntry], sels: list[Selection]) -> None:
     with Catalog(url) as cat:
         for r in recs:
             cat.index(r)
@@ -81,20 +81,20 @@ def _check(url: str, recs: list[RunRecord], sels: list[Selection]) -> None:
                 assert set(r.calibrations) == {c.name for c in _by_id(recs, r.id).current.files}
 
 
-def _by_id(recs: list[RunRecord], run_id: str) -> RunRecord:
+def _by_id(recs: list[RunEntry], run_id: str) -> RunEntry:
     return next(r for r in recs if r.info.id == run_id)
 
 
 @settings(max_examples=25, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.lists(records(), min_size=1, max_size=8), st.lists(selections, min_size=1, max_size=4))
-def test_selection_on_sqlite(tmp_path: Path, recs: list[RunRecord], sels: list[Selection]) -> None:
+@given(st.lists(entries(), min_size=1, max_size=8), st.lists(selections, min_size=1, max_size=4))
+def test_selection_on_sqlite(tmp_path: Path, recs: list[RunEntry], sels: list[Selection]) -> None:
     _check(f"sqlite:///{tmp_path}/c-{next(_ids)}.sqlite", recs, sels)
 
 
 @settings(max_examples=10, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(st.lists(records(), min_size=1, max_size=8), st.lists(selections, min_size=1, max_size=4))
+@given(st.lists(entries(), min_size=1, max_size=8), st.lists(selections, min_size=1, max_size=4))
 def test_selection_on_postgresql(
-    pg_admin: str, recs: list[RunRecord], sels: list[Selection]
+    pg_admin: str, recs: list[RunEntry], sels: list[Selection]
 ) -> None:
     _check(catalog_url(new_database(pg_admin), "."), recs, sels)
 

@@ -8,7 +8,7 @@ A task gets its run directory as a path or an fsspec URL. On a local or mounted 
 (NFS, SMB) the task works in the directory itself. On another store (``s3://``, ``gs://``,
 ...) it copies the run directory to a temporary one (the MCAP and HDF5 readers seek in local
 files), works there, and uploads only the files it wrote, refusing a name that exists. Each
-task returns the run's new catalog record, read on the worker beside the files it wrote, so
+task returns the run's new catalog entry, read on the worker beside the files it wrote, so
 the client only writes it to the catalog (one writer, even for SQLite).
 """
 
@@ -25,7 +25,7 @@ from typing import Any
 import fsspec
 from fsspec.implementations.local import LocalFileSystem
 
-from rigdaq.catalog.records import RunRecord, run_record
+from rigdaq.catalog.entries import RunEntry, run_entry
 from rigdaq.errors import RecordingError, RigdaqError
 
 __all__ = ["RunAccess", "TaskResult", "fit_task", "process_task", "run_access"]
@@ -33,13 +33,14 @@ __all__ = ["RunAccess", "TaskResult", "fit_task", "process_task", "run_access"]
 
 @dataclass(frozen=True)
 class TaskResult:
-    """What one task did: the files it wrote, a one-line summary and the run's new record; or
+    """What one task did: the files it wrote, a one-line summary and the run's new catalog
+    entry; or
     the one-line error that stopped it."""
 
     run_id: str
     wrote: tuple[str, ...] = ()
     summary: str = ""
-    record: RunRecord | None = None
+    entry: RunEntry | None = None
     error: str = ""
 
 
@@ -72,10 +73,10 @@ class RunAccess:
             self.fs.put_file(str(f), target)
         return names
 
-    def record(self) -> RunRecord:
-        """The run's catalog rows, named by its URL when read from a copy."""
-        rec = run_record(self.local)
-        return rec if self.fs is None else dataclasses.replace(rec, location=self.url)
+    def entry(self) -> RunEntry:
+        """The run's catalog entry, named by its URL when read from a copy."""
+        entry = run_entry(self.local)
+        return entry if self.fs is None else dataclasses.replace(entry, location=self.url)
 
 
 @contextmanager
@@ -113,7 +114,7 @@ def process_task(run: str, calibration_dir: str | None) -> TaskResult:
         with run_access(run) as ra:
             res = process_run(ra.local, calibration_dir)
             (name,) = ra.publish((res.path,))
-            record = ra.record()
+            entry = ra.entry()
     except RigdaqError as exc:
         return _failed(run, exc)
     lost = res.link_health.get("frames_lost", 0)
@@ -121,7 +122,7 @@ def process_task(run: str, calibration_dir: str | None) -> TaskResult:
         ra.local.name,
         (name,),
         f"wrote {name}: {res.rows} samples, {lost} frames lost",
-        record,
+        entry,
     )
 
 
@@ -131,12 +132,12 @@ def fit_task(run: str, model: str, bootstrap: int) -> TaskResult:
 
     try:
         with run_access(run) as ra:
-            current = run_record(ra.local).current.path
+            current = run_entry(ra.local).current.path
             if not current.endswith(".h5"):
                 raise RecordingError(f"{run}: no HDF5 run file; derive it with `rigdaq process`")
             fit = fit_run(ra.local / current, model, bootstrap=bootstrap)
             names = ra.publish(write_fit(fit, ra.local / "analysis"))
-            record = ra.record()
+            entry = ra.entry()
     except RigdaqError as exc:
         return _failed(run, exc)
     k = fit.fit.params.get("k")
@@ -145,5 +146,5 @@ def fit_task(run: str, model: str, bootstrap: int) -> TaskResult:
         ra.local.name,
         names,
         f"fitted {model} to {current}{stiff}, rms {fit.fit.rms:.4g} N",
-        record,
+        entry,
     )

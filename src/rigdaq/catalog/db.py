@@ -18,8 +18,8 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import SQLAlchemyError
 
 from rigdaq.catalog import schema as s
+from rigdaq.catalog.entries import FileEntry, RunEntry, now_utc, run_entry
 from rigdaq.catalog.location import root_key
-from rigdaq.catalog.records import FileRecord, RunRecord, now_utc, run_record
 from rigdaq.errors import CatalogError, RecordingError
 from rigdaq.record.run import MCAP_NAME, PARTIAL
 
@@ -69,7 +69,7 @@ class CatalogRun:
     current: str
     calibration_sha256: str
     indexed_utc: str
-    calibrations: dict[str, FileRecord] = field(default_factory=dict)
+    calibrations: dict[str, FileEntry] = field(default_factory=dict)
     fits: tuple[dict[str, Any], ...] = ()
 
 
@@ -135,7 +135,7 @@ class Catalog:
         return _Transaction(self)
 
     # --- writing
-    def index(self, rec: RunRecord) -> None:
+    def index(self, rec: RunEntry) -> None:
         """Replace the rows of one run by ``rec``'s (one transaction)."""
         with self._begin() as conn:
             self._delete(conn, [rec.info.id])
@@ -160,9 +160,9 @@ class Catalog:
                     [{"run_id": rec.info.id, **f.__dict__} for f in rec.fits],
                 )
 
-    def index_run(self, path: str | Path) -> RunRecord:
-        """Read a run directory (:func:`run_record`) and index it."""
-        rec = run_record(path)
+    def index_run(self, path: str | Path) -> RunEntry:
+        """Read a run directory (:func:`run_entry`) and index it."""
+        rec = run_entry(path)
         self.index(rec)
         return rec
 
@@ -227,8 +227,8 @@ class Catalog:
         ]
 
     @staticmethod
-    def _calibrations(conn: Connection, ids: Sequence[str]) -> dict[str, dict[str, FileRecord]]:
-        out: dict[str, dict[str, FileRecord]] = {}
+    def _calibrations(conn: Connection, ids: Sequence[str]) -> dict[str, dict[str, FileEntry]]:
+        out: dict[str, dict[str, FileEntry]] = {}
         f, r = s.run_files.c, s.runs.c
         for part in _chunks(ids):
             q = (
@@ -237,8 +237,8 @@ class Catalog:
                 .where(f.run_id.in_(part), f.kind == "calibration")
             )
             for m in conn.execute(q).mappings():
-                rec = {k: m[k] for k in FileRecord.__dataclass_fields__}
-                out.setdefault(m["run_id"], {})[m["name"]] = FileRecord(**rec)
+                rec = {k: m[k] for k in FileEntry.__dataclass_fields__}
+                out.setdefault(m["run_id"], {})[m["name"]] = FileEntry(**rec)
         return out
 
     @staticmethod
@@ -280,7 +280,7 @@ def _error(url: str, exc: SQLAlchemyError) -> CatalogError:
     return CatalogError(f"catalog {url}: {detail[0] if detail else type(exc).__name__}")
 
 
-def _run_row(rec: RunRecord) -> dict[str, Any]:
+def _run_row(rec: RunEntry) -> dict[str, Any]:
     info, cur = rec.info, rec.current
     health = info.link_health
     return {
@@ -308,5 +308,5 @@ def _run_row(rec: RunRecord) -> dict[str, Any]:
     }
 
 
-def _file_row(run_id: str, derived: str, f: FileRecord) -> dict[str, Any]:
+def _file_row(run_id: str, derived: str, f: FileEntry) -> dict[str, Any]:
     return {"run_id": run_id, "derived": derived, **f.__dict__}

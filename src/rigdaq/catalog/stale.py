@@ -12,7 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from rigdaq.catalog.db import CatalogRun
-from rigdaq.catalog.records import FileRecord
+from rigdaq.catalog.entries import FileEntry
 from rigdaq.config._reader import file_hash
 from rigdaq.config.calibration import CellCalibration, load_calibration
 from rigdaq.errors import CatalogError
@@ -26,7 +26,7 @@ class Change:
     """One cell whose calibration file changed: what the run used and what is there now."""
 
     cell: str
-    used: FileRecord
+    used: FileEntry
     now: CellCalibration
 
 
@@ -39,7 +39,7 @@ class StaleRun:
     calibration_dir: Path
 
 
-def reference_file(used: FileRecord, calibration_dir: Path | None) -> Path:
+def reference_file(used: FileEntry, calibration_dir: Path | None) -> Path:
     """Where today's calibration of ``used.name`` is (a plain name: never outside the DIR)."""
     if calibration_dir is not None:
         name = plain_name(used.name, source="the run catalog", key="calibration cell")

@@ -89,10 +89,10 @@ def _execute(cat: Catalog, tasks: list[Task], args: argparse.Namespace, what: st
     from rigdaq.campaign.runner import run_tasks
 
     def index(res: TaskResult) -> str:
-        if res.record is None:
+        if res.entry is None:
             return ""
         try:
-            cat.index(res.record)
+            cat.index(res.entry)
         except CatalogError as exc:
             return f"catalog not updated: {exc}"
         return ""

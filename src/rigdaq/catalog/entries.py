@@ -1,8 +1,8 @@
-"""A run directory's catalog rows, read from its recording, derived files and fits.
+"""A run directory's catalog entry (its rows), read from its recording, derived files and fits.
 
-:func:`run_record` is the one reader: ``rigdaq run``, ``process``, ``fit`` (and ``import``)
-call :func:`rigdaq.catalog.db.Catalog.index` with it after they write, and ``catalog rebuild``
-calls it for every run. The MCAP's metadata and events are read (not its chunks); each HDF5
+:func:`run_entry` is the one reader: ``rigdaq run``, ``process`` and ``fit`` index it
+(:meth:`rigdaq.catalog.db.Catalog.index_run`) after they write, and ``catalog rebuild`` reads
+every run with it. The MCAP's metadata and events are read (not its chunks); each HDF5
 file's ``/meta`` and each ``analysis/fit-*.yaml``.
 """
 
@@ -24,13 +24,13 @@ from rigdaq.record.mcap_reader import read_metadata
 from rigdaq.record.metadata import plain_name, sha256_text
 from rigdaq.record.run import HDF5_NAME, MCAP_NAME, RunDir, RunInfo, run_info
 
-__all__ = ["Derivation", "FileRecord", "FitRecord", "RunRecord", "run_record", "run_status"]
+__all__ = ["Derivation", "FileEntry", "FitEntry", "RunEntry", "run_entry", "run_status"]
 
 _KINDS = ("rig", "dbc", "calibration", "matrix", "sequence", "signals")
 
 
 @dataclass(frozen=True)
-class FileRecord:
+class FileEntry:
     """One embedded file: kind (rig, dbc, calibration, ...), name (cell, bus), path, hash and,
     for a calibration, its values."""
 
@@ -52,16 +52,16 @@ class Derivation:
     calibration_sha256: str
     calibration_dir: str
     processed_utc: str
-    files: tuple[FileRecord, ...]
+    files: tuple[FileEntry, ...]
 
     @property
-    def calibrations(self) -> dict[str, FileRecord]:
-        """Cell -> its calibration record."""
+    def calibrations(self) -> dict[str, FileEntry]:
+        """Cell -> the entry of its calibration file."""
         return {f.name: f for f in self.files if f.kind == "calibration"}
 
 
 @dataclass(frozen=True)
-class FitRecord:
+class FitEntry:
     """One ``analysis/fit-*.yaml``: model, fitted file, parameter values and metrics."""
 
     path: str
@@ -74,7 +74,7 @@ class FitRecord:
 
 
 @dataclass(frozen=True)
-class RunRecord:
+class RunEntry:
     """Everything the catalog keeps of one run."""
 
     info: RunInfo
@@ -84,7 +84,7 @@ class RunRecord:
     sequence: str
     rig_sha256: str
     derivations: tuple[Derivation, ...]
-    fits: tuple[FitRecord, ...] = field(default=())
+    fits: tuple[FitEntry, ...] = field(default=())
     location: str = ""  # the run directory's URL, when these rows were read from a copy
 
     @property
@@ -125,9 +125,9 @@ def _calibration_values(cell: str, text: str) -> tuple[tuple[str, Any], ...]:
     )
 
 
-def _files(meta: dict[str, dict[str, str]], source: Path) -> tuple[FileRecord, ...]:
-    """The embedded file records of ``meta`` (read from ``source``); a calibration's cell name
-    must be a plain name (:func:`~rigdaq.record.metadata.plain_name`)."""
+def _files(meta: dict[str, dict[str, str]], source: Path) -> tuple[FileEntry, ...]:
+    """The entries of the files embedded in ``meta`` (read from ``source``); a calibration's
+    cell name must be a plain name (:func:`~rigdaq.record.metadata.plain_name`)."""
     out = []
     for key, rec in sorted(meta.items()):
         kind, _, name = key.partition("/")
@@ -137,15 +137,15 @@ def _files(meta: dict[str, dict[str, str]], source: Path) -> tuple[FileRecord, .
         if cal:
             plain_name(name, source=source, key=f"record {shown(key)}")
         values = dict(_calibration_values(name, rec.get("yaml", ""))) if cal else {}
-        out.append(FileRecord(kind, name, rec.get("path", ""), rec["sha256"], **values))
+        out.append(FileEntry(kind, name, rec.get("path", ""), rec["sha256"], **values))
     return tuple(out)
 
 
-def _cal_hash(files: tuple[FileRecord, ...]) -> str:
+def _cal_hash(files: tuple[FileEntry, ...]) -> str:
     return sha256_text("".join(f.sha256 for f in files if f.kind == "calibration"))
 
 
-def _calibration_dir(files: tuple[FileRecord, ...]) -> str:
+def _calibration_dir(files: tuple[FileEntry, ...]) -> str:
     dirs = {str(Path(f.path).parent) for f in files if f.kind == "calibration" and f.path}
     return dirs.pop() if len(dirs) == 1 else ""
 
@@ -180,7 +180,7 @@ def _number(v: Any) -> float | None:
     return float(v) if isinstance(v, int | float) else None
 
 
-def _fits(run_dir: Path) -> tuple[FitRecord, ...]:
+def _fits(run_dir: Path) -> tuple[FitEntry, ...]:
     out = []
     for p in sorted((run_dir / "analysis").glob("fit-*.yaml")):
         data = yaml.safe_load(p.read_text()) or {}
@@ -192,7 +192,7 @@ def _fits(run_dir: Path) -> tuple[FitRecord, ...]:
         }
         samples = data.get("samples")
         out.append(
-            FitRecord(
+            FitEntry(
                 str(p.relative_to(run_dir)),
                 str(data.get("model", "")),
                 str(data.get("run_file", "")),
@@ -205,7 +205,7 @@ def _fits(run_dir: Path) -> tuple[FitRecord, ...]:
     return tuple(out)
 
 
-def run_record(path: str | Path) -> RunRecord:
+def run_entry(path: str | Path) -> RunEntry:
     """Read a run directory's catalog rows.
 
     Raises
@@ -221,7 +221,7 @@ def run_record(path: str | Path) -> RunRecord:
     files = _files(meta, RunDir(rd).source_mcap)
     recorded = Derivation(MCAP_NAME, _cal_hash(files), _calibration_dir(files), info.started, files)
     derived = _derived(rd, info.started)
-    return RunRecord(
+    return RunEntry(
         info=info,
         status=run_status(info),
         spring=str(rig.get("spring", "")) if isinstance(rig, dict) else "",
