@@ -4,7 +4,7 @@
   ``current``, the derived file of its newest processing (``run.h5`` or ``processed/*.h5``;
   ``run.mcap`` while it has none) whose calibration counts for ``ls --stale``.
 - ``derived``: every file derived from the recording, with its combined calibration hash.
-- ``run_files``: each rig, DBC, calibration, 6clc matrix, sequence and signal-library record
+- ``run_files``: each rig, DBC, calibration, 6clc matrix, sequence and signal-library file
   embedded in the recording (``derived = 'run.mcap'``) or in a derived file: the path it was
   read from, its sha256 and, for a calibration, its values (E, A, date, method).
 - ``fits``: each ``analysis/fit-*.yaml`` with its parameters and metrics.

@@ -4,8 +4,8 @@ Like Kat (2012) Table 5.20 (elastic-nonlinear EPLS against the 2-15-1 network, a
 the time to evaluate the same displacement input) with more models: the three EPLS
 formulations, each fitted to the run, and two networks (thesis inputs: displacement and
 4-point moving-average velocity; rate-independent inputs: displacement and play operators),
-trained on a decimated copy of the same data. Every model is then evaluated on the full
-record and timed in the same process.
+trained on a decimated copy of the same data. Every model is then evaluated on the run's
+whole history and timed in the same process.
 
 When the run has several signal steps, the models are also fitted and trained on the first
 signal step alone and scored on each of the others (``held_out``), as the thesis validated: a
@@ -56,7 +56,7 @@ COMPARE_HEADERS = (
 class ModelScore:
     """One model's accuracy (percent, Kat (2012) ch. 5) and speed on the run.
 
-    ``seconds`` is the best of the timed force evaluations of the whole record (features
+    ``seconds`` is the best of the timed force evaluations of the whole history (features
     included for the networks); ``build_seconds`` the fit or training time.
     """
 
