@@ -170,7 +170,7 @@ def test_tasks_take_fsspec_urls(tmp_path: Path) -> None:
     assert res.entry.location == ""  # a local run is named by its path
     _check_reprocessed(old[0], cal)
     failed = process_task(str(root / "no-such-run"), None)
-    assert failed.error.startswith("RecordingError: ") and failed.record is None
+    assert failed.error.startswith("RecordingError: ") and failed.entry is None
 
 
 def test_a_run_on_a_store_is_copied_processed_and_uploaded(tmp_path: Path) -> None:
