@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from rigdaq.campaign.command import add_campaign_options, is_campaign
+from rigdaq.commands._campaign import add_campaign_options, is_campaign
 
 #: The EPLS formulations a command can fit, named as ``rigdaq.analysis.epls.MODELS`` names them
 #: (spelled out so that building the parser imports no numerical code; a test pins the two).
@@ -52,11 +52,11 @@ def add_bootstrap_option(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     if is_campaign(args):
-        from rigdaq.campaign.command import fit_campaign
+        from rigdaq.commands._campaign import fit_campaign
 
         return fit_campaign(args)
+    from rigdaq.commands._terminal import stderr_progress
     from rigdaq.report.fit_report import fit_run, fit_text, write_fit
-    from rigdaq.report.outputs import stderr_progress
 
     progress = stderr_progress("fit")
     result = fit_run(
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     print(fit_text(result))
     for path in write_fit(result, args.out, args.force):
         print(f"wrote {path}")
-    from rigdaq.catalog.hooks import keep
+    from rigdaq.commands._catalog import keep
 
     keep(result.run.run_dir, args.catalog)
     return 0

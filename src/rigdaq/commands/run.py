@@ -7,7 +7,7 @@ import sys
 import time
 from typing import TYPE_CHECKING, Any, TextIO
 
-from rigdaq.catalog.location import add_catalog_option
+from rigdaq.commands._catalog import add_catalog_option
 from rigdaq.commands._live import add_foxglove_option, start_foxglove
 from rigdaq.errors import ConfigError
 
@@ -233,7 +233,7 @@ def run(args: argparse.Namespace) -> int:
         if fox is not None:
             fox.close()
     print(summary(result))
-    from rigdaq.catalog.hooks import keep
+    from rigdaq.commands._catalog import keep
 
     keep(result.run.path, args.catalog)
     return 0 if result.status == "success" else 1
