@@ -29,7 +29,8 @@ ORDER: tuple[tuple[str, ...], ...] = (
     ("sequence",),
     ("calibrate", "interchange"),
     ("catalog",),
-    ("report", "characterise"),
+    ("report",),
+    ("characterise",),  # the programme uses report's plots and one-run reports
     ("campaign",),
     ("sim",),
     ("commands",),
