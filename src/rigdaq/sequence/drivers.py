@@ -8,14 +8,16 @@ by the edge that chose it (:func:`rigdaq.sequence.virtual.realtime_driver`).
 ``advance(setpoints, mode)`` commands one value per sample period; ``poll()`` returns what the
 acquisition has received since (raw frames per bus and aligned samples); ``commanded(samples)``
 gives the setpoint that was in force at each sample (for the tracking-error limit);
-``sent()`` the frames sent since the last call (recorded as ``tx``).
+``sent()`` the frames sent since the last call (recorded as ``tx``); ``health()`` the link
+health so far (a ``LinkHealth.snapshot()``: counts of lost and incomplete samples, bus-offs,
+CANopen node faults), so the runner never reaches past its driver.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import replace
-from typing import Protocol
+from typing import Any, Protocol
 
 import can
 import numpy as np
@@ -58,6 +60,7 @@ class Driver(Protocol):
     def poll(self) -> AcquiredBlock: ...
     def commanded(self, block: SampleBlock) -> NDArray[np.float64]: ...
     def sent(self) -> list[can.Message]: ...
+    def health(self) -> dict[str, Any]: ...
     def close(self) -> None: ...
 
 
@@ -174,6 +177,11 @@ class RealtimeDriver:
 
     def sent(self) -> list[can.Message]:
         return [] if self.sender is None else self.sender.take_sent()
+
+    def health(self) -> dict[str, Any]:
+        """The acquisition's link health so far (empty once it is closed)."""
+        acq = self.acquisition
+        return {} if acq is None else acq.health.snapshot()
 
     def _hold(self) -> None:
         """End the link in hold: ``HOLD_FRAMES`` hold frames at the last value, after what is

@@ -17,6 +17,7 @@ import itertools
 import os
 import zlib
 from collections.abc import Iterable
+from typing import Any
 
 import can
 import numpy as np
@@ -155,6 +156,10 @@ class SteppedDriver:
     def sent(self) -> list[can.Message]:
         out, self._sent = self._sent, []
         return out
+
+    def health(self) -> dict[str, Any]:
+        """The acquisition's link health so far."""
+        return self.acquisition.health.snapshot()
 
     def close(self) -> None:
         self.loop.close()
