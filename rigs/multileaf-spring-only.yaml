@@ -17,7 +17,7 @@ loadcells:
     cells: {X1: L7, X2: L8, Y: L9, Z1: L10, Z2: L12, Z3: L13}
 limits:
   cell_force: 5000 kgf                  # per uni-axial cell, the design load of App. A.1
-  spring_force: [-80 kN, 2 kN]          # the actuator force channel reads +-83.9 kN
+  actuator_force: [-80 kN, 2 kN]          # the actuator force channel reads +-83.9 kN
   stroke: [-80 mm, 2 mm]   # spring-only: the spring cannot be pulled into tension
   velocity: 0.5 m/s
   acceleration: 20 m/s^2

@@ -88,7 +88,7 @@ def test_rig_limits_graded():
     mon = LimitMonitor(lims)
     base = {
         "L1": [0.0],
-        "spring_force": [0.0],
+        "actuator_force": [0.0],
         "displacement": [0.0],
         "tracking_error": [0.0],
         "interlock": [0.0],
@@ -103,3 +103,43 @@ def test_rig_limits_graded():
     assert mon.update([2], {**base, "tracking_error": [0.006]}) is Action.HOLD
     assert mon.update([3], {**base, "interlock": [1.0]}) is Action.STOP
     assert "interlock (stop)" in mon.reason()
+
+
+def test_the_force_limit_is_actuator_force_and_the_old_key_is_refused(tmp_path):
+    """``limits: actuator_force:`` bounds the actuator force (the ``actuator_force`` channel); a
+    rig file still on the old key ``spring_force`` gets one line naming the new one."""
+    import shutil
+    from pathlib import Path
+
+    from rigdaq.config import load_rig
+    from rigdaq.errors import ConfigError
+    from rigdaq.sequence.limits import rig_limits
+
+    root = Path(__file__).resolve().parents[2]
+    rig = load_rig(root / "rigs" / "multileaf-spring-only.yaml")
+    assert rig.limits.actuator_force == (-80e3, 2e3)
+    (lim,) = [
+        x
+        for x in rig_limits(
+            rig.cells,
+            rig.limits.cell_force,
+            rig.limits.actuator_force,
+            rig.limits.stroke,
+            rig.limits.tracking_error,
+        )
+        if x.name == "actuator force"
+    ]
+    assert (lim.channel, lim.low, lim.high, lim.action) == (
+        "actuator_force",
+        -80e3,
+        2e3,
+        Action.STOP,
+    )
+    shutil.copytree(root / "rigs", tmp_path / "rigs")
+    shutil.copytree(root / "calibration", tmp_path / "calibration")
+    old = tmp_path / "rigs" / "multileaf-spring-only.yaml"
+    old.write_text(old.read_text().replace("  actuator_force:", "  spring_force:"))
+    with pytest.raises(ConfigError) as err:
+        load_rig(old)
+    msg = str(err.value)
+    assert "limits.spring_force" in msg and "actuator_force" in msg and "\n" not in msg

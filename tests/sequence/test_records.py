@@ -86,23 +86,23 @@ def test_a_run_is_one_closed_stream_of_frozen_records(rig, tmp_path):
 
 
 def test_a_limit_is_a_record_then_ramp_down_abort_and_stop(rig, tmp_path):
-    tight = replace(rig, limits=replace(rig.limits, spring_force=(-5000.0, 5000.0)))
+    tight = replace(rig, limits=replace(rig.limits, actuator_force=(-5000.0, 5000.0)))
     r, seen = run(tight, tmp_path)
     assert r.status == "abort"
     breaches = [x for x in seen if isinstance(x, R.LimitBreach)]
     assert [(b.limit, b.action) for b in breaches][:2] == [
-        ("spring force warning", "indicate"),
-        ("spring force", "stop"),
+        ("actuator force warning", "indicate"),
+        ("actuator force", "stop"),
     ]
     assert breaches[1].value < -5000 < breaches[0].value < -4500
     tail = kinds(seen, R.LimitBreach, R.StepEnd, R.RunAbort, R.RampDown, R.RunStop)
     assert tail[-4:] == ["StepEnd", "RunAbort", "RampDown", "RunStop"]
     stop = seen[-1]
-    assert stop.exit_status == "abort" and "spring force" in stop.reason
+    assert stop.exit_status == "abort" and "actuator force" in stop.reason
     info = run_info(r.run.path)
-    assert info.exit_status == "abort" and "spring force" in info.stop_reason
+    assert info.exit_status == "abort" and "actuator force" in info.stop_reason
     limits = [e["data"]["limit"] for e in read_events(r.run.mcap) if e["kind"] == "limit"]
-    assert limits[:2] == ["spring force warning", "spring force"]
+    assert limits[:2] == ["actuator force warning", "actuator force"]
 
 
 def test_a_subscriber_that_raises_still_gets_the_stop_record_and_the_files_finish(rig, tmp_path):

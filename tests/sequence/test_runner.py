@@ -113,10 +113,11 @@ def _aborted(r, fragment):
         assert b"aborted" in statuses
 
 
-def test_spring_force_limit_stops_with_ramp_down(rig, tmp_path):
-    r, _ = run(with_limits(rig, spring_force=(-20e3, 2e3)), sequence(tmp_path), tmp_path / "rec")
-    _aborted(r, "spring force (stop)")
-    assert any(b["limit"] == "spring force" for b in r.breaches)
+def test_actuator_force_limit_stops_with_ramp_down(rig, tmp_path):
+    r, _ = run(with_limits(rig, actuator_force=(-20e3, 2e3)), sequence(tmp_path), tmp_path / "rec")
+    _aborted(r, "actuator force (stop)")
+    stop = [b for b in r.breaches if b["limit"] == "actuator force"]
+    assert stop and stop[0]["channel"] == "actuator_force" and stop[0]["value"] < -20e3
 
 
 def test_cell_force_limit_stops(rig, tmp_path):

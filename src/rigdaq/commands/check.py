@@ -50,8 +50,8 @@ def summary(rig: Rig) -> str:
             )
     lim = rig.limits
     lines += [
-        f"limits: cell force {lim.cell_force / 1e3:.2f} kN, spring force "
-        f"[{lim.spring_force[0] / 1e3:g}, {lim.spring_force[1] / 1e3:g}] kN, stroke "
+        f"limits: cell force {lim.cell_force / 1e3:.2f} kN, actuator force "
+        f"[{lim.actuator_force[0] / 1e3:g}, {lim.actuator_force[1] / 1e3:g}] kN, stroke "
         f"[{lim.stroke[0] * 1e3:g}, {lim.stroke[1] * 1e3:g}] mm, velocity {lim.velocity:g} m/s, "
         f"acceleration {lim.acceleration:g} m/s^2, tracking error {lim.tracking_error * 1e3:g} mm",
     ]

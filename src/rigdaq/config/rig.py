@@ -79,7 +79,7 @@ class Limits:
     """Software limits (on top of, never instead of, the rig's hardware interlock)."""
 
     cell_force: float
-    spring_force: tuple[float, float]
+    actuator_force: tuple[float, float]
     stroke: tuple[float, float]
     velocity: float
     acceleration: float
@@ -159,10 +159,14 @@ def _hangers(n: Node) -> Hangers:
 
 
 def _limits(n: Node) -> Limits:
-    n.only("cell_force", "spring_force", "stroke", "velocity", "acceleration", "tracking_error")
+    if "spring_force" in n.data:
+        raise n.error(
+            "spring_force", "the key actuator_force (renamed: it bounds the actuator force)"
+        )
+    n.only("cell_force", "actuator_force", "stroke", "velocity", "acceleration", "tracking_error")
     return Limits(
         cell_force=n.quantity("cell_force", "force", positive=True),
-        spring_force=n.pair("spring_force", "force"),
+        actuator_force=n.pair("actuator_force", "force"),
         stroke=n.pair("stroke", "length"),
         velocity=n.quantity("velocity", "velocity", positive=True),
         acceleration=n.quantity("acceleration", "acceleration", positive=True),

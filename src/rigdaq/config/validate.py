@@ -41,7 +41,7 @@ RANGES: dict[str, Range] = {
     "hanger": Range((0.01, 5.0), (0.1, 1.5), "m"),
     "geometry": Range((0.0, 1.0), (0.0, 0.3), "m"),
     "cell_force": Range((1.0, 1e7), (100.0, 2e5), "N"),
-    "spring_force": Range((-1e7, 1e7), (-5e5, 5e5), "N"),
+    "actuator_force": Range((-1e7, 1e7), (-5e5, 5e5), "N"),
     "stroke": Range((-1.0, 1.0), (-0.3, 0.3), "m"),
     "velocity": Range((1e-4, 10.0), (1e-3, 2.0), "m/s"),
     "acceleration": Range((1e-3, 1000.0), (0.01, 200.0), "m/s^2"),
@@ -74,8 +74,8 @@ def _quantities(rig: Rig) -> Iterator[tuple[Path, str, str, float]]:
                 yield p, f"loadcells.{lc.name}.geometry.{k}", "geometry", abs(float(v))
     lim = rig.limits
     yield p, "limits.cell_force", "cell_force", lim.cell_force
-    for i, v in enumerate(lim.spring_force):
-        yield p, f"limits.spring_force[{i}]", "spring_force", v
+    for i, v in enumerate(lim.actuator_force):
+        yield p, f"limits.actuator_force[{i}]", "actuator_force", v
     for i, v in enumerate(lim.stroke):
         yield p, f"limits.stroke[{i}]", "stroke", v
     yield p, "limits.velocity", "velocity", lim.velocity

@@ -146,7 +146,7 @@ def _graded(
 def rig_limits(
     cells: tuple[str, ...],
     cell_force: float,
-    spring_force: tuple[float, float],
+    actuator_force: tuple[float, float],
     stroke: tuple[float, float],
     tracking_error: float,
     max_loss_rate: float = 0.01,
@@ -154,7 +154,8 @@ def rig_limits(
 ) -> tuple[Limit, ...]:
     """The live limits of a characterisation run, graded as servo controllers grade them.
 
-    Per-cell force (|F| <= ``cell_force``), spring force and displacement (stroke): indicate at
+    Per-cell force (|F| <= ``cell_force``), actuator force (channel ``actuator_force``, the
+    actuator's load cell) and displacement (stroke): indicate at
     90 % of the band, stop at the band. Tracking error |setpoint - displacement|: indicate at
     90 %, hold at the limit (the servo is not following; freeze and let it catch up). Actuator
     interlock open or tripped: stop. Link loss rate above ``max_loss_rate``: stop. A bus-off
@@ -165,7 +166,7 @@ def rig_limits(
     out: list[Limit] = []
     for c in cells:
         out += _graded(f"cell {c}", c, 0.0, cell_force, Action.STOP, absolute=True)
-    out += _graded("spring force", "spring_force", *spring_force, Action.STOP)
+    out += _graded("actuator force", "actuator_force", *actuator_force, Action.STOP)
     out += _graded("stroke", "displacement", *stroke, Action.STOP)
     out += _graded(
         "tracking error", "tracking_error", 0.0, tracking_error, Action.HOLD, absolute=True

@@ -137,7 +137,7 @@ class Runner:
             rig_limits(
                 rig.cells,
                 rig.limits.cell_force,
-                rig.limits.spring_force,
+                rig.limits.actuator_force,
                 rig.limits.stroke,
                 rig.limits.tracking_error,
                 nodes=self._nodes,
@@ -184,7 +184,7 @@ class Runner:
         ch: dict[str, NDArray] = {c: force[:, i] for i, c in enumerate(self.rig.cells)}
         disp = np.concatenate([c.displacement for c in conv])
         ch["displacement"] = disp
-        ch["spring_force"] = np.concatenate([c.actuator_force for c in conv])
+        ch["actuator_force"] = np.concatenate([c.actuator_force for c in conv])
         cmd = self.driver.commanded(block)
         ch["tracking_error"] = np.abs(cmd[-disp.size :] - disp) if disp.size else disp
         for bit in ("interlock", "tripped"):
