@@ -153,3 +153,6 @@ def test_the_shipped_layout_names_the_published_topics():
     xy = [p for p in plots if p.get("xAxisVal") == "custom"]
     assert xy, "a force-displacement (x-y) plot"
     assert "/rigdaq/channels.displacement" in json.dumps(xy)
+    # every field of /rigdaq/channels a panel plots is one the server publishes
+    fields = set(re.findall(r"/rigdaq/channels\.(\w+)", text))
+    assert fields and fields <= {"displacement", "actuator_force", "loadcell_spring_force", "cells"}
