@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -16,8 +17,12 @@ import pytest
 from rigdaq.bus.pipeline import converter_for
 from rigdaq.bus.samples import SampleDecoder
 from rigdaq.config import load_rig
-from rigdaq.interchange.foxglove_live import LOAD_NAMES, FoxgloveLive
+from rigdaq.config.sequence import load_sequence
+from rigdaq.interchange.foxglove_live import LOAD_NAMES, FoxgloveLive, FoxgloveRun
+from rigdaq.record.mcap_reader import read_events
 from rigdaq.record.synthetic import SyntheticFrames
+from rigdaq.sequence.runner import Runner
+from rigdaq.sequence.virtual import SteppedDriver
 
 from .foxglove_client import collect
 
@@ -141,6 +146,42 @@ def test_run_serves_limits_and_events_to_foxglove(tmp_path):
     assert got["/rigdaq/channels"] and got["/rigdaq/loads/rear"]
     assert {r["action"] for r in got["/rigdaq/limits"]} <= {"none", "indicate"}
     assert any(r["step"].startswith(("tare", "dwell")) for r in got["/rigdaq/limits"])
+
+
+def test_a_run_on_foxglove_is_a_subscriber_of_the_runner(rig, tmp_path):
+    """FoxgloveRun takes the runner's data and documents like any subscriber: the run events
+    arrive as the recording writes them, the progress as the limit state, each poll's link."""
+    seq = tmp_path / "seq.yaml"
+    seq.write_text(
+        "rigdaq: sequence/1\nname: fox\nsteps:\n  - tare: {duration: 0.5 s}\n"
+        "  - ramp: {position: -10 mm, duration: 1 s}\n"
+    )
+    live = FoxgloveLive(rig.cells, [lc.name for lc in rig.loadcells], port=0)
+    done: dict[str, Any] = {}
+
+    def run() -> None:
+        driver = SteppedDriver(rig, channel="test-foxglove-run")
+        try:
+            runner = Runner(rig, load_sequence(seq), driver, root=tmp_path / "rec",
+                            subscribers=[FoxgloveRun(live)])  # fmt: skip
+            done["result"] = runner.run()
+        finally:
+            driver.close()
+
+    try:
+        got, _ = collect(f"ws://127.0.0.1:{live.port}", 1.0, run)
+    finally:
+        live.close()
+    r = done["result"]
+    assert r.status == "success"
+    recorded = [e["kind"] for e in read_events(r.run.mcap)]
+    assert [e["kind"] for e in got["/rigdaq/events"]] == recorded
+    assert recorded[-1] == "stop" and got["/rigdaq/events"][-1]["data"]["exit_status"] == "success"
+    limits = got["/rigdaq/limits"]
+    assert len(limits) >= 15 and {x["action"] for x in limits} == {"none"}
+    assert limits[-1]["step"].startswith("ramp") and limits[-1]["run_time"] == pytest.approx(1.5)
+    assert got["/rigdaq/link"] and got["/rigdaq/link"][-1]["samples_lost"] == 0
+    assert got["/rigdaq/channels"] and got["/rigdaq/loads/front"]
 
 
 def test_the_shipped_layout_names_the_published_topics():

@@ -113,22 +113,12 @@ def test_the_force_limit_is_actuator_force_and_the_old_key_is_refused(tmp_path):
 
     from rigdaq.config import load_rig
     from rigdaq.errors import ConfigError
-    from rigdaq.sequence.limits import rig_limits
+    from rigdaq.sequence.limits import limits_for
 
     root = Path(__file__).resolve().parents[2]
     rig = load_rig(root / "rigs" / "multileaf-spring-only.yaml")
     assert rig.limits.actuator_force == (-80e3, 2e3)
-    (lim,) = [
-        x
-        for x in rig_limits(
-            rig.cells,
-            rig.limits.cell_force,
-            rig.limits.actuator_force,
-            rig.limits.stroke,
-            rig.limits.tracking_error,
-        )
-        if x.name == "actuator force"
-    ]
+    (lim,) = [x for x in limits_for(rig) if x.name == "actuator force"]
     assert (lim.channel, lim.low, lim.high, lim.action) == (
         "actuator_force",
         -80e3,

@@ -184,8 +184,7 @@ def test_ctrl_c_stops_safely_and_resume_continues(rig, tmp_path):
     r2, _ = run(rig, seq, tmp_path / "rec", resume=r1.run.path)
     assert r2.status == "success" and r2.resumed_from == r1.run.id
     assert r2.steps_done == [6, 7]  # numbering continues
-    from rigdaq.sequence.plan import build_plan
-    from rigdaq.sequence.runner import signal_cycles
+    from rigdaq.sequence.plan import build_plan, signal_cycles
 
     sine = build_plan(seq, 500.0)[6]
     assert sine.kind == "signal" and signal_cycles(sine) >= 10  # 10 cycles plus the tapers'

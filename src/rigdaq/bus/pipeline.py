@@ -92,6 +92,32 @@ class ConvertedBlock:
         """Tared force [N] of cell ``name``."""
         return self.force[:, self.cells.index(name)]
 
+    @classmethod
+    def concatenate(cls, blocks: Sequence[ConvertedBlock]) -> ConvertedBlock:
+        """Consecutive blocks (of one converter) as one, their rows in order."""
+        if len(blocks) == 1:
+            return blocks[0]
+        first = blocks[0]
+
+        def cat(name: str) -> NDArray[np.float64]:
+            return np.concatenate([getattr(b, name) for b in blocks])
+
+        samples = [b.sample for b in blocks if b.sample is not None]
+        return cls(
+            cells=first.cells,
+            sample=np.concatenate(samples) if len(samples) == len(blocks) else None,
+            ratio=cat("ratio"),
+            strain=cat("strain"),
+            force_raw=cat("force_raw"),
+            force=cat("force"),
+            loads={k: np.concatenate([b.loads[k] for b in blocks]) for k in first.loads},
+            loads_raw={k: np.concatenate([b.loads_raw[k] for b in blocks]) for k in first.loads},
+            displacement=cat("displacement"),
+            actuator_force=cat("actuator_force"),
+            hangers=cat("hangers"),
+            loadcell_spring_force=cat("loadcell_spring_force"),
+        )
+
 
 def _per_cell(name: str, value: ArrayLike, n: int) -> NDArray[np.float64]:
     a = np.broadcast_to(np.asarray(value, dtype=float), (n,))

@@ -10,14 +10,14 @@ from typing import TYPE_CHECKING, Any, TextIO
 from rigdaq.catalog.location import add_catalog_option
 from rigdaq.commands._live import add_foxglove_option, start_foxglove
 from rigdaq.errors import ConfigError
+from rigdaq.sequence.records import Document, Progress, Subscriber
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Limits, Rig
     from rigdaq.config.sequence import SequenceConfig
-    from rigdaq.interchange.foxglove_live import FoxgloveLive
     from rigdaq.sequence.drivers import Driver
     from rigdaq.sequence.plan import PlannedStep
-    from rigdaq.sequence.runner import Progress, RunResult
+    from rigdaq.sequence.runner import RunResult
 
 
 def register(sub: Any) -> None:
@@ -49,16 +49,21 @@ def register(sub: Any) -> None:
     p.set_defaults(func=run)
 
 
-class ProgressLine:
-    """Step, time left and limit state: one redrawn line on a terminal, a line per step (and
-    every 10 s) otherwise."""
+class ProgressLine(Subscriber):
+    """The terminal view, a subscriber of the runner: step, time left and limit state, one
+    redrawn line on a terminal, a line per step (and every 10 s) otherwise."""
 
     def __init__(self, out: TextIO) -> None:
         self.out, self.tty = out, out.isatty()
         self._step = -1
         self._last = 0.0
 
-    def __call__(self, p: Progress) -> None:
+    def document(self, doc: Document) -> None:
+        if isinstance(doc, Progress):
+            self.show(doc)
+
+    def show(self, p: Progress) -> None:
+        """Draw ``p`` (at most every 0.2 s on a terminal)."""
         now = time.monotonic()
         new_step = p.step.index != self._step
         if not self.tty and not new_step and now - self._last < 10.0:
@@ -78,40 +83,6 @@ class ProgressLine:
     def end(self) -> None:
         if self.tty:
             self.out.write("\n")
-
-
-class FoxgloveTap:
-    """A run's LiveRecording that also publishes to Foxglove: every converted block it returns
-    and every event it has kept since; everything else goes to the recording unchanged."""
-
-    def __init__(self, recording: Any, live: FoxgloveLive) -> None:
-        self._recording, self._live, self._events = recording, live, 0
-
-    def add(self, frames: Any, samples: Any) -> Any:
-        out = self._recording.add(frames, samples)
-        at = 0
-        for block in out:
-            t = (samples.arrival[at : at + len(block)] * 1e9).astype("int64")
-            self._live.publish(block, t)
-            at += len(block)
-        events = self._recording.events
-        for e in events[self._events :]:
-            self._live.event(e)
-        self._events = len(events)
-        return out
-
-    def __getattr__(self, name: str) -> Any:
-        return getattr(self._recording, name)
-
-
-def _limits_too(progress: ProgressLine, fox: FoxgloveLive) -> Any:
-    """The progress display, and the limit state on Foxglove."""
-
-    def show(p: Progress) -> None:
-        progress(p)
-        fox.limits(p.action.name.lower(), p.reason, p.step.label, p.run_time)
-
-    return show
 
 
 def summary(r: RunResult) -> str:
@@ -212,6 +183,11 @@ def run(args: argparse.Namespace) -> int:
         driver = RealtimeDriver(rig, **where)
     progress = ProgressLine(sys.stdout)
     fox = start_foxglove(rig, args)
+    views: list[Subscriber] = [progress]
+    if fox is not None:
+        from rigdaq.interchange.foxglove_live import FoxgloveRun
+
+        views.append(FoxgloveRun(fox))
     try:
         runner = Runner(
             rig,
@@ -220,11 +196,9 @@ def run(args: argparse.Namespace) -> int:
             root=args.out,
             library=library,
             signals_file=lib_path,
-            progress=progress if fox is None else _limits_too(progress, fox),
             resume=args.resume,
+            subscribers=views,
         )
-        if fox is not None:
-            runner.recording = FoxgloveTap(runner.recording, fox)  # type: ignore[assignment]
         result = runner.run()
     finally:
         progress.end()

@@ -7,10 +7,14 @@ one process never share channels) and publishes, as JSON with a JSON schema each
   force [N] (``cells.<L>``), decimated to ``rate`` (the latest sample of each period);
 - ``/rigdaq/loads/<6clc>``: the six-component loads Fx, Fy, Fz [N], Mx, My, Mz [N.m];
 - ``/rigdaq/limits``: the live limit state (none, indicate, hold, stop) and its reason, with the
-  step and the run's time (``rigdaq run``);
+  step and the run's time (``rigdaq run``, through :class:`FoxgloveRun`);
 - ``/rigdaq/link``: link health (frames and samples lost, complete and incomplete samples,
   error frames, bus-off events);
 - ``/rigdaq/events``: run events as the recording holds them (steps, tare, limit breaches).
+
+In ``rigdaq run`` the server is one more subscriber of the runner (:class:`FoxgloveRun`): each
+poll's converted samples and link health, each document as its run events, each progress
+document as the limit state. ``rigdaq monitor`` publishes to :class:`FoxgloveLive` directly.
 
 Open Foxglove, connect to ``ws://HOST:PORT`` and load ``rigs/foxglove/rigdaq-layout.json`` for
 the rig's panels (force-displacement plot, cell forces, loads, link health). Publishing never
@@ -26,12 +30,14 @@ from typing import TYPE_CHECKING, Any
 
 import foxglove
 
+from rigdaq.canmodel.frames import nanoseconds
 from rigdaq.errors import ConfigError
+from rigdaq.sequence.records import Data, Document, Progress, Subscriber, run_events
 
 if TYPE_CHECKING:
     from rigdaq.bus.pipeline import ConvertedBlock
 
-__all__ = ["DEFAULT_PORT", "LOAD_NAMES", "FoxgloveLive"]
+__all__ = ["DEFAULT_PORT", "LOAD_NAMES", "FoxgloveLive", "FoxgloveRun"]
 
 DEFAULT_PORT = 8765
 LOAD_NAMES = ("Fx", "Fy", "Fz", "Mx", "My", "Mz")
@@ -174,3 +180,26 @@ class FoxgloveLive:
     def close(self) -> None:
         """Stop the server (clients see it go)."""
         self.server.stop()
+
+
+class FoxgloveRun(Subscriber):
+    """A run on Foxglove: a subscriber of the runner publishing to ``live`` each poll's
+    converted samples (at their arrival times) and link health, each progress document as
+    the limit state, and every other document as the run events the recording writes."""
+
+    def __init__(self, live: FoxgloveLive) -> None:
+        self.live = live
+
+    def data(self, rec: Data) -> None:
+        if rec.converted is not None and len(rec):
+            self.live.publish(rec.converted, nanoseconds(rec.samples.arrival))
+        self.live.link(rec.health)
+
+    def document(self, doc: Document) -> None:
+        if isinstance(doc, Progress):
+            action = doc.action.name.lower()
+            self.live.limits(action, doc.reason, doc.step.label, doc.run_time)
+            return
+        t = time.time_ns()
+        for kind, message, data in run_events(doc):
+            self.live.event({"t_ns": t, "kind": kind, "message": message, "data": data})

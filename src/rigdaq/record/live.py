@@ -1,8 +1,11 @@
 """One live recording: run directory, MCAP frame recorder, HDF5 run file and conversion.
 
-:class:`LiveRecording` is what the sequencer drives, one call per acquisition poll; it keeps
-the MCAP (source of truth) and the HDF5 (derived) consistent with what ``rigdaq process``
-would derive from the MCAP later.
+:class:`LiveRecording` takes one call per acquisition poll; it keeps the MCAP (source of
+truth) and the HDF5 (derived) consistent with what ``rigdaq process`` would derive from the MCAP
+later. The runner converts each poll once and hands the result to :meth:`LiveRecording.write`
+(its recording subscriber, :class:`rigdaq.sequence.subscribers.RecordingSubscriber`), and its
+tares to :meth:`LiveRecording.tared`; a caller with raw samples only uses :meth:`add` and
+:meth:`tare`, which convert with the recording's own :class:`Conversion`.
 """
 
 from __future__ import annotations
@@ -70,7 +73,6 @@ class LiveRecording:
             **dict(recorder_options or {}),
         )
         try:
-            self.converter = converter_for(rig)
             self.run_file = RunFile(
                 self.run.hdf5_partial,
                 cells=rig.cells,
@@ -81,33 +83,50 @@ class LiveRecording:
         except RecordingError:
             self.recorder.abandon()
             raise
-        self.conversion = Conversion(self.converter, columns, self.run_file)
+        self.columns = tuple(columns)
+        self._conversion: Conversion | None = None
         self.events: list[dict[str, Any]] = []
+        self.tares: list[dict[str, Any]] = []
+
+    @property
+    def conversion(self) -> Conversion:
+        """The recording's own conversion, made on first use by :meth:`add` or :meth:`tare`
+        (a run converts in its data path and hands the result to :meth:`write`)."""
+        if self._conversion is None:
+            self._conversion = Conversion(converter_for(self.rig), self.columns)
+        return self._conversion
 
     def add(self, frames: Mapping[str, Frames], samples: SampleBlock) -> list[ConvertedBlock]:
-        """Record one poll: the raw frames of each bus, and the samples decoded from them.
+        """Convert one poll's samples with the recording's own conversion, then :meth:`write`
+        the poll; returns the converted blocks."""
+        self.recorder.check()
+        out = self.conversion.push(samples)
+        self.write(frames, samples, ConvertedBlock.concatenate(out) if out else None)
+        return out
 
-        Returns the converted blocks (for the limit monitor). Raises RecordingError if the
-        MCAP writer has failed (disk full): stop the run.
+    def write(
+        self,
+        frames: Mapping[str, Frames],
+        samples: SampleBlock,
+        converted: ConvertedBlock | None,
+    ) -> None:
+        """Record one poll: the raw frames of each bus, the samples decoded from them and their
+        conversion (row for row; None without samples) as HDF5 rows and display columns.
+
+        Raises RecordingError if the MCAP writer has failed (disk full): stop the run.
         """
         self.recorder.check()
         for bus, block in frames.items():
             self.recorder.put_frames(bus, block)
-        out = self.conversion.push(samples)
-        if len(samples) and out:
-            self.recorder.put_samples(nanoseconds(samples.arrival), self._display(out))
-        return out
+        if converted is not None and len(samples):
+            self.run_file.append(samples, converted)
+            self.recorder.put_samples(nanoseconds(samples.arrival), self._display(converted))
 
     @staticmethod
-    def _display(out: Sequence[ConvertedBlock]) -> dict[str, np.ndarray]:
-        cols = {
-            "displacement": np.concatenate([c.displacement for c in out]),
-            "actuator_force": np.concatenate([c.actuator_force for c in out]),
-        }
-        force = np.concatenate([c.force for c in out])
-        cols.update({c: force[:, i] for i, c in enumerate(out[0].cells)})
-        for name in out[0].loads:
-            loads = np.concatenate([c.loads[name] for c in out])
+    def _display(c: ConvertedBlock) -> dict[str, np.ndarray]:
+        cols = {"displacement": c.displacement, "actuator_force": c.actuator_force}
+        cols.update({cell: c.force[:, i] for i, cell in enumerate(c.cells)})
+        for name, loads in c.loads.items():
             for k, col in enumerate(LOAD_ORDER):
                 cols[f"{name}.{col}"] = loads[:, k]
         return cols
@@ -139,8 +158,13 @@ class LiveRecording:
     def tare(self, sample_start: int, sample_stop: int) -> list[float]:
         """Tare the cells over samples [start, stop) already added; offsets [N] per cell."""
         fields = self.conversion.tare(sample_start, sample_stop)
-        self.event("tare", "cells zeroed", **fields)
+        self.tared(fields)
         return list(fields["offsets"])
+
+    def tared(self, fields: Mapping[str, Any]) -> None:
+        """Record a tare (``Conversion.tare``'s fields): its ``tare`` event and ``/tare`` row."""
+        self.tares.append(dict(fields))
+        self.event("tare", "cells zeroed", **fields)
 
     def check(self) -> None:
         """Raise RecordingError if the MCAP writer has failed."""
@@ -165,7 +189,7 @@ class LiveRecording:
         except RecordingError as exc:
             errors.append(str(exc))
         try:
-            self.run_file.close(events=self.events, tares=self.conversion.tares, link_health=health)
+            self.run_file.close(events=self.events, tares=self.tares, link_health=health)
         except RecordingError as exc:
             errors.append(str(exc))
         if errors:

@@ -11,9 +11,13 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from rigdaq.config.rig import Rig
 
 
 class Action(enum.IntEnum):
@@ -178,3 +182,11 @@ def rig_limits(
     out.append(Limit("bus-off", "bus_off", -0.5, 0.5, Action.INDICATE))
     out += [Limit(f"CANopen node {n}", f"canopen.{n}", -0.5, 0.5, Action.STOP) for n in nodes]
     return tuple(out)
+
+
+def limits_for(rig: Rig, nodes: tuple[str, ...] = ()) -> tuple[Limit, ...]:
+    """:func:`rig_limits` of a rig file's ``limits:`` (``nodes``: its CANopen nodes)."""
+    lim = rig.limits
+    return rig_limits(
+        rig.cells, lim.cell_force, lim.actuator_force, lim.stroke, lim.tracking_error, nodes=nodes
+    )

@@ -9,13 +9,16 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
 
 from rigdaq.config.rig import Limits
 from rigdaq.config.sequence import SequenceConfig, StepConfig
-from rigdaq.errors import SignalError
+from rigdaq.errors import RigdaqError, SignalError
+from rigdaq.record.mcap_reader import read_events
+from rigdaq.record.run import open_run
 from rigdaq.signals import (
     LimitViolation,
     SignalLibrary,
@@ -168,3 +171,36 @@ def plan_extremes(plan: tuple[PlannedStep, ...]) -> PlanExtremes:
         float(np.abs(a).max()),
         x.size / plan[0].rate,
     )
+
+
+def signal_cycles(step: PlannedStep) -> float:
+    """Load cycles of a step's setpoints: half the number of direction reversals."""
+    d = np.diff(step.setpoints)
+    s = np.sign(d[np.abs(d) > 1e-9])
+    return float(np.count_nonzero(np.diff(s) != 0)) / 2.0
+
+
+def resume_point(run: str | Path) -> tuple[int, float, str]:
+    """(first step not done, cycles done, run id) of an earlier run, from its events."""
+    rd = open_run(run)
+    done = [e for e in read_events(rd.source_mcap) if e["kind"] == "step_end"]
+    finished = [e["data"] for e in done if e["data"].get("status") == "done"]
+    nxt = max((d["index"] for d in finished), default=-1) + 1
+    cycles = max((float(d.get("cycles_total", 0.0)) for d in finished), default=0.0)
+    return nxt, cycles, rd.id
+
+
+def resume_at(
+    plan: tuple[PlannedStep, ...], run: str | Path | None
+) -> tuple[int, float, str | None]:
+    """Where ``plan`` starts: (first step, cycles done, run resumed) when it continues the run
+    ``run`` (step 0, none, None without it). Refused where every step is done, or where the
+    first step not done does not start at rest."""
+    if run is None:
+        return 0, 0.0, None
+    first, cycles, run_id = resume_point(run)
+    if first >= len(plan):
+        raise RigdaqError(f"{run}: every step of the sequence is already done")
+    if plan[first].start != 0.0:
+        raise RigdaqError(f"cannot resume at step {first}: it does not start at rest")
+    return first, cycles, run_id

@@ -1,43 +1,47 @@
-"""A run as a stream of typed records, and what subscribes to them (bluesky's documents model).
+"""A run as documents and data records, and the protocol of their subscribers (bluesky's
+documents model).
 
-The runner emits one small frozen record per thing that happens (:data:`Record`) to every
-subscriber in order; it calls nothing else to report. Subscribers:
+The runner reports only through these. Per acquisition poll it publishes one frozen
+:class:`Data` record (the frames received and sent, the aligned samples, their conversion, the
+commanded setpoint and the link health), made in one place (:mod:`rigdaq.sequence.datapath`);
+for everything else that happens it emits one frozen document (:data:`Document`: run start,
+resume, step start/end, tare, zero check, limit breach, CANopen node fault, ramp-down, abort,
+progress, and always last the run's :class:`RunStop` with its exit status).
 
-- :class:`RecordingSubscriber` writes each record into the run's files (MCAP events, read back
-  by ``rigdaq info`` and the HDF5 step table; the file format is unchanged);
-- the live limits (:class:`rigdaq.sequence.limits.LimitMonitor` via :class:`LimitSubscriber`)
-  take the :class:`Chunk` records, and the runner turns their new breaches into
-  :class:`LimitBreach` records;
-- a progress display is any callable taking :class:`Progress` (:class:`ProgressSubscriber`).
-
-A subscriber that raises stops the run safely (the runner's guaranteed stop); nothing is
-swallowed. Every run's last record is a :class:`RunStop` with its exit status.
+A :class:`Subscriber` takes both (``document(doc)``, ``data(rec)``), in order. The recorder, the
+live limits and the progress display are subscribers (:mod:`rigdaq.sequence.subscribers`), as
+are ``rigdaq run``'s terminal line and Foxglove
+(:class:`rigdaq.interchange.foxglove_live.FoxgloveRun`). :func:`run_events` is the one mapping
+of documents to the run events the MCAP holds (``rigdaq info`` and the HDF5 step table read
+them; the file format is unchanged). A subscriber that raises stops the run safely (the
+runner's guaranteed stop); nothing is swallowed.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Protocol
+from typing import TYPE_CHECKING, Any
 
+import can
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.sequence.limits import Action, LimitMonitor
+from rigdaq.bus.align import SampleBlock
+from rigdaq.bus.pipeline import ConvertedBlock
+from rigdaq.canmodel.frames import Frames
 
 if TYPE_CHECKING:
-    from rigdaq.record.live import LiveRecording
+    from rigdaq.sequence.limits import Action
     from rigdaq.sequence.plan import PlannedStep
 
 __all__ = [
-    "Chunk",
+    "Data",
+    "Document",
     "LimitBreach",
-    "LimitSubscriber",
+    "NodeFault",
     "Progress",
-    "ProgressSubscriber",
     "RampDown",
-    "Record",
-    "RecordingSubscriber",
     "Resume",
     "RunAbort",
     "RunStart",
@@ -47,7 +51,33 @@ __all__ = [
     "Subscriber",
     "Tare",
     "ZeroCheck",
+    "run_events",
 ]
+
+
+@dataclass(frozen=True)
+class Data:
+    """One acquisition poll, converted: what every data subscriber sees of it.
+
+    ``mode`` is the setpoint mode of the values that preceded the poll (run, hold, or stop for
+    the ramp-down); ``received`` the raw frames of each bus and ``sent`` the frames sent on
+    ``sent_bus``; ``samples`` the aligned samples, ``t`` their times on the sample clock [s],
+    ``converted`` their conversion row for row (None when no sample arrived) and
+    ``commanded`` the setpoint in force at each [m]; ``health`` the link health so far.
+    """
+
+    mode: int
+    received: Mapping[str, Frames] = field(repr=False)
+    sent_bus: str
+    sent: tuple[can.Message, ...] = field(repr=False)
+    samples: SampleBlock = field(repr=False)
+    t: NDArray[np.float64] = field(repr=False)
+    converted: ConvertedBlock | None = field(repr=False)
+    commanded: NDArray[np.float64] = field(repr=False)
+    health: Mapping[str, Any] = field(repr=False)
+
+    def __len__(self) -> int:
+        return len(self.samples)
 
 
 @dataclass(frozen=True)
@@ -91,19 +121,25 @@ class StepEnd:
 
 
 @dataclass(frozen=True)
-class Chunk:
-    """The converted channels of one chunk and their times [s] (what the limits watch)."""
-
-    t: NDArray[np.float64]
-    channels: Mapping[str, NDArray[Any]] = field(repr=False)
-
-
-@dataclass(frozen=True)
 class Tare:
-    """Zero the cells over samples [start, stop) (the recording computes the offsets)."""
+    """The cells were zeroed over samples [start, stop): ``offsets`` [N] per cell of
+    ``cells``, subtracted from sample ``applies_from`` on."""
 
     start: int
     stop: int
+    applies_from: int
+    offsets: tuple[float, ...]
+    cells: tuple[str, ...]
+
+    def fields(self) -> dict[str, Any]:
+        """The ``tare`` event's fields (what reprocessing replays)."""
+        return {
+            "sample_start": self.start,
+            "sample_stop": self.stop,
+            "applies_from": self.applies_from,
+            "offsets": list(self.offsets),
+            "cells": list(self.cells),
+        }
 
 
 @dataclass(frozen=True)
@@ -124,6 +160,14 @@ class LimitBreach:
     value: float
     action: str
     time: float
+
+
+@dataclass(frozen=True)
+class NodeFault:
+    """A CANopen node faulted (an EMCY, its heartbeat lost, leaving OPERATIONAL)."""
+
+    node: str
+    fault: str
 
 
 @dataclass(frozen=True)
@@ -165,15 +209,15 @@ class Progress:
     samples: int
 
 
-Record = (
+Document = (
     RunStart
     | Resume
     | StepStart
     | StepEnd
-    | Chunk
     | Tare
     | ZeroCheck
     | LimitBreach
+    | NodeFault
     | RampDown
     | RunAbort
     | RunStop
@@ -181,93 +225,60 @@ Record = (
 )
 
 
-class Subscriber(Protocol):
-    """Takes every record of a run, in order."""
+class Subscriber:
+    """Takes every document and every data record of a run, in order. Subclass it and
+    override either (the other is ignored); any object with both methods will do."""
 
-    def __call__(self, record: Record) -> None: ...
+    def document(self, doc: Document) -> None:
+        """One document (:data:`Document`)."""
 
-
-class RecordingSubscriber:
-    """Writes the records into the run's files (the events ``rigdaq info`` and the HDF5 read).
-
-    ``recording`` is called for the run's LiveRecording each time, so a wrapper installed
-    after the runner was built (the Foxglove tap) sees every event too.
-    """
-
-    def __init__(self, recording: Callable[[], LiveRecording]) -> None:
-        self._recording = recording
-
-    def __call__(self, record: Record) -> None:
-        r = record
-        rec = self._recording()
-        if isinstance(r, StepStart):
-            rec.step_start(r.index, r.label, r.kind, sample=r.sample)
-        elif isinstance(r, StepEnd):
-            rec.step_end(r.index, r.status, r.reason, sample=r.sample)
-            if r.cycles_total is not None:
-                rec.event("cycles", "", index=r.index, cycles_total=r.cycles_total)
-        elif isinstance(r, Tare):
-            rec.tare(r.start, r.stop)
-        elif isinstance(r, ZeroCheck):
-            rec.event(
-                "zero_drift",
-                f"zero drift over signal {r.signal}",
-                signal=r.signal,
-                drift=dict(r.drift),
-                max_abs=r.max_abs,
-            )
-        elif isinstance(r, LimitBreach):
-            rec.event(
-                "limit",
-                f"{r.limit}: {r.value:.6g} ({r.action})",
-                limit=r.limit,
-                channel=r.channel,
-                value=r.value,
-                action=r.action,
-                time=r.time,
-            )
-        elif isinstance(r, Resume):
-            rec.event(
-                "resume",
-                f"resumed from {r.run} at step {r.step}",
-                run=r.run,
-                step=r.step,
-                cycles=r.cycles,
-            )
-        elif isinstance(r, RampDown):
-            text = f"ramp to {r.target * 1e3:g} mm: {r.reason}"
-            rec.event("ramp_down", text, reason=r.reason)
-        elif isinstance(r, RunAbort):
-            rec.event("abort", r.reason, reason=r.reason)
-        elif isinstance(r, RunStop):
-            rec.event(
-                "stop",
-                f"run {r.exit_status}",
-                exit_status=r.exit_status,
-                reason=r.reason,
-                steps_done=r.steps_done,
-            )
+    def data(self, rec: Data) -> None:
+        """One poll's :class:`Data`."""
 
 
-class LimitSubscriber:
-    """Feeds the channels of every :class:`Chunk` to a :class:`LimitMonitor`."""
-
-    def __init__(self, monitor: LimitMonitor) -> None:
-        self.monitor = monitor
-
-    def __call__(self, record: Record) -> None:
-        r = record
-        if isinstance(r, Chunk):
-            self.monitor.update(r.t, r.channels)
+Event = tuple[str, str, dict[str, Any]]
+"""A run event: kind, message, data (as ``FrameRecorder.put_event`` takes it)."""
 
 
-class ProgressSubscriber:
-    """Hands the :class:`Progress` records to a display callable (``rigdaq run``'s line)."""
+def _step_events(doc: StepStart | StepEnd) -> list[Event]:
+    at = {} if doc.sample is None else {"sample": int(doc.sample)}
+    if isinstance(doc, StepStart):
+        data = {"index": doc.index, "name": doc.label, "type": doc.kind, **at}
+        return [("step_start", f"step {doc.index} {doc.label}", data)]
+    data = {"index": doc.index, "status": doc.status, "reason": doc.reason, **at}
+    out: list[Event] = [("step_end", f"step {doc.index} {doc.status}", data)]
+    if doc.cycles_total is not None:
+        out.append(("cycles", "", {"index": doc.index, "cycles_total": doc.cycles_total}))
+    return out
 
-    def __init__(self, show: Callable[[Progress], None]) -> None:
-        self.show = show
 
-    def __call__(self, record: Record) -> None:
-        r = record
-        if isinstance(r, Progress):
-            self.show(r)
+def run_events(doc: Document) -> list[Event]:
+    """The run events a document is recorded as (none for :class:`Progress` and
+    :class:`RunStart`): the one mapping, used by the recorder and by Foxglove."""
+    d = doc
+    if isinstance(d, StepStart | StepEnd):
+        return _step_events(d)
+    if isinstance(d, Tare):
+        return [("tare", "cells zeroed", d.fields())]
+    if isinstance(d, ZeroCheck):
+        text = f"zero drift over signal {d.signal}"
+        return [("zero_drift", text, {"signal": d.signal, "drift": dict(d.drift),
+                                      "max_abs": d.max_abs})]  # fmt: skip
+    if isinstance(d, LimitBreach):
+        text = f"{d.limit}: {d.value:.6g} ({d.action})"
+        return [("limit", text, {"limit": d.limit, "channel": d.channel, "value": d.value,
+                                 "action": d.action, "time": d.time})]  # fmt: skip
+    if isinstance(d, NodeFault):
+        text = f"CANopen node {d.node}: {d.fault}"
+        return [("canopen", text, {"node": d.node, "fault": d.fault})]
+    if isinstance(d, Resume):
+        text = f"resumed from {d.run} at step {d.step}"
+        return [("resume", text, {"run": d.run, "step": d.step, "cycles": d.cycles})]
+    if isinstance(d, RampDown):
+        return [("ramp_down", f"ramp to {d.target * 1e3:g} mm: {d.reason}", {"reason": d.reason})]
+    if isinstance(d, RunAbort):
+        return [("abort", d.reason, {"reason": d.reason})]
+    if isinstance(d, RunStop):
+        data = {"exit_status": d.exit_status, "reason": d.reason, "steps_done": d.steps_done}
+        return [("stop", f"run {d.exit_status}", data)]
+    return []
