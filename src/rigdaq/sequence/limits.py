@@ -11,9 +11,13 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike
+
+if TYPE_CHECKING:
+    from rigdaq.config.rig import Rig
 
 
 class Action(enum.IntEnum):
@@ -146,7 +150,7 @@ def _graded(
 def rig_limits(
     cells: tuple[str, ...],
     cell_force: float,
-    spring_force: tuple[float, float],
+    actuator_force: tuple[float, float],
     stroke: tuple[float, float],
     tracking_error: float,
     max_loss_rate: float = 0.01,
@@ -154,7 +158,8 @@ def rig_limits(
 ) -> tuple[Limit, ...]:
     """The live limits of a characterisation run, graded as servo controllers grade them.
 
-    Per-cell force (|F| <= ``cell_force``), spring force and displacement (stroke): indicate at
+    Per-cell force (|F| <= ``cell_force``), actuator force (channel ``actuator_force``, the
+    actuator's load cell) and displacement (stroke): indicate at
     90 % of the band, stop at the band. Tracking error |setpoint - displacement|: indicate at
     90 %, hold at the limit (the servo is not following; freeze and let it catch up). Actuator
     interlock open or tripped: stop. Link loss rate above ``max_loss_rate``: stop. A bus-off
@@ -165,7 +170,7 @@ def rig_limits(
     out: list[Limit] = []
     for c in cells:
         out += _graded(f"cell {c}", c, 0.0, cell_force, Action.STOP, absolute=True)
-    out += _graded("spring force", "spring_force", *spring_force, Action.STOP)
+    out += _graded("actuator force", "actuator_force", *actuator_force, Action.STOP)
     out += _graded("stroke", "displacement", *stroke, Action.STOP)
     out += _graded(
         "tracking error", "tracking_error", 0.0, tracking_error, Action.HOLD, absolute=True
@@ -177,3 +182,11 @@ def rig_limits(
     out.append(Limit("bus-off", "bus_off", -0.5, 0.5, Action.INDICATE))
     out += [Limit(f"CANopen node {n}", f"canopen.{n}", -0.5, 0.5, Action.STOP) for n in nodes]
     return tuple(out)
+
+
+def limits_for(rig: Rig, nodes: tuple[str, ...] = ()) -> tuple[Limit, ...]:
+    """:func:`rig_limits` of a rig file's ``limits:`` (``nodes``: its CANopen nodes)."""
+    lim = rig.limits
+    return rig_limits(
+        rig.cells, lim.cell_force, lim.actuator_force, lim.stroke, lim.tracking_error, nodes=nodes
+    )
