@@ -4,19 +4,18 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
-from typing import TYPE_CHECKING, Any, TextIO
+from typing import TYPE_CHECKING, Any
 
 from rigdaq.commands._catalog import add_catalog_option
 from rigdaq.commands._live import add_foxglove_option, start_foxglove
 from rigdaq.errors import ConfigError
-from rigdaq.sequence.records import Document, Progress, Subscriber
 
 if TYPE_CHECKING:
     from rigdaq.config.rig import Limits, Rig
     from rigdaq.config.sequence import SequenceConfig
     from rigdaq.sequence.drivers import Driver
     from rigdaq.sequence.plan import PlannedStep
+    from rigdaq.sequence.records import Subscriber
     from rigdaq.sequence.runner import RunResult
 
 
@@ -47,42 +46,6 @@ def register(sub: Any) -> None:
     )
     add_foxglove_option(p)
     p.set_defaults(func=run)
-
-
-class ProgressLine(Subscriber):
-    """The terminal view, a subscriber of the runner: step, time left and limit state, one
-    redrawn line on a terminal, a line per step (and every 10 s) otherwise."""
-
-    def __init__(self, out: TextIO) -> None:
-        self.out, self.tty = out, out.isatty()
-        self._step = -1
-        self._last = 0.0
-
-    def document(self, doc: Document) -> None:
-        if isinstance(doc, Progress):
-            self.show(doc)
-
-    def show(self, p: Progress) -> None:
-        """Draw ``p`` (at most every 0.2 s on a terminal)."""
-        now = time.monotonic()
-        new_step = p.step.index != self._step
-        if not self.tty and not new_step and now - self._last < 10.0:
-            return
-        if self.tty and not new_step and now - self._last < 0.2:
-            return
-        self._step, self._last = p.step.index, now
-        left = max(0.0, p.run_duration - p.run_time)
-        text = (
-            f"step {p.step.index + 1}/{p.steps} {p.step.label:<28} "
-            f"{p.step_time:6.1f}/{p.step.duration:6.1f} s  run left {left:6.1f} s  "
-            f"limits {p.action.name.lower()}" + (f" ({p.reason})" if p.reason != "none" else "")
-        )
-        self.out.write(("\r\x1b[2K" + text) if self.tty else text + "\n")
-        self.out.flush()
-
-    def end(self) -> None:
-        if self.tty:
-            self.out.write("\n")
 
 
 def summary(r: RunResult) -> str:
@@ -182,6 +145,8 @@ def run(args: argparse.Namespace) -> int:
         driver = make(rig, **where)
     else:
         driver = RealtimeDriver(rig, **where)
+    from rigdaq.commands._terminal import ProgressLine
+
     progress = ProgressLine(sys.stdout)
     fox = start_foxglove(rig, args)
     views: list[Subscriber] = [progress]
