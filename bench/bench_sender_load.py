@@ -8,27 +8,40 @@ process does what a live view does to a thread sender: a thread that holds the G
 stretches (sorting a Python list, as a decoder, recorder or display does in pure Python). The
 send times are those the sender stamped on each frame. Reported per sender, over all runs:
 runs with a gap longer than the actuator's 50 ms heartbeat timeout (a trip), the largest gap
-and the p99 of |period - T| (jitter). The baseline is a thread sender (a
-:class:`rigdaq.bus.setpoint.SetpointStream` fed from a bounded queue, what the in-process virtual
-rig used before every real-time link got the sender process) measured in the same run.
+and the p99 of |period - T| (jitter). The baseline is a thread sender on the same setpoint
+rules, fed from a bounded queue (what the in-process virtual rig used before every real-time
+link got the sender process; ``ThreadSender``), measured in the same run.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import os
 import queue
 import random
+import sys
 import tempfile
 import threading
 import time
 from dataclasses import replace
 
+import can
 import numpy as np
 from _common import RIG, start_load
 
+from rigdaq.bus.open import open_bus, receive_nothing
 from rigdaq.bus.sender import open_sender
-from rigdaq.bus.setpoint import Mode, SetpointStream
+from rigdaq.bus.setpoint import (
+    MIN_SLEEP,
+    REALTIME_PRIORITY,
+    Mode,
+    Setpoint,
+    SetpointCodec,
+    next_setpoint,
+    next_slot,
+    realtime,
+)
 from rigdaq.config import load_rig
 
 HEARTBEAT_TIMEOUT = 0.05
@@ -41,26 +54,49 @@ def _gil_holder(stop: threading.Event) -> None:
 
 
 class ThreadSender:
-    """The baseline: a SetpointStream thread fed from a bounded queue (80 ms of values)."""
+    """The baseline: a sender thread in this process on the same setpoint rules (the pure steps
+    of :mod:`rigdaq.bus.setpoint`), fed from a bounded queue (80 ms of values), with what the
+    thread sender did against the GIL (1 ms switch interval, ``gc.freeze``, ``SCHED_FIFO``)."""
 
     def __init__(self, cfg, buffer: float) -> None:
         self.queue: queue.Queue = queue.Queue(maxsize=max(2, round(buffer * cfg.setpoint.rate)))
-        self.closed = threading.Event()
-        self.stream = SetpointStream.from_config(
-            cfg, self._values(), lookahead=4, keep_sent=True, mode=Mode.HOLD
-        )
-        self.period = self.stream.period
-
-    def _values(self):
-        while not self.closed.is_set():
-            try:
-                yield self.queue.get(timeout=0.05)
-            except queue.Empty:
-                continue
+        self.period = 1.0 / cfg.setpoint.rate
+        self.codec = SetpointCodec(cfg.bus(cfg.setpoint.bus).dbc, cfg.setpoint.message)
+        self.bus = open_bus(cfg.bus(cfg.setpoint.bus))
+        receive_nothing(self.bus)
+        self.skipped_periods = 0
+        self.realtime_priority: int | None = None
+        self._sent: list[can.Message] = []
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+        self._switch = sys.getswitchinterval()
 
     def start(self):
-        self.stream.start()
+        sys.setswitchinterval(min(self._switch, 0.001))
+        gc.freeze()
+        self._thread.start()
         return self
+
+    def _next(self) -> tuple[float, int] | None:
+        try:
+            return self.queue.get_nowait()
+        except queue.Empty:
+            return None
+
+    def _run(self) -> None:
+        self.realtime_priority = realtime(REALTIME_PRIORITY)
+        last, t0, k = Setpoint(0.0, 0, 0, Mode.HOLD), time.perf_counter(), 0
+        while not self._stop.is_set():
+            new = self._next()
+            last = next_setpoint(last, *(new or (None, None)))
+            msg = self.codec.frame(*last, timestamp=time.time())
+            self.bus.send(msg)
+            with self._lock:
+                self._sent.append(msg)
+            k, skipped = next_slot(k, time.perf_counter() - t0, self.period)
+            self.skipped_periods += skipped
+            self._stop.wait(max(t0 + k * self.period - time.perf_counter(), MIN_SLEEP))
 
     def put(self, value: float, mode: int) -> bool:
         try:
@@ -70,11 +106,16 @@ class ThreadSender:
         return True
 
     def take_sent(self):
-        return self.stream.take_sent()
+        with self._lock:
+            out, self._sent = self._sent, []
+        return out
 
     def stop(self) -> None:
-        self.closed.set()
-        self.stream.stop()
+        self._stop.set()
+        self._thread.join()
+        self.bus.shutdown()
+        sys.setswitchinterval(self._switch)
+        gc.unfreeze()
 
 
 def one_run(
@@ -102,14 +143,9 @@ def one_run(
     finally:
         stop.set()
         hog.join()
-        skipped, prio = _skipped(sender), getattr(sender, "realtime_priority", None)
+        skipped, prio = sender.skipped_periods, sender.realtime_priority
         sender.stop()
     return np.asarray(times), skipped, prio
-
-
-def _skipped(sender: object) -> int:
-    stream = getattr(sender, "stream", None)
-    return int(getattr(stream or sender, "skipped_periods", 0))
 
 
 def main() -> None:

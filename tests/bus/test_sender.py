@@ -14,7 +14,7 @@ import pytest
 
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.sender import SetpointProcess, open_sender
-from rigdaq.bus.setpoint import Mode, SetpointCodec
+from rigdaq.bus.setpoint import Mode, SetpointCodec, next_setpoint
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError
 
@@ -48,6 +48,9 @@ def test_counter_follows_the_values_and_every_frame_comes_back():
     assert sender.frames_sent >= len(sent) and sender.sent_lost == 0
     t = np.array([m.timestamp for m in sent])
     assert np.median(np.diff(t)) == pytest.approx(0.002, abs=3e-4)
+    for prev, got in itertools.pairwise(sp):  # every frame is the rules' next step
+        new = got.displacement if got.counter != prev.counter else None
+        assert next_setpoint(prev, new, got.mode) == got
 
 
 def test_the_frames_go_out_on_the_bus_with_the_dbc_id():

@@ -1,4 +1,4 @@
-"""Acquisition and setpoint stream over a real SocketCAN vcan0, and interop with can-utils.
+"""Acquisition and the setpoint sender over a real SocketCAN vcan0, and interop with can-utils.
 
 Run where vcan0 is up (``scripts/vcan-run`` boots a VM for hosts without AF_CAN). The VM
 emulates the CPU, so these tests use small data and make no timing assertions.
@@ -18,7 +18,8 @@ import pytest
 from rigdaq.bus.acquire import Acquisition
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import kernel_drops, open_bus, receive_nothing, tune_socket
-from rigdaq.bus.setpoint import SetpointStream
+from rigdaq.bus.sender import SetpointProcess
+from rigdaq.bus.setpoint import Mode
 from rigdaq.canmodel.codec import BlockEncoder
 from rigdaq.config.can import CanConfig
 
@@ -121,9 +122,14 @@ def test_setpoints_seen_in_candump(config, can_utils, vcan_channel, encoder) -> 
     try:
         time.sleep(0.5)
         values = [i * 1e-4 for i in range(1, 21)]
-        s = SetpointStream.from_config(config, values, rate=100.0)
-        with s:
-            _wait(lambda: s.exhausted and s.frames_sent >= 25)
+        s = SetpointProcess(config.bus(config.setpoint.bus), rate=100.0, capacity=64)
+        try:
+            s.start()
+            for v in values:
+                assert s.put(v, Mode.RUN)
+            _wait(lambda: s.pending == 0 and s.frames_sent >= 25)
+        finally:
+            s.stop()
         time.sleep(0.3)
     finally:
         dump.terminate()
@@ -190,8 +196,8 @@ def test_can_fd_acquisition_and_cansend_interop(can_utils, vcan_channel) -> None
 
 
 def test_send_only_socket_receives_nothing(vcan_channel, tx) -> None:
-    """An empty CAN_RAW_FILTER: the kernel queues nothing for the setpoint stream's socket, so
-    its buffer never fills; the stream needs no draining there."""
+    """An empty CAN_RAW_FILTER: the kernel queues nothing for the setpoint sender's socket, so
+    its buffer never fills; the sender needs no draining there."""
     with (
         can.Bus(interface="socketcan", channel=vcan_channel, ignore_config=True) as quiet,
         can.Bus(interface="socketcan", channel=vcan_channel, ignore_config=True) as listener,

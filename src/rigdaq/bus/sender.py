@@ -5,7 +5,8 @@ recorder, virtual rig, display), and any of them that the OS preempts while hold
 the sender off past the actuator's 50 ms heartbeat timeout. :class:`SetpointProcess` sends the
 SETPOINT frames from a child process with its own interpreter (``spawn``), real-time priority
 where permitted, and its own bus; the parent writes values into a shared ring and reads back
-every frame sent. The frame rules are those of :class:`rigdaq.bus.setpoint.SetpointStream`:
+every frame sent. The frame rules are the pure steps of :mod:`rigdaq.bus.setpoint`
+(``next_setpoint``, ``next_slot``):
 
 - the counter advances only with a new value from the ring; with none waiting the frame repeats
   the last value with the counter frozen (stale);
@@ -34,7 +35,16 @@ import can
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.bus.setpoint import REALTIME_PRIORITY, Mode, SetpointCodec, realtime
+from rigdaq.bus.setpoint import (
+    MIN_SLEEP,
+    REALTIME_PRIORITY,
+    Mode,
+    Setpoint,
+    SetpointCodec,
+    next_setpoint,
+    next_slot,
+    realtime,
+)
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.errors import BusError, ConfigError
 
@@ -45,7 +55,6 @@ _WRITE, _READ, _STOP, _MODE, _SENT, _STALE, _SKIPPED, _ERRORS, _ALIVE, _PRIO, _F
 _WORDS = 16
 _SENT_FIELDS = 4  # send time [s], value [m], counter, heartbeat * 256 + mode
 _MAX_ERRORS = 50
-_MIN_SLEEP = 2e-4
 
 
 def open_sender(config: CanConfig, buffer: float, source: object = "rig file") -> SetpointProcess:
@@ -295,41 +304,49 @@ def _child(name: str, spec: dict[str, Any]) -> None:
             bus.shutdown()
 
 
-def _loop(sh: _Shared, codec: SetpointCodec, bus: can.BusABC, period: float, parent: int) -> None:
+def _take(sh: _Shared) -> float | None:
+    """The next value of the ring (its mode becomes the current mode), or None: none waiting."""
     ctl, size = sh.ctl, sh.values.size
-    value, counter, heartbeat, errors = 0.0, 0, 0, 0
+    r = int(ctl[_READ])
+    if r >= int(ctl[_WRITE]):
+        return None
+    value, ctl[_MODE] = float(sh.values[r % size]), int(sh.modes[r % size])
+    ctl[_READ] = r + 1
+    return value
+
+
+def _send(sh: _Shared, codec: SetpointCodec, bus: can.BusABC, sp: Setpoint) -> bool:
+    """Send one frame and log it in the sent ring; False on a send error (counted)."""
+    ctl, t = sh.ctl, time.time()
+    try:
+        bus.send(codec.frame(*sp, timestamp=t))
+    except (can.CanError, OSError):
+        ctl[_ERRORS] += 1
+        return False
+    n = int(ctl[_SENT])
+    sh.sent[n % sh.sent.shape[0]] = (t, sp.displacement, sp.counter, sp.heartbeat * 256 + sp.mode)
+    ctl[_SENT] = n + 1
+    return True
+
+
+def _loop(sh: _Shared, codec: SetpointCodec, bus: can.BusABC, period: float, parent: int) -> None:
+    """Send on the absolute schedule until told to stop, the parent dies or sends keep failing;
+    the frames follow :func:`rigdaq.bus.setpoint.next_setpoint` and ``next_slot``."""
+    ctl = sh.ctl
+    last, errors = Setpoint(0.0, 0, 0, int(ctl[_MODE])), 0
     t0, k = time.perf_counter(), 0
     while not ctl[_STOP] and os.getppid() == parent:
-        r = int(ctl[_READ])
-        if r < int(ctl[_WRITE]):
-            value, ctl[_MODE] = float(sh.values[r % size]), int(sh.modes[r % size])
-            counter = (counter + 1) % 65536
-            ctl[_READ] = r + 1
-        else:
+        value = _take(sh)
+        if value is None:
             ctl[_STALE] += 1
-        heartbeat = (heartbeat + 1) % 256
-        mode = int(ctl[_MODE])
-        t = time.time()
-        try:
-            bus.send(codec.frame(value, counter, heartbeat, mode, t))
-        except (can.CanError, OSError):
-            ctl[_ERRORS] += 1
-            errors += 1
-            if errors >= _MAX_ERRORS:
-                ctl[_FAILED] = 1
-                return
-        else:
-            errors = 0
-            n = int(ctl[_SENT])
-            sh.sent[n % sh.sent.shape[0]] = (t, value, counter, heartbeat * 256 + mode)
-            ctl[_SENT] = n + 1
-        k += 1
-        late = time.perf_counter() - (t0 + k * period)
-        if late > period:
-            skip = int(late // period)
-            ctl[_SKIPPED] += skip
-            k += skip
-        time.sleep(max(t0 + k * period - time.perf_counter(), _MIN_SLEEP))
+        last = next_setpoint(last, value, int(ctl[_MODE]))
+        errors = 0 if _send(sh, codec, bus, last) else errors + 1
+        if errors >= _MAX_ERRORS:
+            ctl[_FAILED] = 1
+            return
+        k, skipped = next_slot(k, time.perf_counter() - t0, period)
+        ctl[_SKIPPED] += skipped
+        time.sleep(max(t0 + k * period - time.perf_counter(), MIN_SLEEP))
 
 
 if __name__ == "__main__":

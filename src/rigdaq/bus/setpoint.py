@@ -1,70 +1,64 @@
-"""The actuator setpoint stream: fixed-rate SETPOINT frames with counter and heartbeat.
+"""The actuator setpoint link's rules: SETPOINT frames, their modes, counter, heartbeat, schedule.
 
-Why not python-can's ``send_periodic``: on SocketCAN it hands the frame to the kernel's
-broadcast manager, which keeps repeating the *last* frame if the Python control loop hangs, so
-the actuator would hold a stale command with a live-looking bus; elsewhere its thread dies
-silently on a send error and catches up on a late schedule with back-to-back bursts. Here one
-thread owns the schedule and the frame content:
+One set of rules for every sender (the sender process of the real-time links,
+:mod:`rigdaq.bus.sender`, and the stepped sender of the simulator), as pure steps with no I/O
+and no thread:
 
-- ``counter`` (16 bit) advances with every *new* setpoint taken from the producer; when the
-  producer is exhausted or stalls, frames keep coming with the last value and the counter
-  frozen, which the actuator treats as a lost setpoint source and trips on.
-- ``heartbeat`` (8 bit) increments with every frame sent; it stops when the stream stops or
-  rigdaq dies, and the actuator trips 50 ms later (frames.md).
-- The schedule is absolute (t_k = t_0 + k T); a period missed entirely is skipped and counted
-  (``skipped_periods``), never made up with a burst.
-- A send error is counted with its text (``send_errors``, ``last_error``); after
-  ``max_consecutive_errors`` in a row the stream stops and :meth:`SetpointStream.check` raises.
-- The sender thread asks for real-time scheduling (``SCHED_FIFO``, ``priority``) where the OS
-  permits it, so a loaded machine does not hold it off past the heartbeat timeout.
-- A bus the stream owns only sends: it is told to receive nothing (SocketCAN) or what it
-  receives is discarded each period (``discarded_frames``; python-can's virtual bus queues every
-  frame of the channel without bound, and the growing heap's garbage-collection pauses would
-  stall this thread past the heartbeat timeout).
+- :func:`next_setpoint`: the ``counter`` (16 bit) advances with every *new* setpoint; with none
+  ready the frame repeats the last value with the counter frozen (stale), which the actuator
+  treats as a lost setpoint source and trips on in run mode. The ``heartbeat`` (8 bit)
+  advances with every frame sent; it stops when the sender stops or rigdaq dies, and the
+  actuator trips 50 ms later (docs/bus.md).
+- :func:`next_slot`: the schedule is absolute (t_k = t_0 + k T); a period missed entirely is
+  skipped and counted, never made up with a burst.
+- :func:`closing`: a link ends in hold (``HOLD_FRAMES`` hold frames, after a ramp to zero in
+  stop mode where asked), so the actuator is released, not tripped, when the frames stop.
+
+Why no python-can ``send_periodic``: on SocketCAN it hands the frame to the kernel's broadcast
+manager, which keeps repeating the *last* frame if the Python control loop hangs, so the
+actuator would hold a stale command with a live-looking bus; elsewhere its thread dies silently
+on a send error and catches up on a late schedule with back-to-back bursts.
+:class:`SetpointCodec` makes and reads the frames; :func:`realtime` asks for ``SCHED_FIFO``.
 """
 
 from __future__ import annotations
 
-import gc
-import math
 import os
-import queue
-import sys
-import threading
-import time
-from collections.abc import Iterable
 from enum import IntEnum
 from pathlib import Path
-from types import TracebackType
-from typing import Any, NamedTuple, cast
+from typing import NamedTuple
 
 import can
 import numpy as np
 
-from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.canmodel.codec import BlockDecoder, BlockEncoder
-from rigdaq.config.can import CanConfig
-from rigdaq.errors import BusError, ConfigError, RigdaqError
+from rigdaq.errors import ConfigError
 
 __all__ = [
+    "HOLD_FRAMES",
+    "MIN_SLEEP",
     "MODE_HOLD",
     "MODE_RUN",
     "MODE_STOP",
     "REALTIME_PRIORITY",
-    "Command",
     "Mode",
     "Setpoint",
     "SetpointCodec",
-    "SetpointStream",
+    "closing",
+    "next_setpoint",
+    "next_slot",
     "realtime",
 ]
 
-SWITCH_INTERVAL = 0.001
-"""[s] thread switch interval while a stream runs (see :meth:`SetpointStream.start`)."""
 REALTIME_PRIORITY = 20
-"""Default ``SCHED_FIFO`` priority of the sender thread (1-99; see :class:`SetpointStream`)."""
+"""Default ``SCHED_FIFO`` priority of a setpoint sender (1-99; see :func:`realtime`)."""
 MIN_SLEEP = 2e-4
-"""[s] the sender sleeps at least this long per frame, even when behind schedule."""
+"""[s] a sender sleeps at least this long per frame, even when behind schedule: a real-time
+sender in a busy loop would keep the CPU from every normal thread (a slow or 1-CPU machine)."""
+HOLD_FRAMES = 5
+"""Hold frames a link sends before it stops (:func:`closing`)."""
+COUNTER_MOD = 1 << 16
+HEARTBEAT_MOD = 1 << 8
 
 
 class Mode(IntEnum):
@@ -79,11 +73,6 @@ class Mode(IntEnum):
 
 
 MODE_HOLD, MODE_RUN, MODE_STOP = Mode.HOLD, Mode.RUN, Mode.STOP
-Command = float | tuple[float, int]
-"""What a stream's source yields: a displacement [m], or a (displacement, mode) pair."""
-_COUNTER_MOD = 1 << 16
-_HEARTBEAT_MOD = 1 << 8
-_END = object()
 _FRAMING = ("counter", "heartbeat", "mode")
 
 
@@ -99,8 +88,8 @@ class Setpoint(NamedTuple):
 class SetpointCodec:
     """The SETPOINT message of a DBC: id, extended flag, length and layout all from the DBC.
 
-    The one place SETPOINT frames are made and read (the stream, the stepped sender, the
-    actuator and the emulator all use it). ``dbc`` is a path, a decoder or an encoder. The
+    The one place SETPOINT frames are made and read (the sender process, the stepped sender,
+    the actuator and the emulator all use it). ``dbc`` is a path, a decoder or an encoder. The
     command is the message's one signal besides ``counter``, ``heartbeat`` and ``mode``
     (``command``): ``disp_cmd`` [m] of the leg rig, ``force_cmd`` [N] of the calibration rig.
     """
@@ -128,8 +117,8 @@ class SetpointCodec:
             self.layout.name,
             {
                 self.command: np.array([value]),
-                "counter": counter % _COUNTER_MOD,
-                "heartbeat": heartbeat % _HEARTBEAT_MOD,
+                "counter": counter % COUNTER_MOD,
+                "heartbeat": heartbeat % HEARTBEAT_MOD,
                 "mode": int(mode),
             },
             saturate=True,
@@ -164,283 +153,48 @@ class SetpointCodec:
         )
 
 
-class SetpointStream:
-    """Stream displacement setpoints [m] from an iterable at a fixed rate.
+def next_setpoint(last: Setpoint, value: float | None = None, mode: int | None = None) -> Setpoint:
+    """The frame after ``last``: the setpoint rules in one pure step (no I/O, no clock).
 
-    Parameters
-    ----------
-    bus : can.BusABC
-        Where SETPOINT frames are sent (the stream does not shut it down unless ``own_bus``).
-    encoder : BlockEncoder
-        Encoder of the DBC holding ``message``.
-    source : iterable of float or of (float, mode) pairs
-        Displacement commands [m]; a generator is fine. It is read by a producer thread a few
-        values ahead (``lookahead``), so a slow or blocking producer never delays a frame. A
-        ``(value, mode)`` pair also sets the mode with the value it travels with.
-    rate : float
-        Frames per second (default 500 Hz).
-    message : str
-        DBC message (signals ``disp_cmd``, ``counter``, ``heartbeat``, ``mode``).
-    mode : int
-        Initial mode: 0 hold, 1 run, 2 stop/ramp-down (settable while running).
-    initial : float
-        Displacement sent until the producer yields its first value [m].
-    priority : int or None
-        Real-time (``SCHED_FIFO``) priority for the sender thread where the OS allows it (root,
-        ``CAP_SYS_NICE`` or an ``rtprio`` limit); elsewhere, or with None, the thread keeps
-        normal scheduling. It sleeps between frames, so it cannot starve the machine.
-
-    Attributes
-    ----------
-    counter, heartbeat, frames_sent, new_setpoints, stale_frames, skipped_periods : int
-        Live counts (``stale_frames``: frames repeating the last value, counter frozen).
-    realtime_priority : int or None
-        The sender thread's ``SCHED_FIFO`` priority once it runs (None: normal scheduling).
-    discarded_frames : int
-        Frames received on an owned bus and thrown away (it only sends; none on SocketCAN,
-        where the kernel is told to deliver none).
-    send_errors, last_error, error : int, str, BusError
-        Send failures; ``error`` is set when the stream stopped because of them.
-    exhausted : bool
-        The source has ended (or failed: ``producer_error`` says how; the counter freezes).
-    record_times : bool
-        Append each send time (``time.perf_counter``) to ``send_times`` (benchmarks only).
-    keep_sent : bool
-        Keep every frame sent (stamped with its send time) until :meth:`take_sent` (the
-        recorder's ``tx`` channel); off, nothing accumulates (a live view).
+    A new ``value`` advances the counter (16 bit); without one (None: no new setpoint ready)
+    the frame repeats the last value with the counter frozen, a stale frame, which an actuator
+    in run mode trips on once its counter timeout passes. The heartbeat (8 bit) advances with
+    every frame, so it stops only when the frames stop. ``mode`` is the frame's mode (default:
+    the last one). ``last`` is the state: start from ``Setpoint(initial, 0, 0, mode)``.
     """
+    counter = last.counter if value is None else (last.counter + 1) % COUNTER_MOD
+    return Setpoint(
+        displacement=last.displacement if value is None else float(value),
+        counter=counter,
+        heartbeat=(last.heartbeat + 1) % HEARTBEAT_MOD,
+        mode=last.mode if mode is None else int(mode),
+    )
 
-    def __init__(
-        self,
-        bus: can.BusABC,
-        encoder: BlockEncoder,
-        source: Iterable[Command],
-        *,
-        rate: float = 500.0,
-        message: str = "SETPOINT",
-        mode: int = MODE_RUN,
-        initial: float = 0.0,
-        lookahead: int = 4,
-        max_consecutive_errors: int = 50,
-        own_bus: bool = False,
-        priority: int | None = REALTIME_PRIORITY,
-        keep_sent: bool = False,
-    ) -> None:
-        if not (math.isfinite(rate) and rate > 0):
-            raise ValueError(f"rate must be a positive number of Hz, got {rate}")
-        self.bus, self.encoder, self.message = bus, encoder, message
-        self.codec = SetpointCodec(encoder, message)
-        self.frame_id = self.codec.layout.frame_id
-        self.keep_sent = keep_sent
-        self._sent: list[can.Message] = []
-        self._sent_lock = threading.Lock()
-        self.period = 1.0 / rate
-        self.mode = mode
-        self.value = float(initial)
-        self.counter = 0
-        self.heartbeat = 0
-        self.frames_sent = 0
-        self.new_setpoints = 0
-        self.stale_frames = 0
-        self.skipped_periods = 0
-        self.send_errors = 0
-        self.last_error: str | None = None
-        self.exhausted = False
-        self.producer_error: str | None = None
-        self.error: BusError | None = None
-        self.send_times: list[float] = []
-        self.record_times = False
-        self.max_consecutive_errors = max_consecutive_errors
-        self.priority = priority
-        self.realtime_priority: int | None = None
-        self._consecutive = 0
-        self._own_bus = own_bus
-        self.discarded_frames = 0
-        self._discard = own_bus and not receive_nothing(bus)
-        self._switch_interval: float | None = None
-        self._source = iter(source)
-        self._queue: queue.Queue[object] = queue.Queue(maxsize=max(1, lookahead))
-        self._stop = threading.Event()
-        self._sender = threading.Thread(target=self._run, name="rigdaq-setpoint", daemon=True)
-        self._producer = threading.Thread(
-            target=self._produce, name="rigdaq-setpoint-src", daemon=True
-        )
 
-    @classmethod
-    def from_config(
-        cls, config: CanConfig, source: Iterable[Command], **kwargs: Any
-    ) -> SetpointStream:
-        """A stream on its own bus, opened from the rig's ``setpoint`` section.
+def next_slot(k: int, elapsed: float, period: float) -> tuple[int, int]:
+    """The schedule rule after frame ``k`` went out, ``elapsed`` [s] after the first: the next
+    frame's slot (due at slot * ``period`` after the first) and the periods skipped.
 
-        Keyword arguments override the section (``rate``, ``message``) or go to the constructor.
-        """
-        sp = config.setpoint
-        bus_cfg = config.bus(sp.bus)
-        encoder = BlockEncoder(bus_cfg.dbc)
-        opts: dict[str, Any] = {"rate": sp.rate, "message": sp.message, **kwargs, "own_bus": True}
-        bus = open_bus(bus_cfg)
-        try:
-            return cls(bus, encoder, source, **opts)
-        except (ValueError, KeyError):
-            bus.shutdown()
-            raise
+    The schedule is absolute (t_k = t_0 + k T): a period missed entirely is skipped and counted,
+    never made up with a burst of back-to-back frames.
+    """
+    k += 1
+    late = elapsed - k * period
+    skip = int(late // period) if late > period else 0
+    return k + skip, skip
 
-    def start(self) -> SetpointStream:
-        """Start the producer and sender threads.
 
-        Two process-wide settings while the stream runs, so nothing holds the sender off the
-        GIL for the actuator's 50 ms heartbeat timeout: the thread switch interval is lowered to
-        1 ms (with the default 5 ms a busy process, acquisition, virtual rig and display
-        threads, can), and the objects alive at the start are frozen out of the garbage
-        collector (``gc.freeze``): a full collection of the ~120,000 objects numpy, scipy,
-        cantools and matplotlib leave took 20-50 ms on a 2-core machine, about 1 ms frozen.
-        """
-        self._switch_interval = sys.getswitchinterval()
-        sys.setswitchinterval(min(self._switch_interval, SWITCH_INTERVAL))
-        gc.freeze()
-        self._producer.start()
-        self._sender.start()
-        return self
+def closing(last: float, rate: float, ramp_rate: float | None = None) -> list[tuple[float, Mode]]:
+    """The (value, mode) pairs a link sends before it stops, so it ends in hold.
 
-    @property
-    def running(self) -> bool:
-        """True while frames are being sent."""
-        return self._sender.is_alive()
-
-    @property
-    def pending(self) -> int:
-        """Values read ahead from the source and not yet sent."""
-        return self._queue.qsize()
-
-    def _produce(self) -> None:
-        while not self._stop.is_set():
-            item = self._next_item()
-            while not self._stop.is_set():
-                try:
-                    self._queue.put(item, timeout=0.05)
-                    break
-                except queue.Full:
-                    continue
-            if item is _END:
-                return
-
-    def _next_item(self) -> object:
-        """The source's next (value, mode or None), or _END (exhausted, failed, non-finite)."""
-        try:
-            item = next(self._source, _END)
-            if item is _END:
-                return _END
-            value, mode = item if isinstance(item, tuple) else (item, None)
-            value = float(cast(float, value))
-            mode = None if mode is None else Mode(mode)
-        except (RigdaqError, ValueError, TypeError, ArithmeticError, LookupError) as exc:
-            self.producer_error = f"{type(exc).__name__}: {exc}"
-            return _END
-        if not math.isfinite(value):
-            self.producer_error = f"non-finite setpoint {value!r}"
-            return _END
-        return value, mode
-
-    def _next_value(self) -> bool:
-        try:
-            item = self._queue.get_nowait()
-        except queue.Empty:
-            return False
-        if item is _END:
-            self.exhausted = True
-            return False
-        value, mode = cast(tuple[float, Mode | None], item)
-        self.value = value
-        if mode is not None:
-            self.mode = mode
-        self.counter = (self.counter + 1) % _COUNTER_MOD
-        self.new_setpoints += 1
-        return True
-
-    def _send_one(self) -> None:
-        if self.exhausted or not self._next_value():
-            self.stale_frames += 1
-        self.heartbeat = (self.heartbeat + 1) % _HEARTBEAT_MOD
-        msg = self.codec.frame(self.value, self.counter, self.heartbeat, self.mode, time.time())
-        try:
-            self.bus.send(msg)
-        except (can.CanError, OSError) as exc:
-            self.send_errors += 1
-            self._consecutive += 1
-            self.last_error = f"{type(exc).__name__}: {exc}"
-            return
-        self._consecutive = 0
-        self.frames_sent += 1
-        if self.keep_sent:
-            with self._sent_lock:
-                self._sent.append(msg)
-        if self.record_times:
-            self.send_times.append(time.perf_counter())
-
-    def take_sent(self) -> list[can.Message]:
-        """The frames sent since the last call (``keep_sent``), oldest first."""
-        with self._sent_lock:
-            out, self._sent = self._sent, []
-        return out
-
-    def _run(self) -> None:
-        if self.priority is not None:
-            self.realtime_priority = realtime(self.priority)
-        t0 = time.perf_counter()
-        k = 0
-        while not self._stop.is_set():
-            self._send_one()
-            if self._discard:
-                self.discarded_frames += discard_received(self.bus)
-            if self._consecutive >= self.max_consecutive_errors:
-                self.error = BusError(
-                    f"setpoint stream stopped after {self._consecutive} send errors: "
-                    f"{self.last_error}"
-                )
-                return
-            k += 1
-            late = time.perf_counter() - (t0 + k * self.period)
-            if late > self.period:
-                skip = int(late // self.period)
-                self.skipped_periods += skip
-                k += skip
-            # never a busy loop: behind schedule, a real-time thread would keep the CPU from
-            # every normal one (a slow or single-CPU machine), so it always sleeps a little
-            delay = max(t0 + k * self.period - time.perf_counter(), MIN_SLEEP)
-            if self._stop.wait(delay):
-                return
-
-    def check(self) -> None:
-        """Raise the BusError that stopped the stream, if any."""
-        if self.error is not None:
-            raise self.error
-
-    def stop(self) -> None:
-        """Stop sending (the heartbeat stops with it); idempotent. Shuts an owned bus down."""
-        self._stop.set()
-        if self._sender.is_alive():
-            self._sender.join()
-        if self._producer.is_alive():
-            # A producer blocked inside its generator cannot be interrupted; it is a daemon
-            # thread and exits on its next value.
-            self._producer.join(timeout=0.2)
-        if self._own_bus:
-            self.bus.shutdown()
-        if self._switch_interval is not None:
-            sys.setswitchinterval(self._switch_interval)
-            self._switch_interval = None
-            gc.unfreeze()
-
-    def __enter__(self) -> SetpointStream:
-        return self.start()
-
-    def __exit__(
-        self,
-        exc_type: type[BaseException] | None,
-        exc: BaseException | None,
-        tb: TracebackType | None,
-    ) -> None:
-        self.stop()
+    ``HOLD_FRAMES`` hold frames at the ``last`` value; with ``ramp_rate`` [unit/s] a ramp to
+    zero in stop mode at that rate comes first (``rate``: setpoints per second), and the hold
+    is at zero. When the frames stop after a hold the actuator is released, not tripped.
+    """
+    n = int(abs(last) / ramp_rate * rate) if ramp_rate else 0
+    ramp = [(float(v), Mode.STOP) for v in np.linspace(last, 0.0, n + 1)[1:]] if n else []
+    hold = 0.0 if ramp_rate else float(last)
+    return [*ramp, *[(hold, Mode.HOLD)] * HOLD_FRAMES]
 
 
 def realtime(priority: int) -> int | None:

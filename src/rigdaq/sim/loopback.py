@@ -23,7 +23,7 @@ from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.health import BusHealth
 from rigdaq.bus.open import discard_received, open_bus, receive_nothing
 from rigdaq.bus.pipeline import converter_for
-from rigdaq.bus.setpoint import SetpointCodec
+from rigdaq.bus.setpoint import Setpoint, SetpointCodec, next_setpoint
 from rigdaq.canmodel.codec import BlockEncoder
 from rigdaq.config.can import BusConfig, CanConfig
 from rigdaq.config.truth import SimTruth, load_truth
@@ -76,8 +76,7 @@ class LockstepSetpoints:
         self.message = message
         self.codec = SetpointCodec(encoder, message)
         self.frame_id = self.codec.layout.frame_id
-        self.counter = 0
-        self.heartbeat = 0
+        self.last = Setpoint(0.0, 0, 0, HOLD)
         self.sent = 0
 
     def send(
@@ -88,17 +87,16 @@ class LockstepSetpoints:
         advance: bool = True,
         timestamp: float | None = None,
     ) -> can.Message:
-        """Send one frame: ``advance`` the counter (a new setpoint) or repeat it (stale).
+        """Send one frame: ``advance`` the counter (a new setpoint) or repeat the last one (stale),
+        by the setpoint rules (:func:`rigdaq.bus.setpoint.next_setpoint`).
 
         ``timestamp`` (default: the rig's current simulated time) stamps the frame; the sent
         message is returned (for recording it as ``tx``).
         """
-        if advance:
-            self.counter = (self.counter + 1) % 65536
-        self.heartbeat = (self.heartbeat + 1) % 256
+        self.last = next_setpoint(self.last, value if advance else None, mode)
         if timestamp is None:
             timestamp = self.rig.start_time + self.rig.sample / self.rig.sample_rate
-        msg = self.codec.frame(value, self.counter, self.heartbeat, mode, timestamp)
+        msg = self.codec.frame(*self.last, timestamp=timestamp)
         self.bus.send(msg)
         self.sent += 1
         if self._discard:
