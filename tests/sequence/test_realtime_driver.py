@@ -10,13 +10,13 @@ import numpy as np
 import pytest
 import yaml
 
+from rigdaq.bus.link import LINK_TIMEOUT
 from rigdaq.bus.setpoint import MODE_RUN, SetpointCodec
 from rigdaq.canmodel.frames import Frames
 from rigdaq.config import load_rig
 from rigdaq.config.sequence import load_sequence
 from rigdaq.record.mcap_reader import McapRunReader
 from rigdaq.record.run import run_info
-from rigdaq.sequence.drivers import LINK_TIMEOUT
 from rigdaq.sequence.runner import Runner
 from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
 

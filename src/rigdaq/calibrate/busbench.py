@@ -1,12 +1,13 @@
 """The calibration bench on a real bus: the hardware path of ``rigdaq calibrate``.
 
-The calibration rig's actuator gets FORCE_SETPOINT frames in real time from the setpoint sender
-(:func:`rigdaq.bus.sender.open_sender`: its own process, fed through shared memory, so no GIL
-holder here delays a frame), the cell and the reference come back through the live acquisition
-(:class:`rigdaq.bus.acquire.Acquisition`). It is the path a lab uses against the real bench, and
-the one ``rigdaq emulate rigs/calibration.yaml --cell CELL`` serves from another process.
+The calibration rig's actuator gets FORCE_SETPOINT frames in real time and the cell and the
+reference come back through the real-time link of the leg rig's driver
+(:class:`rigdaq.bus.link.RealtimeLink`: the setpoint sender in its own process, the live
+acquisition, the link's timeouts and its end in hold, written once for both). It is the path a
+lab uses against the real bench, and the one ``rigdaq emulate rigs/calibration.yaml --cell
+CELL`` serves from another process.
 
-The safety rules are the leg rig's (README, safety model):
+The safety rules are the leg rig's (README, safety model; the link's own in :mod:`rigdaq.bus.link`):
 
 - one new value per setpoint period while a phase runs, in run mode; only those values advance
   the counter, at most ``buffer`` seconds of them wait, so a stalled rigdaq freezes the counter
@@ -18,8 +19,8 @@ The safety rules are the leg rig's (README, safety model):
   (``limits.force``) on the reference; a gap or an incomplete sample (a lost frame) fails the
   phase; a rig silent for ``link_timeout`` fails it (an emulator or amplifier that died);
 - :meth:`BusBench.close`, whatever ended the session, ramps the force to zero in stop mode at
-  ``RAMP_RATE``, sends ``HOLD_FRAMES`` hold frames and only then stops the sender: the link ends
-  in hold (the actuator is released, not tripped).
+  ``RAMP_RATE``, sends hold frames and only then stops the sender: the link ends in hold (the
+  actuator is released, not tripped).
 
 Every frame sent and received goes to ``sink`` (the run's recorder), as on the virtual bench.
 A phase's samples are the first ``len(command)`` samples that arrived after its first setpoint
@@ -39,26 +40,19 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from rigdaq.bus.acquire import Acquisition
+from rigdaq.bus.acquire import AcquiredBlock
 from rigdaq.bus.align import SampleBlock
-from rigdaq.bus.sender import SetpointProcess, open_sender
-from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN, MODE_STOP
-from rigdaq.calibrate.bench import on_bus, phase_data, reference_overload_column
+from rigdaq.bus.link import LINK_TIMEOUT, RealtimeLink, moved
+from rigdaq.bus.setpoint import MODE_HOLD, MODE_RUN
+from rigdaq.calibrate.bench import phase_data, reference_overload_column
 from rigdaq.calibrate.phases import Phase, PhaseData
 from rigdaq.config.calrig import CalibrationRig
 from rigdaq.errors import BusError, CalibrationError
-from rigdaq.sequence.drivers import horizon
 
 FrameSink = Callable[[str, Any, str], object]
 
-HOLD_FRAMES = 5
-"""Hold frames sent at the end of a session, before the sender stops."""
 RAMP_RATE = 10_000.0
 """[N/s] of the ramp to zero force when a session ends under load (an error, Ctrl-C)."""
-LINK_TIMEOUT = 0.5
-"""[s] without any sample from the rig before the session fails (at least 25 sample periods)."""
-START_TIMEOUT = 3.0
-"""[s] for the first sample (at least 60 sample periods)."""
 
 
 class BusBench:
@@ -88,70 +82,50 @@ class BusBench:
         buffer: float = 0.08,
         link_timeout: float = LINK_TIMEOUT,
     ) -> None:
-        self.config = on_bus(calrig.can, interface, channel)
+        self.config = moved(calrig.can, interface, channel)
         sp = self.config.setpoint
         self.bus_name = sp.bus
         self.rate = self.config.sample_rate
         self.setpoint_rate = sp.rate
         self.force_limits = calrig.force_limits
         self.sink = sink
-        self.link_timeout = max(link_timeout, 25.0 / self.rate)
-        self.start_timeout = max(START_TIMEOUT, 60.0 / self.rate)
         self.overload_column = reference_overload_column(self.config)
         fb = next(c for c in self.config.channels if c.name == "actuator_force").message
         self._tripped, self._ready = f"{fb}.tripped", f"{fb}.ready"
-        self._last = 0.0
-        self._heard = time.monotonic()
-        self._started = False
-        self.acquisition: Acquisition | None = None
-        self.sender: SetpointProcess | None = None
-        try:
-            self.acquisition = Acquisition(self.config, horizon=horizon(self.config)).start()
-            self.sender = open_sender(self.config, buffer, source=calrig.path).start()
-        except BaseException:
-            self.close()
-            raise
-        self.columns = self.acquisition.columns
+        self.link: RealtimeLink | None = None
+        self.link = RealtimeLink(
+            self.config,
+            buffer=buffer,
+            link_timeout=link_timeout,
+            source=calrig.path,
+            name="calibration rig",
+        ).start()
+        self.link_timeout = self.link.link_timeout
+        self.columns = self.link.columns
 
-    # --- the sender
-    def _sender(self) -> SetpointProcess:
-        sender = self.sender
-        if sender is None or not sender.running:
-            error = sender.error if sender is not None else None
-            raise BusError(f"setpoint sender stopped: {error or 'closed'}")
-        return sender
+    def _link(self) -> RealtimeLink:
+        if self.link is None:
+            raise BusError("setpoint sender stopped: closed")
+        return self.link
 
     def _put(self, value: float, mode: int) -> bool:
-        if self._sender().put(value, mode):
-            self._last = value
-            return True
-        return False
+        return self._link().put(value, mode)
 
     # --- the acquisition
-    def _pump(self) -> SampleBlock:
-        """Record what was sent and received since the last call; the new samples, checked
-        for trips, readiness and the force limits; BusError after ``link_timeout`` of
-        silence."""
-        acq = self.acquisition
-        if acq is None or not acq.running:
-            raise BusError("acquisition stopped" if acq else "acquisition closed")
-        if self.sink is not None and self.sender is not None:
-            self.sink(self.bus_name, self.sender.take_sent(), "tx")
-        now = time.monotonic()  # silence is measured to the poll, not past a slow recorder
-        got = acq.poll()
+    def _record(self, got: AcquiredBlock) -> None:
         if self.sink is not None:
             self.sink(self.bus_name, got.frames[self.bus_name], "rx")
+
+    def _pump(self) -> SampleBlock:
+        """Record what was sent and received since the last call; the new samples, checked
+        for trips, readiness and the force limits; BusError after the link's timeout of
+        silence."""
+        link = self._link()
+        if self.sink is not None:
+            self.sink(self.bus_name, link.sent(), "tx")
+        got = link.poll(self._record)
         if len(got.samples):
-            self._heard, self._started = now, True
             self._check(got.samples)
-            return got.samples
-        timeout = self.link_timeout if self._started else self.start_timeout
-        if now - self._heard > timeout:
-            raise BusError(
-                f"no sample from the calibration rig for {now - self._heard:.2f} s (link "
-                f"timeout {timeout:g} s): rig or emulator stopped, or the bus is down "
-                f"({_health(acq)})"
-            )
         return got.samples
 
     def _check(self, s: SampleBlock) -> None:
@@ -222,59 +196,25 @@ class BusBench:
         gaps = int(np.count_nonzero(np.diff(s.sample) != 1)) if len(s) > 1 else 0
         lost = int(np.count_nonzero(~s.complete))
         if gaps or lost:
-            acq = self.acquisition
             raise BusError(
                 f"phase {phase.name}: {lost} of {len(s)} samples incomplete, {gaps} gaps in the "
-                f"sample numbers ({_health(acq)})"
+                f"sample numbers ({self._link().health()})"
             )
 
     # --- the end
-    def _stop_ramp(self) -> None:
-        """Ramp to zero force in stop mode, then hold; wait until it is out."""
-        sender = self.sender
-        if sender is None or not sender.running:
-            return
-        n = int(abs(self._last) / RAMP_RATE * self.setpoint_rate)
-        ramp = np.linspace(self._last, 0.0, n + 1)[1:] if n else np.zeros(0)
-        frames = [(float(v), MODE_STOP) for v in ramp] + [(0.0, MODE_HOLD)] * HOLD_FRAMES
-        deadline = time.monotonic() + 2.0 + 4 * len(frames) * sender.period
-        queued = 0
-        while queued < len(frames) and sender.running and time.monotonic() < deadline:
-            if sender.put(*frames[queued]):
-                queued += 1
-            else:
-                time.sleep(sender.period / 2)
-        while sender.pending and sender.running and time.monotonic() < deadline:
-            time.sleep(sender.period)
-        time.sleep(sender.period)  # the last one goes out
-
     def close(self) -> None:
         """End the session in hold (see the module docstring) and stop; idempotent."""
-        try:
-            self._stop_ramp()
-        finally:
-            sender, self.sender = self.sender, None
-            acq, self.acquisition = self.acquisition, None
-            if sender is not None:
-                if self.sink is not None:
-                    self.sink(self.bus_name, sender.take_sent(), "tx")
-                sender.stop()
-            if acq is not None:
-                acq.stop()
-                if self.sink is not None:
-                    self.sink(self.bus_name, acq.poll(flush=True).frames[self.bus_name], "rx")
+        link, self.link = self.link, None
+        if link is None:
+            return
+        sent, rest = link.close(RAMP_RATE, flush=True)
+        if self.sink is not None:
+            self.sink(self.bus_name, sent, "tx")
+            if rest is not None:
+                self.sink(self.bus_name, rest.frames[self.bus_name], "rx")
 
     def __enter__(self) -> BusBench:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-
-
-def _health(acq: Acquisition | None) -> str:
-    """The link health in one phrase, for an error message."""
-    if acq is None:
-        return "acquisition closed"
-    h = acq.health
-    causes = ", ".join(f"{k} {v}" for k, v in h.lost_by_cause.items() if v) or "none"
-    return f"frames lost {h.frames_lost}: {causes}"

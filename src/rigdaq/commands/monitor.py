@@ -352,7 +352,7 @@ class _Session:
             driver = self.driver = realtime_driver(self.rig)
             self.twin, self.cfg, self.acq = driver.twin, driver.config, driver.acquisition
         else:  # the aligner waits the real-time horizon, a time (64 samples at 500 Hz)
-            from rigdaq.sequence.drivers import horizon
+            from rigdaq.bus.link import horizon
 
             self.acq = Acquisition(self.cfg, horizon=horizon(self.cfg)).start()
         if self.acq is None:
