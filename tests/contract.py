@@ -22,7 +22,8 @@ import yaml
 from rigdaq.config import load_rig
 from rigdaq.config.rig import Rig
 from rigdaq.config.sequence import SequenceConfig, load_sequence
-from rigdaq.sequence.drivers import Driver, RealtimeDriver
+from rigdaq.devices import Driver
+from rigdaq.sequence.drivers import RealtimeDriver
 from rigdaq.sequence.virtual import SteppedDriver, realtime_driver
 from rigdaq.sim.hosted import EmulatorProcess
 

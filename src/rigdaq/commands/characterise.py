@@ -60,8 +60,9 @@ def _prompt(args: argparse.Namespace) -> Any:
 
 def _run_one(args: argparse.Namespace, rig: Any, out: Path) -> Any:
     from rigdaq.config.validate import signal_library
+    from rigdaq.devices import Driver
     from rigdaq.errors import RigdaqError
-    from rigdaq.sequence.drivers import Driver, RealtimeDriver
+    from rigdaq.sequence.drivers import RealtimeDriver
     from rigdaq.sequence.runner import Runner
     from rigdaq.sequence.virtual import SteppedDriver
 

@@ -14,8 +14,8 @@ from rigdaq.errors import ConfigError
 if TYPE_CHECKING:
     from rigdaq.config.rig import Limits, Rig
     from rigdaq.config.sequence import SequenceConfig
+    from rigdaq.devices import Driver
     from rigdaq.interchange.foxglove_live import FoxgloveLive
-    from rigdaq.sequence.drivers import Driver
     from rigdaq.sequence.plan import PlannedStep
     from rigdaq.sequence.runner import Progress, RunResult
 

@@ -1,19 +1,15 @@
-"""Drivers: the only code that moves the actuator, behind one small interface the runner uses.
+"""The real-time driver: the hardware path behind the runner's :class:`rigdaq.devices.Driver`.
 
 :class:`RealtimeDriver` is the hardware path (any rig, and the virtual rig on its own clock);
 the stepped virtual driver (as fast as possible) is :class:`rigdaq.sequence.virtual.SteppedDriver`.
 This module imports no simulator code: a virtual rig is handed in as a :class:`rigdaq.devices.Twin`
 by the edge that chose it (:func:`rigdaq.sequence.virtual.realtime_driver`).
 
-``advance(setpoints, mode)`` commands one value per sample period; ``poll()`` returns what the
-acquisition has received since (raw frames per bus and aligned samples); ``commanded(samples)``
-gives the setpoint that was in force at each sample (for the tracking-error limit);
-``sent()`` the frames sent since the last call (recorded as ``tx``).
+What a driver does (``advance``, ``poll``, ``commanded``, ``sent``, ``close``) is the
+:class:`rigdaq.devices.Driver` protocol, beside the devices.
 """
 
 from __future__ import annotations
-
-from typing import Protocol
 
 import can
 import numpy as np
@@ -25,23 +21,9 @@ from rigdaq.bus.link import LINK_TIMEOUT, RealtimeLink, moved
 from rigdaq.bus.sender import SetpointProcess
 from rigdaq.bus.setpoint import MODE_RUN as RUN
 from rigdaq.bus.setpoint import Mode
-from rigdaq.config.can import CanConfig
 from rigdaq.config.rig import Rig
 from rigdaq.devices import Twin
 from rigdaq.errors import BusError
-
-
-class Driver(Protocol):
-    """What the runner needs from a rig (see the module docstring)."""
-
-    config: CanConfig
-    columns: tuple[str, ...]
-
-    def advance(self, setpoints: NDArray[np.float64], mode: int = RUN) -> None: ...
-    def poll(self) -> AcquiredBlock: ...
-    def commanded(self, block: SampleBlock) -> NDArray[np.float64]: ...
-    def sent(self) -> list[can.Message]: ...
-    def close(self) -> None: ...
 
 
 class RealtimeDriver:

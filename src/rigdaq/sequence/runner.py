@@ -32,11 +32,11 @@ from rigdaq.bus.setpoint import MODE_RUN as RUN
 from rigdaq.bus.setpoint import MODE_STOP as STOP
 from rigdaq.config.rig import Rig
 from rigdaq.config.sequence import SequenceConfig
+from rigdaq.devices import Driver
 from rigdaq.errors import BusError, RecordingError, RigdaqError
 from rigdaq.record.live import LiveRecording
 from rigdaq.record.mcap_reader import read_events
 from rigdaq.record.run import RunDir, open_run
-from rigdaq.sequence.drivers import Driver
 from rigdaq.sequence.limits import Action, LimitMonitor, rig_limits
 from rigdaq.sequence.plan import PlannedStep, build_plan, check_plan
 from rigdaq.sequence.records import (
