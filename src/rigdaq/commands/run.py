@@ -13,7 +13,7 @@ from rigdaq.errors import ConfigError
 if TYPE_CHECKING:
     from rigdaq.config.rig import Limits, Rig
     from rigdaq.config.sequence import SequenceConfig
-    from rigdaq.sequence.drivers import Driver
+    from rigdaq.devices import Driver
     from rigdaq.sequence.plan import PlannedStep
     from rigdaq.sequence.records import Subscriber
     from rigdaq.sequence.runner import RunResult

@@ -17,9 +17,9 @@ from numpy.typing import NDArray
 
 from rigdaq.bus.pipeline import ConvertedBlock, converter_for
 from rigdaq.config.rig import Rig
+from rigdaq.devices import Driver
 from rigdaq.errors import RecordingError
 from rigdaq.record.process import Conversion
-from rigdaq.sequence.drivers import Driver
 from rigdaq.sequence.records import Data, NodeFault, Tare, ZeroCheck
 
 __all__ = ["DataPath"]

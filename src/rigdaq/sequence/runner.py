@@ -34,11 +34,11 @@ from rigdaq.bus.setpoint import MODE_RUN as RUN
 from rigdaq.bus.setpoint import MODE_STOP as STOP
 from rigdaq.config.rig import Rig
 from rigdaq.config.sequence import SequenceConfig
+from rigdaq.devices import Driver
 from rigdaq.errors import RecordingError, RigdaqError
 from rigdaq.record.live import LiveRecording
 from rigdaq.record.run import RunDir
 from rigdaq.sequence.datapath import DataPath
-from rigdaq.sequence.drivers import Driver
 from rigdaq.sequence.limits import Action, LimitMonitor, limits_for
 from rigdaq.sequence.plan import PlannedStep, build_plan, check_plan, resume_at, signal_cycles
 from rigdaq.sequence.records import (
