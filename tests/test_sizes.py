@@ -1,6 +1,6 @@
 """The size ratchet: no module of rigdaq over 450 lines, no function or method over 60.
 
-Sizes are counted as ``/work/shared/hooks/layers.py`` counts them: a module's lines (a last line
+Sizes are counted as the house's static layers check counts them: a module's lines (a last line
 without an end of line counts), a function from its ``def`` line to its last line (decorators
 not included, nested functions measured on their own too). ``ALLOWLIST`` names today's
 offenders with their size: each may only shrink, and once it is under the limit (or gone) it
@@ -15,31 +15,10 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "rigdaq"
 MODULE_MAX, FUNCTION_MAX = 450, 60
 
-#: Offenders of main at 0cda254 ("rigdaq/PATH" for a module, "rigdaq/PATH::QUALNAME" for a
-#: function or method) -> their size in lines then; shrink them, never grow them.
-ALLOWLIST: dict[str, int] = {
-    "rigdaq/bus/acquire.py": 479,
-    "rigdaq/bus/align.py": 528,
-    "rigdaq/bus/setpoint.py": 457,
-    "rigdaq/canmodel/codec.py": 545,
-    "rigdaq/canmodel/pdo.py": 561,
-    "rigdaq/commands/monitor.py": 532,
-    "rigdaq/record/hdf5.py": 576,
-    "rigdaq/record/mcap_reader.py": 644,
-    "rigdaq/record/mcap_writer.py": 571,
-    "rigdaq/sequence/runner.py": 456,
-    "rigdaq/sim/rig.py": 570,
-    "rigdaq/bus/rawcan.py::parse_frames": 67,
-    "rigdaq/calibrate/cell.py::calibrate_cell": 76,
-    "rigdaq/calibrate/procedure.py::run_procedure": 65,
-    "rigdaq/canmodel/pdo.py::_sections": 67,
-    "rigdaq/commands/characterise.py::run": 71,
-    "rigdaq/record/metadata.py::rebuild_rig": 62,
-    "rigdaq/report/cross_validation.py::cross_validate": 64,
-    "rigdaq/report/run_data.py::load_run": 65,
-    "rigdaq/sequence/runner.py::Runner.__init__": 62,
-    "rigdaq/sequence/runner.py::Runner.run": 61,
-}
+#: Offenders allowed for now ("rigdaq/PATH" for a module, "rigdaq/PATH::QUALNAME" for a
+#: function or method) -> their size in lines; each may only shrink. Issue 20 emptied it (it
+#: began with 11 modules and 10 functions); keep it empty.
+ALLOWLIST: dict[str, int] = {}
 
 
 def module_lines(text: str) -> int:
