@@ -8,6 +8,8 @@ import threading
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from rigdaq.bus.setpoint import (
     HOLD_FRAMES,
@@ -16,6 +18,7 @@ from rigdaq.bus.setpoint import (
     SetpointCodec,
     closing,
     next_setpoint,
+    next_setpoints,
     next_slot,
     realtime,
 )
@@ -114,3 +117,13 @@ def test_realtime_scheduling_where_permitted() -> None:
         assert seen["policy"] == os.SCHED_OTHER
     else:
         assert seen["got"] == seen["priority"] == 20 and seen["policy"] == os.SCHED_FIFO
+
+
+@given(counter=st.integers(0, 65535), heartbeat=st.integers(0, 255), n=st.integers(1, 600))
+def test_a_block_of_new_values_follows_the_one_step_rule(counter, heartbeat, n):
+    """next_setpoints (a stepped sender's block) is next_setpoint applied n times, wraps too."""
+    s = Setpoint(0.0, counter, heartbeat, Mode.RUN)
+    counters, beats = next_setpoints(s, n)
+    for i in range(n):
+        s = next_setpoint(s, float(i))
+        assert (int(counters[i]), int(beats[i])) == (s.counter, s.heartbeat)

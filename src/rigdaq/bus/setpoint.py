@@ -30,6 +30,7 @@ from typing import NamedTuple
 
 import can
 import numpy as np
+from numpy.typing import NDArray
 
 from rigdaq.canmodel.codec import BlockDecoder
 from rigdaq.canmodel.encoder import BlockEncoder
@@ -47,6 +48,7 @@ __all__ = [
     "SetpointCodec",
     "closing",
     "next_setpoint",
+    "next_setpoints",
     "next_slot",
     "realtime",
 ]
@@ -170,6 +172,13 @@ def next_setpoint(last: Setpoint, value: float | None = None, mode: int | None =
         heartbeat=(last.heartbeat + 1) % HEARTBEAT_MOD,
         mode=last.mode if mode is None else int(mode),
     )
+
+
+def next_setpoints(last: Setpoint, n: int) -> tuple[NDArray[np.int64], NDArray[np.int64]]:
+    """The counters and heartbeats of ``n`` frames after ``last``, each with a new value:
+    :func:`next_setpoint` applied ``n`` times, as arrays (for a stepped sender's block)."""
+    step = 1 + np.arange(n, dtype=np.int64)
+    return (last.counter + step) % COUNTER_MOD, (last.heartbeat + step) % HEARTBEAT_MOD
 
 
 def next_slot(k: int, elapsed: float, period: float) -> tuple[int, int]:

@@ -46,8 +46,10 @@ from rigdaq.loadcell.uniaxial import ModulusFit, fit_youngs_modulus
 Progress = Callable[[str], None]
 
 
-class Bench(Protocol):
-    """Where the phases run: ``drive`` one phase, get its samples."""
+class PhaseSource(Protocol):
+    """Where the phases come from: ``drive`` one phase, get its samples. A live bench
+    (:class:`rigdaq.devices.Bench`) is one; a recorded run replayed
+    (:class:`~rigdaq.calibrate.session.ReplayBench`) is another."""
 
     rate: float
 
@@ -132,7 +134,7 @@ class _Steps:
     """The state of one calibration while its steps run."""
 
     def __init__(
-        self, calrig: CalibrationRig, cell: str, bench: Bench, progress: Progress | None
+        self, calrig: CalibrationRig, cell: str, bench: PhaseSource, progress: Progress | None
     ) -> None:
         self.calrig, self.cell, self.bench, self.progress = calrig, cell, bench, progress
         self.proc = calrig.procedure
@@ -282,7 +284,7 @@ def _checks_text(r: CalibrationResult) -> str:
 def run_procedure(
     calrig: CalibrationRig,
     cell: str,
-    bench: Bench,
+    bench: PhaseSource,
     area: float,
     *,
     area_source: str = "calibration record",

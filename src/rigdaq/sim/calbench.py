@@ -24,6 +24,8 @@ import numpy as np
 from rigdaq.bus.align import SampleBlock
 from rigdaq.bus.open import open_bus
 from rigdaq.bus.samples import SampleDecoder
+from rigdaq.bus.setpoint import MODE_RUN as RUN
+from rigdaq.bus.setpoint import Setpoint, next_setpoints
 from rigdaq.calibrate.bench import FrameSink, phase_data, reference_overload_column
 from rigdaq.calibrate.cell import BenchChoice
 from rigdaq.calibrate.phases import Phase, PhaseData
@@ -35,7 +37,6 @@ from rigdaq.config.truth import CalSimTruth, load_calsim
 from rigdaq.errors import BusError, CalibrationError
 from rigdaq.sim.calrig import CalibrationRigSim
 
-RUN = 1
 _counter = itertools.count()
 
 
@@ -128,8 +129,7 @@ class VirtualBench:
         self.message = sp.message
         self.decoder = SampleDecoder(self.config)
         self.overload_column = reference_overload_column(self.config)
-        self.counter = 0
-        self.heartbeat = 0
+        self.last = Setpoint(0.0, 0, 0, RUN)  # the setpoint rules' state
 
     def _open(self, cfg: BusConfig) -> can.BusABC:
         bus = open_bus(cfg, preserve_timestamps=True)  # frames keep the simulated time
@@ -138,9 +138,8 @@ class VirtualBench:
 
     def _setpoints(self, values: np.ndarray) -> list[can.Message]:
         n = values.size
-        counter = (self.counter + 1 + np.arange(n)) % 65536
-        beat = (self.heartbeat + 1 + np.arange(n)) % 256
-        self.counter, self.heartbeat = int(counter[-1]), int(beat[-1])
+        counter, beat = next_setpoints(self.last, n)  # the rules of the sender, for a block
+        self.last = Setpoint(float(values[-1]), int(counter[-1]), int(beat[-1]), RUN)
         ts = self.sim.start_time + (self.sim.sample + np.arange(n)) / self.rate
         return self.encoder.encode_frames(
             self.message,
