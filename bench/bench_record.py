@@ -10,17 +10,17 @@ blocks are decoded into samples first (not timed: that is the acquisition's work
 ``N`` interleaved rounds (recorder, BLFWriter, recorder, BLFWriter, ...), each writes the same
 frames as fast as it can:
 
-- the recorder: ``LiveRecording.add`` per poll (every frame to the MCAP: columnar blocks, zstd,
-  chunks closed by size and every 0.5 s, fsync per chunk; every sample converted and appended
-  to the HDF5 run file) and ``LiveRecording.sent`` per setpoint burst, then ``finish``;
+- the recorder as a run drives it: ``LiveRecording.write`` per poll with the poll's data record
+  (its frames, samples and converted block: the runner converts once per poll, for the live
+  limits, recording or not), so every frame goes to the MCAP (columnar blocks, zstd, chunks
+  closed by size and every 0.5 s, fsync per chunk) and every converted sample to the HDF5 run
+  file; ``LiveRecording.sent`` per setpoint burst, then ``finish``;
 - python-can's ``BLFWriter``, the simplest logger a lab would pick instead: the same frames as
   python-can messages (built beforehand, not timed), ``on_message_received`` per frame, then
   ``stop``.
 
-- the recorder again with the samples converted before (the runner's per-poll record carries
-  the converted blocks: it converts once per poll for the live limits, recording or not), so
-  the recorder's own work alone (MCAP, HDF5, decoded channel) is timed; and that conversion
-  alone.
+- the recorder converting the samples itself (``LiveRecording.add``, the path of a caller
+  without a runner), and that conversion alone.
 
 Printed: frames/s of each per round and the medians, by wall clock and by CPU time (on a
 loaded machine the CPU time is the steadier measure of cost), each as a ratio to BLFWriter,
@@ -53,7 +53,7 @@ from rigdaq.record.live import LiveRecording
 from rigdaq.record.mcap_reader import McapRunReader
 
 DEMO = RIG.parent / "sequences" / "demo.yaml"
-WRITERS = ("recorder", "BLFWriter", "recorder, converted before", "conversion alone")
+WRITERS = ("recorder", "BLFWriter", "recorder converting itself", "conversion alone")
 
 
 @dataclass(frozen=True)
@@ -99,18 +99,6 @@ def _handovers(rig: Rig, run_dir: Path) -> tuple[list[Handover], list[str]]:
     return out, list(dec.columns)
 
 
-class _Converted:
-    """Stands in for the rig's converter inside the recorder: hands back the blocks converted
-    before, in order (the runner's per-poll record carries them: it converts once for the live
-    limits), so that only the recorder's own work is timed."""
-
-    def __init__(self, blocks: list[ConvertedBlock]) -> None:
-        self._blocks = iter(blocks)
-
-    def convert(self, samples: SampleBlock) -> ConvertedBlock:
-        return next(self._blocks)
-
-
 def _convert(rig: Rig, handovers: list[Handover]) -> tuple[float, float, list[ConvertedBlock]]:
     """Seconds (wall clock, CPU) to convert every poll's samples, and the converted blocks."""
     t0, c0 = time.perf_counter(), time.process_time()
@@ -130,13 +118,14 @@ def _recorder(
     the ``converted`` blocks made before, if given), and the MCAP's size [bytes]."""
     t0, c0 = time.perf_counter(), time.process_time()
     live = LiveRecording(rig, columns, tmp)
-    if converted is not None:
-        live.conversion.converter = _Converted(converted)  # type: ignore[assignment]
+    blocks = iter(converted or ())
     for h in handovers:
         if h.samples is None:
             live.sent(h.bus, h.frames)
-        else:
+        elif converted is None:
             live.add({h.bus: h.frames}, h.samples)
+        else:  # as the runner's recorder subscriber does: the poll's data record, converted
+            live.write({h.bus: h.frames}, h.samples, next(blocks) if len(h.samples) else None)
     rd = live.finish()
     return time.perf_counter() - t0, time.process_time() - c0, rd.mcap.stat().st_size
 
@@ -170,10 +159,10 @@ def main() -> None:
         rates: dict[str, list[tuple[float, float]]] = {k: [] for k in WRITERS}
         for k in range(args.rounds):  # interleaved: A B C A B C ...
             *conv_s, converted = _convert(rig, handovers)
-            *full_s, mcap_bytes = _recorder(rig, columns, handovers, tmp / f"a{k}")
+            *own_s, mcap_bytes = _recorder(rig, columns, handovers, tmp / f"a{k}", converted)
             *blf_s, blf_bytes = _blf(messages, tmp / f"b{k}.blf")
-            *own_s, _ = _recorder(rig, columns, handovers, tmp / f"c{k}", converted)
-            for name, (wall, cpu) in zip(WRITERS, (full_s, blf_s, own_s, conv_s), strict=True):
+            *full_s, _ = _recorder(rig, columns, handovers, tmp / f"c{k}")
+            for name, (wall, cpu) in zip(WRITERS, (own_s, blf_s, full_s, conv_s), strict=True):
                 rates[name].append((frames / wall, frames / cpu))
             line = ", ".join(f"{n} {r[-1][0]:,.0f} ({r[-1][1]:,.0f})" for n, r in rates.items())
             print(f"  round {k + 1}, frames/s (by CPU time): {line}")
