@@ -25,6 +25,7 @@ from rigdaq.canmodel.pdo import pdo_messages, read_eds
 from rigdaq.config import load_rig
 from rigdaq.errors import ConfigError
 
+from ..canopen_rig import rig_text, write_rig
 from ..field_data import FIELD_EDS
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -179,8 +180,6 @@ def test_unique_names_are_kept_so_existing_channel_maps_still_work() -> None:
 
 
 def test_a_rig_reads_objects_of_one_name_by_their_index_and_subindex(tmp_path, capsys) -> None:
-    sys.path.insert(0, str(ROOT / "tests"))
-    from canopen_rig import rig_text
 
     eds = alike(tmp_path)
     text = rig_text(**{f"eds: {ROOT}/rigs/amp404.eds": f"eds: {eds}"})
@@ -205,8 +204,6 @@ def test_an_eds_in_latin1_or_utf8_is_read_once_on_a_utf8_locale(tmp_path, encodi
     eds = tmp_path / "amp404.eds"
     eds.write_bytes(EDS.read_text().replace("[FileInfo]", MICRO, 1).encode(encoding))
     assert eds_text(eds) == (eds.read_bytes().decode(encoding), said)
-    sys.path.insert(0, str(ROOT / "tests"))
-    from canopen_rig import rig_text
 
     (tmp_path / "rig.yaml").write_text(rig_text(**{f"eds: {ROOT}/rigs/amp404.eds": f"eds: {eds}"}))
     env = {**os.environ, "LC_ALL": "C.UTF-8", "LANG": "C.UTF-8", "PYTHONUTF8": "1"}
@@ -319,8 +316,6 @@ def test_libraries_lines_and_warnings_show_only_with_debug_rigdaqs_own_always(ca
 
 
 def test_two_nodes_of_one_cob_id_are_refused_naming_the_eds(tmp_path, capsys) -> None:
-    sys.path.insert(0, str(ROOT / "tests"))
-    from canopen_rig import rig_text
 
     fixed = edited(tmp_path, "fixed.eds", **{"DefaultValue=$NODEID+0x180": "DefaultValue=0x1A0"})
     (tmp_path / "rig.yaml").write_text(
@@ -361,9 +356,6 @@ def test_an_eds_refusal_names_the_file_section_and_key(tmp_path, replace, key, e
 
 def test_a_run_records_the_latin1_eds_it_loaded_and_rebuilds_the_rig_from_it(tmp_path) -> None:
     from rigdaq.record.metadata import rebuild_rig, run_metadata
-
-    sys.path.insert(0, str(ROOT / "tests"))
-    from canopen_rig import write_rig
 
     eds = tmp_path / "amp404.eds"
     eds.write_bytes(EDS.read_text().replace("[FileInfo]", MICRO, 1).encode("latin-1"))
