@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from rigdaq.bus.pipeline import ConvertedBlock
 from rigdaq.bus.setpoint import MODE_STOP as STOP
 from rigdaq.record.live import LiveRecording
 from rigdaq.sequence.limits import LimitMonitor
@@ -55,17 +56,17 @@ def _link_counts(health: Mapping[str, Any]) -> tuple[int, int]:
 
 def limit_channels(
     rec: Data,
+    c: ConvertedBlock,
     cells: tuple[str, ...],
     news: tuple[int, int],
     faulted: set[str],
     nodes: tuple[str, ...],
 ) -> dict[str, NDArray[Any]]:
-    """The channels of one poll that :func:`~rigdaq.sequence.limits.rig_limits` watch: each
-    cell's tared force, displacement, actuator force, tracking error |commanded -
-    displacement|, the interlock and tripped bits, the loss rate and bus-offs of ``news``
-    (samples lost and bus-offs since the last poll), ``canopen.NODE`` (1 once faulted)."""
-    c = rec.converted
-    assert c is not None
+    """The channels of one poll (``c``: its converted samples) that
+    :func:`~rigdaq.sequence.limits.rig_limits` watch: each cell's tared force, displacement,
+    actuator force, tracking error |commanded - displacement|, the interlock and tripped bits,
+    the loss rate and bus-offs of ``news`` (samples lost and bus-offs since the last poll),
+    ``canopen.NODE`` (1 once faulted)."""
     n = len(c)
     ch: dict[str, NDArray[Any]] = {name: c.force[:, i] for i, name in enumerate(cells)}
     ch["displacement"] = c.displacement
@@ -100,7 +101,7 @@ class LimitSubscriber(Subscriber):
         for name, node in rec.health.get("canopen", {}).items():
             if node.get("fault"):
                 self._faulted.add(name)
-        ch = limit_channels(rec, self.cells, news, self._faulted, self.nodes)
+        ch = limit_channels(rec, rec.converted, self.cells, news, self._faulted, self.nodes)
         self.monitor.update(rec.t, ch)
 
 
