@@ -23,6 +23,7 @@ from rigdaq.canmodel.dbc import (
     MessageLayout,
     SignalLayout,
     compile_layouts,
+    file_key,
     id_text,
     load_dbc,
     message_keys,
@@ -159,12 +160,7 @@ class BlockDecoder:
     @staticmethod
     def cached(path: str | Path) -> BlockDecoder:
         """The decoder of a DBC file, compiled once per path and modification time."""
-        p = Path(path)
-        try:
-            mtime = p.stat().st_mtime_ns
-        except OSError as exc:
-            raise ConfigError(p, "", str(exc), "a readable DBC file") from exc
-        return _decoder_cached(str(p.resolve()), mtime)
+        return _decoder_cached(*file_key(path))
 
     def _message_keys(self, ref: str) -> list[str]:
         """The message keys ``ref`` may mean: a key, a unique name, an id or NODE.NAME."""

@@ -26,6 +26,7 @@ __all__ = [
     "MessageLayout",
     "SignalLayout",
     "compile_layouts",
+    "file_key",
     "id_text",
     "load_dbc",
     "message_keys",
@@ -195,12 +196,18 @@ def load_dbc(path: str | Path) -> cantools.database.can.Database:
         The file is missing, neither UTF-8 nor cp1252 (:func:`read_dbc_text`) or not a valid
         CAN database (cantools' whole message, on one line, uncut).
     """
+    return _load_cached(*file_key(path))
+
+
+def file_key(path: str | Path) -> tuple[str, int]:
+    """A DBC file's cache key: its resolved path and modification time [ns] (ConfigError
+    naming the file where it cannot be stat'ed), so an edited file is read again."""
     p = Path(path)
     try:
         mtime = p.stat().st_mtime_ns
     except OSError as exc:
         raise ConfigError(p, "", str(exc), "a readable DBC file") from exc
-    return _load_cached(str(p.resolve()), mtime)
+    return str(p.resolve()), mtime
 
 
 class _Unsupported(Exception):
